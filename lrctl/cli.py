@@ -1,0 +1,283 @@
+"""Command line: ``lrctl simulate | verify | report | benchmark-eps | scenario show``.
+
+Exit codes follow linters (ruff, mypy): 0 pass, 1 a check failed or a run diverged, 2 bad
+usage or config. ``--json`` documents go to stdout; logs and progress go to stderr. Errors
+are one line, without a traceback.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import click
+
+from . import __version__
+from .exceptions import ConfigError, LrctlError
+
+EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
+
+
+def _log(message: str) -> None:
+    click.echo(message, err=True)
+
+
+def load_scenario(path: str | None):
+    """The scenario at ``path``, or the embedded default when no path is given."""
+    from .scenario import default_scenario, load
+
+    return default_scenario() if path is None else load(path)
+
+
+def apply_overrides(scenario, overrides: dict):
+    """Apply ``{dotted field: (value, option name)}``; errors name the option."""
+    changes = {field: value for field, (value, _) in overrides.items() if value is not None}
+    if not changes:
+        return scenario
+    try:
+        return scenario.replace(**changes)
+    except ConfigError as err:
+        options = {field: opt for field, (_, opt) in overrides.items()}
+        opt = next((o for f, o in options.items() if err.field.startswith(f)), None)
+        raise ConfigError(f"{err.field} ({opt})" if opt else err.field, err.detail) from None
+
+
+# Shared options, defined once.
+scenario_argument = click.argument("scenario", required=False, type=click.Path(dir_okay=False))
+eps_option = click.option("--eps", type=float, default=None, metavar="E",
+                          help="Observer parameter epsilon [s], overriding observer.eps.")
+json_option = click.option("--json", "as_json", is_flag=True,
+                           help="Print a JSON document (with schema_version) on stdout; logs go to stderr.")
+
+
+def progress_bar(length: int, label: str):
+    """A progress bar on stderr (hidden when stderr is not a terminal)."""
+    return click.progressbar(length=length, label=label, file=sys.stderr, show_pos=True)
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="lrctl")
+def cli():
+    """lrctl: numbers for the stability proof of a carrier UAV with a suspended bi-rotor
+    platform (feedback linearization through flat outputs and an extended high-gain
+    observer).
+
+    SCENARIO arguments are TOML files (see `lrctl scenario show`); without one, the
+    embedded default scenario of analysis.md §6 is used.
+
+    Exit codes: 0 pass, 1 a check failed or a run diverged, 2 bad usage or config.
+    """
+
+
+@cli.group()
+def scenario():
+    """Inspect scenario files."""
+
+
+@scenario.command("show")
+@click.argument("file", required=False, type=click.Path(dir_okay=False))
+def scenario_show(file):
+    """Print the effective scenario FILE (default: the embedded one) as TOML.
+
+    The output loads back to the same scenario.
+    """
+    from .scenario import dumps
+
+    click.echo(dumps(load_scenario(file)), nl=False)
+
+
+@cli.command()
+@scenario_argument
+@click.option("--mode", type=click.Choice(["state", "ehgo", "nominal"]), default=None,
+              help="ehgo: output feedback (Theorem 1, the default); state: true states and "
+                   "disturbances (Lemma 1); nominal: true states, no disturbance estimate.")
+@eps_option
+@click.option("--t-final", type=float, default=None, metavar="T", help="End time [s], overriding simulation.t_final.")
+@click.option("--settle", type=float, default=None, metavar="T",
+              help="Errors after this time are reported as max_after_settle [s], overriding simulation.settle_time.")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False), default="lrctl-out", show_default=True,
+              help="Folder for the time series, summary.json and figures.")
+@click.option("--format", "fmt", type=click.Choice(["csv", "npz"]), default="csv", show_default=True,
+              help="Format of the time series file.")
+@click.option("--no-plots", is_flag=True, help="Do not draw the figures.")
+@json_option
+def simulate(scenario, mode, eps, t_final, settle, out_dir, fmt, no_plots, as_json):
+    """Simulate the closed loop of SCENARIO and write what it did.
+
+    Writes OUT/timeseries.csv (or .npz) with t, q1, q1_dot, beta, beta_dot, q^d, beta^c,
+    the estimates and their errors (ehgo), u1, u2, u3, V_e and V_beta; OUT/summary.json;
+    and unless --no-plots OUT/fig2_tracking.{png,svg} (the paper's Fig. 2) and, for ehgo,
+    OUT/estimation_errors.{png,svg}. A diverged run writes nothing and exits 1.
+    """
+    from .output import atomic_write_text, dumps_json, summary, write_timeseries
+    from .simulation import simulate as run
+
+    sc = apply_overrides(load_scenario(scenario), {
+        "simulation.mode": (mode, "--mode"),
+        "observer.eps": (eps, "--eps"),
+        "simulation.t_final": (t_final, "--t-final"),
+        "simulation.settle_time": (settle, "--settle"),
+    })
+    _log(f"simulating {sc.name!r}: mode {sc.simulation.mode}, eps = {sc.observer.eps:g} s, "
+         f"t_final = {sc.simulation.t_final:g} s")
+    result = run(sc)
+    doc = summary(result)
+    if result.ok:
+        out = Path(out_dir)
+        doc["outputs"] = [str(write_timeseries(result, out / f"timeseries.{fmt}", fmt))]
+        if not no_plots:
+            from .plots import estimation_figure, save_figure, tracking_figure
+
+            doc["outputs"] += [str(p) for p in save_figure(tracking_figure(result), out / "fig2_tracking")]
+            if result.mode == "ehgo":
+                doc["outputs"] += [str(p) for p in save_figure(estimation_figure(result), out / "estimation_errors")]
+        doc["outputs"].append(str(out / "summary.json"))
+        atomic_write_text(out / "summary.json", dumps_json(doc))
+    if as_json:
+        click.echo(dumps_json(doc), nl=False)
+    else:
+        _print_simulation(doc)
+    if not result.ok:
+        _log(f"lrctl: simulation {result.message}; no results were written")
+        raise SystemExit(EXIT_FAIL)
+
+
+def _print_simulation(doc) -> None:
+    click.echo(f"status: {doc['status']} ({doc['message']}); integration {doc['timing']['simulate_s']:.3f} s")
+    if doc["errors"]:
+        click.echo(f"{'error':<8}{'max':>12}{'rms':>12}{'max after ' + str(doc['settle_time']) + ' s':>20}")
+        for name, e in doc["errors"].items():
+            click.echo(f"{name:<8}{e['max']:>12.4e}{e['rms']:>12.4e}{e['max_after_settle']:>20.4e}")
+    for path in doc.get("outputs", []):
+        click.echo(f"wrote {path}")
+
+
+@cli.command()
+@scenario_argument
+@click.option("--delta", type=float, default=None, metavar="D",
+              help="Bound on |beta~1| [rad] guaranteed by Omega_beta, overriding certificate.delta.")
+@eps_option
+@click.option("--empirical", is_flag=True, help="Also bracket eps* by simulation over certificate.eps_grid (slow).")
+@json_option
+def verify(scenario, delta, eps, empirical, as_json):
+    """Compute every constant of the paper's stability proof for SCENARIO and check every
+    hypothesis; certify a range of eps.
+
+    Exit 0 when every check passes, 1 when any fails (including a configured eps above the
+    certified eps*), 2 for bad usage or config.
+    """
+    from .output import dumps_json
+    from .stability.certificate import render_table, verify as run
+
+    sc = apply_overrides(load_scenario(scenario), {
+        "certificate.delta": (delta, "--delta"),
+        "observer.eps": (eps, "--eps"),
+    })
+    if empirical:
+        with progress_bar(len(sc.certificate.eps_grid), "empirical eps sweep") as bar:
+            result = run(sc, empirical=True, progress=lambda *_: bar.update(1))
+    else:
+        result = run(sc, empirical=False)
+    doc = result.to_json()
+    if as_json:
+        click.echo(dumps_json(doc), nl=False)
+    else:
+        click.echo(render_table(result))
+    raise SystemExit(EXIT_OK if doc["passed"] else EXIT_FAIL)
+
+
+def _poles(ctx, param, value):
+    try:
+        poles = [float(v) for v in value.split(",")]
+    except ValueError:
+        raise click.BadParameter(f"{value!r} is not a comma-separated list of numbers") from None
+    if len(poles) != 3 or any(p >= 0 for p in poles):
+        raise click.BadParameter(f"{value!r}: need 3 normalized poles, each < 0")
+    return poles
+
+
+@cli.command("benchmark-eps")
+@click.option("--k1", type=float, default=4.0, show_default=True, help="Position gain [1/s^2] (> 0).")
+@click.option("--k2", type=float, default=4.0, show_default=True, help="Velocity gain [1/s] (> 0).")
+@click.option("--theta1", type=float, default=1.0, show_default=True, help="Model error sigma = theta1 x + theta2 x_dot.")
+@click.option("--theta2", type=float, default=0.5, show_default=True, help="See --theta1.")
+@click.option("--poles", type=str, default="-1,-1,-1", show_default=True, callback=_poles, help="Normalized observer poles P,P,P.")
+@json_option
+def benchmark_eps(k1, k2, theta1, theta2, poles, as_json):
+    """The linear validation case of analysis.md §5 (double integrator with model error
+    and an EHGO): the exact eps* (eigenvalue sweep), Khalil's bound and the LMI bound, by
+    the same code paths that `lrctl verify` uses."""
+    from .output import dumps_json
+    from .stability.validation import benchmark
+
+    if k1 <= 0 or k2 <= 0:
+        raise ConfigError("--k1/--k2", f"({k1!r}, {k2!r}) make the double-integrator loop non-Hurwitz; allowed: k1 > 0 and k2 > 0")
+    doc = benchmark(k1, k2, theta1, theta2, poles)
+    doc = {"schema_version": 1, **doc}
+    if as_json:
+        click.echo(dumps_json(doc), nl=False)
+    else:
+        click.echo(f"exact eps*  {doc['exact']:.6g} s  (first loss of Hurwitz-ness of the closed loop)")
+        click.echo(f"LMI eps*    {doc['lmi']:.6g} s  (S-procedure certificate of (0, eps*])")
+        click.echo(f"Khalil eps* {doc['khalil']:.6g} s  (composite Lyapunov, Khalil §11.5)")
+    ok = doc["khalil"] <= doc["lmi"] <= doc["exact"]
+    if not ok:
+        _log("lrctl: ordering khalil <= lmi <= exact violated")
+    raise SystemExit(EXIT_OK if ok else EXIT_FAIL)
+
+
+@cli.command()
+@scenario_argument
+@click.option("--out", "out_dir", type=click.Path(file_okay=False), default="reports", show_default=True,
+              help="Folder for OUT/<scenario-name>.html and .pdf.")
+@click.option("--format", "formats", default="html,pdf", show_default=True, metavar="html,pdf",
+              help="Comma-separated outputs: html, pdf.")
+@eps_option
+@click.option("--empirical/--no-empirical", default=True, show_default=True,
+              help="Include the simulated eps bracket and the eps sweep.")
+def report(scenario, out_dir, formats, eps, empirical):
+    """Write the stability report of SCENARIO: one self-contained HTML file and the same
+    report printed to PDF.
+
+    An existing report is replaced only when the new one is complete. Exit 2 when the PDF
+    cannot be produced (the HTML is still written).
+    """
+    from .report.build import build_report
+
+    wanted = [f.strip() for f in formats.split(",") if f.strip()]
+    bad = [f for f in wanted if f not in ("html", "pdf")]
+    if bad or not wanted:
+        raise click.BadParameter(f"{formats!r}: allowed a comma-separated list of html, pdf", param_hint="--format")
+    sc = apply_overrides(load_scenario(scenario), {"observer.eps": (eps, "--eps")})
+    command_line = "lrctl " + " ".join(sys.argv[1:])
+    written = build_report(sc, Path(out_dir), formats=wanted, empirical=empirical,
+                           progress=progress_bar, command_line=command_line, log=_log)
+    for path in written:
+        click.echo(f"wrote {path}")
+
+
+def main(argv=None) -> int:
+    """Entry point: run the CLI and turn lrctl's errors into one line and an exit code."""
+    try:
+        cli.main(args=argv, prog_name="lrctl", standalone_mode=False)
+    except click.exceptions.Exit as exc:
+        return exc.exit_code
+    except click.ClickException as exc:
+        exc.show()
+        return exc.exit_code
+    except click.exceptions.Abort:
+        _log("lrctl: aborted")
+        return EXIT_FAIL
+    except ConfigError as exc:
+        _log(f"lrctl: error: {exc}")
+        return EXIT_USAGE
+    except LrctlError as exc:
+        _log(f"lrctl: error: {exc}")
+        return EXIT_FAIL
+    except SystemExit as exc:
+        return int(exc.code or 0)
+    return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())

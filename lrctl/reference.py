@@ -1,0 +1,132 @@
+"""Reference trajectory q^d(t) (paper §V) and the disturbance signals.
+
+A segment moves the pose from ``start`` to ``target`` in ``T`` seconds along
+``start + (target - start) s(t/T)``, where ``s`` is the rest-to-rest polynomial of degree
+``2r + 1`` with ``s(0) = 0``, ``s(1) = 1`` and derivatives ``1..r`` zero at both ends:
+``s(tau) = tau^(r+1) sum_{j=0}^{r} C(r+j, j) (1 - tau)^j``. The paper's reference is
+``r = 4`` (9th order).
+
+Erratum: the paper asks for a 9th-order polynomial with derivatives 1-5 zero at both ends.
+That is 12 conditions on 10 coefficients; degree 9 can zero derivatives 1-4 only (its 5th
+derivative jumps at the ends of a segment). ``zero_derivatives = 5`` gives degree 11.
+
+Segments chain: each starts where the previous one ended. Before ``t = 0`` and after the
+last segment the pose is held.
+"""
+
+from __future__ import annotations
+
+from math import comb
+
+import numpy as np
+from numba import njit
+from numpy.polynomial import polynomial as P
+
+#: Derivatives of q^d that are evaluated (the flatness map needs the 4th, beta^d''' the 5th).
+N_DERIVATIVES = 5
+
+
+def rest_to_rest_coefficients(r: int) -> np.ndarray:
+    """Monomial coefficients (low to high) of the normalized rest-to-rest polynomial s."""
+    one_minus = np.array([1.0, -1.0])
+    total = np.zeros(1)
+    for j in range(r + 1):
+        total = P.polyadd(total, comb(r + j, j) * P.polypow(one_minus, j))
+    return P.polymul(np.eye(r + 2)[r + 1], total)
+
+
+def derivative_table(r: int) -> np.ndarray:
+    """Rows k = 0..5: coefficients of d^k s / d tau^k, zero-padded to a common length."""
+    coeffs = rest_to_rest_coefficients(r)
+    table = np.zeros((N_DERIVATIVES + 1, coeffs.size))
+    for k in range(N_DERIVATIVES + 1):
+        d = P.polyder(coeffs, k) if k else coeffs
+        table[k, : d.size] = d
+    return table
+
+
+class ReferenceTrajectory:
+    """Compiled-kernel data of a :class:`lrctl.scenario.Reference`.
+
+    Attributes
+    ----------
+    starts : ndarray (n, 3)
+        Pose at the start of each segment.
+    deltas : ndarray (n, 3)
+        Target minus start of each segment.
+    t0 : ndarray (n + 1,)
+        Segment boundaries in time, ``t0[0] = 0``.
+    table : ndarray (6, degree + 1)
+        :func:`derivative_table` of the normalized polynomial.
+    """
+
+    def __init__(self, reference):
+        starts, deltas = [], []
+        pose = np.array(reference.start, dtype=float)
+        for seg in reference.segments:
+            target = np.array(seg.target, dtype=float)
+            starts.append(pose)
+            deltas.append(target - pose)
+            pose = target
+        self.starts = np.array(starts)
+        self.deltas = np.array(deltas)
+        self.t0 = np.concatenate([[0.0], np.cumsum([s.duration for s in reference.segments])])
+        self.table = derivative_table(reference.zero_derivatives)
+
+    @property
+    def arrays(self):
+        return self.starts, self.deltas, self.t0, self.table
+
+    def __call__(self, t) -> np.ndarray:
+        """Derivatives 0..5 of q^d at ``t``: shape (6, 3), or (len(t), 6, 3) for an array."""
+        if np.ndim(t) == 0:
+            return reference_derivatives(float(t), *self.arrays)
+        return np.array([reference_derivatives(float(ti), *self.arrays) for ti in t])
+
+
+@njit(cache=True)
+def reference_derivatives(t, starts, deltas, t0, table):
+    """Derivatives 0..5 of q^d at time t as an array (6, 3)."""
+    out = np.zeros((table.shape[0], 3))
+    n = starts.shape[0]
+    if t <= t0[0]:
+        out[0, :] = starts[0]
+        return out
+    if t >= t0[n]:
+        out[0, :] = starts[n - 1] + deltas[n - 1]
+        return out
+    i = 0
+    while t >= t0[i + 1]:
+        i += 1
+    T = t0[i + 1] - t0[i]
+    tau = (t - t0[i]) / T
+    scale = 1.0
+    for k in range(table.shape[0]):
+        s = 0.0
+        for c in range(table.shape[1] - 1, -1, -1):
+            s = s * tau + table[k, c]
+        for j in range(3):
+            out[k, j] = deltas[i, j] * s * scale
+        scale /= T
+    for j in range(3):
+        out[0, j] += starts[i, j]
+    return out
+
+
+@njit(cache=True)
+def disturbance_derivatives(t, terms, order):
+    """Derivatives 0..order of ``(sigma_x, sigma_y, sigma_alpha, sigma_beta)`` at t.
+
+    ``terms`` rows are ``(channel, amplitude, omega, phase, offset)`` and each term is
+    ``amplitude sin(omega t + phase) + offset``; returns an array (order + 1, 4).
+    """
+    out = np.zeros((order + 1, 4))
+    for r in range(terms.shape[0]):
+        ch = int(terms[r, 0])
+        amp, w, ph, off = terms[r, 1], terms[r, 2], terms[r, 3], terms[r, 4]
+        out[0, ch] += off
+        wk = 1.0
+        for k in range(order + 1):
+            out[k, ch] += amp * wk * np.sin(w * t + ph + 0.5 * np.pi * k)
+            wk *= w
+    return out

@@ -1,0 +1,1 @@
+"""Stability reports (HTML and PDF)."""

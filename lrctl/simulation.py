@@ -1,0 +1,371 @@
+"""Closed-loop simulation in three modes.
+
+``ehgo``
+    Output feedback of Theorem 1: the controls (10) use the saturated EHGO estimates; only
+    q1 and beta are measured. State: plant (q1, q1_dot, beta, beta_dot) then the observer
+    ``(e1^, e2^, sigma_q^, beta~1^, beta~2^, varsigma_beta^)`` (20 entries). Compiled.
+``state``
+    The ideal of Lemma 1: true states and disturbances known, ``u2`` uses
+    ``beta~ = (beta - beta^c, beta_dot - beta^c')`` and ``varsigma_beta = sigma_beta -
+    beta^c''`` with the derivatives of ``beta^c(t, q1, q2)`` taken exactly along the true
+    closed-loop vector field. They are computed with second-order Taylor jets
+    (:mod:`lrctl.jets`) in two passes: (1) evaluate the closed loop once to get
+    ``q2' = F(t, q1, q2, beta)``; (2) push jets ``q1 -> (q1, q2, q2')``,
+    ``q2 -> (q2, q2', .)``, ``beta -> (beta, beta_dot, .)`` and the exact derivatives of
+    q^d and sigma through ``F`` to get ``q2''`` (a first derivative needs first-order
+    inputs only); (3) push ``q2 -> (q2, q2', q2'')`` through the command to get
+    ``(beta^c, beta^c', beta^c'')``. No finite differences are involved.
+``nominal``
+    Feedback linearization on the true states with no disturbance estimate:
+    ``sigma_q^ = 0`` in tau^c and ``varsigma_beta^ = 0`` in u2 (beta^c' is still exact).
+    The baseline a reader compares against.
+
+A run that leaves the domain stops at once and is returned with ``status = "diverged"``
+and the reason; its samples after the failure time are NaN and the summary says so.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+
+from . import integrator
+from .control import allocate, carrier_torque, commanded_force
+from .jets import Jet
+from .model import generalized_force, platform_acceleration
+from .observer import observer_coefficients
+from .reference import ReferenceTrajectory, disturbance_derivatives, reference_derivatives
+from .scenario import Scenario
+
+PLANT_STATES = ("x", "y", "alpha", "x_dot", "y_dot", "alpha_dot", "beta", "beta_dot")
+ESTIMATE_STATES = (
+    "e1_x_hat", "e1_y_hat", "e1_alpha_hat", "e2_x_hat", "e2_y_hat", "e2_alpha_hat",
+    "sigma_x_hat", "sigma_y_hat", "sigma_alpha_hat", "beta1_hat", "beta2_hat", "varsigma_beta_hat",
+)
+BETA_INDEX = 6
+#: Largest integrator step [s]; the reference and disturbances vary on a ~0.1 s scale.
+MAX_STEP = 0.05
+MAX_STEPS = 20_000_000
+FORCE_APPLIED = 0
+FORCE_COMMANDED = 1
+
+
+# --------------------------------------------------------------------------- ehgo
+
+
+@njit(cache=True)
+def ehgo_closed_loop(t, x, args, dx):
+    """Closed loop under output feedback (10) with the EHGO (9) (errata fixed).
+
+    Writes ``dx`` and returns ``(u1, u2, u3, beta^c-hat)``.
+    """
+    p, k, rho, eps, sat, force_mode, starts, deltas, t0, table, terms = args
+    qd = reference_derivatives(t, starts, deltas, t0, table)
+    sig = disturbance_derivatives(t, terms, 0)
+    alpha = x[2]
+    hs = np.empty(12)
+    for i in range(12):
+        hs[i] = min(max(x[8 + i], -sat[i]), sat[i])
+    alpha_dot_hat = hs[5] + qd[1, 2]
+    tc0, tc1, tc2 = commanded_force(alpha, alpha_dot_hat, hs[0], hs[1], hs[2], hs[3], hs[4], hs[5],
+                                    hs[6], hs[7], hs[8], qd[2, 0], qd[2, 1], qd[2, 2], k[0], k[1], p)
+    u1, u3, beta_c = allocate(tc0, tc1, tc2, alpha, p)
+    u2 = carrier_torque(hs[9], hs[10], hs[11], k[2], k[3], p[3])
+    ta0, ta1, ta2 = generalized_force(u1, u3, x[6], alpha, p)
+    a0, a1, a2 = platform_acceleration(alpha, x[5], ta0, ta1, ta2, p)
+    dx[0], dx[1], dx[2] = x[3], x[4], x[5]
+    dx[3], dx[4], dx[5] = a0 + sig[0, 0], a1 + sig[0, 1], a2 + sig[0, 2]
+    dx[6] = x[7]
+    dx[7] = u2 / p[3] + sig[0, 3]
+    # The platform observer is fed the applied force (beta is measured) or the commanded one.
+    if force_mode == 0:
+        h0, h1, h2 = platform_acceleration(alpha, alpha_dot_hat, ta0, ta1, ta2, p)
+    else:
+        h0, h1, h2 = platform_acceleration(alpha, alpha_dot_hat, tc0, tc1, tc2, p)
+    model = (h0, h1, h2)
+    g1, g2, g3 = rho[0] / eps, rho[1] / eps**2, rho[2] / eps**3
+    for j in range(3):
+        y = (x[j] - qd[0, j]) - x[8 + j]
+        dx[8 + j] = x[11 + j] + g1 * y
+        # -q_ddot^d belongs here (eq. (8)); the paper's (9) drops it.
+        dx[11 + j] = model[j] + x[14 + j] - qd[2, j] + g2 * y
+        dx[14 + j] = g3 * y
+    yb = (x[6] - beta_c) - x[17]
+    dx[17] = x[18] + g1 * yb
+    dx[18] = u2 / p[3] + x[19] + g2 * yb
+    dx[19] = g3 * yb
+    return u1, u2, u3, beta_c
+
+
+@njit(cache=True)
+def ehgo_rhs(t, x, args, dx):
+    """:func:`ehgo_closed_loop` in the form :func:`lrctl.integrator.integrate` calls."""
+    return ehgo_closed_loop(t, x, args, dx)[0]
+
+
+# Not cached: numba refuses to cache a function that hands a compiled function to another
+# ("dynamic globals"), so each process compiles this once (a few seconds).
+@njit(cache=False)
+def integrate_ehgo(args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tableau):
+    """:func:`lrctl.integrator.integrate` compiled for :func:`ehgo_rhs`."""
+    return integrator.integrate(ehgo_rhs, args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tableau)
+
+
+def _integrate_state_feedback(args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tableau):
+    return integrator.integrate(_state_feedback_rhs, args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tableau)
+
+
+def ehgo_args(scenario: Scenario):
+    """The tuple of arrays the compiled closed loop reads."""
+    sc = scenario
+    ref = ReferenceTrajectory(sc.reference)
+    force_mode = FORCE_APPLIED if sc.observer.platform_force == "applied" else FORCE_COMMANDED
+    return (
+        sc.plant.as_array(),
+        np.array([sc.gains.k1, sc.gains.k2, sc.gains.k3, sc.gains.k4]),
+        observer_coefficients(sc.observer.poles),
+        float(sc.observer.eps),
+        sc.observer.saturation.as_array(),
+        force_mode,
+        *ref.arrays,
+        sc.disturbance.as_array(),
+    )
+
+
+# --------------------------------------------------------------------------- state / nominal
+
+
+class _StateFeedback:
+    """Right-hand side of the ``state`` and ``nominal`` loops (plain Python, on jets)."""
+
+    def __init__(self, scenario: Scenario, *, disturbance_known: bool):
+        self.p = scenario.plant.as_array()
+        g = scenario.gains
+        self.k = (g.k1, g.k2, g.k3, g.k4)
+        self.ref = ReferenceTrajectory(scenario.reference)
+        self.terms = scenario.disturbance.as_array()
+        self.known = disturbance_known
+
+    def command(self, t, q1, q2, *, order):
+        """``(u1, u3, beta^c)`` of the state-feedback law, as jets of ``order`` 0, 1 or 2.
+
+        ``q1``, ``q2`` are floats (order 0) or jets carrying their time derivatives.
+        """
+        qd = reference_derivatives(t, *self.ref.arrays)
+        sig = disturbance_derivatives(t, self.terms, 2)
+        if not self.known:
+            sig = np.zeros_like(sig)
+        if order == 0:
+            ref = [[qd[0, j], qd[1, j], qd[2, j]] for j in range(3)]
+            s = list(sig[0, :3])
+        else:
+            ref = [[Jet(qd[i, j], qd[i + 1, j], qd[i + 2, j]) for i in range(3)] for j in range(3)]
+            s = [Jet(sig[0, j], sig[1, j], sig[2, j]) for j in range(3)]
+        e1 = [q1[j] - ref[j][0] for j in range(3)]
+        e2 = [q2[j] - ref[j][1] for j in range(3)]
+        tau = commanded_force(q1[2], q2[2], *e1, *e2, *s, ref[0][2], ref[1][2], ref[2][2],
+                              self.k[0], self.k[1], self.p)
+        return allocate(*tau, q1[2], self.p)
+
+    def acceleration(self, t, q1, q2, beta, *, order):
+        """True ``q2' = M^{-1}(tau(u1, u3, beta) - C q2 - G) + sigma_q`` under the command."""
+        u1, u3, _ = self.command(t, q1, q2, order=order)
+        sig = disturbance_derivatives(t, self.terms, 2)
+        tau = generalized_force(u1, u3, beta, q1[2], self.p)
+        acc = platform_acceleration(q1[2], q2[2], *tau, self.p)
+        if order == 0:
+            return [acc[j] + sig[0, j] for j in range(3)]
+        return [acc[j] + Jet(sig[0, j], sig[1, j], sig[2, j]) for j in range(3)]
+
+    def carrier_command(self, t, x, acc=None):
+        """``(u1, u3, beta^c, beta^c', beta^c'')`` exactly along the true vector field.
+
+        ``acc``: the true q2' at (t, x) if the caller already has it (e.g. from another
+        closed loop); otherwise it is the one of this state-feedback loop.
+        """
+        q1, q2, b = x[0:3], x[3:6], x[6:8]
+        if acc is None:
+            acc = self.acceleration(t, q1, q2, b[0], order=0)
+        q1j = [Jet(q1[j], q2[j], acc[j]) for j in range(3)]
+        q2j = [Jet(q2[j], acc[j], 0.0) for j in range(3)]
+        jerk = [a.d1 for a in self.acceleration(t, q1j, q2j, Jet(b[0], b[1], 0.0), order=2)]
+        q2j = [Jet(q2[j], acc[j], jerk[j]) for j in range(3)]
+        u1, u3, beta_c = self.command(t, q1j, q2j, order=2)
+        return u1.v, u3.v, beta_c.v, beta_c.d1, beta_c.d2
+
+    def closed_loop(self, t, x, dx):
+        """Write ``dx`` for the plant state and return ``(u1, u2, u3, beta^c)``."""
+        acc = self.acceleration(t, x[0:3], x[3:6], x[6], order=0)
+        u1, u3, bc, bc_d, bc_dd = self.carrier_command(t, x, acc)
+        sig_beta = disturbance_derivatives(t, self.terms, 0)[0, 3]
+        varsigma = (sig_beta - bc_dd) if self.known else 0.0
+        u2 = carrier_torque(x[6] - bc, x[7] - bc_d, varsigma, self.k[2], self.k[3], self.p[3])
+        dx[0:3] = x[3:6]
+        dx[3:6] = acc
+        dx[6] = x[7]
+        dx[7] = u2 / self.p[3] + sig_beta
+        return u1, u2, u3, bc
+
+
+def _state_feedback_rhs(t, x, loop, dx):
+    return loop.closed_loop(t, x, dx)[0]
+
+
+# --------------------------------------------------------------------------- running
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Outcome of :func:`simulate`.
+
+    Attributes
+    ----------
+    mode, eps : the mode and the observer parameter the run used.
+    t : ndarray (n,)
+    series : dict of name -> ndarray (n,)
+        Samples up to the stop time (a diverged run is cut at the failure).
+    status : ``"ok"`` or ``"diverged"``.
+    message : str
+        What happened, with the time for a diverged run.
+    t_stop : float
+        Time the integration reached [s].
+    simulate_s : float
+        Wall time of the integration alone [s].
+    counts : dict
+        Accepted and rejected steps, right-hand-side evaluations.
+    """
+
+    scenario: Scenario
+    mode: str
+    eps: float
+    t: np.ndarray
+    series: dict = field(repr=False)
+    status: str
+    message: str
+    t_stop: float
+    simulate_s: float
+    counts: dict
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+
+def initial_state(scenario: Scenario, mode: str) -> np.ndarray:
+    """Plant state, then (for ``ehgo``) the initial estimates."""
+    ini = scenario.simulation.initial_state
+    plant = np.array([*ini.q1, *ini.q1_dot, ini.beta, ini.beta_dot], dtype=float)
+    if mode != "ehgo":
+        return plant
+    return np.concatenate([plant, scenario.simulation.initial_estimate.as_array()])
+
+
+def output_times(scenario: Scenario) -> np.ndarray:
+    sim = scenario.simulation
+    n = int(round(sim.t_final / sim.output_dt))
+    t = np.linspace(0.0, n * sim.output_dt, n + 1)
+    if t[-1] < sim.t_final - 1e-12:
+        t = np.append(t, sim.t_final)
+    return np.minimum(t, sim.t_final)
+
+
+def simulate(scenario: Scenario, *, mode: str | None = None) -> SimulationResult:
+    """Simulate the closed loop of ``scenario`` (mode from the scenario unless given).
+
+    Never raises for a diverging run: the result says ``status = "diverged"``.
+    """
+    mode = mode or scenario.simulation.mode
+    sim = scenario.simulation
+    t_out = output_times(scenario)
+    x0 = initial_state(scenario, mode)
+    if mode == "ehgo":
+        args = ehgo_args(scenario)
+        run = integrate_ehgo
+    else:
+        args = _StateFeedback(scenario, disturbance_known=(mode == "state"))
+        run = _integrate_state_feedback
+    # Compile (or load from numba's cache) before the clock starts: simulate_s times the
+    # integration alone.
+    run(args, x0, t_out[:1], sim.rtol, sim.atol, MAX_STEP, MAX_STEPS, BETA_INDEX, integrator.DOPRI54)
+    start = time.perf_counter()
+    x_out, status, t_stop, counts = run(args, x0, t_out, sim.rtol, sim.atol, MAX_STEP, MAX_STEPS, BETA_INDEX, integrator.DOPRI54)
+    elapsed = time.perf_counter() - start
+    n_ok = int(np.searchsorted(t_out, t_stop, side="right"))
+    if status != integrator.STATUS_OK:
+        n_ok = max(1, min(n_ok, int(np.all(np.isfinite(x_out), axis=1).sum())))
+    t, x = t_out[:n_ok], x_out[:n_ok]
+    series = _signals(scenario, mode, t, x, args)
+    if status == integrator.STATUS_OK:
+        message = f"reached t = {t_stop:.6g} s"
+        verdict = "ok"
+    else:
+        message = f"diverged at t = {t_stop:.6g} s: {integrator.STATUS_TEXT[int(status)]}"
+        verdict = "diverged"
+    return SimulationResult(
+        scenario=scenario, mode=mode, eps=float(scenario.observer.eps), t=t, series=series,
+        status=verdict, message=message, t_stop=float(t_stop), simulate_s=elapsed,
+        counts={"accepted_steps": int(counts[0]), "rejected_steps": int(counts[1]), "rhs_evaluations": int(counts[2])},
+    )
+
+
+def lyapunov_weights(gains):
+    """``(P_e, P_beta)`` solving ``P A + A^T P = -I`` for A_e and A_beta (eqs. (11), (12)).
+
+    ``lrctl.stability.lyapunov`` solves the same equations two ways and reports residuals;
+    here they only weigh the logged V_e and V_beta.
+    """
+    from scipy.linalg import solve_continuous_lyapunov
+
+    return tuple(
+        solve_continuous_lyapunov(A.T, -np.eye(A.shape[0]))
+        for A in (gains.platform_matrix(), gains.carrier_matrix())
+    )
+
+
+def _signals(scenario: Scenario, mode: str, t: np.ndarray, x: np.ndarray, args) -> dict:
+    """Logged signals at the output samples (states, references, controls, errors, V)."""
+    ref = ReferenceTrajectory(scenario.reference)
+    qd = ref(t) if t.size else np.zeros((0, 6, 3))
+    truth = _StateFeedback(scenario, disturbance_known=True)
+    n = t.size
+    u = np.zeros((n, 4))
+    beta_true = np.zeros((n, 2))
+    dx = np.zeros(x.shape[1])
+    for i in range(n):
+        if mode == "ehgo":
+            u[i] = ehgo_closed_loop(t[i], x[i], args, dx)
+        else:
+            u[i] = args.closed_loop(t[i], x[i], dx)
+        # The paper's beta^c: the state-feedback command at the true state, differentiated
+        # along the trajectory actually flown.
+        _, _, bc, bc_d, _ = truth.carrier_command(t[i], x[i], dx[3:6].copy())
+        beta_true[i] = bc, bc_d
+    series = {name: x[:, j] for j, name in enumerate(PLANT_STATES)}
+    for j, axis in enumerate(("x", "y", "alpha")):
+        series[f"{axis}_d"] = qd[:, 0, j]
+    series["beta_c"] = u[:, 3]
+    series["beta_c_true"] = beta_true[:, 0]
+    series["u1"], series["u2"], series["u3"] = u[:, 0], u[:, 1], u[:, 2]
+    e = np.concatenate([x[:, 0:3] - qd[:, 0, :], x[:, 3:6] - qd[:, 1, :]], axis=1)
+    b = np.stack([x[:, 6] - beta_true[:, 0], x[:, 7] - beta_true[:, 1]], axis=1)
+    P_e, P_b = lyapunov_weights(scenario.gains)
+    series["V_e"] = np.einsum("ni,ij,nj->n", e, P_e, e)
+    series["V_beta"] = np.einsum("ni,ij,nj->n", b, P_b, b)
+    if mode == "ehgo":
+        for j, name in enumerate(ESTIMATE_STATES):
+            series[name] = x[:, 8 + j]
+        sig = np.array([disturbance_derivatives(ti, args[-1], 0)[0] for ti in t]).reshape(-1, 4)
+        true_chi = np.concatenate([e, sig[:, :3]], axis=1)
+        for j, name in enumerate(ESTIMATE_STATES[:9]):
+            series[name.replace("_hat", "_err")] = true_chi[:, j] - x[:, 8 + j]
+        # The beta channel measures beta - beta^c-hat; its rate and lumped disturbance are
+        # compared with the state-feedback beta^c along the trajectory (beta^c'' by central
+        # differences of the exact beta^c' samples).
+        series["beta1_err"] = (x[:, 6] - u[:, 3]) - x[:, 17]
+        series["beta2_err"] = b[:, 1] - x[:, 18]
+        bc_dd = np.gradient(beta_true[:, 1], t) if n > 2 else np.zeros(n)
+        series["varsigma_beta_err"] = (sig[:, 3] - bc_dd) - x[:, 19]
+    return series
