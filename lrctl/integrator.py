@@ -7,10 +7,10 @@ keeps explicit steps inside the stability region as eps shrinks (the step size s
 eps), so eps = 0.001 stays accurate; the 4th-order dense output (the coefficients of
 ``scipy.integrate.RK45``) gives the requested output grid without shortening steps.
 
-:func:`integrate` is generic in its right-hand side: a compiled caller (see
-``lrctl.simulation.integrate_ehgo``) specializes it to a compiled right-hand side, and
-called from Python it runs as plain Python with a Python right-hand side, which the
-state-feedback mode needs for its exact derivatives of beta^c.
+:func:`integrate` is generic in its right-hand side (:func:`closed_loop_rhs`): compiled
+(``lrctl.simulation.integrate_ehgo``) it runs the compiled EHGO loop, and called from
+Python it runs as plain Python with a Python right-hand side, which the state-feedback
+mode needs for its exact derivatives of beta^c.
 
 After every accepted step the state is checked: all finite, ``|beta| < pi/2`` (state index
 ``beta_index``), and ``u1 > 0`` (the value the right-hand side returns).
@@ -63,6 +63,17 @@ def _tableau():
     return C, A, B, E, P
 
 
+def closed_loop_rhs(t, x, args, dx):
+    """The right-hand side :func:`integrate` calls: ``args.rhs(t, x, dx) -> u1``.
+
+    That is the plain-Python meaning; a compiled closed loop registers a numba overload of
+    this function for its own ``args`` type (see ``lrctl.simulation``). Dispatching on the
+    type of ``args``, rather than passing the right-hand side as an argument, keeps the
+    compiled integrator cacheable on disk.
+    """
+    return args.rhs(t, x, dx)
+
+
 #: Passed to :func:`integrate` as an argument: numba cannot cache a compiled function that
 #: reads global arrays or builds arrays from nested literals.
 DOPRI54 = _tableau()
@@ -77,16 +88,15 @@ def _all_finite(x):
 
 
 @register_jitable
-def integrate(rhs, args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tableau):
-    """Integrate ``x' = rhs(t, x, args, dx)`` and sample it on ``t_out``.
+def integrate(args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tableau):
+    """Integrate the closed loop ``args`` and sample it on ``t_out``.
 
     Parameters
     ----------
-    rhs : callable
-        ``rhs(t, x, args, dx) -> u1`` writes the derivative into ``dx`` and returns the
-        carrier thrust at ``(t, x)`` (checked to be positive).
-    args : tuple
-        Passed through to ``rhs``.
+    args : object
+        The closed loop: :func:`closed_loop_rhs` ``(t, x, args, dx) -> u1`` writes the
+        derivative into ``dx`` and returns the carrier thrust at ``(t, x)`` (checked to
+        be positive).
     x0 : ndarray
         State at ``t_out[0]``.
     t_out : ndarray
@@ -122,7 +132,7 @@ def integrate(rhs, args, x0, t_out, rtol, atol, max_step, max_steps, beta_index,
     t = t_out[0]
     t_end = t_out[n_out - 1]
     x_out[0] = x
-    u1 = rhs(t, x, args, k[0])
+    u1 = closed_loop_rhs(t, x, args, k[0])
     evals = 1
     if not _all_finite(x) or not _all_finite(k[0]):
         return x_out, STATUS_NONFINITE, t, np.array([0.0, 0.0, evals])
@@ -163,13 +173,13 @@ def integrate(rhs, args, x0, t_out, rtol, atol, max_step, max_steps, beta_index,
                 for r in range(s):
                     acc += _A[s, r] * k[r, i]
                 xs[i] = x[i] + h * acc
-            rhs(t + _C[s] * h, xs, args, k[s])
+            closed_loop_rhs(t + _C[s] * h, xs, args, k[s])
         for i in range(n):
             acc = 0.0
             for r in range(6):
                 acc += _B[r] * k[r, i]
             x_new[i] = x[i] + h * acc
-        u1_new = rhs(t + h, x_new, args, k[6])
+        u1_new = closed_loop_rhs(t + h, x_new, args, k[6])
         evals += 6
         err = 0.0
         for i in range(n):

@@ -30,7 +30,8 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import overload
 
 from . import integrator
 from .control import allocate, carrier_torque, commanded_force
@@ -100,22 +101,18 @@ def ehgo_closed_loop(t, x, args, dx):
     return u1, u2, u3, beta_c
 
 
+@overload(integrator.closed_loop_rhs, jit_options={"cache": True})
+def _ehgo_rhs(t, x, args, dx):
+    """In compiled code, a tuple ``args`` is the EHGO loop of :func:`ehgo_args`."""
+    if isinstance(args, types.BaseTuple):
+        return lambda t, x, args, dx: ehgo_closed_loop(t, x, args, dx)[0]
+    return None
+
+
 @njit(cache=True)
-def ehgo_rhs(t, x, args, dx):
-    """:func:`ehgo_closed_loop` in the form :func:`lrctl.integrator.integrate` calls."""
-    return ehgo_closed_loop(t, x, args, dx)[0]
-
-
-# Not cached: numba refuses to cache a function that hands a compiled function to another
-# ("dynamic globals"), so each process compiles this once (a few seconds).
-@njit(cache=False)
 def integrate_ehgo(args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tableau):
-    """:func:`lrctl.integrator.integrate` compiled for :func:`ehgo_rhs`."""
-    return integrator.integrate(ehgo_rhs, args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tableau)
-
-
-def _integrate_state_feedback(args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tableau):
-    return integrator.integrate(_state_feedback_rhs, args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tableau)
+    """:func:`lrctl.integrator.integrate` compiled for the EHGO loop."""
+    return integrator.integrate(args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tableau)
 
 
 def ehgo_args(scenario: Scenario):
@@ -196,6 +193,10 @@ class _StateFeedback:
         u1, u3, beta_c = self.command(t, q1j, q2j, order=2)
         return u1.v, u3.v, beta_c.v, beta_c.d1, beta_c.d2
 
+    def rhs(self, t, x, dx):
+        """What :func:`lrctl.integrator.integrate` calls: writes ``dx``, returns u1."""
+        return self.closed_loop(t, x, dx)[0]
+
     def closed_loop(self, t, x, dx):
         """Write ``dx`` for the plant state and return ``(u1, u2, u3, beta^c)``."""
         acc = self.acceleration(t, x[0:3], x[3:6], x[6], order=0)
@@ -208,10 +209,6 @@ class _StateFeedback:
         dx[6] = x[7]
         dx[7] = u2 / self.p[3] + sig_beta
         return u1, u2, u3, bc
-
-
-def _state_feedback_rhs(t, x, loop, dx):
-    return loop.closed_loop(t, x, dx)[0]
 
 
 # --------------------------------------------------------------------------- running
@@ -286,7 +283,7 @@ def simulate(scenario: Scenario, *, mode: str | None = None) -> SimulationResult
         run = integrate_ehgo
     else:
         args = _StateFeedback(scenario, disturbance_known=(mode == "state"))
-        run = _integrate_state_feedback
+        run = integrator.integrate
     # Compile (or load from numba's cache) before the clock starts: simulate_s times the
     # integration alone.
     run(args, x0, t_out[:1], sim.rtol, sim.atol, MAX_STEP, MAX_STEPS, BETA_INDEX, integrator.DOPRI54)

@@ -28,8 +28,11 @@ from ..exceptions import SolverError
 #: The order in which solvers are tried.
 SOLVER_ORDER = ("CLARABEL", "SCS")
 
-# SCS defaults (1e-4) are too loose for a certificate that is re-checked by eigenvalues.
-_SOLVER_OPTIONS = {"SCS": {"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iters": 20000}}
+# CLARABEL: these problems are small; a second thread only adds contention on a small
+# machine. SCS: its default tolerance (1e-4) is too loose for an answer that is re-checked
+# by eigenvalues, and the iteration cap bounds what a fallback can cost (about a second).
+_SOLVER_OPTIONS = {"CLARABEL": {"max_threads": 1},
+                   "SCS": {"eps_abs": 1e-6, "eps_rel": 1e-6, "max_iters": 2000}}
 
 _STATUSES = ("optimal", "infeasible", "optimal_inaccurate", "infeasible_inaccurate",
              "unbounded", "unbounded_inaccurate", "user_limit", "solver_error")

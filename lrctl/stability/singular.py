@@ -422,7 +422,6 @@ class _Family:
         self.taus = cp.Variable(len(terms), nonneg=True)
         self.eps = cp.Parameter(nonneg=True)
         self.gains_sq = cp.Parameter(len(terms), nonneg=True)
-        t = cp.Variable()
 
         def place(block, rows, cols):
             E_r = np.zeros((size, block.shape[0]))
@@ -446,10 +445,12 @@ class _Family:
                 coupling = self.eps * place(self.Q_f @ term.input_matrix, eta_idx, phi_idx)
             F = F + coupling + coupling.T - self.taus[i] * place(np.eye(m), phi_idx, phi_idx)
         F = 0.5 * (F + F.T)
-        self.problem = cp.Problem(cp.Minimize(t), [
+        # A pure feasibility problem: an objective (e.g. min t with P << t I) doubles the
+        # interior-point iterations, and the re-check at m/2 already guards the scale.
+        # F1 << -m I is not posed separately: the eta block of F << -m I is
+        # Q_f A_f + A_f^T Q_f + (PSD multiplier terms) << -m I, which implies it.
+        self.problem = cp.Problem(cp.Minimize(0), [
             self.P_x >> margin * np.eye(n), self.Q_f >> margin * np.eye(N),
-            self.P_x << t * np.eye(n), self.Q_f << t * np.eye(N),
-            0.5 * (fast + fast.T) << -margin * np.eye(N),   # F1 <= 0, strictly
             F << -margin * np.eye(size),
         ])
 
@@ -490,9 +491,11 @@ def lmi_eps_star(system: SingularSystem, *, eps_hi: float = 1.0, tol: float = 0.
     ``V = x^T P_x x + eta^T P_f eta``) and one multiplier ``tau_i >= 0`` per term, for the
     S-procedure ``tau_i (k_i^2 |S_i v|^2 - |phi_i|^2) >= 0``. With ``mu = 1/eps`` the
     derivative form is ``F(mu) = F0 + mu F1`` (:func:`derivative_form`), and the LMI asks
-    ``F(1/eps_bar) << 0`` together with ``P_f A_f + A_f^T P_f << 0``, i.e. ``F1 <= 0``
-    strictly. (Posed with margin ``m`` in the scaled variable ``Q_f = P_f / eps_bar``: see
-    ``margin`` below.)
+    ``F(1/eps_bar) << 0``. That includes ``P_f A_f + A_f^T P_f << 0``, i.e. ``F1 <= 0``
+    strictly: the eta block of ``F`` is ``(1/eps_bar) (P_f A_f + A_f^T P_f)`` plus positive
+    semidefinite multiplier terms, and every principal block of a negative definite matrix
+    is negative definite. ``F1 <= 0`` is re-checked by eigenvalues with the rest. (Posed
+    with margin ``m`` in the scaled variable ``Q_f = P_f / eps_bar``: see ``margin``.)
 
     Why one LMI covers the interval: for ``eps <= eps_bar``, ``mu >= 1/eps_bar`` and
     ``F1 <= 0`` give ``F(mu) <= F(1/eps_bar)``, and ``terms(eps_bar)`` bounds every such
@@ -517,10 +520,10 @@ def lmi_eps_star(system: SingularSystem, *, eps_hi: float = 1.0, tol: float = 0.
         Smallest candidate (default ``1e-6 * eps_hi``); if it is not certified the result
         is infeasible.
     margin : float, optional
-        ``m`` of the strict inequalities ``P_x >> m I``, ``Q_f >> m I``,
-        ``Q_f A_f + A_f^T Q_f << -m I``, ``F << -m I`` (the problem is homogeneous, so this
-        is a normalization); answers are re-checked with eigvalsh at ``m/2``. The objective
-        minimizes ``t`` with ``P_x, Q_f << t I``, which keeps the certificate well scaled.
+        ``m`` of the strict inequalities ``P_x >> m I``, ``Q_f >> m I``, ``F << -m I``
+        (hence ``Q_f A_f + A_f^T Q_f << -m I``). The problem is homogeneous, so ``m`` is a
+        normalization; answers are re-checked with eigvalsh at ``m/2`` (``P_x``, ``Q_f``,
+        ``F`` and ``Q_f A_f + A_f^T Q_f``), which leaves room for solver tolerances.
     max_steps : int, optional
         Cap on the number of LMI solves.
 

@@ -1,0 +1,445 @@
+"""The compact domain of the proof (paper §IV-A) and what is computed over it.
+
+The domain is ::
+
+    D = [0, t_final] x Omega_e x {|beta~1| <= delta} x Sigma,
+    Omega_e = {e : e^T P_e e <= c_e},   Sigma = {|sigma_q,j| <= bound_j, j = x, y, alpha}
+
+(the declared disturbance bounds, :meth:`lrctl.scenario.Disturbance.bound`). On it the
+state-feedback command (6) with true values,
+``tau^c = M (q_ddot^d - k1 e1 - k2 e2 - sigma_q) + C q2 q2 + G`` with
+``q1 = q^d + e1``, ``q2 = q_dot^d + e2``, is evaluated by the package's own kernels
+(:func:`lrctl.control.commanded_force`, :func:`lrctl.control.allocate`), which run
+elementwise on arrays.
+
+Sampling is reproducible (:class:`DomainSampler`, a numpy Generator seeded with
+``certificate.seed``). It draws normalized points once and scales them to ``(c_e, delta)``
+on every call, so that the fixed point of :mod:`lrctl.stability.invariant` sees the same
+points at every iterate and is a deterministic function of ``c_e``. Three blocks:
+
+``reference``
+    one point per time of a deterministic grid, at ``e = 0`` and ``sigma_q = 0`` (the
+    reference itself), ``beta~1 = +-delta`` alternately;
+``boundary``
+    ``e`` on the ellipsoid ``e^T P_e e = c_e`` (a quarter of them at the maximizers of
+    ``+-e_j`` and of ``+-(k1 e1_j + k2 e2_j)``, where the extremes of the command sit),
+    ``sigma_q`` at a vertex of Sigma, ``beta~1 = +-delta``;
+``interior``
+    uniform in the ellipsoid, the box and ``[-delta, delta]``.
+
+Times of the random blocks are drawn from the same grid (the reference is evaluated once).
+A sampled supremum is a lower estimate of the true one; :func:`thrust_upper_bound` is an
+analytic upper bound of ``sup u1^c`` to hold it against.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..control import allocate, commanded_force
+from ..model import generalized_force, lambda_min_mass, mass_solve, mass_terms
+from ..reference import ReferenceTrajectory
+from ..scenario import Scenario
+
+KIND_REFERENCE, KIND_BOUNDARY, KIND_INTERIOR = 0, 1, 2
+#: One grid time per this many samples (20 000 samples: a 0.01 s grid on 10 s).
+SAMPLES_PER_GRID_TIME = 20
+#: Suggested saturation level = this margin times the supremum over the domain. The
+#: margin is the toolbox's choice: it leaves room for the O(eps) estimation error.
+SATURATION_MARGIN = 1.5
+#: Points at which beta^c'' is evaluated with jets (pure Python, about 3 ms per point).
+JET_POINTS = 120
+PLATFORM_CHANNELS = ("x", "y", "alpha")
+
+
+@dataclass(frozen=True)
+class ReferenceGrid:
+    """The reference on a deterministic time grid.
+
+    Attributes
+    ----------
+    t : ndarray (n,)
+        ``linspace(0, t_final, n)`` [s].
+    q_d : ndarray (n, 6, 3)
+        Derivatives 0..5 of q^d at ``t``.
+    """
+
+    t: np.ndarray
+    q_d: np.ndarray
+
+
+def reference_grid(scenario: Scenario, points: int) -> ReferenceGrid:
+    """Evaluate the reference of ``scenario`` at ``points`` equally spaced times."""
+    t = np.linspace(0.0, scenario.simulation.t_final, int(points))
+    return ReferenceGrid(t=t, q_d=ReferenceTrajectory(scenario.reference)(t))
+
+
+def sigma_bounds(scenario: Scenario) -> np.ndarray:
+    """Declared bounds ``sup |sigma_q,j|`` of the platform channels (x, y, alpha)."""
+    return np.array([scenario.disturbance.bound(ch) for ch in PLATFORM_CHANNELS])
+
+
+def ellipsoid_root(P: np.ndarray) -> np.ndarray:
+    """``P^{-1/2}``: maps the unit ball onto ``{e : e^T P e <= 1}``."""
+    w, V = np.linalg.eigh(P)
+    return (V / np.sqrt(w)) @ V.T
+
+
+def ellipsoid_extent(P: np.ndarray, c: float, S: np.ndarray) -> np.ndarray:
+    """``sup |S_i e|`` over ``e^T P e <= c`` for each row (or row block) of ``S``.
+
+    ``S`` of shape (k, n) gives the k row-wise maxima ``sqrt(c s_i^T P^{-1} s_i)``.
+    """
+    S = np.atleast_2d(S)
+    Pinv = np.linalg.inv(P)
+    return np.sqrt(np.maximum(c, 0.0) * np.einsum("ij,jk,ik->i", S, Pinv, S))
+
+
+@dataclass(frozen=True)
+class DomainSamples:
+    """Points of the domain for one ``(c_e, delta)``.
+
+    Attributes
+    ----------
+    c_e, delta : float
+        The level of Omega_e and the bound on ``|beta~1|`` the points were scaled to.
+    t : ndarray (n,)
+    q_d : ndarray (n, 3, 3)
+        ``q^d``, ``q_dot^d``, ``q_ddot^d`` at ``t``.
+    e : ndarray (n, 6)
+        ``(e1, e2)`` with ``e^T P_e e <= c_e``.
+    sigma : ndarray (n, 3)
+        ``sigma_q`` in the box of declared bounds.
+    beta_tilde1 : ndarray (n,)
+        ``|beta~1| <= delta``.
+    kind : ndarray (n,) of int
+        :data:`KIND_REFERENCE`, :data:`KIND_BOUNDARY` or :data:`KIND_INTERIOR`.
+    seed : int
+    """
+
+    c_e: float
+    delta: float
+    t: np.ndarray
+    q_d: np.ndarray
+    e: np.ndarray
+    sigma: np.ndarray
+    beta_tilde1: np.ndarray
+    kind: np.ndarray
+    seed: int
+
+    @property
+    def n(self) -> int:
+        """Number of points."""
+        return int(self.t.size)
+
+    @property
+    def q1(self) -> np.ndarray:
+        """Platform pose ``q^d + e1`` (n, 3)."""
+        return self.q_d[:, 0] + self.e[:, :3]
+
+    @property
+    def q2(self) -> np.ndarray:
+        """Platform velocity ``q_dot^d + e2`` (n, 3)."""
+        return self.q_d[:, 1] + self.e[:, 3:]
+
+
+class DomainSampler:
+    """Reproducible points of the domain, drawn once and scaled on each call.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    P_e : ndarray (6, 6)
+        The matrix of ``Omega_e`` (the Lyapunov equation's or a sharpened one).
+    samples, seed : int, optional
+        Default ``scenario.certificate.samples`` and ``.seed``.
+
+    Attributes
+    ----------
+    grid : ReferenceGrid
+        The deterministic time grid, ``samples // 20 + 1`` points.
+    """
+
+    def __init__(self, scenario: Scenario, P_e, *, samples: int | None = None,
+                 seed: int | None = None):
+        cert = scenario.certificate
+        self.samples = int(cert.samples if samples is None else samples)
+        self.seed = int(cert.seed if seed is None else seed)
+        self.P_e = np.array(P_e, dtype=float)
+        self.grid = reference_grid(scenario, self.samples // SAMPLES_PER_GRID_TIME + 1)
+        self._root = ellipsoid_root(self.P_e)
+        self._sigma_bounds = sigma_bounds(scenario)
+        self._draw(scenario)
+
+    def _draw(self, scenario: Scenario) -> None:
+        rng = np.random.default_rng(self.seed)
+        n_t = self.grid.t.size
+        n_rest = max(self.samples - n_t, 0)
+        n_b = n_rest // 2
+        n_i = n_rest - n_b
+
+        # Boundary: a quarter at the maximizers of the linear functionals that drive the
+        # command, the rest uniform on the sphere (in the coordinates z, e = sqrt(c) W z).
+        g = scenario.gains
+        functionals = [np.eye(6)[j] for j in range(6)]
+        functionals += [g.k1 * np.eye(6)[j] + g.k2 * np.eye(6)[j + 3] for j in range(3)]
+        extremes = np.array([self._root @ c / np.linalg.norm(self._root @ c) for c in functionals])
+        extremes = np.concatenate([extremes, -extremes])
+        n_x = n_b // 4
+        z_b = rng.standard_normal((n_b, 6))
+        z_b /= np.linalg.norm(z_b, axis=1, keepdims=True)
+        z_b[:n_x] = extremes[np.arange(n_x) % len(extremes)]
+
+        z_i = rng.standard_normal((n_i, 6))
+        z_i *= (rng.random(n_i) ** (1.0 / 6.0) / np.linalg.norm(z_i, axis=1))[:, None]
+
+        self._z = np.concatenate([np.zeros((n_t, 6)), z_b, z_i])
+        self._s = np.concatenate([np.zeros((n_t, 3)), rng.choice([-1.0, 1.0], size=(n_b, 3)),
+                                  rng.uniform(-1.0, 1.0, size=(n_i, 3))])
+        self._r = np.concatenate([np.where(np.arange(n_t) % 2 == 0, 1.0, -1.0),
+                                  rng.choice([-1.0, 1.0], size=n_b), rng.uniform(-1.0, 1.0, size=n_i)])
+        self._index = np.concatenate([np.arange(n_t), rng.integers(0, n_t, size=n_b + n_i)])
+        self.kind = np.concatenate([np.full(n_t, KIND_REFERENCE), np.full(n_b, KIND_BOUNDARY),
+                                    np.full(n_i, KIND_INTERIOR)])
+        self._q_d = self.grid.q_d[self._index, :3]
+
+    def __call__(self, c_e: float, delta: float) -> DomainSamples:
+        """The points of ``[0, t_final] x {e^T P_e e <= c_e} x {|beta~1| <= delta} x Sigma``."""
+        return DomainSamples(
+            c_e=float(c_e), delta=float(delta), t=self.grid.t[self._index], q_d=self._q_d,
+            e=np.sqrt(max(float(c_e), 0.0)) * self._z @ self._root.T,
+            sigma=self._s * self._sigma_bounds, beta_tilde1=float(delta) * self._r,
+            kind=self.kind, seed=self.seed,
+        )
+
+
+# --------------------------------------------------------------------------- evaluation
+
+
+def state_feedback_command(samples: DomainSamples, scenario: Scenario):
+    """``(u1^c, u3^c, beta^c)`` of (6) with true values at every point (arrays (n,))."""
+    p = scenario.plant.as_array()
+    g = scenario.gains
+    q1, q2, e, s, qdd = samples.q1, samples.q2, samples.e, samples.sigma, samples.q_d[:, 2]
+    tau = commanded_force(q1[:, 2], q2[:, 2], *e.T, *s.T, *qdd.T, g.k1, g.k2, p)
+    return allocate(*tau, q1[:, 2], p)
+
+
+def attitude_coupling(u1, u3, beta, beta_c, alpha, p):
+    """``e_beta = M^{-1} (tau(u1, u3, beta) - tau(u1, u3, beta^c))`` of (7a), an (n, 3) array."""
+    tau = generalized_force(u1, u3, beta, alpha, p)
+    tau_c = generalized_force(u1, u3, beta_c, alpha, p)
+    return np.stack(mass_solve(alpha, *(a - b for a, b in zip(tau, tau_c)), p), axis=-1)
+
+
+@dataclass(frozen=True)
+class DomainEvaluation:
+    """Sampled suprema over one set of domain points.
+
+    Attributes
+    ----------
+    u1_sup, u1_inf : float
+        Extremes of the carrier thrust command ``u1^c`` [N].
+    beta_c_sup : float
+        ``sup |beta^c|`` [rad].
+    lipschitz : float
+        ``max |e_beta(beta^c + b) - e_beta(beta^c)| / |b|`` over the points with ``b != 0``
+        (``b = beta~1``, ``|b| <= delta``).
+    n : int
+        Number of points.
+    c_e, delta : float
+    """
+
+    u1_sup: float
+    u1_inf: float
+    beta_c_sup: float
+    lipschitz: float
+    n: int
+    c_e: float
+    delta: float
+
+    @property
+    def method(self) -> str:
+        return f"sampled ({self.n} points)"
+
+
+def evaluate_domain(samples: DomainSamples, scenario: Scenario) -> DomainEvaluation:
+    """Sampled ``sup u1^c``, ``inf u1^c``, ``sup |beta^c|`` and Lipschitz estimate of e_beta."""
+    p = scenario.plant.as_array()
+    u1, u3, beta_c = state_feedback_command(samples, scenario)
+    alpha = samples.q1[:, 2]
+    b = samples.beta_tilde1
+    moved = b != 0.0
+    e_beta = attitude_coupling(u1[moved], u3[moved], beta_c[moved] + b[moved], beta_c[moved],
+                               alpha[moved], p)
+    ratio = np.linalg.norm(e_beta, axis=1) / np.abs(b[moved])
+    return DomainEvaluation(
+        u1_sup=float(np.max(u1)), u1_inf=float(np.min(u1)),
+        beta_c_sup=float(np.max(np.abs(beta_c))),
+        lipschitz=float(np.max(ratio)) if ratio.size else 0.0,
+        n=samples.n, c_e=samples.c_e, delta=samples.delta,
+    )
+
+
+def thrust_upper_bound(scenario: Scenario, P_e, c_e: float, grid: ReferenceGrid) -> float:
+    """An analytic upper bound of ``sup u1^c`` over the domain (reference on ``grid``).
+
+    The allocation (6) gives ``u1 = |(n_perp . tau_12, tau_3 / L)|`` with
+    ``n = (cos alpha, sin alpha)``, ``n_perp = (-sin alpha, cos alpha)``. With
+    ``v = q_ddot^d - k1 e1 - k2 e2 - sigma_q``, ``v~ = (v_x, v_y + g)`` and
+    ``w = alpha_dot``, (6) and (2) give exactly ::
+
+        u1 = |(m n_perp . v~ - a w^2,  (J v_alpha - a n . v~) / L)|
+           <= max(m, a/L) |v~| + sqrt(a^2 w^4 + (J |v_alpha| / L)^2),
+
+    and on the domain, at each time of the grid,
+    ``|v~| <= |(qdd_x, qdd_y + g)| + sup_Omega_e |k1 e1_xy + k2 e2_xy| + |(s_x, s_y)|``,
+    ``|v_alpha| <= |qdd_alpha| + sup_Omega_e |k1 e1_alpha + k2 e2_alpha| + s_alpha``,
+    ``|w| <= |alpha_dot^d| + sup_Omega_e |e2_alpha|``, the suprema over the ellipsoid being
+    exact (:func:`ellipsoid_extent`). Analytic in ``(e, sigma_q)``; the reference enters
+    through its values on the grid.
+    """
+    p = scenario.plant.as_array()
+    m, a, J = mass_terms(p)
+    L, g_acc = p[2], p[5]
+    k1, k2 = scenario.gains.k1, scenario.gains.k2
+    P_e = np.asarray(P_e, dtype=float)
+    S = np.zeros((3, 6))
+    for j in range(3):
+        S[j, j], S[j, j + 3] = k1, k2
+    Pinv = np.linalg.inv(P_e)
+    c = max(float(c_e), 0.0)
+    E_xy = np.sqrt(c * np.linalg.eigvalsh(S[:2] @ Pinv @ S[:2].T)[-1])
+    E_alpha = ellipsoid_extent(P_e, c, S[2])[0]
+    E_w = ellipsoid_extent(P_e, c, np.eye(6)[5])[0]
+    s = sigma_bounds(scenario)
+    qdd, qd = grid.q_d[:, 2], grid.q_d[:, 1]
+    v_xy = np.hypot(qdd[:, 0], qdd[:, 1] + g_acc) + E_xy + np.hypot(s[0], s[1])
+    v_alpha = np.abs(qdd[:, 2]) + E_alpha + s[2]
+    w = np.abs(qd[:, 2]) + E_w
+    bound = max(m, a / L) * v_xy + np.sqrt(a**2 * w**4 + (J * v_alpha / L) ** 2)
+    return float(np.max(bound))
+
+
+def lipschitz_from_thrust(u1_sup: float, scenario: Scenario) -> float:
+    """``sup u1 sqrt(1 + L^2) / lambda_min(M)``, the bound on the Lipschitz constant of e_beta.
+
+    ``d e_beta / d beta = M^{-1} u1 (-cos beta, -sin beta, L cos(beta - alpha))`` has norm
+    at most ``u1 sqrt(1 + L^2) / lambda_min(M)``; u1^c does not depend on beta, so the mean
+    value theorem in beta~1 gives (14) with this constant. ``L`` here is the rod length
+    ``plant.L``, not the paper's Lipschitz constant.
+    """
+    rod_length = scenario.plant.L
+    return float(u1_sup * np.sqrt(1.0 + rod_length**2) / lambda_min_mass(scenario.plant.as_array()))
+
+
+# --------------------------------------------------------------------------- beta^c''
+
+
+def beta_c_ddot_sup(scenario: Scenario, samples: DomainSamples, P_beta, c_beta: float, *,
+                    points: int = JET_POINTS) -> tuple[float, int]:
+    """Sampled ``sup |beta^c''|`` along the state-feedback vector field.
+
+    ``beta^c''`` depends on the closed loop (through ``q2''``), so it is evaluated exactly
+    with the simulator's Taylor jets (:meth:`lrctl.simulation._StateFeedback.carrier_command`)
+    at ``points`` points: half on the reference grid (``e = 0``, ``beta~ = 0``), half taken
+    evenly from the boundary and interior blocks of ``samples``, with ``beta~`` drawn in
+    ``Omega_beta = {beta~^T P_beta beta~ <= c_beta}`` (seed ``samples.seed``). It uses the
+    scenario's disturbance signal ``sigma(t)`` and its derivatives, not the box of bounds
+    (the box bounds no derivative). A lower estimate of the supremum.
+
+    Returns
+    -------
+    sup : float
+    n : int
+        Points used.
+    """
+    from ..simulation import _StateFeedback
+
+    loop = _StateFeedback(scenario, disturbance_known=True)
+    rng = np.random.default_rng(samples.seed)
+    reference = np.flatnonzero(samples.kind == KIND_REFERENCE)
+    others = np.flatnonzero(samples.kind != KIND_REFERENCE)
+    half = points // 2
+    chosen = np.concatenate([reference[np.linspace(0, reference.size - 1, half).astype(int)],
+                             others[np.linspace(0, others.size - 1, points - half).astype(int)]
+                             if others.size else np.zeros(0, dtype=int)])
+    z = rng.standard_normal((chosen.size, 2))
+    z *= (np.sqrt(rng.random(chosen.size)) / np.linalg.norm(z, axis=1))[:, None]
+    tilde = np.sqrt(max(c_beta, 0.0)) * z @ ellipsoid_root(np.asarray(P_beta, dtype=float)).T
+    tilde[samples.kind[chosen] == KIND_REFERENCE] = 0.0
+    best = 0.0
+    for i, b in zip(chosen, tilde):
+        x = np.concatenate([samples.q1[i], samples.q2[i], [0.0, 0.0]])
+        t = float(samples.t[i])
+        # beta^c does not depend on beta, beta^c' depends on beta (through q2'), and
+        # beta^c'' on beta_dot as well: three passes put beta and beta_dot where they belong.
+        _, _, bc, _, _ = loop.carrier_command(t, x)
+        x[6] = bc + b[0]
+        _, _, _, bc_d, _ = loop.carrier_command(t, x)
+        x[7] = bc_d + b[1]
+        best = max(best, abs(loop.carrier_command(t, x)[4]))
+    return float(best), int(chosen.size)
+
+
+# --------------------------------------------------------------------------- saturation
+
+
+@dataclass(frozen=True)
+class SaturationBound:
+    """Sup over the domain of one estimated quantity, against its saturation level.
+
+    Attributes
+    ----------
+    name : str
+        Field of :class:`lrctl.scenario.Saturation`.
+    sup : float
+        Supremum of the true quantity over the domain.
+    suggested : float
+        ``SATURATION_MARGIN * sup``.
+    level : float
+        The scenario's clip level.
+    formula : str
+    method : str
+    """
+
+    name: str
+    sup: float
+    suggested: float
+    level: float
+    formula: str
+    method: str
+
+    @property
+    def inactive(self) -> bool:
+        """True when the clip level contains the domain (saturation inactive inside it)."""
+        return bool(self.level >= self.sup)
+
+
+def saturation_bounds(scenario: Scenario, P_e, c_e: float, P_beta, c_beta: float,
+                      beta_c_ddot: float, beta_c_ddot_method: str) -> tuple[SaturationBound, ...]:
+    """Derived saturation levels: the sup of each estimated quantity over the domain.
+
+    ``|e1_j|``, ``|e2_j|``, ``|beta~1|``, ``|beta~2|``: exact extents of the ellipsoids
+    (analytic). ``|sigma_q,j|``: the declared bounds. ``|varsigma_beta| = |sigma_beta -
+    beta^c''| <= bound(beta) + sup |beta^c''|`` with the sampled ``beta_c_ddot``.
+    """
+    sat = scenario.observer.saturation
+    eye6, eye2 = np.eye(6), np.eye(2)
+    e1 = float(np.max(ellipsoid_extent(P_e, c_e, eye6[:3])))
+    e2 = float(np.max(ellipsoid_extent(P_e, c_e, eye6[3:])))
+    b1, b2 = (float(v) for v in ellipsoid_extent(P_beta, c_beta, eye2))
+    sigma = float(np.max(sigma_bounds(scenario)))
+    varsigma = scenario.disturbance.bound("beta") + beta_c_ddot
+    rows = [
+        ("e1", e1, "max_j sqrt(c_e (P_e^-1)_jj), j = e1 components", "analytic"),
+        ("e2", e2, "max_j sqrt(c_e (P_e^-1)_jj), j = e2 components", "analytic"),
+        ("sigma_q", sigma, "max_j declared bound of sigma_q,j", "analytic"),
+        ("beta1", b1, "sqrt(c_beta (P_beta^-1)_11)", "analytic"),
+        ("beta2", b2, "sqrt(c_beta (P_beta^-1)_22)", "analytic"),
+        ("varsigma_beta", varsigma, "bound(sigma_beta) + sup |beta^c''|", beta_c_ddot_method),
+    ]
+    return tuple(SaturationBound(name, value, SATURATION_MARGIN * value, getattr(sat, name),
+                                 formula, method) for name, value, formula, method in rows)
