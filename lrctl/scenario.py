@@ -18,7 +18,6 @@ import difflib
 import hashlib
 import math
 import tomllib
-import types
 import typing
 from dataclasses import dataclass, field
 from importlib import resources
@@ -39,7 +38,7 @@ def _spec(unit: str, doc: str, *, toolbox: bool = True) -> dict:
     return {"unit": unit, "doc": doc, "toolbox_choice": toolbox}
 
 
-def _positive(section: str, name: str, value: float, unit: str) -> None:
+def _positive(name: str, value: float, unit: str) -> None:
     if not (math.isfinite(value) and value > 0):
         raise ConfigError(name, f"{value!r} is not allowed; must be a finite number > 0 {unit}".rstrip())
 
@@ -65,7 +64,7 @@ class Plant:
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
-            _positive("plant", f.name, getattr(self, f.name), f.metadata["unit"])
+            _positive(f.name, getattr(self, f.name), f.metadata["unit"])
 
     @property
     def m(self) -> float:
@@ -144,7 +143,7 @@ class Saturation:
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
-            _positive("saturation", f.name, getattr(self, f.name), f.metadata["unit"])
+            _positive(f.name, getattr(self, f.name), f.metadata["unit"])
 
     def as_array(self) -> np.ndarray:
         """Per-state clip levels in the order of the observer state (12 entries)."""
@@ -166,7 +165,7 @@ class Observer:
     saturation: Saturation = field(metadata=_spec("", "saturation levels of the estimates"))
 
     def __post_init__(self):
-        _positive("observer", "eps", self.eps, "s")
+        _positive("eps", self.eps, "s")
         if len(self.poles) != 3:
             raise ConfigError("poles", f"{list(self.poles)!r} has {len(self.poles)} entries; the EHGO needs 3 normalized poles")
         for p in self.poles:
@@ -187,7 +186,7 @@ class Segment:
     def __post_init__(self):
         for v in self.target:
             _finite("target", v, "(m, m, rad)")
-        _positive("segment", "duration", self.duration, "s")
+        _positive("duration", self.duration, "s")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -316,10 +315,10 @@ class Simulation:
     def __post_init__(self):
         if self.mode not in MODES:
             raise ConfigError("mode", f"{self.mode!r} is not allowed; allowed: {', '.join(MODES)}")
-        _positive("simulation", "t_final", self.t_final, "s")
+        _positive("t_final", self.t_final, "s")
         if not (math.isfinite(self.settle_time) and 0 <= self.settle_time < self.t_final):
             raise ConfigError("settle_time", f"{self.settle_time!r} is not allowed; allowed: 0 <= settle_time < t_final = {self.t_final!r} s")
-        _positive("simulation", "output_dt", self.output_dt, "s")
+        _positive("output_dt", self.output_dt, "s")
         if self.output_dt > self.t_final:
             raise ConfigError("output_dt", f"{self.output_dt!r} is not allowed; allowed: 0 < output_dt <= t_final = {self.t_final!r} s")
         if not (1e-13 <= self.rtol <= 1e-2):
@@ -369,7 +368,7 @@ class Scenario:
 
         The copy is validated exactly as a loaded file would be.
         """
-        return from_dict(_set_paths(to_dict(self), changes), source="<override>")
+        return from_dict(_set_paths(to_dict(self), changes))
 
     def digest(self) -> str:
         """SHA-256 of the canonical TOML text: the scenario's identity in reports."""
@@ -456,7 +455,7 @@ def _build(cls, table: dict, path: str):
         raise err.under(path) if path else err
 
 
-def from_dict(data: dict, *, source: str = "<dict>") -> Scenario:
+def from_dict(data: dict) -> Scenario:
     """Build a :class:`Scenario` from a parsed TOML document."""
     return _build(Scenario, data, "")
 
@@ -467,7 +466,7 @@ def loads(text: str, *, source: str = "<string>") -> Scenario:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ConfigError("", f"{source}: malformed TOML: {err}") from None
-    return from_dict(data, source=source)
+    return from_dict(data)
 
 
 def load(path) -> Scenario:

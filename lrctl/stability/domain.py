@@ -28,7 +28,7 @@ points at every iterate and is a deterministic function of ``c_e``. Three blocks
     uniform in the ellipsoid, the box and ``[-delta, delta]``.
 
 Times of the random blocks are drawn from the same grid (the reference is evaluated once).
-A sampled supremum is a lower estimate of the true one; :func:`thrust_upper_bound` is an
+A sampled supremum is a lower estimate of the true one; :class:`ThrustBound` is an
 analytic upper bound of ``sup u1^c`` to hold it against.
 """
 
@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..control import allocate, commanded_force
-from ..model import generalized_force, lambda_min_mass, mass_solve, mass_terms
+from ..model import generalized_force, lambda_min_mass, mass_matrix, mass_solve, mass_terms
 from ..reference import ReferenceTrajectory
 from ..scenario import Scenario
 
@@ -283,8 +283,8 @@ def evaluate_domain(samples: DomainSamples, scenario: Scenario) -> DomainEvaluat
     )
 
 
-def thrust_upper_bound(scenario: Scenario, P_e, c_e: float, grid: ReferenceGrid) -> float:
-    """An analytic upper bound of ``sup u1^c`` over the domain (reference on ``grid``).
+class ThrustBound:
+    """An analytic upper bound of ``sup u1^c`` over the domain, as a function of ``c_e``.
 
     The allocation (6) gives ``u1 = |(n_perp . tau_12, tau_3 / L)|`` with
     ``n = (cos alpha, sin alpha)``, ``n_perp = (-sin alpha, cos alpha)``. With
@@ -297,42 +297,76 @@ def thrust_upper_bound(scenario: Scenario, P_e, c_e: float, grid: ReferenceGrid)
     and on the domain, at each time of the grid,
     ``|v~| <= |(qdd_x, qdd_y + g)| + sup_Omega_e |k1 e1_xy + k2 e2_xy| + |(s_x, s_y)|``,
     ``|v_alpha| <= |qdd_alpha| + sup_Omega_e |k1 e1_alpha + k2 e2_alpha| + s_alpha``,
-    ``|w| <= |alpha_dot^d| + sup_Omega_e |e2_alpha|``, the suprema over the ellipsoid being
-    exact (:func:`ellipsoid_extent`). Analytic in ``(e, sigma_q)``; the reference enters
+    ``|w| <= |alpha_dot^d| + sup_Omega_e |e2_alpha|``; the suprema over the ellipsoid are
+    exact and scale with ``sqrt(c_e)``. Analytic in ``(e, sigma_q)``; the reference enters
     through its values on the grid.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    P_e : ndarray (6, 6)
+    grid : ReferenceGrid
+    """
+
+    def __init__(self, scenario: Scenario, P_e, grid: ReferenceGrid):
+        p = scenario.plant.as_array()
+        self._m, self._a, self._J = mass_terms(p)
+        self._L = p[2]
+        k1, k2 = scenario.gains.k1, scenario.gains.k2
+        P_e = np.asarray(P_e, dtype=float)
+        S = np.zeros((3, 6))
+        for j in range(3):
+            S[j, j], S[j, j + 3] = k1, k2
+        Pinv = np.linalg.inv(P_e)
+        # Extents over {e^T P_e e <= 1}; over Omega_e they are sqrt(c_e) times these.
+        self._kappa_xy = float(np.sqrt(np.linalg.eigvalsh(S[:2] @ Pinv @ S[:2].T)[-1]))
+        self._kappa_alpha = float(ellipsoid_extent(P_e, 1.0, S[2])[0])
+        self._kappa_w = float(ellipsoid_extent(P_e, 1.0, np.eye(6)[5])[0])
+        s = sigma_bounds(scenario)
+        qdd, qd = grid.q_d[:, 2], grid.q_d[:, 1]
+        self._v_xy = np.hypot(qdd[:, 0], qdd[:, 1] + p[5]) + np.hypot(s[0], s[1])
+        self._v_alpha = np.abs(qdd[:, 2]) + s[2]
+        self._w = np.abs(qd[:, 2])
+
+    def __call__(self, c_e: float) -> float:
+        """The bound on ``sup u1^c`` over the domain with level ``c_e`` [N]."""
+        r = np.sqrt(max(float(c_e), 0.0))
+        m, a, J, L = self._m, self._a, self._J, self._L
+        v_xy = self._v_xy + r * self._kappa_xy
+        v_alpha = self._v_alpha + r * self._kappa_alpha
+        w = self._w + r * self._kappa_w
+        return float(np.max(max(m, a / L) * v_xy + np.sqrt(a**2 * w**4 + (J * v_alpha / L) ** 2)))
+
+
+def lipschitz_from_thrust(u1_sup: float, scenario: Scenario, *, direction: bool = False) -> float:
+    """A bound on the Lipschitz constant of e_beta in beta~1 from a bound on ``u1^c``.
+
+    ``d e_beta / d beta = M^{-1} u1 (-cos beta, -sin beta, L cos(beta - alpha))``, and u1^c
+    does not depend on beta, so the mean value theorem in beta~1 gives (14) with any bound
+    on the norm of this derivative. ``L`` is the rod length ``plant.L`` here, not the
+    paper's Lipschitz constant.
+
+    Parameters
+    ----------
+    u1_sup : float
+        A bound on ``sup u1^c`` over the domain [N].
+    scenario : Scenario
+    direction : bool, optional
+        False (default): the bound of analysis.md §4, ``u1 sqrt(1 + L^2) / lambda_min(M)``.
+        True: the exact supremum over alpha and beta of the derivative's norm per unit
+        thrust. ``M(alpha) = T M(0) T^T`` with ``T = diag(R(alpha), 1)`` and the direction
+        is ``T (-cos g, -sin g, L cos g)``, ``g = beta - alpha``, so the factor is
+        ``sqrt(lambda_max(B^T M(0)^-2 B))`` with ``B = [[-1, 0], [0, -1], [L, 0]]``. Also
+        analytic, and much smaller: the direction of the thrust torque is far from M's
+        softest eigenvector.
     """
     p = scenario.plant.as_array()
-    m, a, J = mass_terms(p)
-    L, g_acc = p[2], p[5]
-    k1, k2 = scenario.gains.k1, scenario.gains.k2
-    P_e = np.asarray(P_e, dtype=float)
-    S = np.zeros((3, 6))
-    for j in range(3):
-        S[j, j], S[j, j + 3] = k1, k2
-    Pinv = np.linalg.inv(P_e)
-    c = max(float(c_e), 0.0)
-    E_xy = np.sqrt(c * np.linalg.eigvalsh(S[:2] @ Pinv @ S[:2].T)[-1])
-    E_alpha = ellipsoid_extent(P_e, c, S[2])[0]
-    E_w = ellipsoid_extent(P_e, c, np.eye(6)[5])[0]
-    s = sigma_bounds(scenario)
-    qdd, qd = grid.q_d[:, 2], grid.q_d[:, 1]
-    v_xy = np.hypot(qdd[:, 0], qdd[:, 1] + g_acc) + E_xy + np.hypot(s[0], s[1])
-    v_alpha = np.abs(qdd[:, 2]) + E_alpha + s[2]
-    w = np.abs(qd[:, 2]) + E_w
-    bound = max(m, a / L) * v_xy + np.sqrt(a**2 * w**4 + (J * v_alpha / L) ** 2)
-    return float(np.max(bound))
-
-
-def lipschitz_from_thrust(u1_sup: float, scenario: Scenario) -> float:
-    """``sup u1 sqrt(1 + L^2) / lambda_min(M)``, the bound on the Lipschitz constant of e_beta.
-
-    ``d e_beta / d beta = M^{-1} u1 (-cos beta, -sin beta, L cos(beta - alpha))`` has norm
-    at most ``u1 sqrt(1 + L^2) / lambda_min(M)``; u1^c does not depend on beta, so the mean
-    value theorem in beta~1 gives (14) with this constant. ``L`` here is the rod length
-    ``plant.L``, not the paper's Lipschitz constant.
-    """
     rod_length = scenario.plant.L
-    return float(u1_sup * np.sqrt(1.0 + rod_length**2) / lambda_min_mass(scenario.plant.as_array()))
+    if not direction:
+        return float(u1_sup * np.sqrt(1.0 + rod_length**2) / lambda_min_mass(p))
+    M0_inv = np.linalg.inv(mass_matrix(0.0, p))
+    B = np.array([[-1.0, 0.0], [0.0, -1.0], [rod_length, 0.0]])
+    return float(u1_sup * np.sqrt(np.linalg.eigvalsh(B.T @ M0_inv @ M0_inv @ B)[-1]))
 
 
 # --------------------------------------------------------------------------- beta^c''

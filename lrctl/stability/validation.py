@@ -71,6 +71,27 @@ def closed_loop_matrix(k, theta, rho, eps: float) -> np.ndarray:
     ])
 
 
+def scaled_closed_loop_matrix(k, theta, rho, eps: float) -> np.ndarray:
+    """The same closed loop in ``(x1, x2, eta1, eta2, eta3)`` (similar to
+    :func:`closed_loop_matrix`, so it has the same eigenvalues).
+
+    It is the comparison system with every coupling at its exact value:
+    ``[[A_x, G c^T], [B a^T, A0/eps + theta2 B c^T]]``. A certificate
+    ``diag(P_x, P_f)`` from :func:`~lrctl.stability.singular.lmi_eps_star` must make
+    ``P M + M^T P`` negative definite for every ``eps`` it covers.
+    """
+    k1, k2, theta1, theta2, rho = _gains(k, theta, rho)
+    if not eps > 0.0:
+        raise ConfigError("eps", f"must be > 0, got {eps}")
+    c = np.array([[k1 * eps**2, k2 * eps, 1.0]])
+    a = np.array([[-theta2 * k1, theta1 - theta2 * k2]])
+    G = np.array([[0.0], [1.0]])
+    return np.block([
+        [np.array([[0.0, 1.0], [-k1, -k2]]), G @ c],
+        [PERTURBATION_B @ a, fast_matrix(rho) / eps + theta2 * PERTURBATION_B @ c],
+    ])
+
+
 def _is_hurwitz(k, theta, rho, eps: float) -> bool:
     return bool(np.max(np.linalg.eigvals(closed_loop_matrix(k, theta, rho, eps)).real) < 0.0)
 

@@ -1,0 +1,260 @@
+"""eps*: the exact validation case, Khalil's bound and the LMI certificate."""
+
+import math
+
+import numpy as np
+import pytest
+import scipy.linalg
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from lrctl.exceptions import ConfigError
+from lrctl.observer import fast_matrix, observer_coefficients
+from lrctl.stability.singular import (NormBound, SingularSystem, derivative_form,
+                                      khalil_eps_star, lmi_eps_star)
+from lrctl.stability.validation import (benchmark, closed_loop_matrix, comparison_system,
+                                        exact_eps_star, scaled_closed_loop_matrix)
+
+K, THETA, RHO = (4.0, 4.0), (1.0, 0.5), (3.0, 3.0, 1.0)
+
+
+def hurwitz(M):
+    return np.max(np.linalg.eigvals(M).real) < 0
+
+
+@pytest.fixture(scope="module")
+def default_benchmark():
+    return benchmark(*K, *THETA, (-1, -1, -1))
+
+
+@pytest.fixture(scope="module")
+def plain_benchmark():
+    return benchmark(*K, *THETA, (-1, -1, -1), split="norm")
+
+
+# --------------------------------------------------------------------- exact case
+
+
+def test_exact_eps_star_value():
+    assert exact_eps_star(K, THETA, RHO) == pytest.approx(0.6176, abs=5e-4)
+
+
+def test_exact_eps_star_is_the_first_loss_of_hurwitz():
+    eps = exact_eps_star(K, THETA, RHO)
+    assert hurwitz(closed_loop_matrix(K, THETA, RHO, 0.99 * eps))
+    assert not hurwitz(closed_loop_matrix(K, THETA, RHO, 1.01 * eps))
+    assert all(hurwitz(closed_loop_matrix(K, THETA, RHO, e)) for e in np.geomspace(1e-3, 0.99 * eps, 60))
+
+
+def test_closed_loop_with_model_error_is_hurwitz_at_small_eps():
+    for theta in [(1.0, 0.5), (5.0, -3.0), (-2.0, 2.0)]:
+        for eps in [1e-3, 1e-2]:
+            assert hurwitz(closed_loop_matrix(K, theta, RHO, eps))
+        # ... and its spectrum tends to eig(A_x) U eig(A0)/eps.
+        eig = np.linalg.eigvals(closed_loop_matrix(K, theta, RHO, 1e-3))
+        slow = np.sort_complex(eig[np.abs(eig) < 100])
+        np.testing.assert_allclose(slow, [-2, -2], atol=0.05)
+
+
+def test_scaled_coordinates_have_the_same_spectrum():
+    for eps in [1e-2, 0.1, 0.6]:
+        a = np.sort_complex(np.linalg.eigvals(closed_loop_matrix(K, THETA, RHO, eps)))
+        b = np.sort_complex(np.linalg.eigvals(scaled_closed_loop_matrix(K, THETA, RHO, eps)))
+        np.testing.assert_allclose(a, b, atol=1e-8 / eps)
+
+
+def test_without_model_error_the_loop_is_hurwitz_for_every_eps():
+    assert exact_eps_star(K, (0.0, 0.0), RHO) == math.inf
+
+
+# --------------------------------------------------------------------- the benchmark
+
+
+def test_validation_ordering_and_values(default_benchmark):
+    b = default_benchmark
+    assert b["khalil"] <= b["lmi"] <= b["exact"]
+    assert b["lmi"] >= b["exact"] / 5
+    assert b["exact"] == pytest.approx(0.6176, abs=5e-4)
+    assert b["lmi"] == pytest.approx(0.186, rel=0.02)
+    assert b["khalil"] == pytest.approx(0.0671, rel=0.01)
+    assert b["hurwitz_small_eps"]
+
+
+def test_plain_norm_bound_lmi_reproduces_analysis(plain_benchmark):
+    b = plain_benchmark
+    assert b["lmi"] == pytest.approx(0.165, rel=0.02)
+    assert b["khalil"] <= b["lmi"] <= b["exact"]
+
+
+def test_khalil_scalars_are_reported(default_benchmark):
+    k = default_benchmark["khalil_result"]
+    assert k.feasible and not k.capped
+    assert k.alpha1 == 1.0 and k.alpha2 == 1.0   # no slow term acts on x here
+    assert k.beta1 > 0 and k.beta2 > 0 and k.gamma > 0
+    assert k.d == pytest.approx(k.beta1 / (k.beta1 + k.beta2))
+    assert k.eps_star <= k.alpha1 * k.alpha2 / (k.alpha1 * k.gamma + k.beta1 * k.beta2) * (1 + 1e-9)
+    assert {role for _, role, _ in k.contributions} == {"beta1", "beta2", "gamma"}
+    assert all(t.method == "analytic" and t.formula for t in k.terms)
+
+
+def test_lmi_certificate_record(default_benchmark):
+    cert = default_benchmark["lmi_result"]
+    assert cert.feasible and not cert.capped and cert.solver in ("CLARABEL", "SCS")
+    assert 2 < len(cert.history) <= 25
+    assert all(step.solver and step.status for step in cert.history)
+    assert any(step.certified and step.eps == cert.eps_star for step in cert.history)
+    assert all(step.eps <= cert.eps_star for step in cert.history if step.certified)
+    assert cert.lambda_max_derivative < 0 and cert.lambda_max_fast < 0 and cert.lambda_min_P > 0
+    assert [label for label, _ in cert.multipliers] == [t.label for t in cert.terms]
+    assert all(tau >= 0 for _, tau in cert.multipliers)
+
+
+def test_lmi_certificate_reverified_independently(default_benchmark):
+    cert = default_benchmark["lmi_result"]
+    system = comparison_system(K, THETA, RHO)
+    taus = np.array([tau for _, tau in cert.multipliers])
+    F = derivative_form(system, cert.terms, cert.P_x, cert.P_f, taus, cert.eps_star)
+    assert np.linalg.eigvalsh(F)[-1] < 0
+    fast = cert.P_f @ system.A_f + system.A_f.T @ cert.P_f
+    assert np.linalg.eigvalsh(fast)[-1] < 0   # F1 <= 0
+    # Monotone in mu = 1/eps: the same certificate holds at every smaller eps.
+    for eps in np.geomspace(1e-4, 1.0, 9) * cert.eps_star:
+        terms = system.terms_at(cert.eps_star)   # bounds valid on the whole interval
+        assert np.linalg.eigvalsh(derivative_form(system, terms, cert.P_x, cert.P_f, taus, eps))[-1] < 0
+
+
+def test_certificate_proves_the_true_linear_loop_on_the_interval(default_benchmark):
+    """The S-procedure argument itself: diag(P_x, P_f) is a Lyapunov matrix of the exact
+    closed loop for every eps in (0, eps_star], not only the LMI algebra."""
+    cert = default_benchmark["lmi_result"]
+    P = scipy.linalg.block_diag(cert.P_x, cert.P_f)
+    for eps in np.geomspace(1e-4, 1.0, 25) * cert.eps_star:
+        M = scaled_closed_loop_matrix(K, THETA, RHO, eps)
+        assert np.linalg.eigvalsh(P @ M + M.T @ P)[-1] < 0
+
+
+def test_terms_are_sound_bounds_on_the_interval():
+    rng = np.random.default_rng(3)
+    system = comparison_system(K, THETA, RHO)
+    eps_bar = 0.3
+    terms = system.terms_at(eps_bar)
+    k1, k2 = K
+    a = np.array([-THETA[1] * k1, THETA[0] - THETA[1] * k2])
+    for _ in range(200):
+        x, eta, eps = rng.normal(size=2), rng.normal(size=3), rng.uniform(0, eps_bar)
+        c = np.array([k1 * eps**2, k2 * eps, 1.0])
+        parts = {"phi": c * eta, "w_eta": THETA[1] * c * eta}
+        for t in terms:
+            v = x if t.acts_on == "x" else eta
+            bound = t.gain * np.linalg.norm(t.selector @ v)
+            if t.label == "w_x":
+                assert abs(a @ x) <= bound + 1e-12
+            else:
+                kind, i = t.label.rstrip("123"), int(t.label[-1]) - 1
+                assert abs(parts["phi" if kind == "phi_" else "w_eta"][i]) <= bound + 1e-12
+
+
+def test_gains_nondecreasing_in_eps_bar():
+    for split in ("components", "norm"):
+        system = comparison_system(K, THETA, RHO, split=split)
+        gains = np.array([[t.gain for t in system.terms_at(e)] for e in np.geomspace(1e-4, 2, 30)])
+        assert np.all(np.diff(gains, axis=0) >= 0)
+
+
+# --------------------------------------------------------------------- hypothesis
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(k1=st.floats(0.5, 10.0), k2=st.floats(0.5, 10.0),
+       theta1=st.floats(-2.0, 2.0), theta2=st.floats(-2.0, 2.0),
+       poles=st.lists(st.floats(-5.0, -0.5), min_size=3, max_size=3))
+def test_ordering_holds_for_random_cases(k1, k2, theta1, theta2, poles):
+    b = benchmark(k1, k2, theta1, theta2, poles)
+    assert b["hurwitz_small_eps"]
+    assert 0 < b["khalil"] <= b["lmi"] <= b["exact"]
+    if math.isfinite(b["exact"]):
+        assert hurwitz(closed_loop_matrix((k1, k2), (theta1, theta2), b["rho"], 0.999 * b["lmi"]))
+
+
+# --------------------------------------------------------------------- engine edge cases
+
+
+def _system_with_slow_x_gain(gain):
+    A0 = fast_matrix((3.0, 3.0, 1.0))
+
+    def terms(eps_bar):
+        return [NormBound("huge", "slow", np.eye(2), "x", np.eye(2), gain,
+                          "|phi| <= gain |x|", "sampled"),
+                NormBound("w", "fast", np.array([[0.0], [0.0], [1.0]]), "eta", np.eye(3),
+                          1.0, "|w| <= |eta|", "analytic")]
+
+    return SingularSystem(np.array([[0.0, 1.0], [-4.0, -4.0]]), A0, terms, name="huge bound")
+
+
+def test_infeasible_lmi_is_reported_not_raised():
+    system = _system_with_slow_x_gain(1e3)
+    cert = lmi_eps_star(system, eps_hi=1.0, tol=0.01)
+    assert not cert.feasible and cert.eps_star == 0.0
+    assert "not certified" in cert.reason
+    assert cert.P_x is None and len(cert.history) == 2
+    assert all(not step.certified for step in cert.history)
+    khalil = khalil_eps_star(system)
+    assert not khalil.feasible and khalil.eps_star == 0.0 and "alpha1" in khalil.message
+
+
+def test_capped_when_eps_hi_is_certified():
+    system = comparison_system(K, (0.0, 0.0), RHO)   # no model error: w = 0
+    cert = lmi_eps_star(system, eps_hi=0.05, tol=0.01)
+    assert cert.feasible and cert.capped and cert.eps_star == 0.05 and len(cert.history) == 1
+    khalil = khalil_eps_star(system, eps_hi=0.05)
+    assert khalil.capped and khalil.eps_star == 0.05
+
+
+def test_plant_sized_block_diagonal_system():
+    """8 slow states, 4 observer channels (N = 12), grouped per-channel bounds."""
+    A_e = np.block([[np.zeros((3, 3)), np.eye(3)], [-4 * np.eye(3), -4 * np.eye(3)]])
+    A_x = scipy.linalg.block_diag(A_e, np.array([[0.0, 1.0], [-100.0, -20.0]]))
+    A_f = scipy.linalg.block_diag(*[fast_matrix(observer_coefficients((-1, -1, -1)))] * 4)
+
+    def terms(eps_bar):
+        out = []
+        for ch, (ka, kb) in enumerate([(4, 4)] * 3 + [(100, 20)]):
+            G = np.zeros((8, 1))
+            G[3 + ch if ch < 3 else 7] = 1
+            B = np.zeros((12, 1))
+            B[3 * ch + 2] = 1
+            S = np.zeros((3, 12))
+            S[:, 3 * ch:3 * ch + 3] = np.eye(3)
+            c = np.linalg.norm([ka * eps_bar**2, kb * eps_bar, 1.0])
+            out += [NormBound(f"phi{ch}", "slow", G, "eta", S, c, "|c^T eta_ch|", "analytic"),
+                    NormBound(f"w_eta{ch}", "fast", B, "eta", S, 0.5 * c, "sampled", "sampled"),
+                    NormBound(f"w_x{ch}", "fast", B, "x", np.eye(8), 0.3, "sampled", "sampled")]
+        return out + [NormBound("lip", "slow", np.eye(8), "x", np.eye(8), 0.05, "Lipschitz",
+                                "analytic")]
+
+    system = SingularSystem(A_x, A_f, terms, name="plant-like")
+    khalil = khalil_eps_star(system)
+    cert = lmi_eps_star(system, eps_hi=1.0, tol=0.01)
+    assert 0 < khalil.eps_star <= cert.eps_star < 1.0
+    assert khalil.alpha1 < 1.0   # the slow Lipschitz term lowers alpha1
+    assert len(cert.history) <= 25
+
+
+def test_engine_input_checks():
+    with pytest.raises(ConfigError, match="A_x"):
+        SingularSystem(np.eye(2), fast_matrix(RHO), lambda e: [])
+    with pytest.raises(ValueError):
+        NormBound("bad", "middle", np.eye(2), "x", np.eye(2), 1.0, "", "analytic")
+    with pytest.raises(ValueError):
+        NormBound("bad", "slow", np.eye(2), "x", np.eye(2), -1.0, "", "analytic")
+    with pytest.raises(ValueError):
+        NormBound("bad", "slow", np.eye(2), "x", np.eye(2), 1.0, "", "guessed")
+    wrong = SingularSystem(np.array([[0.0, 1.0], [-4.0, -4.0]]), fast_matrix(RHO),
+                           lambda e: [NormBound("wrong", "slow", np.eye(3), "x", np.eye(2), 1.0,
+                                                "", "analytic")])
+    with pytest.raises(ConfigError, match="wrong"):
+        wrong.terms_at(0.1)
+    with pytest.raises(ConfigError, match="split"):
+        comparison_system(K, THETA, RHO, split="other")
+    with pytest.raises(ConfigError, match="k"):
+        comparison_system((0.0, 1.0), THETA, RHO)
