@@ -212,8 +212,17 @@ def benchmark_eps(k1, k2, theta1, theta2, poles, as_json):
 
     if k1 <= 0 or k2 <= 0:
         raise ConfigError("--k1/--k2", f"({k1!r}, {k2!r}) make the double-integrator loop non-Hurwitz; allowed: k1 > 0 and k2 > 0")
-    doc = benchmark(k1, k2, theta1, theta2, poles)
-    doc = {"schema_version": 1, **doc}
+    res = benchmark(k1, k2, theta1, theta2, poles)
+    kh, lmi = res["khalil_result"], res["lmi_result"]
+    doc = {
+        "schema_version": 1,
+        "k": [k1, k2], "theta": [theta1, theta2], "poles": poles, "rho": res["rho"],
+        "exact": res["exact"], "khalil": res["khalil"], "lmi": res["lmi"],
+        "khalil_constants": {"alpha1": kh.alpha1, "alpha2": kh.alpha2, "beta1": kh.beta1,
+                             "beta2": kh.beta2, "gamma": kh.gamma, "d": kh.d},
+        "lmi_solver": lmi.solver, "lmi_seconds": res["lmi_seconds"],
+        "lmi_bisection": [{"eps": s.eps, "status": s.status, "certified": s.certified} for s in lmi.history],
+    }
     if as_json:
         click.echo(dumps_json(doc), nl=False)
     else:

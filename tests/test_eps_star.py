@@ -43,17 +43,19 @@ def test_exact_eps_star_is_the_first_loss_of_hurwitz():
     eps = exact_eps_star(K, THETA, RHO)
     assert hurwitz(closed_loop_matrix(K, THETA, RHO, 0.99 * eps))
     assert not hurwitz(closed_loop_matrix(K, THETA, RHO, 1.01 * eps))
-    assert all(hurwitz(closed_loop_matrix(K, THETA, RHO, e)) for e in np.geomspace(1e-3, 0.99 * eps, 60))
+    for e in np.geomspace(1e-3, 0.99 * eps, 60):
+        assert hurwitz(closed_loop_matrix(K, THETA, RHO, e))
 
 
 def test_closed_loop_with_model_error_is_hurwitz_at_small_eps():
     for theta in [(1.0, 0.5), (5.0, -3.0), (-2.0, 2.0)]:
         for eps in [1e-3, 1e-2]:
             assert hurwitz(closed_loop_matrix(K, theta, RHO, eps))
-        # ... and its spectrum tends to eig(A_x) U eig(A0)/eps.
-        eig = np.linalg.eigvals(closed_loop_matrix(K, theta, RHO, 1e-3))
-        slow = np.sort_complex(eig[np.abs(eig) < 100])
-        np.testing.assert_allclose(slow, [-2, -2], atol=0.05)
+        # ... and its slow spectrum tends to eig(A_x) = {-2, -2}, a defective double
+        # pole, so at the rate sqrt(eps) (scaled coordinates keep eps = 1e-6 accurate).
+        eig = np.linalg.eigvals(scaled_closed_loop_matrix(K, theta, RHO, 1e-6))
+        slow = eig[np.abs(eig) < 100]
+        np.testing.assert_allclose(slow, [-2, -2], atol=0.02)
 
 
 def test_scaled_coordinates_have_the_same_spectrum():
@@ -120,7 +122,8 @@ def test_lmi_certificate_reverified_independently(default_benchmark):
     # Monotone in mu = 1/eps: the same certificate holds at every smaller eps.
     for eps in np.geomspace(1e-4, 1.0, 9) * cert.eps_star:
         terms = system.terms_at(cert.eps_star)   # bounds valid on the whole interval
-        assert np.linalg.eigvalsh(derivative_form(system, terms, cert.P_x, cert.P_f, taus, eps))[-1] < 0
+        F = derivative_form(system, terms, cert.P_x, cert.P_f, taus, eps)
+        assert np.linalg.eigvalsh(F)[-1] < 0
 
 
 def test_certificate_proves_the_true_linear_loop_on_the_interval(default_benchmark):

@@ -79,8 +79,8 @@ def test_poles_normalized_and_physical():
     np.testing.assert_allclose(c.normalized_poles, [-1, -1, -1], rtol=1e-10)
     np.testing.assert_allclose(c.physical_poles, [-100, -100, -100], rtol=1e-10)
     c = observer_constants((2, 2, 1), eps=0.1)
-    np.testing.assert_allclose(np.sort_complex(c.physical_poles),
-                               np.sort_complex(np.array([-1, -0.5 - 0.8660254j, -0.5 + 0.8660254j]) / 0.1),
+    expected = np.array([-1, -0.5 - 0.8660254j, -0.5 + 0.8660254j]) / 0.1
+    np.testing.assert_allclose(np.sort_complex(c.physical_poles), np.sort_complex(expected),
                                rtol=1e-6)
     assert observer_constants((3, 3, 1)).physical_poles is None
 

@@ -97,7 +97,8 @@ class NormBound:
         object.__setattr__(self, "gain", float(self.gain))
         object.__setattr__(self, "input_matrix",
                            _frozen_matrix(self.input_matrix, f"{self.label}: input_matrix"))
-        object.__setattr__(self, "selector", _frozen_matrix(self.selector, f"{self.label}: selector"))
+        object.__setattr__(self, "selector",
+                           _frozen_matrix(self.selector, f"{self.label}: selector"))
 
 
 @dataclass(frozen=True)
@@ -219,7 +220,8 @@ def _khalil_constants(terms, P_x: np.ndarray, P_f: np.ndarray):
     contributions = []
     for term in terms:
         P = P_x if term.enters == "slow" else P_f
-        c = 2.0 * np.linalg.norm(P @ term.input_matrix, 2) * term.gain * np.linalg.norm(term.selector, 2)
+        c = (2.0 * np.linalg.norm(P @ term.input_matrix, 2) * term.gain
+             * np.linalg.norm(term.selector, 2))
         role = _ROLES[term.enters, term.acts_on]
         sums[role] += c
         contributions.append((term.label, role, float(c)))
@@ -438,7 +440,8 @@ class _Family:
             m = term.input_matrix.shape[1]
             phi_idx = np.arange(start, start + m)
             idx = x_idx if term.acts_on == "x" else eta_idx
-            F = F + self.gains_sq[i] * self.taus[i] * place(term.selector.T @ term.selector, idx, idx)
+            S_sq = place(term.selector.T @ term.selector, idx, idx)
+            F = F + self.gains_sq[i] * self.taus[i] * S_sq
             if term.enters == "slow":
                 coupling = place(self.P_x @ term.input_matrix, x_idx, phi_idx)
             else:
