@@ -19,7 +19,8 @@ class Jet:
     __array_priority__ = 100
 
     def __init__(self, v, d1=0.0, d2=0.0):
-        self.v, self.d1, self.d2 = float(v), float(d1), float(d2)
+        # Scalars or equally shaped arrays (many samples at once).
+        self.v, self.d1, self.d2 = v, d1, d2
 
     def __repr__(self):
         return f"Jet({self.v!r}, {self.d1!r}, {self.d2!r})"

@@ -136,7 +136,12 @@ def ehgo_args(scenario: Scenario):
 
 
 class _StateFeedback:
-    """Right-hand side of the ``state`` and ``nominal`` loops (plain Python, on jets)."""
+    """The ``state`` and ``nominal`` loops (plain Python, on jets).
+
+    Every method takes one time ``t`` with a state vector, or an array of times with the
+    states as rows of ``x`` (shape (8, n)): the arithmetic is elementwise, so logging a
+    whole run costs one vectorized pass.
+    """
 
     def __init__(self, scenario: Scenario, *, disturbance_known: bool):
         self.p = scenario.plant.as_array()
@@ -146,18 +151,21 @@ class _StateFeedback:
         self.terms = scenario.disturbance.as_array()
         self.known = disturbance_known
 
-    def command(self, t, q1, q2, *, order):
-        """``(u1, u3, beta^c)`` of the state-feedback law, as jets of ``order`` 0, 1 or 2.
+    def signals(self, t):
+        """Derivatives of q^d, shape (6, 3[, n]), and of the true disturbances, (3, 4[, n])."""
+        if np.ndim(t) == 0:
+            return reference_derivatives(t, *self.ref.arrays), disturbance_derivatives(t, self.terms, 2)
+        sig = np.stack([disturbance_derivatives(ti, self.terms, 2) for ti in t], axis=-1)
+        return np.moveaxis(self.ref(t), 0, -1), sig
 
-        ``q1``, ``q2`` are floats (order 0) or jets carrying their time derivatives.
+    def command(self, qd, sig, q1, q2, *, order):
+        """``(u1, u3, beta^c)`` of the state-feedback law (6) with disturbance model ``sig``.
+
+        ``q1``, ``q2`` are values (order 0) or jets carrying their time derivatives.
         """
-        qd = reference_derivatives(t, *self.ref.arrays)
-        sig = disturbance_derivatives(t, self.terms, 2)
-        if not self.known:
-            sig = np.zeros_like(sig)
         if order == 0:
             ref = [[qd[0, j], qd[1, j], qd[2, j]] for j in range(3)]
-            s = list(sig[0, :3])
+            s = [sig[0, j] for j in range(3)]
         else:
             ref = [[Jet(qd[i, j], qd[i + 1, j], qd[i + 2, j]) for i in range(3)] for j in range(3)]
             s = [Jet(sig[0, j], sig[1, j], sig[2, j]) for j in range(3)]
@@ -167,10 +175,13 @@ class _StateFeedback:
                               self.k[0], self.k[1], self.p)
         return allocate(*tau, q1[2], self.p)
 
-    def acceleration(self, t, q1, q2, beta, *, order):
+    def model(self, sig):
+        """The disturbance the controller cancels: the true one, or none (``nominal``)."""
+        return sig if self.known else np.zeros_like(sig)
+
+    def acceleration(self, qd, sig, q1, q2, beta, *, order):
         """True ``q2' = M^{-1}(tau(u1, u3, beta) - C q2 - G) + sigma_q`` under the command."""
-        u1, u3, _ = self.command(t, q1, q2, order=order)
-        sig = disturbance_derivatives(t, self.terms, 2)
+        u1, u3, _ = self.command(qd, self.model(sig), q1, q2, order=order)
         tau = generalized_force(u1, u3, beta, q1[2], self.p)
         acc = platform_acceleration(q1[2], q2[2], *tau, self.p)
         if order == 0:
@@ -181,16 +192,17 @@ class _StateFeedback:
         """``(u1, u3, beta^c, beta^c', beta^c'')`` exactly along the true vector field.
 
         ``acc``: the true q2' at (t, x) if the caller already has it (e.g. from another
-        closed loop); otherwise it is the one of this state-feedback loop.
+        closed loop); otherwise it is the one of this loop.
         """
+        qd, sig = self.signals(t)
         q1, q2, b = x[0:3], x[3:6], x[6:8]
         if acc is None:
-            acc = self.acceleration(t, q1, q2, b[0], order=0)
+            acc = self.acceleration(qd, sig, q1, q2, b[0], order=0)
         q1j = [Jet(q1[j], q2[j], acc[j]) for j in range(3)]
         q2j = [Jet(q2[j], acc[j], 0.0) for j in range(3)]
-        jerk = [a.d1 for a in self.acceleration(t, q1j, q2j, Jet(b[0], b[1], 0.0), order=2)]
+        jerk = [a.d1 for a in self.acceleration(qd, sig, q1j, q2j, Jet(b[0], b[1], 0.0), order=2)]
         q2j = [Jet(q2[j], acc[j], jerk[j]) for j in range(3)]
-        u1, u3, beta_c = self.command(t, q1j, q2j, order=2)
+        u1, u3, beta_c = self.command(qd, self.model(sig), q1j, q2j, order=2)
         return u1.v, u3.v, beta_c.v, beta_c.d1, beta_c.d2
 
     def rhs(self, t, x, dx):
@@ -199,13 +211,14 @@ class _StateFeedback:
 
     def closed_loop(self, t, x, dx):
         """Write ``dx`` for the plant state and return ``(u1, u2, u3, beta^c)``."""
-        acc = self.acceleration(t, x[0:3], x[3:6], x[6], order=0)
+        qd, sig = self.signals(t)
+        acc = self.acceleration(qd, sig, x[0:3], x[3:6], x[6], order=0)
         u1, u3, bc, bc_d, bc_dd = self.carrier_command(t, x, acc)
-        sig_beta = disturbance_derivatives(t, self.terms, 0)[0, 3]
-        varsigma = (sig_beta - bc_dd) if self.known else 0.0
+        sig_beta = sig[0, 3]
+        varsigma = (sig_beta - bc_dd) if self.known else 0.0 * sig_beta
         u2 = carrier_torque(x[6] - bc, x[7] - bc_d, varsigma, self.k[2], self.k[3], self.p[3])
         dx[0:3] = x[3:6]
-        dx[3:6] = acc
+        dx[3], dx[4], dx[5] = acc
         dx[6] = x[7]
         dx[7] = u2 / self.p[3] + sig_beta
         return u1, u2, u3, bc
@@ -325,21 +338,26 @@ def lyapunov_weights(gains):
 def _signals(scenario: Scenario, mode: str, t: np.ndarray, x: np.ndarray, args) -> dict:
     """Logged signals at the output samples (states, references, controls, errors, V)."""
     ref = ReferenceTrajectory(scenario.reference)
-    qd = ref(t) if t.size else np.zeros((0, 6, 3))
+    qd = ref(t)
     truth = _StateFeedback(scenario, disturbance_known=True)
+    X = x.T
+    if mode == "ehgo":
+        u = np.zeros((4, t.size))
+        acc = np.zeros((3, t.size))
+        dx = np.zeros(x.shape[1])
+        for i in range(t.size):
+            u[:, i] = ehgo_closed_loop(t[i], x[i], args, dx)
+            acc[:, i] = dx[3:6]
+    else:
+        dX = np.empty_like(X)
+        u = np.array(args.closed_loop(t, X, dX))
+        acc = dX[3:6]
+    # The paper's beta^c: the state-feedback command at the true state, differentiated
+    # along the trajectory actually flown.
+    _, _, bc, bc_d, _ = truth.carrier_command(t, X, acc)
     n = t.size
-    u = np.zeros((n, 4))
-    beta_true = np.zeros((n, 2))
-    dx = np.zeros(x.shape[1])
-    for i in range(n):
-        if mode == "ehgo":
-            u[i] = ehgo_closed_loop(t[i], x[i], args, dx)
-        else:
-            u[i] = args.closed_loop(t[i], x[i], dx)
-        # The paper's beta^c: the state-feedback command at the true state, differentiated
-        # along the trajectory actually flown.
-        _, _, bc, bc_d, _ = truth.carrier_command(t[i], x[i], dx[3:6].copy())
-        beta_true[i] = bc, bc_d
+    beta_true = np.stack([bc, bc_d], axis=1)
+    u = u.T
     series = {name: x[:, j] for j, name in enumerate(PLANT_STATES)}
     for j, axis in enumerate(("x", "y", "alpha")):
         series[f"{axis}_d"] = qd[:, 0, j]
@@ -354,7 +372,7 @@ def _signals(scenario: Scenario, mode: str, t: np.ndarray, x: np.ndarray, args) 
     if mode == "ehgo":
         for j, name in enumerate(ESTIMATE_STATES):
             series[name] = x[:, 8 + j]
-        sig = np.array([disturbance_derivatives(ti, args[-1], 0)[0] for ti in t]).reshape(-1, 4)
+        sig = truth.signals(t)[1][0].T
         true_chi = np.concatenate([e, sig[:, :3]], axis=1)
         for j, name in enumerate(ESTIMATE_STATES[:9]):
             series[name.replace("_hat", "_err")] = true_chi[:, j] - x[:, 8 + j]
