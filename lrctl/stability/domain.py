@@ -380,7 +380,7 @@ def beta_c_ddot_sup(scenario: Scenario, samples: DomainSamples, P_beta, c_beta: 
     with the simulator's Taylor jets (:meth:`lrctl.simulation._StateFeedback.carrier_command`)
     at ``points`` points: half on the reference grid (``e = 0``, ``beta~ = 0``), half taken
     evenly from the boundary and interior blocks of ``samples``, with ``beta~`` drawn in
-    ``Omega_beta = {beta~^T P_beta beta~ <= c_beta}`` (seed ``samples.seed``). It uses the
+    ``Omega_beta = {beta~^T P_beta beta~ <= c_beta}`` (seeded from ``samples.seed``). It uses the
     scenario's disturbance signal ``sigma(t)`` and its derivatives, not the box of bounds
     (the box bounds no derivative). A lower estimate of the supremum.
 
@@ -393,7 +393,7 @@ def beta_c_ddot_sup(scenario: Scenario, samples: DomainSamples, P_beta, c_beta: 
     from ..simulation import _StateFeedback
 
     loop = _StateFeedback(scenario, disturbance_known=True)
-    rng = np.random.default_rng(samples.seed)
+    rng = np.random.default_rng([samples.seed, 2])  # a stream apart from the sampler's
     reference = np.flatnonzero(samples.kind == KIND_REFERENCE)
     others = np.flatnonzero(samples.kind != KIND_REFERENCE)
     half = points // 2
@@ -404,9 +404,10 @@ def beta_c_ddot_sup(scenario: Scenario, samples: DomainSamples, P_beta, c_beta: 
     z *= (np.sqrt(rng.random(chosen.size)) / np.linalg.norm(z, axis=1))[:, None]
     tilde = np.sqrt(max(c_beta, 0.0)) * z @ ellipsoid_root(np.asarray(P_beta, dtype=float)).T
     tilde[samples.kind[chosen] == KIND_REFERENCE] = 0.0
+    q1, q2 = samples.q1, samples.q2
     best = 0.0
     for i, b in zip(chosen, tilde):
-        x = np.concatenate([samples.q1[i], samples.q2[i], [0.0, 0.0]])
+        x = np.concatenate([q1[i], q2[i], [0.0, 0.0]])
         t = float(samples.t[i])
         # beta^c does not depend on beta, beta^c' depends on beta (through q2'), and
         # beta^c'' on beta_dot as well: three passes put beta and beta_dot where they belong.

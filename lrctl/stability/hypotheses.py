@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
@@ -80,11 +81,10 @@ def thrust_positive(evaluation: DomainEvaluation) -> Check:
                  evaluation.method, "the allocation (6) defines beta^c only where u1^c > 0")
 
 
-def saturation_checks(bounds) -> list[Check]:
+def saturation_checks(bounds: Sequence[SaturationBound]) -> list[Check]:
     """One check per clip level: ``sup over the domain <= level``."""
     out = []
     for b in bounds:
-        b: SaturationBound
         out.append(Check(
             f"saturation {b.name} inactive on the domain", "§III-C (peaking)", b.sup, b.level,
             b.inactive, b.method,

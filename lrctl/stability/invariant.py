@@ -14,7 +14,8 @@
 ``ell``. :func:`fixed_point` iterates ``c_e -> ell(c_e) -> (16)`` from ``c_e = 0`` (the
 domain with ``e = 0``). The map is nondecreasing in ``c_e``, so from 0 the iterates
 increase; they converge to the least fixed point when there is one and grow without
-bound otherwise. Since ``ell(c_e)`` does not depend on delta and (16) grows with delta,
+bound otherwise. Just below the critical delta they converge slowly, and a run that needs
+more than :data:`MAX_ITERATIONS` is reported as diverged (a conservative verdict). Since ``ell(c_e)`` does not depend on delta and (16) grows with delta,
 convergence is monotone in delta, and :func:`delta_max` finds the largest delta by
 bisection.
 """

@@ -25,13 +25,14 @@ whose mismatch in the platform channels is the Coriolis term again (the observer
 ``alpha_dot^``); ``w`` is the derivative of the extended state.
 
 - ``bias(alpha, w) = (a w^2 s, -a w^2 c + m g, -a g s)``, so the Coriolis difference is
-  ``a (w^2 - w^2) (s, -c, 0)``, and ``|M^-1 (s, -c, 0)| = 1/m`` exactly for every alpha.
-  ``|w^^2 - w^2| <= (|w^| + |w|) |w^ - w|`` with ``|w^ - w| = eps |eta_alpha,2|``,
-  ``|w^| <= sat_e2 + sup |alpha_dot^d|`` (the saturated estimate) and
+  ``a (w_hat^2 - w^2) (s, -c, 0)`` (``w = alpha_dot``, ``w_hat`` its estimate), and
+  ``|M^-1 (s, -c, 0)| = 1/m`` exactly for every alpha.
+  ``|w_hat^2 - w^2| <= (|w_hat| + |w|) |w_hat - w|`` with ``|w_hat - w| = eps |eta_alpha,2|``,
+  ``|w_hat| <= sat_e2 + sup |alpha_dot^d|`` (the saturated estimate) and
   ``|w| <= sup |alpha_dot^d| + sup_Omega_e |e2_alpha|``.
 - ``e_beta-hat - e_beta``: ``|.| <= K_c |tau^c-hat - tau^c|`` with ``K_c`` *sampled* (the
   ratio over the domain and random force errors up to the largest the saturation allows),
-  and ``|tau^c-hat - tau^c| <= lambda_max(M) |k1 x~1 + k2 x~2 + x~3| + a (|w^| + |w|) |w^ - w|``.
+  and ``|tau^c-hat - tau^c| <= lambda_max(M) |k1 x~1 + k2 x~2 + x~3| + a (|w_hat| + |w|) |w_hat - w|``.
 
 Every other bound is analytic. A bound ``|phi| <= sum_i g_i |S_i eta|`` is split into one
 term per summand (the singular engine's convention).
@@ -41,6 +42,12 @@ Lyapunov function of Lemma 1, without which Khalil's ``alpha1 = 1 - 2 ||P_e G|| 
 negative. No term couples the slow state into the fast equation here (``beta2 = 0``), so
 Khalil's bound is ``1/gamma`` for any ``s`` with ``alpha1 > 0``; ``s`` is set to make
 ``alpha1 = 1/2``. The LMI is invariant under the weighting (its ``P_x`` is full).
+
+The system is a cascade: the fast alpha channel drives the fast x and y channels (the
+Coriolis mismatch), the fast state drives the slow one, and beta~ drives e. A cascade of
+exponentially stable parts is stable for every eps, so the LMI certifies every candidate
+and stops at ``eps_hi`` (``capped``); Khalil's scalar bound cannot see the cascade and
+gives ``1/gamma``.
 
 What the comparison system leaves out (listed by :func:`excluded_terms`)
 ------------------------------------------------------------------------
@@ -177,7 +184,7 @@ def attitude_allocation_gain(samples: DomainSamples, scenario: Scenario,
     """
     p = scenario.plant.as_array()
     g = scenario.gains
-    rng = np.random.default_rng(samples.seed)
+    rng = np.random.default_rng([samples.seed, 1])  # a stream apart from the sampler's
     q1, q2, e, s, qdd = samples.q1, samples.q2, samples.e, samples.sigma, samples.q_d[:, 2]
     alpha = q1[:, 2]
     tau = np.stack(commanded_force(q1[:, 2], q2[:, 2], *e.T, *s.T, *qdd.T, g.k1, g.k2, p), axis=1)
@@ -221,7 +228,8 @@ def comparison_system(scenario: Scenario, bounds: PlantBounds, *, weight: float)
         c_beta = (k3 * eps_bar**2, k4 * eps_bar, 1.0)
         out = [NormBound(
             "e_beta", "slow", e2_in, "x", _select(N_SLOW, [_BETA1_COL]), b.lipschitz,
-            "|e_beta| <= ell |beta~1| (14), ell = sup u1 sqrt(1 + L^2) / lambda_min(M)",
+            "|e_beta| <= ell |beta~1| (14), ell = sup u1 sqrt(1 + L^2) / lambda_min(M) "
+            "(sup u1: analytic bound, reference on the time grid)",
             "analytic")]
         for ch in range(3):
             for k, label in enumerate(("k1 eps^2 eta1", "k2 eps eta2", "eta3")):
@@ -231,18 +239,18 @@ def comparison_system(scenario: Scenario, bounds: PlantBounds, *, weight: float)
                     f"e2_{names[ch]}' gets {label} exactly (k1 x~1 + k2 x~2 + x~3)", "analytic"))
         out.append(NormBound(
             "coriolis", "slow", s * _rows(N_SLOW, _E2_ROWS[:2]), "eta", alpha2, eps_bar * coriolis,
-            "|M^-1 (bias(w^) - bias(w))| = (a/m)|w^^2 - w^2| <= (a/m)(|w^| + |w|) eps |eta_alpha,2|",
+            "|M^-1 (bias(w_hat) - bias(w))| = (a/m)|w_hat^2 - w^2| <= (a/m)(|w_hat| + |w|) eps |eta_alpha,2|",
             "analytic"))
         for k, label in enumerate(("k1 eps^2", "k2 eps", "1")):
             out.append(NormBound(
                 f"attitude_{k + 1}", "slow", e2_in, "eta", per_component[k],
                 b.attitude_gain * b.lambda_max_M * c[k],
-                f"|e_beta^ - e_beta| <= K_c lambda_max(M) {label} |eta_(x,y,alpha),{k + 1}| "
+                f"|e_beta-hat - e_beta| <= K_c lambda_max(M) {label} |eta_(x,y,alpha),{k + 1}| "
                 f"(K_c sampled, {b.attitude_points} points)", "sampled"))
         out.append(NormBound(
             "attitude_coriolis", "slow", e2_in, "eta", alpha2,
             b.attitude_gain * b.a * (b.rate_hat + b.rate_true) * eps_bar,
-            "|e_beta^ - e_beta| <= K_c a (|w^| + |w|) eps |eta_alpha,2| (K_c sampled)", "sampled"))
+            "|e_beta-hat - e_beta| <= K_c a (|w_hat| + |w|) eps |eta_alpha,2| (K_c sampled)", "sampled"))
         for k, label in enumerate(("k3 eps^2 eta1", "k4 eps eta2", "eta3")):
             out.append(NormBound(
                 f"estimate_beta_{k + 1}", "slow", _rows(N_SLOW, [_BETA2_ROW]), "eta",
@@ -251,7 +259,8 @@ def comparison_system(scenario: Scenario, bounds: PlantBounds, *, weight: float)
         out.append(NormBound(
             "observer_model", "fast", _rows(N_FAST, [eta_index(0, 1), eta_index(1, 1)]), "eta",
             alpha2, coriolis,
-            "eta2 rows of x, y get M^-1 (bias(w) - bias(w^)); / eps: <= (a/m)(|w^| + |w|) |eta_alpha,2|",
+            "eta2 rows of x, y get M^-1 (bias(w) - bias(w_hat)); divided by eps: "
+            "<= (a/m)(|w_hat| + |w|) |eta_alpha,2|",
             "analytic"))
         return out
 

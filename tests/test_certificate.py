@@ -1,0 +1,187 @@
+"""lrctl.stability.certificate.verify on the default scenario and on scenarios built to fail."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy.linalg import solve_continuous_lyapunov
+
+from lrctl.exceptions import ConfigError
+from lrctl.scenario import default_scenario
+from lrctl.simulation import simulate
+from lrctl.stability import certificate as C, plant_eps as PE
+from lrctl.stability.singular import lmi_eps_star
+from lrctl.stability.validation import comparison_system
+
+REQUIRED = {"schema_version", "P_e", "P_beta", "c_e", "c_beta", "lipschitz_e_beta",
+            "fixed_point_converged", "delta", "delta_max", "d_range", "eps", "eps_star",
+            "checks", "passed"}
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return default_scenario()
+
+
+@pytest.fixture(scope="module")
+def result(scenario):
+    return C.verify(scenario)
+
+
+def _check(result, name):
+    (check,) = [c for c in result.checks if c.name == name]
+    return check
+
+
+def _strict(doc):
+    """The document through strict JSON text and back (no NaN, no Infinity)."""
+    def refuse(token):
+        raise ValueError(f"non-standard JSON constant {token}")
+    return json.loads(json.dumps(doc, allow_nan=False), parse_constant=refuse)
+
+
+def test_json_schema_without_nan(result):
+    doc = _strict(result.to_json())
+    assert REQUIRED <= set(doc)
+    assert doc["schema_version"] == 1
+    assert np.array(doc["P_e"]).shape == (6, 6) and np.array(doc["P_beta"]).shape == (2, 2)
+    assert set(doc["lipschitz_e_beta"]) >= {"analytic", "sampled"}
+    assert set(doc["eps_star"]) == {"khalil", "lmi", "empirical"}
+    assert doc["eps_star"]["empirical"] is None
+    assert len(doc["d_range"]) == 2
+    for check in doc["checks"]:
+        assert set(check) >= {"name", "reference", "value", "threshold", "passed", "method"}
+        assert isinstance(check["passed"], bool)
+    assert doc["passed"] == all(c["passed"] for c in doc["checks"])
+    assert {"sharpened", "fixed_point", "observer", "comparison_system", "lemma1"} <= set(doc)
+    for term in doc["comparison_system"]["terms"]:
+        assert term["formula"] and term["method"] in ("analytic", "sampled")
+
+
+def test_nonfinite_numbers_become_null_with_a_message():
+    messages = []
+    out = C._clean({"a": [1.0, math.inf], "b": np.float64("nan")}, "", messages)
+    assert out == {"a": [1.0, None], "b": None}
+    assert len(messages) == 2 and "a[1]" in messages[0]
+    check = C.Check("x", "eq. (1)", math.inf, 1.0, False, "analytic")
+    assert check.value is None and "inf" in check.note
+
+
+def test_levels_against_their_definitions(result, scenario):
+    delta = scenario.certificate.delta
+    P_b = solve_continuous_lyapunov(scenario.gains.carrier_matrix().T, -np.eye(2))
+    P_e = solve_continuous_lyapunov(scenario.gains.platform_matrix().T, -np.eye(6))
+    lam_b, lam_e = np.linalg.eigvalsh(P_b), np.linalg.eigvalsh(P_e)
+    assert result.c_beta == pytest.approx(lam_b[0] * delta**2, rel=1e-9)
+    # The default fixed point diverges, so Omega_e is the paper's one-shot construction.
+    assert not result.fixed_point.converged
+    assert result.domain_source.startswith("first iterate")
+    ell0 = result.to_json()["lipschitz_e_beta"]["first_iterate"]
+    assert result.c_e == pytest.approx(lam_e[-1] * (2 * lam_e[-1] * ell0 * delta) ** 2, rel=1e-9)
+    lo, hi = result.lemma1.d_range
+    assert lo == 0.0 and hi == pytest.approx(1 / (lam_e[-1] * result.lipschitz) ** 2, rel=1e-9)
+
+
+def test_sampled_estimates_below_the_analytic_bounds(result):
+    assert _check(result, "sampled ell <= analytic ell").passed
+    assert _check(result, "sampled sup u1^c <= analytic bound").passed
+    assert result.evaluation.lipschitz <= result.lipschitz_direction <= result.lipschitz
+
+
+def test_configured_eps_against_the_lmi(result, scenario):
+    check = _check(result, "eps <= certified eps* (LMI)")
+    assert check.value == scenario.observer.eps
+    assert check.threshold == result.plant.lmi.eps_star
+    assert check.passed == (result.plant.lmi.feasible and check.value <= check.threshold)
+    order = _check(result, "eps* order: Khalil <= LMI")
+    assert order.passed == (result.plant.khalil.eps_star
+                            <= result.plant.lmi.eps_star * (1 + PE.LMI_TOL))
+
+
+def test_eps_above_the_certified_value_fails(scenario):
+    r = C.verify(scenario, eps=5.0)
+    check = _check(r, "eps <= certified eps* (LMI)")
+    assert not check.passed and check.value == 5.0 and check.threshold == r.plant.lmi.eps_star
+    assert not r.passed
+
+
+def test_infeasible_lmi_is_reported_not_raised(scenario, monkeypatch):
+    # The plant's comparison system is a cascade, so its LMI is feasible; substitute a
+    # genuinely infeasible one (the validation case far above its exact eps* ~ 0.62).
+    infeasible = comparison_system((4.0, 4.0), (1.0, 0.5), (3.0, 3.0, 1.0))
+    monkeypatch.setattr(PE, "lmi_eps_star",
+                        lambda system, **kw: lmi_eps_star(infeasible, eps_lo=5.0, eps_hi=10.0))
+    r = C.verify(scenario)
+    assert not r.plant.lmi.feasible and r.plant.lmi.eps_star == 0.0
+    assert not _check(r, "eps <= certified eps* (LMI)").passed
+    doc = _strict(r.to_json())
+    assert doc["eps_star"]["lmi"] == 0.0 and not doc["passed"]
+
+
+def test_assumption_2_breaks_with_a_steep_descent(scenario):
+    """A reference that accelerates downwards faster than g needs the thrust reversed."""
+    steep = scenario.replace(**{"reference.segments": [
+        {"target": [0.0, -3.0, 0.0], "duration": 1.0}, {"target": [0.0, 0.0, 0.0], "duration": 1.0}]})
+    r = C.verify(steep, delta=1e-5)
+    check = _check(r, "sup |beta^c| < pi/2 - delta")
+    assert check.reference == "Assumption 2"
+    assert not check.passed and check.value >= math.pi / 2 - 1e-5
+
+
+def test_assumption_2_breaks_with_a_huge_delta(scenario):
+    r = C.verify(scenario, delta=1.5)
+    check = _check(r, "sup |beta^c| < pi/2 - delta")
+    assert not check.passed and check.threshold == pytest.approx(math.pi / 2 - 1.5)
+
+
+@pytest.mark.parametrize("kw", [{"delta": 0.0}, {"delta": 2.0}, {"delta": math.nan},
+                                {"eps": 0.0}, {"eps": -1.0}, {"eps": math.inf}])
+def test_invalid_overrides(scenario, kw):
+    with pytest.raises(ConfigError):
+        C.verify(scenario, **kw)
+
+
+def test_ehgo_run_started_inside_omega_stays_inside(result, scenario):
+    """delta = 0.1 (the default): the smallest round delta whose Omega_beta contains the
+    default initial state (V_beta(0) = 1.8e-4 needs delta >= 0.085), at eps = 0.01.
+
+    The fixed point diverges at this delta, so c_e is the one-shot (16); the run is held to
+    it and to c_beta = lambda_min(P_beta) delta^2.
+    """
+    assert _check(result, "initial e in Omega_e").passed
+    assert _check(result, "initial beta~ in Omega_beta").passed
+    run = simulate(scenario, mode="ehgo")
+    assert run.ok
+    assert np.max(run.series["V_e"]) <= result.c_e
+    assert np.max(run.series["V_beta"]) <= result.c_beta
+
+
+def test_sharpened_constants_side_by_side(result):
+    sharp = result.sharpened
+    assert sharp.P_e.lambda_min >= result.P_e.lambda_min * (1 - 1e-9)
+    assert sharp.P_e.condition_number <= result.P_e.condition_number * (1 + 1e-9)
+    assert sharp.c_beta == pytest.approx(sharp.P_beta.lambda_min * result.delta**2)
+    doc = result.to_json()["sharpened"]
+    assert np.array(doc["P_e"]["P"]).shape == (6, 6) and doc["P_e"]["solver"]
+
+
+def test_render_table(result):
+    text = C.render_table(result)
+    for check in result.checks:
+        assert check.name in text
+    assert "eps* bracket" in text and "PASS" in text and "FAIL" in text
+    assert f"configured eps = {result.eps:.4g}" in text
+
+
+@pytest.mark.slow
+def test_empirical_order_check(scenario):
+    sc = scenario.replace(**{"certificate.eps_grid": [0.01, 0.02]})
+    r = C.verify(sc, empirical=True)
+    emp = r.empirical
+    assert emp is not None and [run.eps for run in emp.runs] == [0.01, 0.02]
+    doc = _strict(r.to_json())
+    assert doc["eps_star"]["empirical"] == emp.eps_star
+    if emp.eps_star is not None:
+        check = _check(r, "eps* order: LMI <= empirical")
+        assert check.passed == (r.plant.lmi.eps_star <= emp.eps_star)

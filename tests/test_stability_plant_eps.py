@@ -1,0 +1,139 @@
+"""The plant's comparison system (lrctl.stability.plant_eps) and the empirical eps bracket."""
+
+import numpy as np
+import pytest
+
+from lrctl.control import allocate, commanded_force
+from lrctl.model import bias_force, mass_solve
+from lrctl.observer import observer_coefficients
+from lrctl.reference import ReferenceTrajectory, disturbance_derivatives
+from lrctl.scenario import default_scenario
+from lrctl.simulation import ehgo_args, ehgo_closed_loop
+from lrctl.stability import domain as D, invariant as I, plant_eps as PE
+from lrctl.stability.lyapunov import lyapunov_solution
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return default_scenario()
+
+
+@pytest.fixture(scope="module")
+def setup(scenario):
+    P_e = lyapunov_solution(scenario.gains.platform_matrix(), name="A_e")
+    sampler = D.DomainSampler(scenario, P_e.P, samples=1000)
+    fp = I.fixed_point(scenario, P_e, 1e-4, grid=sampler.grid)
+    samples = sampler(fp.c_e, 1e-4)
+    return P_e, fp, samples
+
+
+def test_error_dynamics_match_the_simulator(scenario):
+    """The decomposition of e2' and of the observer's x~2' in the module docstring is exact."""
+    args = ehgo_args(scenario)
+    p, g = scenario.plant.as_array(), scenario.gains
+    ref = ReferenceTrajectory(scenario.reference)
+    rho = observer_coefficients(scenario.observer.poles)
+    eps = scenario.observer.eps
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        t = rng.uniform(0.0, 10.0)
+        qd = ref(t)
+        e = rng.normal(scale=0.05, size=6)
+        q1, q2 = qd[0] + e[:3], qd[1] + e[3:]
+        sig = disturbance_derivatives(t, scenario.disturbance.as_array(), 0)[0]
+        u1, u3, bc = allocate(*commanded_force(q1[2], q2[2], *e, *sig[:3], *qd[2], g.k1, g.k2, p),
+                              q1[2], p)
+        beta = bc + rng.uniform(-0.05, 0.05)
+        est = np.concatenate([e + rng.normal(scale=0.01, size=6),
+                              sig[:3] + rng.normal(scale=0.1, size=3), rng.normal(scale=0.01, size=3)])
+        dx = np.zeros(20)
+        ehgo_closed_loop(t, np.concatenate([q1, q2, [beta, 0.3], est]), args, dx)
+        x1, x2, x3 = e[:3] - est[:3], e[3:] - est[3:6], sig[:3] - est[6:9]
+        w_hat = est[5] + qd[1, 2]
+        d_bias = np.subtract(bias_force(q1[2], w_hat, p), bias_force(q1[2], q2[2], p))
+        coriolis = np.array(mass_solve(q1[2], *d_bias, p))
+        u1h, u3h, bch = allocate(*commanded_force(q1[2], w_hat, *est[:9], *qd[2], g.k1, g.k2, p), q1[2], p)
+        e_beta = D.attitude_coupling(u1, u3, beta, bc, q1[2], p)
+        e_beta_hat = D.attitude_coupling(u1h, u3h, beta, bch, q1[2], p)
+        e2_dot = dx[3:6] - qd[2]
+        predicted = (-g.k1 * e[:3] - g.k2 * e[3:] + e_beta + (g.k1 * x1 + g.k2 * x2 + x3)
+                     + coriolis + (e_beta_hat - e_beta))
+        assert np.allclose(predicted, e2_dot, atol=1e-12)
+        # |M^-1 (s, -c, 0)| = 1/m: the Coriolis difference has no alpha component.
+        assert np.linalg.norm(coriolis) == pytest.approx(
+            p[0] * p[2] / (p[0] + p[1]) * abs(w_hat**2 - q2[2] ** 2), rel=1e-9)
+        # The observer's model mismatch in x~2' is the same Coriolis term.
+        x2_dot = e2_dot - dx[11:14]
+        assert np.allclose(x2_dot, x3 - rho[1] / eps**2 * x1 + coriolis, atol=1e-9)
+
+
+def test_terms_are_labelled_and_nondecreasing(scenario, setup):
+    P_e, fp, samples = setup
+    bounds = PE.plant_bounds(scenario, P_e, fp.c_e, fp.lipschitz, samples)
+    system = PE.comparison_system(scenario, bounds, weight=PE.slow_weight(P_e, fp.lipschitz))
+    small, large = system.terms_at(0.01), system.terms_at(0.1)
+    assert [t.label for t in small] == [t.label for t in large]
+    for a, b in zip(small, large):
+        assert a.gain <= b.gain
+        assert a.formula and a.method in ("analytic", "sampled")
+    sampled = {t.label for t in small if t.method == "sampled"}
+    assert sampled == {"attitude_1", "attitude_2", "attitude_3", "attitude_coriolis"}
+    assert bounds.attitude_points == samples.n and bounds.attitude_gain > 0.0
+
+
+def test_attitude_gain_bounds_small_force_errors(scenario, setup):
+    """K_c covers the local derivative: a finite difference at a tiny force error."""
+    P_e, fp, samples = setup
+    K_c, _ = PE.attitude_allocation_gain(samples, scenario, 10.0)
+    p, g = scenario.plant.as_array(), scenario.gains
+    i = 5
+    q1, q2, e, s, qdd = samples.q1[i], samples.q2[i], samples.e[i], samples.sigma[i], samples.q_d[i, 2]
+    tau = np.array(commanded_force(q1[2], q2[2], *e, *s, *qdd, g.k1, g.k2, p))
+    u1, u3, bc = allocate(*tau, q1[2], p)
+    beta = bc + samples.beta_tilde1[i]
+    for direction in np.eye(3):
+        d = 1e-7 * direction
+        u1h, u3h, bch = allocate(*(tau + d), q1[2], p)
+        diff = (D.attitude_coupling(u1h, u3h, beta, bch, q1[2], p)
+                - D.attitude_coupling(u1, u3, beta, bc, q1[2], p))
+        assert np.linalg.norm(diff) / 1e-7 <= K_c * 1.01
+
+
+def test_excluded_terms(scenario):
+    excluded = {t.label: t for t in PE.excluded_terms(scenario)}
+    for ch in ("x", "y", "alpha", "beta"):
+        assert excluded[f"b0_{ch}"].bound == scenario.disturbance.derivative_bound(ch, 1)
+        assert excluded[f"b0_{ch}"].covered_by == "ultimate bound"
+    assert excluded["beta_measurement"].covered_by == "not covered"
+    assert "commanded_force" not in excluded
+    commanded = scenario.replace(**{"observer.platform_force": "commanded"})
+    assert "commanded_force" in {t.label for t in PE.excluded_terms(commanded)}
+
+
+def test_khalil_below_lmi_on_the_plant(scenario, setup):
+    P_e, fp, samples = setup
+    res = PE.plant_eps_star(scenario, P_e, fp.c_e, fp.lipschitz, samples)
+    assert res.khalil.feasible and res.khalil.alpha1 == pytest.approx(0.5)
+    assert res.khalil.beta2 == 0.0  # nothing couples the slow state into the fast one
+    assert res.lmi.feasible
+    assert res.khalil.eps_star <= res.lmi.eps_star * (1 + PE.LMI_TOL)
+
+
+@pytest.mark.slow
+def test_empirical_bracket_and_progress(scenario):
+    sc = scenario.replace(**{"certificate.eps_grid": [0.04, 0.01, 0.02]})
+    calls = []
+    P_beta = lyapunov_solution(sc.gains.carrier_matrix(), name="A_beta")
+    c_beta = I.c_beta(P_beta, 0.1)
+    bracket = PE.empirical_eps(sc, c_e=1e3, c_beta=c_beta,
+                               progress=lambda i, n, run: calls.append((i, n, run.eps)))
+    assert calls == [(1, 3, 0.01), (2, 3, 0.02), (3, 3, 0.04)]  # ascending
+    runs = {r.eps: r for r in bracket.runs}
+    for r in bracket.runs:
+        assert r.inside == (r.status == "ok" and r.V_e_max <= 1e3 and r.V_beta_max <= c_beta)
+    failed = [r.eps for r in bracket.runs if not r.inside]
+    inside = [r.eps for r in bracket.runs if r.inside]
+    assert bracket.eps_star == (min(failed) if failed else None)
+    assert bracket.largest_inside == (max(inside) if inside else None)
+    if failed:
+        assert runs[bracket.eps_star].t_exit is not None
