@@ -37,9 +37,22 @@ def apply_overrides(scenario, overrides: dict):
     try:
         return scenario.replace(**changes)
     except ConfigError as err:
-        options = {field: opt for field, (_, opt) in overrides.items()}
+        options = {field: opt for field, (value, opt) in overrides.items() if value is not None}
         opt = next((o for f, o in options.items() if err.field.startswith(f)), None)
         raise ConfigError(f"{err.field} ({opt})" if opt else err.field, err.detail) from None
+
+
+def writable_folder(path: str, option: str) -> Path:
+    """Create the output folder up front, so a bad --out fails before any long work."""
+    folder = Path(path)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / ".lrctl-write-test"
+        probe.touch()
+        probe.unlink()
+    except OSError as err:
+        raise ConfigError(option, f"{path!r} is not a writable folder: {err.strerror or err}") from None
+    return folder
 
 
 # Shared options, defined once.
@@ -118,12 +131,12 @@ def simulate(scenario, mode, eps, t_final, settle, out_dir, fmt, no_plots, as_js
         "simulation.t_final": (t_final, "--t-final"),
         "simulation.settle_time": (settle, "--settle"),
     })
+    out = writable_folder(out_dir, "--out")
     _log(f"simulating {sc.name!r}: mode {sc.simulation.mode}, eps = {sc.observer.eps:g} s, "
          f"t_final = {sc.simulation.t_final:g} s")
     result = run(sc)
     doc = summary(result)
     if result.ok:
-        out = Path(out_dir)
         doc["outputs"] = [str(write_timeseries(result, out / f"timeseries.{fmt}", fmt))]
         if not no_plots:
             from .plots import estimation_figure, save_figure, tracking_figure
@@ -259,7 +272,7 @@ def report(scenario, out_dir, formats, eps, empirical):
         raise click.BadParameter(f"{formats!r}: allowed a comma-separated list of html, pdf", param_hint="--format")
     sc = apply_overrides(load_scenario(scenario), {"observer.eps": (eps, "--eps")})
     command_line = "lrctl " + " ".join(sys.argv[1:])
-    written = build_report(sc, Path(out_dir), formats=wanted, empirical=empirical,
+    written = build_report(sc, writable_folder(out_dir, "--out"), formats=wanted, empirical=empirical,
                            progress=progress_bar, command_line=command_line, log=_log)
     for path in written:
         click.echo(f"wrote {path}")
@@ -283,6 +296,9 @@ def main(argv=None) -> int:
     except LrctlError as exc:
         _log(f"lrctl: error: {exc}")
         return EXIT_FAIL
+    except OSError as exc:
+        _log(f"lrctl: error: cannot write {exc.filename or ''}: {exc.strerror or exc}")
+        return EXIT_USAGE
     except SystemExit as exc:
         return int(exc.code or 0)
     return EXIT_OK

@@ -16,6 +16,10 @@ from pathlib import Path
 import numpy as np
 
 SCHEMA_VERSION = 1
+
+# mkstemp creates files 0600 and the rename keeps that; results get the usual mode instead.
+_UMASK = os.umask(0)
+os.umask(_UMASK)
 ERROR_CHANNELS = {"x": ("x", "x_d"), "y": ("y", "y_d"), "alpha": ("alpha", "alpha_d"), "beta": ("beta", "beta_c")}
 
 
@@ -25,6 +29,7 @@ def atomic_write_bytes(path, data: bytes) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.fchmod(fd, 0o666 & ~_UMASK)
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
         os.replace(tmp, path)

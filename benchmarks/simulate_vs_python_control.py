@@ -1,0 +1,217 @@
+#!/usr/bin/env python
+"""Benchmark: lrctl's compiled closed loop against the same loop in python-control.
+
+On the default ehgo scenario (analysis.md §6, eps = 0.01, 10 s):
+
+* lrctl: ``SimulationResult.simulate_s`` of :func:`lrctl.simulation.simulate`, the wall time
+  of the compiled Dormand-Prince integration alone (numba compilation is excluded by a
+  warm-up run; the logging of signals afterwards is not timed).
+* python-control: the same right-hand side, ``lrctl.simulation.ehgo_closed_loop`` called
+  from Python on the 20-state vector, wrapped as a ``control.nlsys`` with no inputs and
+  simulated by ``control.input_output_response`` with LSODA (rtol 1e-7, atol 1e-9,
+  max_step 0.01) on the same output grid. The whole call is timed. The ratio criterion is
+  about this configuration. For information, the same is also run with the pure-Python
+  original of the right-hand side (``ehgo_closed_loop.py_func``), which is what a
+  python-control user without numba would write.
+* reference: ``scipy.integrate.solve_ivp`` with DOP853, rtol 1e-10, atol 1e-12, of the
+  same right-hand side on the same grid.
+
+Each timed run is repeated ``--repeat`` times and the median is reported. The deviation of
+each trajectory from the reference is the max absolute difference over all 20 states
+(plant and observer) and over the output grid; the plant-only figure is printed as well.
+
+PASS when python-control time / lrctl time >= 20 and lrctl's deviation <= 1e-4.
+
+Usage: ``python benchmarks/simulate_vs_python_control.py [--repeat N] [--json]``.
+Exit code 0 on PASS, 1 on FAIL.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+
+import numpy as np
+
+RATIO_MIN = 20.0
+DEVIATION_MAX = 1e-4
+
+
+def _environment() -> dict:
+    import control
+    import numba
+    import scipy
+
+    return {
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "control": control.__version__,
+        "numba": numba.__version__,
+        "cpus": os.cpu_count(),
+        "machine": platform.machine(),
+        "OPENBLAS_CORETYPE": os.environ.get("OPENBLAS_CORETYPE"),
+        "OPENBLAS_L2_SIZE": os.environ.get("OPENBLAS_L2_SIZE"),
+    }
+
+
+def run(repeat: int) -> dict:
+    import control
+    from scipy.integrate import solve_ivp
+
+    from lrctl.scenario import default_scenario
+    from lrctl.simulation import (ESTIMATE_STATES, PLANT_STATES, ehgo_args, ehgo_closed_loop,
+                                  initial_state, output_times, simulate)
+
+    sc = default_scenario()
+    assert sc.simulation.mode == "ehgo"
+    names = (*PLANT_STATES, *ESTIMATE_STATES)
+    args = ehgo_args(sc)
+    x0 = initial_state(sc, "ehgo")
+    T = output_times(sc)
+
+    # --- lrctl (warm-up first: compilation or cache loading is not timed)
+    warm = simulate(sc)
+    assert warm.ok, warm.message
+    lrctl_times, result = [], warm
+    for _ in range(repeat):
+        result = simulate(sc)
+        assert result.ok, result.message
+        lrctl_times.append(result.simulate_s)
+    X_lrctl = np.column_stack([result.series[n] for n in names])
+    assert np.array_equal(result.t, T)
+
+    # --- the same right-hand side, called from Python
+    def rhs(t, x):
+        dx = np.empty(20)
+        ehgo_closed_loop(t, x, args, dx)
+        return dx
+
+    # Two right-hand sides for python-control: the compiled dispatcher of
+    # ehgo_closed_loop called from Python (the configuration the criteria are about), and
+    # its pure-Python original (.py_func, what a python-control user without numba would
+    # have; informational).
+    variants = {"compiled": ehgo_closed_loop, "python": ehgo_closed_loop.py_func}
+    pc = {}
+    for variant, fn in variants.items():
+        calls = [0]
+
+        def updfcn(t, x, u, params, fn=fn, calls=calls):
+            calls[0] += 1
+            dx = np.empty(20)
+            fn(t, x, args, dx)
+            return dx
+
+        sys_ = control.nlsys(updfcn, None, inputs=0, outputs=20, states=20, name=f"lrctl_ehgo_{variant}")
+        times, X = [], None
+        for _ in range(repeat):
+            calls[0] = 0
+            start = time.perf_counter()
+            resp = control.input_output_response(
+                sys_, T, 0, x0, solve_ivp_method="LSODA",
+                solve_ivp_kwargs=dict(rtol=1e-7, atol=1e-9, max_step=0.01))
+            times.append(time.perf_counter() - start)
+            X = np.asarray(resp.states).T
+        assert X.shape == X_lrctl.shape
+        pc[variant] = {"times": times, "X": X, "rhs_evaluations": calls[0]}
+
+    # --- reference
+    start = time.perf_counter()
+    ref = solve_ivp(rhs, (T[0], T[-1]), x0, method="DOP853", rtol=1e-10, atol=1e-12, t_eval=T)
+    ref_s = time.perf_counter() - start
+    assert ref.success, ref.message
+    X_ref = ref.y.T
+
+    def deviation(X):
+        d = np.abs(X - X_ref)
+        return {"all_states": float(d.max()), "plant_states": float(d[:, :8].max()),
+                "worst_state": names[int(np.argmax(d.max(axis=0)))]}
+
+    t_lrctl = statistics.median(lrctl_times)
+    dev_lrctl = deviation(X_lrctl)
+    pc_doc = {}
+    for variant, r in pc.items():
+        median = statistics.median(r["times"])
+        pc_doc[variant] = {
+            "median_s": median, "runs_s": r["times"], "rhs_evaluations": r["rhs_evaluations"],
+            "ratio": median / t_lrctl, "deviation_from_reference": deviation(r["X"]),
+        }
+    pc_doc["compiled"]["rhs"] = "lrctl.simulation.ehgo_closed_loop (numba dispatcher) called from Python"
+    pc_doc["python"]["rhs"] = "lrctl.simulation.ehgo_closed_loop.py_func (pure Python), informational"
+    ratio = pc_doc["compiled"]["ratio"]
+    passed = bool(ratio >= RATIO_MIN and dev_lrctl["all_states"] <= DEVIATION_MAX)
+    return {
+        "schema_version": 1,
+        "scenario": sc.name,
+        "eps": sc.observer.eps,
+        "t_final": sc.simulation.t_final,
+        "output_points": int(T.size),
+        "repeat": repeat,
+        "lrctl": {"median_s": t_lrctl, "runs_s": lrctl_times, "integrator": result.counts,
+                  "method": "compiled Dormand-Prince 5(4), rtol 1e-7, atol 1e-9, dense output",
+                  "deviation_from_reference": dev_lrctl},
+        "python_control": {
+            "method": "control.nlsys + input_output_response, LSODA, rtol 1e-7, atol 1e-9, max_step 0.01",
+            **pc_doc,
+        },
+        "reference": {"method": "scipy solve_ivp DOP853, rtol 1e-10, atol 1e-12", "wall_s": ref_s,
+                      "rhs_evaluations": int(ref.nfev)},
+        "ratio": ratio,
+        "criteria": {"ratio_min": RATIO_MIN, "lrctl_deviation_max": DEVIATION_MAX,
+                     "ratio_is_against": "python_control.compiled"},
+        "passed": passed,
+        "environment": _environment(),
+    }
+
+
+def _print(doc: dict) -> None:
+    env = doc["environment"]
+    blas = ", ".join(f"{k}={env[k]}" if env[k] is not None else f"{k} unset"
+                     for k in ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE"))
+    pc = doc["python_control"]
+    print(f"scenario {doc['scenario']!r}: ehgo, eps = {doc['eps']:g} s, t_final = {doc['t_final']:g} s, "
+          f"{doc['output_points']} output points, median of {doc['repeat']} runs")
+    print(f"environment: python {env['python']}, numpy {env['numpy']}, scipy {env['scipy']}, "
+          f"control {env['control']}, numba {env['numba']}, {env['cpus']} cpus; {blas}")
+    print(f"reference: {doc['reference']['method']} ({doc['reference']['wall_s']:.2f} s, "
+          f"{doc['reference']['rhs_evaluations']} rhs evaluations)")
+    print("max deviation from the reference over the output grid: all 20 states (plant states only)")
+    print(f"{'':34}{'time [s]':>10}{'rhs evals':>11}{'ratio':>8}{'dev all':>11}{'dev plant':>11}  worst state")
+    dl = doc["lrctl"]["deviation_from_reference"]
+    print(f"{'lrctl (compiled DOPRI5)':34}{doc['lrctl']['median_s']:10.4f}"
+          f"{doc['lrctl']['integrator']['rhs_evaluations']:11d}{1.0:8.1f}"
+          f"{dl['all_states']:11.3e}{dl['plant_states']:11.3e}  {dl['worst_state']}")
+    for variant, label in (("compiled", "python-control, compiled rhs"), ("python", "python-control, py_func rhs (info)")):
+        r = pc[variant]
+        d = r["deviation_from_reference"]
+        print(f"{label:34}{r['median_s']:10.4f}{r['rhs_evaluations']:11d}{r['ratio']:8.1f}"
+              f"{d['all_states']:11.3e}{d['plant_states']:11.3e}  {d['worst_state']}")
+    print(f"criteria: ratio (python-control with the compiled rhs / lrctl) >= {RATIO_MIN:g}: "
+          f"{doc['ratio']:.1f} {'ok' if doc['ratio'] >= RATIO_MIN else 'NOT MET'}; "
+          f"lrctl deviation <= {DEVIATION_MAX:g}: {dl['all_states']:.2e} "
+          f"{'ok' if dl['all_states'] <= DEVIATION_MAX else 'NOT MET'}")
+    print("PASS" if doc["passed"] else "FAIL")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--repeat", type=int, default=3, help="timed runs of each (median reported)")
+    parser.add_argument("--json", action="store_true", help="print a JSON document instead of text")
+    opts = parser.parse_args(argv)
+    if opts.repeat < 1:
+        parser.error("--repeat must be >= 1")
+    doc = run(opts.repeat)
+    if opts.json:
+        print(json.dumps(doc, indent=2))
+    else:
+        _print(doc)
+    return 0 if doc["passed"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,305 @@
+"""Closed-loop simulation: the issue's "done when" criteria on the default scenario,
+Lemma 1 in state mode, divergence handling, the integrator against scipy, and the output
+files.
+
+Every run is made once (session or module fixtures); the heaviest single check is the
+tight scipy reference of the ehgo loop (about 3 s).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from lrctl import output
+from lrctl.model import generalized_force, mass_solve
+from lrctl.output import atomic_write_bytes, atomic_write_text, tracking_errors, write_timeseries
+from lrctl.reference import ReferenceTrajectory
+from lrctl.simulation import (ESTIMATE_STATES, PLANT_STATES, ehgo_args, ehgo_closed_loop,
+                              initial_state, simulate)
+
+AXES = ("x", "y", "alpha")
+
+
+def post_settle_max(result, axis):
+    """max |q - q^d| for t >= settle_time, with q^d recomputed from the reference."""
+    ref = ReferenceTrajectory(result.scenario.reference)(result.t)
+    j = AXES.index(axis)
+    err = np.abs(result.series[axis] - ref[:, 0, j])
+    return err[result.t >= result.scenario.simulation.settle_time].max()
+
+
+@pytest.fixture(scope="module")
+def eps_runs(default_sc, ehgo_default):
+    runs = {0.01: ehgo_default}
+    for eps in (0.02, 0.005):
+        r = simulate(default_sc.replace(**{"observer.eps": eps}), mode="ehgo")
+        assert r.ok, r.message
+        runs[eps] = r
+    return runs
+
+
+@pytest.fixture(scope="module")
+def nominal_default(default_sc):
+    r = simulate(default_sc, mode="nominal")
+    assert r.ok, r.message
+    return r
+
+
+# --------------------------------------------------------------------------- done-when criteria
+
+
+def test_ehgo_default_error_within_0_012(ehgo_default):
+    assert ehgo_default.status == "ok" and ehgo_default.t_stop == 10.0
+    assert ehgo_default.t[-1] == 10.0 and np.all(np.isfinite(ehgo_default.t))
+    for axis in AXES:
+        assert post_settle_max(ehgo_default, axis) <= 0.012, axis
+
+
+@pytest.mark.parametrize("axis", AXES)
+def test_error_is_order_eps(eps_runs, axis):
+    e = {eps: post_settle_max(r, axis) for eps, r in eps_runs.items()}
+    for big, small in ((0.02, 0.01), (0.01, 0.005)):
+        ratio = e[big] / e[small]
+        assert 1.6 <= ratio <= 2.6, (axis, big, small, ratio, e)
+
+
+@pytest.mark.parametrize("axis", AXES)
+def test_nominal_is_at_least_3x_worse(ehgo_default, nominal_default, axis):
+    assert post_settle_max(nominal_default, axis) >= 3 * post_settle_max(ehgo_default, axis)
+
+
+@pytest.mark.parametrize("axis", AXES)
+def test_state_feedback_no_worse_than_ehgo(ehgo_default, state_default, axis):
+    assert post_settle_max(state_default, axis) <= post_settle_max(ehgo_default, axis)
+
+
+def test_eps_0_001_runs_to_the_end(default_sc, eps_runs):
+    r = simulate(default_sc.replace(**{"observer.eps": 0.001}))
+    assert r.status == "ok" and r.t_stop == 10.0, r.message
+    assert all(np.all(np.isfinite(v)) for v in r.series.values())
+    # and the O(eps) trend continues (a 5x smaller eps than 0.005)
+    for axis in AXES:
+        assert post_settle_max(r, axis) <= post_settle_max(eps_runs[0.005], axis) / 3
+
+
+def test_summary_errors_match_the_series(ehgo_default):
+    """tracking_errors recomputed independently from the logged states and the reference."""
+    errs = tracking_errors(ehgo_default)
+    r = ehgo_default
+    after = r.t >= r.scenario.simulation.settle_time
+    for axis in AXES:
+        ref = ReferenceTrajectory(r.scenario.reference)(r.t)[:, 0, AXES.index(axis)]
+        np.testing.assert_allclose(r.series[f"{axis}_d"], ref, atol=1e-14)
+        e = np.abs(r.series[axis] - ref)
+        assert np.isclose(errs[axis]["max"], e.max(), rtol=1e-12)
+        assert np.isclose(errs[axis]["rms"], np.sqrt(np.mean(e**2)), rtol=1e-12)
+        assert np.isclose(errs[axis]["max_after_settle"], e[after].max(), rtol=1e-12)
+    eb = np.abs(r.series["beta"] - r.series["beta_c"])
+    assert np.isclose(errs["beta"]["max"], eb.max(), rtol=1e-12)
+    assert np.all(r.series["u1"] > 0)
+
+
+# --------------------------------------------------------------------------- Lemma 1 (state mode)
+
+
+def _lyap(A):
+    """P with P A + A^T P = -I, by python-control (not the code's scipy call)."""
+    import control
+
+    return np.asarray(control.lyap(A.T, np.eye(A.shape[0])))
+
+
+def test_state_mode_lyapunov_functions_follow_lemma_1(state_default):
+    """In state mode, beta~ obeys beta~' = A_beta beta~ exactly, so
+    V_beta(t) <= V_beta(s) exp(-(t - s)/lambda_max(P_beta)); and
+    W = sqrt(V_e) obeys W' <= -W/(2 lambda_max) + lambda_max |e_beta| / sqrt(lambda_min)
+    (from (13)), so W stays under the comparison solution driven by the actual e_beta."""
+    r = state_default
+    sc = r.scenario
+    g = sc.gains
+    P_e, P_b = _lyap(g.platform_matrix()), _lyap(g.carrier_matrix())
+    s, t = r.series, r.t
+    p = sc.plant.as_array()
+    ref = ReferenceTrajectory(sc.reference)(t)
+    # recompute V_e, V_beta from the states
+    e = np.column_stack([np.column_stack([s[a] for a in AXES]) - ref[:, 0, :],
+                         np.column_stack([s[f"{a}_dot"] for a in AXES]) - ref[:, 1, :]])
+    V_e = np.einsum("ni,ij,nj->n", e, P_e, e)
+    np.testing.assert_allclose(s["V_e"], V_e, rtol=1e-9, atol=1e-18)
+    V_b = s["V_beta"]
+    # V_beta >= lambda_min(P_beta) beta~1^2 with beta~1 = beta - beta^c from the log
+    assert np.all(V_b >= np.linalg.eigvalsh(P_b)[0] * (s["beta"] - s["beta_c"]) ** 2 * (1 - 1e-9) - 1e-18)
+    lam_b = np.linalg.eigvalsh(P_b).max()
+    floor = 1e-9 * V_b.max()
+    assert V_b.max() > 1e-6  # the initial beta~2 = -beta^c'(0) makes it non-trivial
+    i0 = int(np.argmax(V_b))
+    for i in range(i0, len(t), 25):
+        bound = V_b[i] * np.exp(-(t[i:] - t[i]) / lam_b)
+        assert np.all(V_b[i:] <= bound * (1 + 1e-6) + floor), t[i]
+    assert V_b[-1] <= 1e-12 * V_b.max()  # exponential convergence
+    # V_e: comparison bound with e_beta = M^-1 (tau(u1, u3, beta) - tau(u1, u3, beta^c))
+    e_beta = np.zeros(len(t))
+    for i in range(len(t)):
+        a = s["alpha"][i]
+        d_tau = (np.array(generalized_force(s["u1"][i], s["u3"][i], s["beta"][i], a, p))
+                 - np.array(generalized_force(s["u1"][i], s["u3"][i], s["beta_c"][i], a, p)))
+        e_beta[i] = np.linalg.norm(mass_solve(a, *d_tau, p))
+    lmin, lmax = np.linalg.eigvalsh(P_e)[[0, -1]]
+    W = np.sqrt(V_e)
+    Wb = np.zeros(len(t))
+    Wb[0] = W[0]
+    drive = lmax * e_beta / np.sqrt(lmin)
+    for i in range(len(t) - 1):
+        h = t[i + 1] - t[i]
+        decay = np.exp(-h / (2 * lmax))
+        Wb[i + 1] = Wb[i] * decay + 0.5 * h * (drive[i] * decay + drive[i + 1])
+    assert np.all(W <= 1.02 * Wb + 1e-10)
+    assert W.max() > 1e-4  # the bound is not vacuous: e really is excited by e_beta
+    assert V_e[-1] <= 1e-9 * V_e.max()
+
+
+# --------------------------------------------------------------------------- divergence
+
+DIVERGING = {"disturbance.beta": [{"amplitude": 2000.0, "omega": 4.0, "phase": 0.0, "offset": 0.0}]}
+
+
+@pytest.fixture(scope="module")
+def diverged(default_sc):
+    return simulate(default_sc.replace(**DIVERGING))
+
+
+def test_diverging_run_reports_time_and_reason(diverged):
+    r = diverged
+    assert r.status == "diverged" and not r.ok
+    m = re.fullmatch(r"diverged at t = ([0-9.e+-]+) s: (.+)", r.message)
+    assert m, r.message
+    assert np.isclose(float(m.group(1)), r.t_stop, rtol=1e-5)
+    assert "pi/2" in m.group(2)
+    assert 0 < r.t_stop < r.scenario.simulation.t_final
+    assert r.t[-1] <= r.t_stop
+    assert all(np.all(np.isfinite(v)) for v in r.series.values())
+    assert tracking_errors(r) is None
+    assert output.summary(r)["errors"] is None
+
+
+def test_divergence_time_agrees_with_scipy(diverged):
+    """An independent integration of the same right-hand side reaches |beta| = pi/2 at
+    (just before) the reported time: lrctl checks after each accepted step."""
+    sc = diverged.scenario
+    args = ehgo_args(sc)
+
+    def rhs(t, x):
+        dx = np.empty(20)
+        ehgo_closed_loop(t, x, args, dx)
+        return dx
+
+    def hits(t, x):
+        return abs(x[6]) - np.pi / 2
+
+    hits.terminal = True
+    sol = solve_ivp(rhs, (0, 10), initial_state(sc, "ehgo"), method="DOP853", rtol=1e-10,
+                    atol=1e-12, events=hits)
+    (t_event,) = sol.t_events[0]
+    assert t_event <= diverged.t_stop + 1e-9 <= t_event + 0.01, (t_event, diverged.t_stop)
+
+
+# --------------------------------------------------------------------------- integrator vs scipy
+
+
+def test_dense_output_equals_a_tight_scipy_solution(ehgo_default):
+    """lrctl's Dormand-Prince dense output on the 0.002 s grid against scipy DOP853 at
+    rtol 1e-10, atol 1e-12 of the same compiled right-hand side, called from Python."""
+    sc = ehgo_default.scenario
+    args = ehgo_args(sc)
+
+    def rhs(t, x):
+        dx = np.empty(20)
+        ehgo_closed_loop(t, x, args, dx)
+        return dx
+
+    sol = solve_ivp(rhs, (0.0, sc.simulation.t_final), initial_state(sc, "ehgo"),
+                    method="DOP853", rtol=1e-10, atol=1e-12, t_eval=ehgo_default.t)
+    assert sol.success
+    X = np.column_stack([ehgo_default.series[n] for n in (*PLANT_STATES, *ESTIMATE_STATES)])
+    dev = np.abs(sol.y.T - X)
+    assert dev.max() <= 1e-4, dev.max(axis=0)
+    assert dev[:, :8].max() <= 1e-6, dev[:, :8].max(axis=0)
+
+
+def test_step_control_is_standard_dormand_prince(ehgo_default):
+    """The compiled integrator claims scipy's RK45 tableau and error norm: at the same
+    tolerances and largest step it spends the same number of right-hand-side evaluations
+    (within 2 %) as scipy's RK45 on the same right-hand side."""
+    from lrctl.simulation import MAX_STEP
+
+    sc = ehgo_default.scenario
+    args = ehgo_args(sc)
+
+    def rhs(t, x):
+        dx = np.empty(20)
+        ehgo_closed_loop(t, x, args, dx)
+        return dx
+
+    sol = solve_ivp(rhs, (0.0, sc.simulation.t_final), initial_state(sc, "ehgo"), method="RK45",
+                    rtol=sc.simulation.rtol, atol=sc.simulation.atol, max_step=MAX_STEP)
+    assert sol.success
+    ours = ehgo_default.counts["rhs_evaluations"]
+    assert abs(ours - sol.nfev) <= 0.02 * sol.nfev, (ours, sol.nfev)
+
+
+# --------------------------------------------------------------------------- output files
+
+
+def test_atomic_write_leaves_no_temp_and_keeps_old_file_on_failure(tmp_path, monkeypatch):
+    target = tmp_path / "sub" / "result.txt"
+    atomic_write_text(target, "old")
+    assert target.read_text() == "old"
+
+    def broken_replace(src, dst):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(output.os, "replace", broken_replace)
+    with pytest.raises(OSError):
+        atomic_write_text(target, "new")
+    monkeypatch.undo()
+    assert target.read_text() == "old"
+    with pytest.raises(TypeError):
+        atomic_write_bytes(target, "not bytes")  # fails while writing the temp file
+    assert target.read_text() == "old"
+    assert sorted(p.name for p in target.parent.iterdir()) == ["result.txt"]
+
+
+def test_output_files_get_the_usual_permissions(tmp_path):
+    """A result file is as readable as any file the user creates (mode 0666 & ~umask).
+    BUG: tempfile.mkstemp creates 0600 files and os.replace keeps that mode."""
+    umask = os.umask(0)
+    os.umask(umask)
+    path = atomic_write_text(tmp_path / "summary.json", "{}")
+    assert path.stat().st_mode & 0o777 == 0o666 & ~umask
+
+
+@pytest.mark.parametrize("fmt", ["csv", "npz"])
+def test_timeseries_files_round_trip(ehgo_default, tmp_path, fmt):
+    path = write_timeseries(ehgo_default, tmp_path / f"ts.{fmt}", fmt)
+    names = ["t", *ehgo_default.series]
+    if fmt == "csv":
+        with open(path) as fh:
+            header = fh.readline().strip().split(",")
+        data = np.loadtxt(path, delimiter=",", skiprows=1)
+        assert header == names
+        cols = {n: data[:, i] for i, n in enumerate(header)}
+        rtol = 1e-9
+    else:
+        with np.load(path) as z:
+            cols = {n: z[n] for n in z.files}
+        assert sorted(cols) == sorted(names)
+        rtol = 0
+    np.testing.assert_allclose(cols["t"], ehgo_default.t, rtol=rtol)
+    for n, v in ehgo_default.series.items():
+        np.testing.assert_allclose(cols[n], v, rtol=rtol, atol=1e-300 if rtol == 0 else 1e-12)
+    assert [p.name for p in tmp_path.iterdir()] == [path.name]
