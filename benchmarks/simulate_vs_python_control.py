@@ -9,10 +9,9 @@ On the default ehgo scenario (analysis.md §6, eps = 0.01, 10 s):
 * python-control: the same right-hand side, ``lrctl.simulation.ehgo_closed_loop`` called
   from Python on the 20-state vector, wrapped as a ``control.nlsys`` with no inputs and
   simulated by ``control.input_output_response`` with LSODA (rtol 1e-7, atol 1e-9,
-  max_step 0.01) on the same output grid. The whole call is timed. The ratio criterion is
-  about this configuration. For information, the same is also run with the pure-Python
-  original of the right-hand side (``ehgo_closed_loop.py_func``), which is what a
-  python-control user without numba would write.
+  max_step 0.01) on the same output grid. The whole call is timed. The same is also run
+  with the pure-Python original of the right-hand side (``ehgo_closed_loop.py_func``),
+  which is what a python-control user without lrctl's compiled kernels would write.
 * reference: ``scipy.integrate.solve_ivp`` with DOP853, rtol 1e-10, atol 1e-12, of the
   same right-hand side on the same grid.
 
@@ -20,7 +19,10 @@ Each timed run is repeated ``--repeat`` times and the median is reported. The de
 each trajectory from the reference is the max absolute difference over all 20 states
 (plant and observer) and over the output grid; the plant-only figure is printed as well.
 
-PASS when python-control time / lrctl time >= 20 and lrctl's deviation <= 1e-4.
+Two verdicts, both printed: the ratio against the loop written in Python (what a
+python-control user writes) and against lrctl's compiled loop called from python-control
+(which compares the integrators alone). PASS (exit 0) needs ratio >= 20 in both and lrctl's
+deviation <= 1e-4.
 
 Usage: ``python benchmarks/simulate_vs_python_control.py [--repeat N] [--json]``.
 Exit code 0 on PASS, 1 on FAIL.
@@ -93,9 +95,7 @@ def run(repeat: int) -> dict:
         return dx
 
     # Two right-hand sides for python-control: the compiled dispatcher of
-    # ehgo_closed_loop called from Python (the configuration the criteria are about), and
-    # its pure-Python original (.py_func, what a python-control user without numba would
-    # have; informational).
+    # ehgo_closed_loop called from Python, and its pure-Python original (.py_func).
     variants = {"compiled": ehgo_closed_loop, "python": ehgo_closed_loop.py_func}
     pc = {}
     for variant, fn in variants.items():
@@ -142,9 +142,11 @@ def run(repeat: int) -> dict:
             "ratio": median / t_lrctl, "deviation_from_reference": deviation(r["X"]),
         }
     pc_doc["compiled"]["rhs"] = "lrctl.simulation.ehgo_closed_loop (numba dispatcher) called from Python"
-    pc_doc["python"]["rhs"] = "lrctl.simulation.ehgo_closed_loop.py_func (pure Python), informational"
+    pc_doc["python"]["rhs"] = "lrctl.simulation.ehgo_closed_loop.py_func (the loop in Python, as a python-control user writes it)"
     ratio = pc_doc["compiled"]["ratio"]
-    passed = bool(ratio >= RATIO_MIN and dev_lrctl["all_states"] <= DEVIATION_MAX)
+    accurate = dev_lrctl["all_states"] <= DEVIATION_MAX
+    verdicts = {variant: bool(pc_doc[variant]["ratio"] >= RATIO_MIN and accurate) for variant in pc_doc}
+    passed = all(verdicts.values())
     return {
         "schema_version": 1,
         "scenario": sc.name,
@@ -153,7 +155,8 @@ def run(repeat: int) -> dict:
         "output_points": int(T.size),
         "repeat": repeat,
         "lrctl": {"median_s": t_lrctl, "runs_s": lrctl_times, "integrator": result.counts,
-                  "method": "compiled Dormand-Prince 5(4), rtol 1e-7, atol 1e-9, dense output",
+                  "method": f"compiled Dormand-Prince 5(4), rtol {sc.simulation.rtol:g}, "
+                            f"atol {sc.simulation.atol:g}, dense output",
                   "deviation_from_reference": dev_lrctl},
         "python_control": {
             "method": "control.nlsys + input_output_response, LSODA, rtol 1e-7, atol 1e-9, max_step 0.01",
@@ -163,7 +166,7 @@ def run(repeat: int) -> dict:
                       "rhs_evaluations": int(ref.nfev)},
         "ratio": ratio,
         "criteria": {"ratio_min": RATIO_MIN, "lrctl_deviation_max": DEVIATION_MAX,
-                     "ratio_is_against": "python_control.compiled"},
+                     "ratio_is_against": "python_control.compiled", "verdicts": verdicts},
         "passed": passed,
         "environment": _environment(),
     }
@@ -186,15 +189,17 @@ def _print(doc: dict) -> None:
     print(f"{'lrctl (compiled DOPRI5)':34}{doc['lrctl']['median_s']:10.4f}"
           f"{doc['lrctl']['integrator']['rhs_evaluations']:11d}{1.0:8.1f}"
           f"{dl['all_states']:11.3e}{dl['plant_states']:11.3e}  {dl['worst_state']}")
-    for variant, label in (("compiled", "python-control, compiled rhs"), ("python", "python-control, py_func rhs (info)")):
+    for variant, label in (("compiled", "python-control, compiled rhs"), ("python", "python-control, Python rhs")):
         r = pc[variant]
         d = r["deviation_from_reference"]
         print(f"{label:34}{r['median_s']:10.4f}{r['rhs_evaluations']:11d}{r['ratio']:8.1f}"
               f"{d['all_states']:11.3e}{d['plant_states']:11.3e}  {d['worst_state']}")
-    print(f"criteria: ratio (python-control with the compiled rhs / lrctl) >= {RATIO_MIN:g}: "
-          f"{doc['ratio']:.1f} {'ok' if doc['ratio'] >= RATIO_MIN else 'NOT MET'}; "
-          f"lrctl deviation <= {DEVIATION_MAX:g}: {dl['all_states']:.2e} "
+    print(f"lrctl deviation <= {DEVIATION_MAX:g}: {dl['all_states']:.2e} "
           f"{'ok' if dl['all_states'] <= DEVIATION_MAX else 'NOT MET'}")
+    for variant, what in (("python", "the loop in Python (what a python-control user writes)"),
+                          ("compiled", "lrctl's compiled loop inside python-control (integrators only)")):
+        r = pc[variant]["ratio"]
+        print(f"ratio >= {RATIO_MIN:g} against {what}: {r:.1f} {'ok' if r >= RATIO_MIN else 'NOT MET'}")
     print("PASS" if doc["passed"] else "FAIL")
 
 

@@ -155,6 +155,7 @@ def integrate(args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tabl
 
     x_new = np.empty(n)
     xs = np.empty(n)
+    q = np.empty(7)
     accepted = 0
     rejected = 0
     j_out = 1
@@ -198,12 +199,13 @@ def integrate(args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tabl
         t_next = t + h
         while j_out < n_out and t_out[j_out] <= t_next:
             theta = (t_out[j_out] - t) / h
+            for r in range(7):
+                q[r] = h * theta * (_P[r, 0] + theta * (_P[r, 1] + theta * (_P[r, 2] + theta * _P[r, 3])))
             for i in range(n):
-                acc = 0.0
+                acc = x[i]
                 for r in range(7):
-                    q = _P[r, 0] * theta + _P[r, 1] * theta**2 + _P[r, 2] * theta**3 + _P[r, 3] * theta**4
-                    acc += k[r, i] * q
-                x_out[j_out, i] = x[i] + h * acc
+                    acc += k[r, i] * q[r]
+                x_out[j_out, i] = acc
             j_out += 1
         t = t_next
         x[:] = x_new

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit, types
-from numba.extending import overload
+from numba.extending import overload, register_jitable
 
 from . import integrator
 from .control import allocate, carrier_torque, commanded_force
@@ -57,6 +57,12 @@ FORCE_COMMANDED = 1
 # --------------------------------------------------------------------------- ehgo
 
 
+@register_jitable
+def _clip(x, sat, i):
+    """Estimate ``i`` (observer state ``8 + i``) clipped to ``[-sat[i], sat[i]]``."""
+    return min(max(x[8 + i], -sat[i]), sat[i])
+
+
 @njit(cache=True)
 def ehgo_closed_loop(t, x, args, dx):
     """Closed loop under output feedback (10) with the EHGO (9) (errata fixed).
@@ -67,14 +73,14 @@ def ehgo_closed_loop(t, x, args, dx):
     qd = reference_derivatives(t, starts, deltas, t0, table)
     sig = disturbance_derivatives(t, terms, 0)
     alpha = x[2]
-    hs = np.empty(12)
-    for i in range(12):
-        hs[i] = min(max(x[8 + i], -sat[i]), sat[i])
-    alpha_dot_hat = hs[5] + qd[1, 2]
-    tc0, tc1, tc2 = commanded_force(alpha, alpha_dot_hat, hs[0], hs[1], hs[2], hs[3], hs[4], hs[5],
-                                    hs[6], hs[7], hs[8], qd[2, 0], qd[2, 1], qd[2, 2], k[0], k[1], p)
+    # Estimates are saturated before they reach the control (and the observer's model).
+    alpha_dot_hat = _clip(x, sat, 5) + qd[1, 2]
+    tc0, tc1, tc2 = commanded_force(
+        alpha, alpha_dot_hat, _clip(x, sat, 0), _clip(x, sat, 1), _clip(x, sat, 2),
+        _clip(x, sat, 3), _clip(x, sat, 4), _clip(x, sat, 5), _clip(x, sat, 6), _clip(x, sat, 7),
+        _clip(x, sat, 8), qd[2, 0], qd[2, 1], qd[2, 2], k[0], k[1], p)
     u1, u3, beta_c = allocate(tc0, tc1, tc2, alpha, p)
-    u2 = carrier_torque(hs[9], hs[10], hs[11], k[2], k[3], p[3])
+    u2 = carrier_torque(_clip(x, sat, 9), _clip(x, sat, 10), _clip(x, sat, 11), k[2], k[3], p[3])
     ta0, ta1, ta2 = generalized_force(u1, u3, x[6], alpha, p)
     a0, a1, a2 = platform_acceleration(alpha, x[5], ta0, ta1, ta2, p)
     dx[0], dx[1], dx[2] = x[3], x[4], x[5]
@@ -120,6 +126,7 @@ def ehgo_args(scenario: Scenario):
     sc = scenario
     ref = ReferenceTrajectory(sc.reference)
     force_mode = FORCE_APPLIED if sc.observer.platform_force == "applied" else FORCE_COMMANDED
+    starts, deltas, t0, table = ref.arrays
     return (
         sc.plant.as_array(),
         np.array([sc.gains.k1, sc.gains.k2, sc.gains.k3, sc.gains.k4]),
@@ -127,7 +134,9 @@ def ehgo_args(scenario: Scenario):
         float(sc.observer.eps),
         sc.observer.saturation.as_array(),
         force_mode,
-        *ref.arrays,
+        starts, deltas, t0,
+        # The control laws need q^d up to its 2nd derivative only.
+        np.ascontiguousarray(table[:3]),
         sc.disturbance.as_array(),
     )
 

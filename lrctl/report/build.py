@@ -1,0 +1,401 @@
+"""``lrctl report``: gather the numbers, render one HTML file, print it to PDF, write both.
+
+The numbers are never re-derived here. The certificate is the document ``lrctl verify
+--json`` prints (:meth:`VerifyResult.to_json` of :func:`lrctl.stability.certificate.verify`),
+the runs come from :func:`lrctl.simulation.simulate` and their errors from
+:func:`lrctl.output.tracking_errors`; this module only arranges them.
+
+:func:`build_report` is two stages, so that nothing is written before everything is ready:
+
+1. :func:`gather` computes (verify, the ehgo and nominal runs, the eps sweep);
+2. :func:`write_report` draws the figures and renders the Jinja2 template
+   (:func:`render_html`: autoescaping on, only our own SVG marked safe), prints that HTML
+   with WeasyPrint (:func:`render_pdf`, imported lazily), and only then writes the files,
+   each atomically.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import math
+import platform
+import re
+from datetime import datetime, timezone
+from importlib import metadata
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Callable
+
+import numpy as np
+
+from .. import __version__
+from ..exceptions import ConfigError
+from ..output import atomic_write_bytes, atomic_write_text, tracking_errors
+from ..scenario import CHANNELS, Scenario, dumps, field_table
+from ..simulation import SimulationResult, simulate
+
+FORMATS = ("html", "pdf")
+#: Packages whose versions the reproducibility section lists (the SDP solvers included).
+VERSIONED = ("numpy", "scipy", "cvxpy", "clarabel", "scs", "control", "numba", "matplotlib",
+             "jinja2", "weasyprint")
+#: Instants of the system sketch, as fractions of the run.
+SKETCH_FRACTIONS = (0.0, 0.25, 0.5, 0.75, 1.0)
+#: The values the report also prints in full, exactly as ``lrctl verify --json`` does.
+EXACT_KEYS = ("c_e", "c_beta", "eps_star.khalil", "eps_star.lmi", "eps_star.empirical", "eps",
+              "delta", "delta_max", "lipschitz_e_beta.analytic", "lipschitz_e_beta.sampled",
+              "fixed_point_converged", "passed")
+DISTURBANCE_CHANNELS = (("x", "σ_x", "m/s²"), ("y", "σ_y", "m/s²"), ("alpha", "σ_α", "rad/s²"),
+                        ("beta", "σ_β", "rad/s²"))
+_SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+
+
+@dataclasses.dataclass(frozen=True)
+class ReportData:
+    """Everything the report shows, computed once.
+
+    Attributes
+    ----------
+    scenario : Scenario
+    certificate : dict
+        The ``lrctl verify --json`` document, JSON-clean (non-finite numbers are None).
+    ehgo, nominal : SimulationResult
+        The runs at the scenario's eps: output feedback, and feedback linearization on the
+        true states without disturbance estimate.
+    sweep : list of dict or None
+        One row per eps of ``certificate.eps_grid`` (ascending): ``eps``, ``ok``,
+        ``message`` and ``errors`` (channel -> post-settle max; None when it diverged).
+        None without ``--empirical``.
+    fit : dict or None
+        Least-squares slope of ``log`` post-settle max |x error| against ``log eps``.
+    command_line : str
+    """
+
+    scenario: Scenario
+    certificate: dict
+    ehgo: SimulationResult
+    nominal: SimulationResult
+    sweep: list | None
+    fit: dict | None
+    command_line: str
+
+
+# --------------------------------------------------------------------------- gathering
+
+
+def gather(scenario: Scenario, *, empirical: bool = True, command_line: str = "",
+           tick: Callable[[], None] | None = None) -> ReportData:
+    """Run verify, the ehgo and nominal simulations and (with ``empirical``) the eps sweep.
+
+    ``tick()`` is called once per unit of work: each simulation, and verify (plus once per
+    empirical run of verify).
+    """
+    from ..stability.certificate import verify
+
+    tick = tick or (lambda: None)
+    result = verify(scenario, empirical=empirical, progress=lambda *_: tick())
+    certificate = result.to_json()
+    tick()
+    ehgo = simulate(scenario, mode="ehgo")
+    tick()
+    nominal = simulate(scenario, mode="nominal")
+    tick()
+    sweep = eps_sweep(scenario, ehgo, tick) if empirical else None
+    return ReportData(scenario=scenario, certificate=certificate, ehgo=ehgo, nominal=nominal,
+                      sweep=sweep, fit=fit_slope(sweep) if sweep else None,
+                      command_line=command_line)
+
+
+def work_units(scenario: Scenario, empirical: bool) -> int:
+    """How many times :func:`gather` ticks (the length of the progress bar)."""
+    grid = len(scenario.certificate.eps_grid)
+    return 3 + (2 * grid if empirical else 0)
+
+
+def eps_sweep(scenario: Scenario, ehgo: SimulationResult, tick: Callable[[], None]) -> list[dict]:
+    """ehgo runs over ``certificate.eps_grid``, ascending; ``ehgo`` is reused at its eps."""
+    rows = []
+    for eps in sorted(scenario.certificate.eps_grid):
+        run = ehgo if eps == ehgo.eps else simulate(scenario.replace(**{"observer.eps": float(eps)}),
+                                                    mode="ehgo")
+        errors = tracking_errors(run)
+        rows.append({"eps": float(eps), "ok": run.ok, "message": run.message,
+                     "errors": None if errors is None else
+                     {ch: errors[ch]["max_after_settle"] for ch in CHANNELS}})
+        tick()
+    return rows
+
+
+def fit_slope(sweep: list[dict]) -> dict | None:
+    """Slope of ``log`` post-settle max |x error| against ``log eps`` on the small-eps half.
+
+    Theorem 1 predicts an O(eps) error as eps -> 0, so the fit uses the smaller half of the
+    runs that stayed finite (at least two); None when there are fewer than two.
+    """
+    ok = [r for r in sweep if r["ok"] and r["errors"]["x"] > 0]
+    used = ok[: max(2, math.ceil(len(ok) / 2))]
+    if len(used) < 2:
+        return None
+    eps = np.array([r["eps"] for r in used])
+    err = np.array([r["errors"]["x"] for r in used])
+    slope, intercept = np.polyfit(np.log(eps), np.log(err), 1)
+    return {"slope": float(slope), "intercept": float(intercept), "eps": eps.tolist()}
+
+
+# --------------------------------------------------------------------------- rendering
+
+
+def fmt(value, unit: str = "", digits: int = 4) -> str:
+    """A number with ``digits`` significant digits, powers of ten as ``×10⁻³``, and its unit.
+
+    None (a value the certificate could not compute) prints as "n/a".
+    """
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "n/a"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    text = f"{float(value):.{digits}g}"
+    if "e" in text:
+        mantissa, exponent = text.split("e")
+        text = f"{mantissa}×10{str(int(exponent)).translate(_SUPERSCRIPT)}"
+    return f"{text} {unit}".rstrip() if unit and unit != "-" else text
+
+
+def scenario_value(value) -> str:
+    """A scenario input as written: numbers to 6 significant digits, lists in parentheses."""
+    if isinstance(value, str):
+        return value
+    if isinstance(value, (tuple, list)):
+        return "(" + ", ".join(scenario_value(v) for v in value) + ")"
+    return fmt(value, digits=6)
+
+
+def exact(value) -> str:
+    """``value`` exactly as ``lrctl verify --json`` prints it."""
+    return json.dumps(value)
+
+
+def versions() -> dict[str, str]:
+    """Installed versions of lrctl, Python and :data:`VERSIONED` (read from metadata)."""
+    out = {"lrctl": __version__, "python": platform.python_version()}
+    for name in VERSIONED:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def report_stem(name: str) -> str:
+    """A file name for the scenario ``name``: anything but letters, digits, ``.-_`` becomes ``_``."""
+    stem = re.sub(r"[^\w.-]+", "_", name).strip("._")
+    return stem or "report"
+
+
+def _environment():
+    from jinja2 import Environment, PackageLoader, StrictUndefined
+
+    env = Environment(loader=PackageLoader("lrctl.report", "templates"), autoescape=True,
+                      undefined=StrictUndefined, trim_blocks=True, lstrip_blocks=True)
+    env.filters["fmt"] = fmt
+    env.filters["exact"] = exact
+    env.filters["scenario_value"] = scenario_value
+    return env
+
+
+def figures(data: ReportData) -> dict:
+    """Every figure of the report as inline SVG markup, keyed by its HTML id."""
+    from markupsafe import Markup
+
+    from ..plots import estimation_figure, tracking_figure
+    from . import figures as fg
+
+    cert, sc = data.certificate, data.scenario
+    t_final = data.ehgo.t[-1]
+    drawn = {
+        "fig-reference": fg.reference_figure(data.ehgo),
+        "fig-tracking-ehgo": tracking_figure(data.ehgo, title=f"Output feedback (ehgo), eps = {data.ehgo.eps:g} s"),
+        "fig-tracking-nominal": tracking_figure(data.nominal, title="Nominal: true states, no disturbance estimate"),
+        "fig-estimation": estimation_figure(data.ehgo),
+        "fig-lyapunov": fg.lyapunov_figure({"ehgo": data.ehgo, "nominal": data.nominal},
+                                           cert["c_e"], cert["c_beta"]),
+        "fig-poles": fg.poles_figure(sc, sc.certificate.eps_grid),
+        "fig-sketch": fg.sketch_figure(data.ehgo, [f * t_final for f in SKETCH_FRACTIONS]),
+    }
+    if data.sweep is not None:
+        drawn["fig-eps-sweep"] = fg.eps_sweep_figure(data.sweep, data.fit, cert["eps_star"], sc.observer.eps)
+    drawn.update({f"math-{k}": fig for k, fig in fg.model_figures().items()})
+    # Our own SVG, from matplotlib: the only markup the template does not escape.
+    return {key: Markup(fg.inline_svg(fig, key)) for key, fig in drawn.items()}
+
+
+def render_html(data: ReportData, *, generated: str | None = None) -> str:
+    """The report as one self-contained HTML document.
+
+    ``generated`` is the timestamp line's text (now, in UTC, by default); it is the only
+    part of the output that differs between two runs on the same inputs.
+    """
+    sc, cert = data.scenario, data.certificate
+    generated = generated or datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
+    context = {
+        "sc": sc,
+        "cert": cert,
+        "failed": [c for c in cert["checks"] if not c["passed"]],
+        "exact_values": [(key, _lookup(cert, key)) for key in EXACT_KEYS],
+        "fields": list(field_table(sc)),
+        "disturbances": [(name, disturbance_formula(getattr(sc.disturbance, ch)), unit)
+                         for ch, name, unit in DISTURBANCE_CHANNELS],
+        "plant": sc.plant,
+        "lambda_min_M": _lambda_min_mass(sc),
+        "ehgo": _run_summary(data.ehgo),
+        "nominal": _run_summary(data.nominal),
+        "sweep_rows": _sweep_rows(data),
+        "sweep_max": max(sc.certificate.eps_grid),
+        "fit": data.fit,
+        "fig": figures(data),
+        "sketch_times": [f * data.ehgo.t[-1] for f in SKETCH_FRACTIONS],
+        "versions": versions(),
+        "digest": sc.digest(),
+        "scenario_toml": dumps(sc),
+        "command_line": data.command_line,
+        "generated": generated,
+    }
+    return _environment().get_template("report.html.j2").render(**context)
+
+
+def _lookup(doc: dict, dotted: str):
+    for key in dotted.split("."):
+        doc = doc[key]
+    return doc
+
+
+def disturbance_formula(terms) -> str:
+    """``sum amplitude sin(omega t + phase) + offset`` of one channel, e.g. ``sin(2 t)``."""
+    parts = []
+    for s in terms:
+        amplitude = "" if s.amplitude == 1.0 else f"{s.amplitude:g} "
+        phase = f" {'+' if s.phase >= 0 else '-'} {abs(s.phase):g}" if s.phase else ""
+        parts.append(f"{amplitude}sin({s.omega:g} t{phase})")
+        if s.offset:
+            parts.append(f"{s.offset:g}")
+    return " + ".join(parts) or "0"
+
+
+def _sweep_rows(data: ReportData) -> list[dict]:
+    """verify's empirical runs, each with its Omega ratios and the sweep's x error."""
+    emp = data.certificate.get("empirical")
+    if emp is None:
+        return []
+    errors = {r["eps"]: r["errors"] for r in data.sweep or []}
+    rows = []
+    for run in emp["runs"]:
+        err = errors.get(run["eps"])
+        rows.append({
+            "run": run,
+            "V_e_ratio": None if run["V_e_max"] is None else run["V_e_max"] / emp["c_e"],
+            "V_beta_ratio": None if run["V_beta_max"] is None else run["V_beta_max"] / emp["c_beta"],
+            "x_error": None if err is None else err["x"],
+        })
+    return rows
+
+
+def _lambda_min_mass(sc: Scenario) -> float:
+    from ..model import lambda_min_mass
+
+    return lambda_min_mass(sc.plant.as_array())
+
+
+def _run_summary(result: SimulationResult) -> dict:
+    """What the report prints of one run: mode, status and the tracking errors."""
+    return {"mode": result.mode, "eps": result.eps, "ok": result.ok, "message": result.message,
+            "errors": tracking_errors(result)}
+
+
+def load_weasyprint():
+    """Import WeasyPrint, lazily: only ``--format pdf`` needs it.
+
+    Raises
+    ------
+    ImportError, OSError
+        WeasyPrint, or a system library it needs (Pango, HarfBuzz), cannot load.
+    """
+    import weasyprint
+
+    return weasyprint
+
+
+def render_pdf(html: str, weasyprint) -> bytes:
+    """Print the HTML with WeasyPrint (the module :func:`load_weasyprint` returned)."""
+    return weasyprint.HTML(string=html).write_pdf()
+
+
+# --------------------------------------------------------------------------- writing
+
+
+def _no_progress(length: int, label: str):
+    """A progress bar that shows nothing (when the caller passes none)."""
+    return contextlib.nullcontext(SimpleNamespace(update=lambda n: None))
+
+
+def build_report(scenario: Scenario, out_dir: Path, *, formats=FORMATS, empirical: bool = True,
+                 progress=None, command_line: str = "", log: Callable[[str], None] | None = None
+                 ) -> list[Path]:
+    """Compute, render and write ``out_dir/<name>.html`` and ``.pdf``; return the paths.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    out_dir : Path
+    formats : sequence of {"html", "pdf"}
+    empirical : bool
+        Include the empirical eps bracket of verify and the eps sweep figure.
+    progress : callable, optional
+        ``progress(length, label)`` returning a context manager with ``update(n)`` (the
+        CLI's progress bar on stderr).
+    command_line : str
+        Printed in the reproducibility section.
+    log : callable, optional
+        Receives one-line messages for stderr.
+
+    Raises
+    ------
+    ConfigError
+        The PDF was asked for and WeasyPrint cannot load; the HTML has been written.
+    """
+    progress = progress or _no_progress
+    with progress(work_units(scenario, empirical), f"report {scenario.name}") as bar:
+        data = gather(scenario, empirical=empirical, command_line=command_line,
+                      tick=lambda: bar.update(1))
+    return write_report(data, out_dir, formats=formats, log=log)
+
+
+def write_report(data: ReportData, out_dir: Path, *, formats=FORMATS,
+                 log: Callable[[str], None] | None = None) -> list[Path]:
+    """Render ``data`` and write the requested files; return the paths written.
+
+    Everything is rendered in memory first and only then written, each file atomically,
+    so an existing report is replaced only by a complete new one. When WeasyPrint cannot
+    load, the HTML is written anyway and :class:`ConfigError` says so.
+    """
+    log = log or (lambda message: None)
+    html = render_html(data)
+    stem = Path(out_dir) / report_stem(data.scenario.name)
+    pdf, pdf_error = None, None
+    if "pdf" in formats:
+        try:
+            weasyprint = load_weasyprint()
+        except (ImportError, OSError) as exc:
+            pdf_error = " ".join(str(exc).split()) or type(exc).__name__
+        else:
+            log("printing the PDF with WeasyPrint")
+            pdf = render_pdf(html, weasyprint)
+    written = []
+    if "html" in formats or pdf_error:
+        written.append(atomic_write_text(stem.with_suffix(".html"), html))
+    if pdf is not None:
+        written.append(atomic_write_bytes(stem.with_suffix(".pdf"), pdf))
+    if pdf_error:
+        raise ConfigError("--format", f"pdf output needs WeasyPrint, which cannot load: {pdf_error}; "
+                          f"the HTML was written to {written[0]}")
+    return written
