@@ -77,6 +77,9 @@ def ehgo_default(default_sc):
 def state_default(default_sc):
     from lrctl.simulation import simulate
 
-    result = simulate(default_sc, mode="state")
+    # Tight tolerances: the Lemma 1 checks compare V_beta down to ~1e-13, below the
+    # default scenario's integration accuracy (rtol 1e-5, atol 1e-7).
+    tight = default_sc.replace(**{"simulation.rtol": 1e-9, "simulation.atol": 1e-11})
+    result = simulate(tight, mode="state")
     assert result.ok, result.message
     return result
