@@ -251,7 +251,8 @@ def benchmark_eps(k1, k2, theta1, theta2, poles, as_json):
 @cli.command()
 @scenario_argument
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default="reports", show_default=True,
-              help="Folder for OUT/<scenario-name>.html and .pdf.")
+              help="Folder for OUT/<name>.html and .pdf, <name> being the scenario name with "
+                   "characters other than letters, digits, '.', '-' and '_' replaced by '_'.")
 @click.option("--format", "formats", default="html,pdf", show_default=True, metavar="html,pdf",
               help="Comma-separated outputs: html, pdf.")
 @eps_option
