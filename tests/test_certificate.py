@@ -16,7 +16,7 @@ from lrctl.stability.validation import comparison_system
 
 REQUIRED = {"schema_version", "P_e", "P_beta", "c_e", "c_beta", "lipschitz_e_beta",
             "fixed_point_converged", "delta", "delta_max", "d_range", "eps", "eps_star",
-            "checks", "passed"}
+            "checks", "passed", "caveats"}
 
 
 @pytest.fixture(scope="module")
@@ -57,6 +57,12 @@ def test_json_schema_without_nan(result):
     assert {"sharpened", "fixed_point", "observer", "comparison_system", "lemma1"} <= set(doc)
     for term in doc["comparison_system"]["terms"]:
         assert term["formula"] and term["method"] in ("analytic", "sampled")
+    for c in doc["comparison_system"]["constant_inputs"]:
+        assert c["formula"] and c["method"] in ("analytic", "sampled") and c["bound"] >= 0
+    assert [f["label"] for f in doc["comparison_system"]["domain"]] == ["Omega_e", "Omega_beta"]
+    assert doc["caveats"] and all(set(c) == {"name", "reference", "detail"} for c in doc["caveats"])
+    # The caveats are not checks: passed reflects the checks alone.
+    assert not any("covers the implemented loop" in c["name"] for c in doc["checks"])
 
 
 def test_nonfinite_numbers_become_null_with_a_message():
@@ -172,6 +178,9 @@ def test_render_table(result):
         assert check.name in text
     assert "eps* bracket" in text and "PASS" in text and "FAIL" in text
     assert f"configured eps = {result.eps:.4g}" in text
+    table, _, block = text.partition("CAVEATS")
+    assert block and all(c.name in block for c in result.caveats)
+    assert "failed: " + "; ".join(c.name for c in result.failed) in table
 
 
 @pytest.mark.slow

@@ -10,8 +10,9 @@ from hypothesis import strategies as st
 
 from lrctl.exceptions import ConfigError
 from lrctl.observer import fast_matrix, observer_coefficients
-from lrctl.stability.singular import (NormBound, SingularSystem, derivative_form,
-                                      khalil_eps_star, lmi_eps_star)
+from lrctl.stability.singular import (ConstantBound, DomainFactor, InitialCondition, NormBound,
+                                      SingularSystem, derivative_form, khalil_eps_star,
+                                      level_in_domain, lmi_eps_star)
 from lrctl.stability.validation import (benchmark, closed_loop_matrix, comparison_system,
                                         exact_eps_star, scaled_closed_loop_matrix)
 
@@ -261,3 +262,131 @@ def test_engine_input_checks():
         comparison_system(K, THETA, RHO, split="other")
     with pytest.raises(ConfigError, match="k"):
         comparison_system((0.0, 1.0), THETA, RHO)
+
+
+# --------------------------------------------------------------------- bounded mode
+
+B3 = np.array([[0.0], [0.0], [1.0]])
+X0 = np.array([0.3, 0.0])
+
+
+def _bounded(b0, level=1.0, x0=X0, eta0=(np.zeros(3),)):
+    """The validation case with a non-vanishing input |w| <= b0 in the eta3 row, held to
+    the ball |x|^2 <= level (the bounds of the validation case hold everywhere, so any
+    domain is legitimate)."""
+    import dataclasses
+
+    return dataclasses.replace(
+        comparison_system(K, THETA, RHO),
+        constant_inputs=(ConstantBound("w", "fast", B3, b0, "|w| <= b0", "analytic"),),
+        domain=(DomainFactor("ball", np.eye(2), np.eye(2), level),),
+        initial=InitialCondition(x0, eta0))
+
+
+@pytest.fixture(scope="module")
+def bounded_pair():
+    system = _bounded(1.0)
+    return system, khalil_eps_star(system, eps_hi=10.0), lmi_eps_star(system, eps_hi=10.0)
+
+
+def test_bounded_mode_orders_and_tightens(bounded_pair, default_benchmark):
+    system, khalil, cert = bounded_pair
+    assert khalil.bounded and cert.bounded and khalil.feasible and cert.feasible
+    assert 0 < khalil.eps_star <= cert.eps_star <= default_benchmark["lmi"] * (1 + 0.01)
+    # Khalil's level argument: nu(0) and the ultimate bound below (1-d) c_max.
+    assert khalil.initial_level < khalil.level and khalil.ultimate_level < khalil.level
+    assert cert.initial_level < cert.level and cert.ultimate_level < cert.level
+    assert cert.rate > 0 and [label for label, _ in cert.input_multipliers] == ["w"]
+
+
+def test_bounded_mode_without_input_keeps_the_old_numbers(default_benchmark):
+    """b0 = 0 and a domain that the initial state sits well inside: the same eps* as the
+    plain (unbounded) engines, which the validation case uses."""
+    system = _bounded(0.0, level=10.0)
+    assert khalil_eps_star(system, eps_hi=10.0).eps_star == pytest.approx(
+        default_benchmark["khalil"], rel=1e-3)
+    assert lmi_eps_star(system, eps_hi=10.0).eps_star == pytest.approx(
+        default_benchmark["lmi"], rel=0.02)
+
+
+def test_bounded_certificate_reverified_independently(bounded_pair):
+    system, _, cert = bounded_pair
+    taus = np.array([tau for _, tau in cert.multipliers])
+    sigmas = np.array([s for _, s in cert.input_multipliers])
+    terms = system.terms_at(cert.eps_star)
+    for eps in np.geomspace(1e-3, 1.0, 7) * cert.eps_star:   # monotone in mu = 1/eps
+        M = derivative_form(system, terms, cert.P_x, cert.P_f, taus, eps, sigmas=sigmas,
+                            alpha=cert.rate)
+        assert np.linalg.eigvalsh(M)[-1] < 0
+    c_max, (r,) = level_in_domain(system.domain, cert.P_x)
+    assert r == pytest.approx(1.0 / np.linalg.eigvalsh(cert.P_x)[0], rel=1e-9)  # the ball
+    V0 = X0 @ cert.P_x @ X0
+    gamma_w = sigmas[0] * 1.0**2
+    assert max(V0, gamma_w / cert.rate) < c_max
+    assert cert.initial_level == pytest.approx(V0) and cert.level == pytest.approx(c_max)
+
+
+def test_bounded_certificate_holds_along_the_worst_input(bounded_pair):
+    """The claim itself, on the exact linear loop: for eps in (0, eps*] and the input that
+    maximizes V' (w = b0 sign(eta^T P_f B)), V(t) <= max(V(0), gamma_w/alpha) and x stays in
+    the ball."""
+    system, _, cert = bounded_pair
+    sigma = cert.input_multipliers[0][1]
+    bound = max(cert.initial_level, sigma / cert.rate)
+    for eps in (cert.eps_star, 0.3 * cert.eps_star):
+        A = scaled_closed_loop_matrix(K, THETA, RHO, eps)
+        E = np.concatenate([np.zeros(2), B3[:, 0]])
+        z = np.concatenate([X0, np.zeros(3)])
+        P = scipy.linalg.block_diag(cert.P_x, cert.P_f)
+        dt = eps / 200.0
+        worst = 0.0
+        for _ in range(int(6.0 / dt)):
+            w = np.sign(z[2:] @ cert.P_f @ B3[:, 0]) or 1.0
+            k1 = A @ z + E * w
+            k2 = A @ (z + 0.5 * dt * k1) + E * w
+            k3 = A @ (z + 0.5 * dt * k2) + E * w
+            k4 = A @ (z + dt * k3) + E * w
+            z = z + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+            worst = max(worst, z @ P @ z)
+            assert z[:2] @ z[:2] <= 1.0
+        assert worst <= bound * (1 + 1e-6)
+
+
+def test_peaking_initial_error_is_never_certified():
+    system = _bounded(1.0, eta0=(np.zeros(3), np.array([0.0, 0.1, 0.0])))
+    assert system.initial.peaking == ("eta[1] ~ eps^-1",)
+    khalil = khalil_eps_star(system, eps_hi=10.0)
+    cert = lmi_eps_star(system, eps_hi=10.0)
+    assert not khalil.feasible and "peaks" in khalil.message
+    assert not cert.feasible and "peaks" in cert.reason and cert.history == ()
+
+
+def test_initial_state_outside_every_level_set_is_not_certified():
+    system = _bounded(0.0, level=0.05)        # |x0|^2 = 0.09 > 0.05: x0 is outside Omega
+    assert not khalil_eps_star(system, eps_hi=10.0).feasible
+    assert not lmi_eps_star(system, eps_hi=10.0).feasible
+
+
+def test_bounded_inputs_checks():
+    with pytest.raises(ConfigError, match="domain"):
+        SingularSystem(np.array([[0.0, 1.0], [-4.0, -4.0]]), fast_matrix(RHO), lambda e: [],
+                       constant_inputs=(ConstantBound("w", "fast", B3, 1.0, "", "analytic"),))
+    with pytest.raises(ConfigError, match="initial"):
+        SingularSystem(np.array([[0.0, 1.0], [-4.0, -4.0]]), fast_matrix(RHO), lambda e: [],
+                       domain=(DomainFactor("ball", np.eye(2), np.eye(2), 1.0),))
+    with pytest.raises(ValueError):
+        DomainFactor("bad", np.eye(2), -np.eye(2), 1.0)
+    with pytest.raises(ValueError):
+        ConstantBound("bad", "fast", B3, -1.0, "", "analytic")
+
+
+def test_level_in_domain_matches_sampling():
+    rng = np.random.default_rng(5)
+    P = np.array([[2.0, 0.3], [0.3, 0.5]])
+    factor = DomainFactor("f", np.array([[1.0, 2.0]]), np.array([[3.0]]), 0.7)
+    c_max, (r,) = level_in_domain((factor,), P)
+    z = rng.normal(size=(20000, 2))
+    x = z / np.sqrt(np.einsum("ij,jk,ik->i", z, P, z))[:, None]   # on x^T P x = 1
+    sampled = np.max(3.0 * (x @ np.array([1.0, 2.0])) ** 2)
+    assert sampled <= r * (1 + 1e-9) and sampled >= 0.999 * r
+    assert c_max == pytest.approx(0.7 / r)

@@ -99,24 +99,62 @@ def test_attitude_gain_bounds_small_force_errors(scenario, setup):
         assert np.linalg.norm(diff) / 1e-7 <= K_c * 1.01
 
 
-def test_excluded_terms(scenario):
-    excluded = {t.label: t for t in PE.excluded_terms(scenario)}
+def test_constant_inputs_and_excluded_terms(scenario):
+    inputs = {c.label: c for c in PE.constant_inputs(scenario, 0.25)}
     for ch in ("x", "y", "alpha", "beta"):
-        assert excluded[f"b0_{ch}"].bound == scenario.disturbance.derivative_bound(ch, 1)
-        assert excluded[f"b0_{ch}"].covered_by == "ultimate bound"
-    assert excluded["beta_measurement"].covered_by == "not covered"
-    assert "commanded_force" not in excluded
+        assert inputs[f"b0_{ch}"].bound == scenario.disturbance.derivative_bound(ch, 1)
+        assert inputs[f"b0_{ch}"].method == "analytic" and inputs[f"b0_{ch}"].enters == "fast"
+        # each enters the eta3 row of its own channel
+        assert np.flatnonzero(inputs[f"b0_{ch}"].input_matrix[:, 0]).tolist() == \
+            [PE.eta_index(("x", "y", "alpha", "beta").index(ch), 2)]
+    assert inputs["b0_beta_command"].bound == 0.25 and inputs["b0_beta_command"].method == "sampled"
+    excluded = {t.label: t for t in PE.excluded_terms(scenario)}
+    assert set(excluded) == {"varsigma_beta_rate", "beta_measurement"}
+    assert all(t.covered_by == "not covered" and t.reference for t in excluded.values())
     commanded = scenario.replace(**{"observer.platform_force": "commanded"})
     assert "commanded_force" in {t.label for t in PE.excluded_terms(commanded)}
 
 
-def test_khalil_below_lmi_on_the_plant(scenario, setup):
+def test_initial_condition_in_scaled_coordinates(scenario):
+    """eta(0) = (x~1/eps^2, x~2/eps, x~3) per channel: the default starts with the true
+    beta~2(0) = -beta^c'(0) != 0 and a zero estimate, so the carrier channel peaks."""
+    errors = PE.initial_errors(scenario)
+    assert np.all(errors.chi0[:6] == 0.0) and errors.beta_tilde0[1] != 0.0
+    ini = PE.initial_condition(errors, weight=0.5)
+    assert ini.eta0[1][PE.eta_index(3, 1)] == errors.error[10]     # x~2 of beta / eps
+    assert ini.eta0[0][PE.eta_index(3, 2)] == errors.error[11]     # x~3 of beta
+    assert ini.peaking == ("x~2 (beta~2_beta) ~ eps^-1",)
+    exact = scenario.replace(**{"simulation.initial_estimate.beta2": float(errors.chi0[10]),
+                                "simulation.initial_estimate.varsigma_beta": float(errors.chi0[11])})
+    assert PE.initial_condition(PE.initial_errors(exact), weight=0.5).peaking == ()
+
+
+def test_domain_factors_describe_omega(scenario, setup):
     P_e, fp, samples = setup
-    res = PE.plant_eps_star(scenario, P_e, fp.c_e, fp.lipschitz, samples)
-    assert res.khalil.feasible and res.khalil.alpha1 == pytest.approx(0.5)
-    assert res.khalil.beta2 == 0.0  # nothing couples the slow state into the fast one
-    assert res.lmi.feasible
+    P_beta = lyapunov_solution(scenario.gains.carrier_matrix(), name="A_beta")
+    w = 0.01
+    f_e, f_b = PE.domain_factors(P_e, fp.c_e, P_beta, 1e-6, w)
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        e, b = rng.normal(size=6), rng.normal(size=2)
+        x = np.concatenate([w * e, b])
+        assert x @ f_e.matrix @ x == pytest.approx(e @ P_e.P @ e / fp.c_e, rel=1e-9)
+        assert x @ f_b.matrix @ x == pytest.approx(b @ P_beta.P @ b / 1e-6, rel=1e-9)
+
+
+def test_khalil_below_lmi_on_the_plant(scenario, setup):
+    """The default scenario peaks (see above): both engines certify nothing and say why."""
+    P_e, fp, samples = setup
+    P_beta = lyapunov_solution(scenario.gains.carrier_matrix(), name="A_beta")
+    res = PE.plant_eps_star(scenario, P_e, fp.c_e, fp.lipschitz, samples, P_beta=P_beta,
+                            c_beta=I.c_beta(P_beta, 1e-4))
+    assert res.khalil.alpha1 == pytest.approx(0.5) and res.khalil.bounded and res.lmi.bounded
+    assert res.khalil.beta2 > 0.0  # the beta^c''' sector terms couple x into eta
+    assert not res.khalil.feasible and not res.lmi.feasible
+    assert "peak" in res.khalil.message and "peak" in res.lmi.reason
     assert res.khalil.eps_star <= res.lmi.eps_star * (1 + PE.LMI_TOL)
+    labels = {t.label for t in res.terms}
+    assert {"command_jerk_e", "command_jerk_beta"} <= labels
 
 
 @pytest.mark.slow

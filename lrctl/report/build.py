@@ -33,7 +33,7 @@ import numpy as np
 from .. import __version__
 from ..exceptions import ConfigError
 from ..output import atomic_write_bytes, atomic_write_text, tracking_errors
-from ..scenario import CHANNELS, Scenario, dumps, field_table
+from ..scenario import Scenario, dumps, field_table
 from ..simulation import SimulationResult, simulate
 
 FORMATS = ("html", "pdf")
@@ -101,7 +101,7 @@ def gather(scenario: Scenario, *, empirical: bool = True, command_line: str = ""
     tick()
     nominal = simulate(scenario, mode="nominal")
     tick()
-    sweep = eps_sweep(scenario, ehgo, tick) if empirical else None
+    sweep = eps_sweep(certificate) if empirical else None
     return ReportData(scenario=scenario, certificate=certificate, ehgo=ehgo, nominal=nominal,
                       sweep=sweep, fit=fit_slope(sweep) if sweep else None,
                       command_line=command_line)
@@ -109,22 +109,13 @@ def gather(scenario: Scenario, *, empirical: bool = True, command_line: str = ""
 
 def work_units(scenario: Scenario, empirical: bool) -> int:
     """How many times :func:`gather` ticks (the length of the progress bar)."""
-    grid = len(scenario.certificate.eps_grid)
-    return 3 + (2 * grid if empirical else 0)
+    return 3 + (len(scenario.certificate.eps_grid) if empirical else 0)
 
 
-def eps_sweep(scenario: Scenario, ehgo: SimulationResult, tick: Callable[[], None]) -> list[dict]:
-    """ehgo runs over ``certificate.eps_grid``, ascending; ``ehgo`` is reused at its eps."""
-    rows = []
-    for eps in sorted(scenario.certificate.eps_grid):
-        run = ehgo if eps == ehgo.eps else simulate(scenario.replace(**{"observer.eps": float(eps)}),
-                                                    mode="ehgo")
-        errors = tracking_errors(run)
-        rows.append({"eps": float(eps), "ok": run.ok, "message": run.message,
-                     "errors": None if errors is None else
-                     {ch: errors[ch]["max_after_settle"] for ch in CHANNELS}})
-        tick()
-    return rows
+def eps_sweep(certificate: dict) -> list[dict]:
+    """The eps sweep, ascending, from verify's empirical runs (no simulation of its own)."""
+    return [{"eps": r["eps"], "ok": r["status"] == "ok", "message": r["message"], "errors": r["errors"]}
+            for r in sorted(certificate["empirical"]["runs"], key=lambda r: r["eps"])]
 
 
 def fit_slope(sweep: list[dict]) -> dict | None:

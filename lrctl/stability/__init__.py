@@ -15,10 +15,29 @@ observer_constants
 singular
     The generic ``eps*`` engine for a singularly perturbed comparison system with
     norm-bounded couplings: Khalil's composite-Lyapunov bound and an LMI certificate that
-    covers the whole interval ``(0, eps*]``.
+    covers the whole interval ``(0, eps*]``. In the *bounded* mode (a domain Omega, an
+    initial condition and non-vanishing inputs) both certify that the trajectory stays in
+    Omega and enters an O(eps) neighbourhood, not only that the vanishing part is stable.
 validation
     The linear double-integrator case with a known exact ``eps*``, run through the same
-    engine as the plant.
+    engine as the plant (unbounded mode: its numbers do not change with the bounded one).
+domain
+    The compact domain of §IV-A: reproducible samples of it, the state-feedback command on
+    them, the analytic bound on ``sup u1^c`` and the Lipschitz constant of e_beta, the
+    sampled ``sup |beta^c''|`` and the ``beta^c'''`` bounds (reference part and sector gains)
+    from the simulator's jets, and the derived saturation levels.
+invariant
+    ``c_beta``, ``c_e`` of (16), the fixed point of ell and Omega_e, and ``delta_max``.
+hypotheses
+    The hypotheses as :class:`~lrctl.stability.hypotheses.Check` verdicts: Hurwitz
+    matrices, Assumption 2, ``u1^c > 0``, inactive saturation, Lemma 1's composite V.
+plant_eps
+    The comparison system of the real plant (norm bounds with their formulas, the
+    non-vanishing disturbance-derivative inputs, Omega and the initial condition in scaled
+    coordinates), what it leaves out, and the empirical eps bracket by simulation.
+certificate
+    ``lrctl verify``: every constant of the proof, a check for each hypothesis, the caveats
+    that no check can express, the JSON document and the text table.
 
 Importing this package does not import cvxpy; the modules that solve LMIs import it
 inside the functions that need it.

@@ -9,19 +9,28 @@
    checks below are then evaluated on the paper's one-shot construction (``ell`` on the
    domain with ``e = 0``, ``c_e`` from (16)), and say so.
 3. The domain's sampled quantities: ``sup/inf u1^c``, ``sup |beta^c|`` (Assumption 2), the
-   sampled Lipschitz estimate of e_beta, ``sup |beta^c''|`` and the derived saturation levels.
+   sampled Lipschitz estimate of e_beta, ``sup |beta^c''|`` and the derived saturation
+   levels, and the ``beta^c'''`` bounds of the carrier channel's extended state.
 4. Lemma 1's ``d`` range and rate.
-5. eps* of the plant's comparison system (Khalil, LMI), and with ``empirical=True`` the
+5. eps* of the plant's comparison system (Khalil, LMI) in the bounded sense of
+   :mod:`lrctl.stability.singular`: for every eps in ``(0, eps*]`` the trajectory from the
+   scenario's initial state and estimate stays in Omega despite the non-vanishing
+   disturbance derivatives, which is what Theorem 1 needs. With ``empirical=True`` also the
    simulated bracket on ``certificate.eps_grid``.
 
-Every verdict is a :class:`~lrctl.stability.hypotheses.Check`; :meth:`VerifyResult.to_json`
-gives the JSON document without NaN or inf (such a number becomes null, with a message
-saying why).
+Every verdict is a :class:`~lrctl.stability.hypotheses.Check`; :attr:`VerifyResult.passed`
+is their conjunction. What no check can express -- the couplings of the implemented loop
+that the comparison system (the paper's idealization) leaves out, and the constants taken
+from samples -- is a :class:`Caveat`: in the JSON under ``"caveats"`` and printed by
+:func:`render_table` in a CAVEATS block under the table; they do not enter ``passed``.
+:meth:`VerifyResult.to_json` gives the JSON document without NaN or inf (such a number
+becomes null, with a message saying why).
 """
 
 from __future__ import annotations
 
 import math
+import textwrap
 import time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -32,7 +41,7 @@ from ..exceptions import ConfigError
 from ..observer import observer_coefficients
 from ..scenario import Scenario
 from .domain import (DomainEvaluation, DomainSampler, ThrustBound, beta_c_ddot_sup,
-                     evaluate_domain, lipschitz_from_thrust, saturation_bounds)
+                     carrier_jerk, evaluate_domain, lipschitz_from_thrust, saturation_bounds)
 from .hypotheses import (Check, Lemma1, assumption_2, hurwitz_check, lemma1, lemma1_check,
                          saturation_checks, thrust_positive)
 from .invariant import (C_E_CAP, DeltaMax, FixedPoint, c_beta as c_beta_level, delta_max,
@@ -96,6 +105,9 @@ class VerifyResult:
     checks : tuple of Check
     timings : dict
         Wall time of each stage [s].
+    caveats : tuple of Caveat
+        What the certificate does not cover (not checks: they cannot pass for any scenario,
+        they are findings about the proof; :attr:`passed` does not depend on them).
     """
 
     scenario: Scenario
@@ -124,6 +136,7 @@ class VerifyResult:
     sharpened: Sharpened
     checks: tuple
     timings: dict = field(default_factory=dict)
+    caveats: tuple = ()
 
     @property
     def passed(self) -> bool:
@@ -146,6 +159,46 @@ class VerifyResult:
 
     #: The same document (the name the report builder uses).
     to_dict = to_json
+
+
+@dataclass(frozen=True)
+class Caveat:
+    """A limitation of the certificate, reported next to the checks but not as one.
+
+    Attributes
+    ----------
+    name : str
+    reference : str
+        Where in the paper the idealization sits.
+    detail : str
+        The finding, precisely.
+    """
+
+    name: str
+    reference: str
+    detail: str
+
+
+def caveats(plant: PlantEpsStar, evaluation: DomainEvaluation, jet_points: int) -> tuple:
+    """What the certificate does not cover: the couplings of the implemented loop that the
+    comparison system leaves out (:func:`~lrctl.stability.plant_eps.excluded_terms`), and the
+    constants it takes from samples."""
+    out = [Caveat(f"comparison system leaves out {t.label}", t.reference or "Theorem 1",
+                  f"{t.reason}. [{t.formula}]") for t in plant.excluded]
+    sampled = [t for t in plant.terms if t.method == "sampled"]
+    sampled += [c for c in plant.inputs if c.method == "sampled"]
+    names = ", ".join(dict.fromkeys(getattr(t, "label") for t in sampled))
+    out.append(Caveat(
+        "sampled constants are used as bounds", "eq. (14), Lemma 2",
+        f"the eps* certificate uses sampled suprema as if they were bounds: {names} "
+        f"(K_c of the attitude allocation over {plant.bounds.attitude_points} points; the "
+        f"reference part and the two sector gains of beta^c''' over {plant.jerk.points} points, "
+        "by central differences of the exact beta^c'' along the state-feedback field). A sampled "
+        "supremum is a lower estimate of the true one, so these constants are not proven; the "
+        f"same holds for sup |beta^c''| behind the varsigma_beta saturation check ({jet_points} "
+        f"points) and for Assumption 2 and inf u1^c ({evaluation.n} points). The analytic bounds "
+        "take the reference at the points of its time grid only."))
+    return tuple(out)
 
 
 def _validated(scenario: Scenario, delta, eps) -> Scenario:
@@ -242,9 +295,10 @@ def verify(scenario: Scenario, *, delta: float | None = None, eps: float | None 
     sat = saturation_bounds(sc, P_e.P, c_e, P_beta.P, cb, bcdd, f"sampled ({bcdd_n} points, jets)")
     lem = lemma1(P_e, P_beta, ell)
     levels = initial_levels(sc, P_e, P_beta)
+    jerk = carrier_jerk(sc, samples, P_e.P, c_e, P_beta.P, cb)
     lap("domain")
 
-    plant = plant_eps_star(sc, P_e, c_e, ell, samples)
+    plant = plant_eps_star(sc, P_e, c_e, ell, samples, P_beta=P_beta, c_beta=cb, jerk=jerk)
     lap("eps_star")
 
     sharp_e = sharpened_lyapunov(A_e, name="A_e")
@@ -272,6 +326,7 @@ def verify(scenario: Scenario, *, delta: float | None = None, eps: float | None 
         lipschitz_direction=ell_direction, beta_c_ddot=bcdd, beta_c_ddot_points=bcdd_n,
         saturation=sat, lemma1=lem, initial_levels=levels, plant=plant, empirical=bracket,
         sharpened=sharp, checks=tuple(checks), timings=timings,
+        caveats=caveats(plant, ev, bcdd_n),
     )
 
 
@@ -328,11 +383,14 @@ def _checks(sc, *, delta, eps, P_e, P_beta, obs, fp, dmax, source, ev, u1_bound,
     checks += [_annotated(c, on) for c in saturation_checks(sat)]
     checks.append(lemma1_check(lem))
 
-    not_covered = [t for t in plant.excluded if t.covered_by == "not covered"]
+    peaking = plant.initial.peaking
     checks.append(Check(
-        "comparison system covers the implemented loop", "Lemma 2 / Theorem 1",
-        float(len(not_covered)), 0.0, not not_covered, "analytic (derivation)",
-        "left out: " + ", ".join(t.label for t in not_covered) if not_covered else "nothing left out"))
+        "initial estimation error does not peak", "Theorem 1 / Remark 1", float(len(peaking)),
+        0.0, not peaking, "analytic (jets for beta^c, beta^c', beta^c'')",
+        ("x~1 and x~2 exact at t = 0 in every channel, so eta(0) does not depend on eps"
+         if not peaking else "eta(0) grows like 1/eps^k in " + ", ".join(peaking)
+         + ": V(0) is unbounded on (0, eps_bar] and no level set of V can hold it (the "
+         "paper's Remark 1 argument with saturation is not implemented)")))
     k, l = plant.khalil.eps_star, plant.lmi.eps_star
     checks.append(Check(
         "eps* order: Khalil <= LMI", "Theorem 1", k, l, k <= l * (1.0 + LMI_TOL), _lmi_method(plant),
@@ -417,6 +475,8 @@ def _document(r: VerifyResult) -> dict:
                     "threshold": c.threshold, "passed": c.passed, "method": c.method,
                     "note": c.note} for c in r.checks],
         "passed": r.passed,
+        "caveats": [{"name": c.name, "reference": c.reference, "detail": c.detail}
+                    for c in r.caveats],
         # ---- details
         "lyapunov": {"P_e": _lyap(r.P_e), "P_beta": _lyap(r.P_beta)},
         "observer": {"rho": r.observer.rho, "A0": r.observer.A0, "P0": _lyap(r.observer.lyapunov),
@@ -443,15 +503,34 @@ def _document(r: VerifyResult) -> dict:
         "comparison_system": {
             "weight": plant.weight, "bounds": vars(plant.bounds),
             "terms": [_term(t) for t in plant.terms],
+            "constant_inputs": [{"label": c.label, "enters": c.enters, "bound": c.bound,
+                                 "formula": c.formula, "method": c.method} for c in plant.inputs],
+            "domain": [{"label": f.label, "level": f.level} for f in plant.domain],
+            "initial_condition": {
+                "x0": plant.initial.x0,
+                "eta0_by_power": [list(v) for v in plant.initial.eta0],
+                "eta_labels": list(plant.initial.labels),
+                "peaking": list(plant.initial.peaking),
+                "chi0": plant.errors.chi0, "chi_hat0": plant.errors.chi_hat0,
+            },
+            "carrier_jerk": vars(plant.jerk),
             "excluded": [vars(t) for t in plant.excluded],
         },
         "khalil": {"eps_star": khalil.eps_star, "feasible": khalil.feasible, "capped": khalil.capped,
                    "alpha1": khalil.alpha1, "alpha2": khalil.alpha2, "beta1": khalil.beta1,
                    "beta2": khalil.beta2, "gamma": khalil.gamma, "d": khalil.d,
-                   "message": khalil.message},
+                   "message": khalil.message, "bounded": khalil.bounded, "rate": khalil.rate,
+                   "level": khalil.level, "initial_level": khalil.initial_level,
+                   "ultimate_level": khalil.ultimate_level, "c_max": khalil.c_max,
+                   "input_slow": khalil.input_slow, "input_fast": khalil.input_fast},
         "lmi": {"eps_star": lmi.eps_star, "feasible": lmi.feasible, "capped": lmi.capped,
                 "reason": lmi.reason, "solver": lmi.solver, "margin": lmi.margin,
                 "lambda_max_derivative": lmi.lambda_max_derivative,
+                "bounded": lmi.bounded, "rate": lmi.rate, "level": lmi.level,
+                "initial_level": lmi.initial_level, "ultimate_level": lmi.ultimate_level,
+                "domain_ratios": [list(p) for p in lmi.domain_ratios],
+                "multipliers": [list(p) for p in lmi.multipliers],
+                "input_multipliers": [list(p) for p in lmi.input_multipliers],
                 "history": [vars(h) for h in lmi.history]},
         "empirical": None if r.empirical is None else {
             "eps_star": r.empirical.eps_star, "largest_inside": r.empirical.largest_inside,
@@ -535,4 +614,13 @@ def render_table(result: VerifyResult) -> str:
         f"{len(result.checks) - len(result.failed)} of {len(result.checks)} checks passed: "
         + ("PASS" if result.passed else "FAIL"),
     ]
+    if result.failed:
+        lines.append("failed: " + "; ".join(c.name for c in result.failed))
+    if result.caveats:
+        lines += ["", f"CAVEATS ({len(result.caveats)}): what this certificate does not cover. They are "
+                  "not checks (no scenario can pass them) and do not enter PASS/FAIL."]
+        width = 96
+        for i, c in enumerate(result.caveats, start=1):
+            lines.append(f"  [{i}] {c.name} ({c.reference})")
+            lines += ["      " + row for row in textwrap.wrap(c.detail, width)]
     return "\n".join(lines)

@@ -2,7 +2,12 @@
 
 The comparison system (analysis.md §5) is built for :mod:`lrctl.stability.singular` and
 goes through the same :func:`~lrctl.stability.singular.khalil_eps_star` and
-:func:`~lrctl.stability.singular.lmi_eps_star` as the validation case.
+:func:`~lrctl.stability.singular.lmi_eps_star` as the validation case, in their *bounded*
+mode: the bounds below hold on Omega = Omega_e x Omega_beta only, and the disturbance
+derivatives do not vanish at the origin, so what is certified for ``(0, eps*]`` is that the
+trajectory from the scenario's initial state and estimate stays in Omega (where every bound
+holds) and enters an O(eps) neighbourhood of the origin -- what Theorem 1 needs -- not merely
+that the vanishing part is exponentially stable.
 
 Derivation (platform fed the applied force, ``observer.platform_force = "applied"``)
 -----------------------------------------------------------------------------------
@@ -37,27 +42,47 @@ whose mismatch in the platform channels is the Coriolis term again (the observer
 Every other bound is analytic. A bound ``|phi| <= sum_i g_i |S_i eta|`` is split into one
 term per summand (the singular engine's convention).
 
+The non-vanishing inputs (:func:`constant_inputs`) enter the eta3 row of each channel:
+
+- platform channels: ``w_j = sigma_q,j'``, ``|w_j| <= sum |amplitude| omega`` (analytic);
+- carrier channel: ``w_beta = varsigma_beta' = sigma_beta' - beta^c'''``, bounded by the
+  analytic bound on ``|sigma_beta'|`` plus the *sampled* sup of ``|beta^c'''|`` along the
+  state-feedback vector field over the domain
+  (:func:`lrctl.stability.domain.beta_c_dddot_sup`). ``beta^c'''`` does not vanish even on
+  the reference (the attitude command's own jerk), so a disturbance-free scenario with a
+  moving reference still has a non-vanishing carrier input. Its dependence on the slow
+  state is absorbed in the constant bound (a sup over Omega) rather than written as a
+  slow-to-fast Lipschitz term: simpler, and conservative.
+
+Omega in the slow coordinates (:func:`domain_factors`): ``x = (s e, beta~)``, so
+``Omega_e = {(x_e/s)^T P_e (x_e/s) <= c_e}`` and ``Omega_beta = {beta~^T P_beta beta~ <= c_beta}``.
+The initial condition (:func:`initial_condition`): ``x(0) = (s e(0), beta~(0))`` and
+``eta(0)`` from the scenario's initial estimate, with ``beta^c(0), beta^c'(0), beta^c''(0)``
+exact (jets). An initial error in x~1 or x~2 of any channel makes eta(0) grow like
+``1/eps^2`` or ``1/eps``; the level-set certificate cannot cover that for any eps_bar
+(see :mod:`lrctl.stability.singular`) and both engines say so.
+
 Weighting. The slow state is ``x = (s e, beta~)`` with ``s = sqrt(d)``: the composite
 Lyapunov function of Lemma 1, without which Khalil's ``alpha1 = 1 - 2 ||P_e G|| ell`` is
-negative. No term couples the slow state into the fast equation here (``beta2 = 0``), so
-Khalil's bound is ``1/gamma`` for any ``s`` with ``alpha1 > 0``; ``s`` is set to make
-``alpha1 = 1/2``. The LMI is invariant under the weighting (its ``P_x`` is full).
+negative. No term couples the slow state into the fast equation here (``beta2 = 0``);
+``s`` is set to make ``alpha1 = 1/2``. The LMI is invariant under the weighting (its
+``P_x`` is full).
 
-The system is a cascade: the fast alpha channel drives the fast x and y channels (the
-Coriolis mismatch), the fast state drives the slow one, and beta~ drives e. A cascade of
-exponentially stable parts is stable for every eps, so the LMI certifies every candidate
-and stops at ``eps_hi`` (``capped``); Khalil's scalar bound cannot see the cascade and
-gives ``1/gamma``.
+The vanishing part is a cascade: the fast alpha channel drives the fast x and y channels
+(the Coriolis mismatch), the fast state drives the slow one, and beta~ drives e. A cascade
+of exponentially stable parts is stable for every eps, so without Omega the LMI would
+certify every candidate; with Omega and the non-vanishing inputs the binding condition is
+that the ultimate bound ``gamma_w / alpha`` (O(eps)) and ``V(0)`` fit in the largest level
+set of V inside Omega.
 
-What the comparison system leaves out (listed by :func:`excluded_terms`)
-------------------------------------------------------------------------
-- The disturbance derivatives ``sigma_q,j'`` and ``sigma_beta'``: constant bounds ``b0`` that do
-  not vanish at the origin; they only set the O(eps) ultimate bound and are excluded from the
-  exponential-stability certificate.
-- The carrier channel's extended state ``varsigma_beta = sigma_beta - beta^c''`` is not slow:
-  ``beta^c''`` contains ``q2''``, which contains the derivative of the control's estimation
-  error, i.e. ``eta'``, of order ``|eta|/eps``; its derivative ``w_beta`` is of order
-  ``|eta|/eps^2``. No bound uniform in eps exists.
+What the comparison system leaves out (listed by :func:`excluded_terms`, reported by
+``lrctl verify`` as caveats)
+------------------------------------------------------------------------------------
+- The carrier channel's extended state ``varsigma_beta = sigma_beta - beta^c''`` is not slow
+  under output feedback: ``beta^c''`` contains ``q2''``, which contains the derivative of the
+  estimation error the control uses (``eta3'``, of order ``|eta|/eps``); so ``w_beta`` contains
+  ``eta''``, of order ``|eta|/eps^2``. The comparison system bounds ``beta^c'''`` along the
+  state-feedback field only.
 - The carrier channel measures ``beta - beta^c-hat`` (the implemented observer), not
   ``beta~1 = beta - beta^c``. The difference ``nu = beta^c - beta^c-hat`` is O(|eta|) and
   enters the scaled error as ``-rho nu / eps^2``, a coupling of order ``|eta| / eps^3``.
@@ -65,9 +90,9 @@ What the comparison system leaves out (listed by :func:`excluded_terms`)
   ``M^-1 (tau - tau^c-hat)``, whose derivative contains ``beta^c-hat'`` (order ``|eta|/eps``):
   the same obstruction in the platform channels. The derivation above is for "applied".
 
-The comparison system is therefore the paper's idealization (the extended states are slow
-and the carrier channel measures ``beta~1``); eps* of it is a statement about that
-idealization, and the certificate says so with a failed check.
+The comparison system is therefore the paper's idealization in these respects (the
+extended states are slow and the carrier channel measures ``beta~1``); eps* of it is a
+statement about that idealization.
 """
 
 from __future__ import annotations
@@ -81,10 +106,11 @@ from ..control import allocate, commanded_force
 from ..model import mass_terms
 from ..observer import fast_matrix, observer_coefficients
 from ..scenario import CHANNELS, Scenario
-from .domain import DomainSamples, attitude_coupling, ellipsoid_extent, sigma_bounds
+from .domain import (CarrierJerk, DomainSamples, attitude_coupling, carrier_jerk,
+                     ellipsoid_extent, sigma_bounds)
 from .lyapunov import LyapunovSolution
-from .singular import (KhalilBound, LMICertificate, NormBound, SingularSystem,
-                       khalil_eps_star, lmi_eps_star)
+from .singular import (ConstantBound, DomainFactor, InitialCondition, KhalilBound,
+                       LMICertificate, NormBound, SingularSystem, khalil_eps_star, lmi_eps_star)
 
 #: Largest eps the searches consider [s].
 EPS_HI = 1.0
@@ -205,8 +231,144 @@ def slow_weight(P_e: LyapunovSolution, lipschitz: float) -> float:
     return float(1.0 / (4.0 * np.linalg.norm(P_e.P[:, 3:6], 2) * lipschitz))
 
 
-def comparison_system(scenario: Scenario, bounds: PlantBounds, *, weight: float) -> SingularSystem:
-    """The comparison system of the module docstring, slow state ``(weight e, beta~)``."""
+def constant_inputs(scenario: Scenario, command_jerk: float,
+                    command_jerk_method: str = "sampled") -> tuple[ConstantBound, ...]:
+    """The non-vanishing inputs of the fast equation, one per source (module docstring).
+
+    ``command_jerk`` is the sampled ``sup_t |beta^c'''(t, 0, 0)|`` on the reference
+    (:attr:`lrctl.stability.domain.CarrierJerk.reference`).
+    """
+    dist = scenario.disturbance
+    out = []
+    for ch, name in enumerate(CHANNELS):
+        column = _rows(N_FAST, [eta_index(ch, 2)])
+        out.append(ConstantBound(
+            f"b0_{name}", "fast", column, dist.derivative_bound(name, 1),
+            f"|d sigma_{name} / dt| <= sum |amplitude| omega = {dist.derivative_bound(name, 1):.6g}",
+            "analytic"))
+    out.append(ConstantBound(
+        "b0_beta_command", "fast", _rows(N_FAST, [eta_index(3, 2)]), command_jerk,
+        f"varsigma_beta' = sigma_beta' - beta^c''': sup_t |beta^c'''(t, e = 0, beta~ = 0)| = "
+        f"{command_jerk:.6g} on the reference ({command_jerk_method}; central differences of "
+        "the exact beta^c'' of the jets along the state-feedback vector field)", "sampled"))
+    return tuple(out)
+
+
+def command_jerk_terms(jerk: CarrierJerk, P_e: LyapunovSolution, c_e: float,
+                       P_beta: LyapunovSolution, c_beta: float, weight: float) -> tuple:
+    """The sector bounds of :class:`~lrctl.stability.domain.CarrierJerk` as fast terms on x.
+
+    ``|Delta_e| <= sector_e |zeta_e|`` and ``|Delta_beta| <= sector_beta |zeta_beta|`` with
+    ``zeta_e = P_e^{1/2} e / sqrt(c_e)`` (selector ``P_e^{1/2} / (weight sqrt(c_e))`` on the
+    ``weight e`` block of x) and ``zeta_beta = P_beta^{1/2} beta~ / sqrt(c_beta)``. They enter
+    the eta3 row of the carrier channel (with the minus sign of ``varsigma_beta' =
+    sigma_beta' - beta^c'''``, immaterial for a norm bound): the only terms that couple the
+    slow state into the fast one.
+    """
+    def root(P):
+        w, V = np.linalg.eigh(P)
+        return (V * np.sqrt(w)) @ V.T
+
+    S_e = np.zeros((6, N_SLOW))
+    S_e[:, :6] = root(P_e.P) / (weight * np.sqrt(c_e))
+    S_b = np.zeros((2, N_SLOW))
+    S_b[:, 6:] = root(P_beta.P) / np.sqrt(c_beta)
+    row = _rows(N_FAST, [eta_index(3, 2)])
+    how = f"sampled ratio over {jerk.points} points of the domain, central differences of the jets"
+    return (
+        NormBound("command_jerk_e", "fast", row, "x", S_e, jerk.sector_e,
+                  f"|beta^c'''(t, e, 0) - beta^c'''(t, 0, 0)| <= {jerk.sector_e:.6g} |zeta_e|, "
+                  f"zeta_e = P_e^1/2 e / sqrt(c_e) ({how})", "sampled"),
+        NormBound("command_jerk_beta", "fast", row, "x", S_b, jerk.sector_beta,
+                  f"|beta^c'''(t, e, beta~) - beta^c'''(t, e, 0)| <= {jerk.sector_beta:.6g} "
+                  f"|zeta_beta|, zeta_beta = P_beta^1/2 beta~ / sqrt(c_beta) ({how})", "sampled"),
+    )
+
+
+def domain_factors(P_e: LyapunovSolution, c_e: float, P_beta: LyapunovSolution, c_beta: float,
+                   weight: float) -> tuple[DomainFactor, ...]:
+    """Omega_e x Omega_beta in the slow coordinates ``x = (weight e, beta~)``."""
+    S_e = np.zeros((6, N_SLOW))
+    S_e[:, :6] = np.eye(6) / weight
+    S_b = np.zeros((2, N_SLOW))
+    S_b[:, 6:] = np.eye(2)
+    return (DomainFactor("Omega_e", S_e, P_e.P, c_e),
+            DomainFactor("Omega_beta", S_b, P_beta.P, c_beta))
+
+
+#: Names of the extended-state components per channel, in eta order.
+_COMPONENTS = {"x": ("e1", "e2", "sigma"), "y": ("e1", "e2", "sigma"),
+               "alpha": ("e1", "e2", "sigma"), "beta": ("beta~1", "beta~2", "varsigma")}
+
+
+@dataclass(frozen=True)
+class InitialErrors:
+    """The scenario's initial state in the coordinates of the proof.
+
+    Attributes
+    ----------
+    e0 : ndarray (6,)
+        ``e(0) = (q1 - q^d, q1_dot - q_dot^d)``.
+    beta_tilde0 : ndarray (2,)
+        ``(beta - beta^c, beta_dot - beta^c')`` at t = 0 (jets).
+    chi0, chi_hat0 : ndarray (12,)
+        The true extended state ``(e1, e2, sigma_q, beta~1, beta~2, varsigma_beta)`` and the
+        initial estimate, in the observer's order.
+    """
+
+    e0: np.ndarray
+    beta_tilde0: np.ndarray
+    chi0: np.ndarray
+    chi_hat0: np.ndarray
+
+    @property
+    def error(self) -> np.ndarray:
+        """``x~(0) = chi0 - chi_hat0``."""
+        return self.chi0 - self.chi_hat0
+
+
+def initial_errors(scenario: Scenario) -> InitialErrors:
+    """:class:`InitialErrors` of the scenario (``beta^c`` and two derivatives by the jets)."""
+    from ..reference import ReferenceTrajectory, disturbance_derivatives
+    from ..simulation import _StateFeedback, initial_state
+
+    x0 = initial_state(scenario, "state")
+    qd = ReferenceTrajectory(scenario.reference)(0.0)
+    e0 = np.concatenate([x0[0:3] - qd[0], x0[3:6] - qd[1]])
+    _, _, bc, bc_d, bc_dd = _StateFeedback(scenario, disturbance_known=True).carrier_command(0.0, x0)
+    sigma = disturbance_derivatives(0.0, scenario.disturbance.as_array(), 0)[0]
+    b0 = np.array([x0[6] - bc, x0[7] - bc_d])
+    chi0 = np.concatenate([e0, sigma[:3], b0, [sigma[3] - bc_dd]])
+    return InitialErrors(e0=e0, beta_tilde0=b0, chi0=chi0,
+                         chi_hat0=scenario.simulation.initial_estimate.as_array())
+
+
+def initial_condition(errors: InitialErrors, weight: float) -> InitialCondition:
+    """``x(0) = (weight e(0), beta~(0))`` and ``eta(0) = (x~1/eps^2, x~2/eps, x~3)`` per channel."""
+    xt = errors.error
+    eta0 = [np.zeros(N_FAST) for _ in range(3)]
+    labels = []
+    for ch, name in enumerate(CHANNELS):
+        # Observer order: e1 (0..2), e2 (3..5), sigma_q (6..8), then beta~1, beta~2, varsigma.
+        idx = (ch, 3 + ch, 6 + ch) if ch < 3 else (9, 10, 11)
+        for k in range(3):
+            eta0[2 - k][eta_index(ch, k)] = xt[idx[k]]
+            labels.append(f"x~{k + 1} ({_COMPONENTS[name][k]}_{name})")
+    x0 = np.concatenate([weight * errors.e0, errors.beta_tilde0])
+    return InitialCondition(x0=x0, eta0=tuple(eta0), labels=tuple(labels))
+
+
+def comparison_system(scenario: Scenario, bounds: PlantBounds, *, weight: float,
+                      inputs: tuple = (), domain: tuple = (),
+                      initial: InitialCondition | None = None,
+                      extra_terms: tuple = ()) -> SingularSystem:
+    """The comparison system of the module docstring, slow state ``(weight e, beta~)``.
+
+    ``inputs``, ``domain`` and ``initial`` (:func:`constant_inputs`, :func:`domain_factors`,
+    :func:`initial_condition`) turn on the bounded mode; without them it is the vanishing
+    part alone, certified as if the bounds held everywhere. ``extra_terms`` (eps-independent,
+    e.g. :func:`command_jerk_terms`) are appended to the terms.
+    """
     g = scenario.gains
     rho = observer_coefficients(scenario.observer.poles)
     A0 = fast_matrix(rho)
@@ -262,9 +424,10 @@ def comparison_system(scenario: Scenario, bounds: PlantBounds, *, weight: float)
             "eta2 rows of x, y get M^-1 (bias(w) - bias(w_hat)); divided by eps: "
             "<= (a/m)(|w_hat| + |w|) |eta_alpha,2|",
             "analytic"))
-        return out
+        return out + list(extra_terms)
 
-    return SingularSystem(A_x=A_x, A_f=A_f, terms=terms, name="plant (paper's idealization)")
+    return SingularSystem(A_x=A_x, A_f=A_f, terms=terms, name="plant (paper's idealization)",
+                          constant_inputs=tuple(inputs), domain=tuple(domain), initial=initial)
 
 
 @dataclass(frozen=True)
@@ -275,10 +438,11 @@ class ExcludedTerm:
     ----------
     label, formula, reason : str
     bound : float or None
-        Its constant bound when it has one (a ``b0``), else None.
+        Its constant bound when it has one, else None.
     covered_by : str
-        ``"ultimate bound"`` (constant, only sets the O(eps) neighbourhood) or
         ``"not covered"`` (state-dependent, no eps-uniform bound).
+    reference : str
+        Where in the paper the idealization sits.
     """
 
     label: str
@@ -286,30 +450,44 @@ class ExcludedTerm:
     reason: str
     bound: float | None
     covered_by: str
+    reference: str = ""
 
 
 def excluded_terms(scenario: Scenario) -> tuple[ExcludedTerm, ...]:
-    """The couplings left out of :func:`comparison_system`, with their formulas."""
-    dist = scenario.disturbance
+    """The couplings of the implemented loop left out of :func:`comparison_system`.
+
+    (The disturbance derivatives are not among them any more: they are the constant inputs
+    of :func:`constant_inputs`, held to Omega by the bounded certificate.)
+    """
     out = [ExcludedTerm(
-        f"b0_{ch}", f"|d sigma_{ch} / dt| <= sum |amplitude| omega = {dist.derivative_bound(ch, 1):.6g}",
-        "constant; does not vanish at the origin: sets the O(eps) ultimate bound only",
-        dist.derivative_bound(ch, 1), "ultimate bound") for ch in CHANNELS]
-    out.append(ExcludedTerm(
-        "varsigma_beta_rate", "w_beta = sigma_beta' - beta^c''', beta^c''' contains eta'' ~ |eta|/eps^2",
-        "varsigma_beta = sigma_beta - beta^c'' is not a slow signal under output feedback: beta^c'' "
-        "contains q2'', hence the derivative of the estimation error in the control", None,
-        "not covered"))
+        "varsigma_beta_rate",
+        "w_beta = sigma_beta' - beta^c''', and under output feedback beta^c''' contains eta'' ~ |eta|/eps^2",
+        "varsigma_beta = sigma_beta - beta^c'' is not a slow signal under output feedback: q2' "
+        "contains the platform estimation errors the control uses (k1 x~1 + k2 x~2 + x~3 = "
+        "k1 eps^2 eta1 + k2 eps eta2 + eta3, of order |eta|), so q2'' and beta^c'' contain "
+        "eta' ~ |eta|/eps, and q2''' and beta^c''' contain eta'' ~ |eta|/eps^2. Hence w_beta = "
+        "varsigma_beta' has a part of order |eta|/eps^2, which in eta_beta' = A0 eta_beta/eps + "
+        "B w_beta exceeds the observer's own stabilizing term A0 eta_beta/eps by a factor 1/eps: a "
+        "fast-to-fast coupling that grows as eps -> 0, so no bound uniform in eps exists and the "
+        "singular-perturbation argument of Theorem 1 does not apply to the carrier channel as "
+        "implemented. The comparison system bounds beta^c''' along the state-feedback vector field "
+        "only (b0_beta_command, command_jerk_e, command_jerk_beta)", None, "not covered",
+        "eq. (8) / Lemma 2")]
     out.append(ExcludedTerm(
         "beta_measurement", "eps eta_beta' gets -rho nu / eps^2, nu = beta^c - beta^c-hat = O(|eta|)",
-        "the carrier observer measures beta - beta^c-hat, not beta~1: a fast-to-fast coupling of "
-        "order |eta| / eps^3", None, "not covered"))
+        "the implemented carrier observer is driven by beta - beta^c-hat (eq. (10c) with the "
+        "estimates), not by beta~1 = beta - beta^c as (8)-(9) assume: the difference nu = beta^c - "
+        "beta^c-hat is Lipschitz in the force error, hence O(|eta|), and enters the scaled carrier "
+        "error through the gains rho_i/eps^i, i.e. eps eta_beta' gets -rho nu/eps^2: in eta_beta' a "
+        "coupling of order |eta|/eps^3 from the platform channels, against the observer's own "
+        "A0 eta_beta/eps, that no eps-uniform bound covers", None, "not covered",
+        "eq. (9) / (10c)"))
     if scenario.observer.platform_force != "applied":
         out.append(ExcludedTerm(
             "commanded_force", "sigma_q-hat tracks sigma_q + M^-1 (tau - tau^c-hat) + ...",
             "with the commanded force fed to the platform observer its extended state contains "
             "beta^c-hat, whose derivative is of order |eta|/eps; the derivation is for 'applied'",
-            None, "not covered"))
+            None, "not covered", "eq. (9)"))
     return tuple(out)
 
 
@@ -327,6 +505,14 @@ class PlantEpsStar:
     terms : tuple of NormBound
         The terms at the LMI's eps* (at Khalil's when the LMI certified nothing).
     excluded : tuple of ExcludedTerm
+    inputs : tuple of ConstantBound
+        The non-vanishing inputs (b0).
+    domain : tuple of DomainFactor
+    initial : InitialCondition
+    errors : InitialErrors
+    jerk : CarrierJerk
+        Sampled bounds on ``beta^c'''`` (reference part and sector gain).
+    system : SingularSystem
     """
 
     khalil: KhalilBound
@@ -335,20 +521,46 @@ class PlantEpsStar:
     weight: float
     terms: tuple
     excluded: tuple
+    inputs: tuple = ()
+    domain: tuple = ()
+    initial: InitialCondition | None = None
+    errors: InitialErrors | None = None
+    jerk: CarrierJerk | None = None
+    system: SingularSystem | None = None
 
 
 def plant_eps_star(scenario: Scenario, P_e: LyapunovSolution, c_e: float, lipschitz: float,
-                   samples: DomainSamples, *, eps_hi: float = EPS_HI,
+                   samples: DomainSamples, *, P_beta: LyapunovSolution, c_beta: float,
+                   jerk: CarrierJerk | None = None, eps_hi: float = EPS_HI,
                    tol: float = LMI_TOL) -> PlantEpsStar:
-    """Build the comparison system on the domain and run both eps* engines on it."""
+    """Build the comparison system on the domain and run both eps* engines on it.
+
+    Parameters
+    ----------
+    scenario, P_e, c_e, lipschitz, samples
+        The domain (Omega_e = ``{e^T P_e e <= c_e}``), ell on it and samples of it.
+    P_beta, c_beta
+        Omega_beta.
+    jerk : CarrierJerk, optional
+        :func:`~lrctl.stability.domain.carrier_jerk` on ``samples`` (computed if None).
+    """
     bounds = plant_bounds(scenario, P_e, c_e, lipschitz, samples)
     weight = slow_weight(P_e, lipschitz)
-    system = comparison_system(scenario, bounds, weight=weight)
+    if jerk is None:
+        jerk = carrier_jerk(scenario, samples, P_e.P, c_e, P_beta.P, c_beta)
+    inputs = constant_inputs(scenario, jerk.reference, f"sampled, {jerk.points} points")
+    domain = domain_factors(P_e, c_e, P_beta, c_beta, weight)
+    errors = initial_errors(scenario)
+    initial = initial_condition(errors, weight)
+    extra = command_jerk_terms(jerk, P_e, c_e, P_beta, c_beta, weight)
+    system = comparison_system(scenario, bounds, weight=weight, inputs=inputs, domain=domain,
+                               initial=initial, extra_terms=extra)
     khalil = khalil_eps_star(system, eps_hi=eps_hi)
     lmi = lmi_eps_star(system, eps_hi=eps_hi, tol=tol)
     terms = lmi.terms if lmi.feasible else khalil.terms
     return PlantEpsStar(khalil=khalil, lmi=lmi, bounds=bounds, weight=weight, terms=tuple(terms),
-                        excluded=excluded_terms(scenario))
+                        excluded=excluded_terms(scenario), inputs=inputs, domain=domain,
+                        initial=initial, errors=errors, jerk=jerk, system=system)
 
 
 # --------------------------------------------------------------------------- empirical
@@ -359,7 +571,9 @@ class EmpiricalRun:
     """One ehgo simulation of the sweep.
 
     ``inside`` means: status "ok", ``V_e <= c_e`` and ``V_beta <= c_beta`` at every output
-    sample. ``t_exit`` is the first time it failed (None when inside).
+    sample. ``t_exit`` is the first time it failed (None when inside). ``errors`` holds the
+    post-settle max tracking error per channel (``lrctl.output.tracking_errors``), None
+    for a diverged run; the report's eps sweep is drawn from it.
     """
 
     eps: float
@@ -369,6 +583,7 @@ class EmpiricalRun:
     V_beta_max: float | None
     t_exit: float | None
     message: str
+    errors: dict | None
 
 
 @dataclass(frozen=True)
@@ -407,6 +622,7 @@ def empirical_eps(scenario: Scenario, *, c_e: float, c_beta: float,
     progress : callable, optional
         ``progress(i, n, run)`` after the i-th of n runs (1-based).
     """
+    from ..output import tracking_errors
     from ..simulation import simulate
 
     grid = sorted(scenario.certificate.eps_grid)
@@ -425,8 +641,10 @@ def empirical_eps(scenario: Scenario, *, c_e: float, c_beta: float,
             t_exit, why = result.t_stop, result.message
         if not result.ok and why != result.message:
             why = f"{why}; {result.message}"
+        errors = tracking_errors(result)
         run = EmpiricalRun(float(eps), result.status, inside, _finite_max(V_e), _finite_max(V_b),
-                           t_exit, why)
+                           t_exit, why,
+                           None if errors is None else {ch: e["max_after_settle"] for ch, e in errors.items()})
         runs.append(run)
         if progress is not None:
             progress(i, len(grid), run)

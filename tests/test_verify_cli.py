@@ -1,0 +1,116 @@
+"""``lrctl verify`` end to end: a scenario the certificate certifies, the default that it
+does not, a scenario built to break Assumption 2, and the order of the eps* estimates."""
+
+import contextlib
+import io
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from lrctl.cli import main
+from lrctl.scenario import default_scenario, dumps, load
+from lrctl.stability.certificate import verify
+from lrctl.stability.plant_eps import LMI_TOL
+
+CERTIFIABLE = Path(__file__).resolve().parents[1] / "analysis" / "certifiable.toml"
+
+
+def _run(capsys, *args):
+    code = main(["verify", *map(str, args)])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def _check(doc, name):
+    (check,) = [c for c in doc["checks"] if c["name"] == name]
+    return check
+
+
+@pytest.fixture(scope="module")
+def certifiable_doc():
+    """``lrctl verify analysis/certifiable.toml --json``, run once for the module (capsys is
+    function-scoped, so stdout is captured by hand here)."""
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        code = main(["verify", str(CERTIFIABLE), "--json"])
+    return code, json.loads(buf.getvalue())
+
+
+def test_certifiable_scenario_passes_every_check(certifiable_doc):
+    code, doc = certifiable_doc
+    failed = [c["name"] for c in doc["checks"] if not c["passed"]]
+    assert code == 0 and doc["passed"] is True, failed
+    assert doc["scenario"]["name"] == "certifiable"
+    assert doc["fixed_point_converged"] and doc["delta"] <= doc["delta_max"]
+    es = doc["eps_star"]
+    assert 0 < es["khalil"] <= es["lmi"] and doc["eps"] <= es["lmi"]
+    # The certificate is the bounded one: V(0) and the ultimate bound inside Omega.
+    lmi = doc["lmi"]
+    assert lmi["bounded"] and lmi["initial_level"] < lmi["level"] and lmi["ultimate_level"] < lmi["level"]
+    assert doc["comparison_system"]["initial_condition"]["peaking"] == []
+
+
+def test_caveats_are_reported_not_checked(certifiable_doc, capsys):
+    _, doc = certifiable_doc
+    names = {c["name"] for c in doc["caveats"]}
+    assert {"comparison system leaves out varsigma_beta_rate",
+            "comparison system leaves out beta_measurement",
+            "sampled constants are used as bounds"} <= names
+    for caveat in doc["caveats"]:
+        assert set(caveat) == {"name", "reference", "detail"} and caveat["detail"]
+    assert not any("covers the implemented loop" in c["name"] for c in doc["checks"])
+    code, out, _ = _run(capsys, CERTIFIABLE)
+    assert code == 0
+    table, _, block = out.partition("CAVEATS")
+    assert "23 of 23 checks passed: PASS" in table
+    assert "varsigma_beta_rate" in block and "beta_measurement" in block
+
+
+def test_default_scenario_fails_and_names_its_failed_checks(capsys):
+    code, out, _ = _run(capsys)
+    assert code == 1
+    failed_line = next(line for line in out.splitlines() if line.startswith("failed: "))
+    named = set(failed_line[len("failed: "):].split("; "))
+    expected = {"fixed point of ell and c_e converges", "delta <= delta_max",
+                "sup |beta^c| < pi/2 - delta", "initial estimation error does not peak",
+                "eps <= certified eps* (LMI)"}
+    assert expected <= named
+    for name in named:
+        assert any(line.startswith(name) and line.rstrip().endswith("FAIL")
+                   for line in out.splitlines())
+    assert "CAVEATS" in out
+
+
+def test_breaking_assumption_2_fails_that_check(tmp_path, capsys):
+    """A descent faster than free fall needs the thrust reversed: sup |beta^c| reaches pi."""
+    steep = load(CERTIFIABLE).replace(**{
+        "name": "steep-descent",
+        "reference.segments": [{"target": [0.0, -3.0, 0.0], "duration": 1.0},
+                               {"target": [0.0, 0.0, 0.0], "duration": 1.0}],
+        "simulation.t_final": 2.0})
+    path = tmp_path / "steep.toml"
+    path.write_text(dumps(steep))
+    code, out, _ = _run(capsys, path, "--json")
+    doc = json.loads(out)
+    assert code == 1 and doc["passed"] is False
+    check = _check(doc, "sup |beta^c| < pi/2 - delta")
+    assert check["reference"] == "Assumption 2" and not check["passed"]
+    assert check["value"] >= math.pi / 2 - doc["delta"]
+
+
+@pytest.mark.parametrize("name, grid", [("paper", [0.01, 0.02]), ("certifiable", [0.08, 0.16])])
+def test_eps_star_order_on_both_scenarios(name, grid):
+    """certified (Khalil) <= LMI <= empirical, the empirical bracket on a reduced grid."""
+    base = default_scenario() if name == "paper" else load(CERTIFIABLE)
+    result = verify(base.replace(**{"certificate.eps_grid": grid}), empirical=True)
+    khalil, lmi = result.plant.khalil.eps_star, result.plant.lmi.eps_star
+    emp = result.empirical.eps_star
+    assert emp is not None, "the reduced grid must reach a run that leaves Omega"
+    assert khalil <= lmi * (1 + LMI_TOL)
+    assert lmi <= emp
+    (order,) = [c for c in result.checks if c.name == "eps* order: LMI <= empirical"]
+    assert order.passed and order.value == lmi and order.threshold == emp
+    if name == "certifiable":
+        assert lmi > 0 and result.passed
