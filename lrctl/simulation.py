@@ -144,7 +144,7 @@ def ehgo_args(scenario: Scenario):
 # --------------------------------------------------------------------------- state / nominal
 
 
-class _StateFeedback:
+class StateFeedback:
     """The ``state`` and ``nominal`` loops (plain Python, on jets).
 
     Every method takes one time ``t`` with a state vector, or an array of times with the
@@ -304,7 +304,7 @@ def simulate(scenario: Scenario, *, mode: str | None = None) -> SimulationResult
         args = ehgo_args(scenario)
         run = integrate_ehgo
     else:
-        args = _StateFeedback(scenario, disturbance_known=(mode == "state"))
+        args = StateFeedback(scenario, disturbance_known=(mode == "state"))
         run = integrator.integrate
     # Compile (or load from numba's cache) before the clock starts: simulate_s times the
     # integration alone.
@@ -348,7 +348,7 @@ def _signals(scenario: Scenario, mode: str, t: np.ndarray, x: np.ndarray, args) 
     """Logged signals at the output samples (states, references, controls, errors, V)."""
     ref = ReferenceTrajectory(scenario.reference)
     qd = ref(t)
-    truth = _StateFeedback(scenario, disturbance_known=True)
+    truth = StateFeedback(scenario, disturbance_known=True)
     X = x.T
     if mode == "ehgo":
         u = np.zeros((4, t.size))

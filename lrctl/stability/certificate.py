@@ -223,12 +223,12 @@ def initial_levels(scenario: Scenario, P_e: LyapunovSolution, P_beta: LyapunovSo
     along the state-feedback vector field (the simulator's jets).
     """
     from ..reference import ReferenceTrajectory
-    from ..simulation import _StateFeedback, initial_state
+    from ..simulation import StateFeedback, initial_state
 
     x0 = initial_state(scenario, "state")
     qd = ReferenceTrajectory(scenario.reference)(0.0)
     e0 = np.concatenate([x0[0:3] - qd[0], x0[3:6] - qd[1]])
-    _, _, bc, bc_d, _ = _StateFeedback(scenario, disturbance_known=True).carrier_command(0.0, x0)
+    _, _, bc, bc_d, _ = StateFeedback(scenario, disturbance_known=True).carrier_command(0.0, x0)
     b0 = np.array([x0[6] - bc, x0[7] - bc_d])
     return float(e0 @ P_e.P @ e0), float(b0 @ P_beta.P @ b0)
 

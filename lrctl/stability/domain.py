@@ -385,9 +385,9 @@ def _carrier_points(scenario: Scenario, samples: DomainSamples, P_beta, c_beta: 
     ``beta^c'`` exact along the state-feedback vector field; ``chosen`` indexes ``samples``
     and ``tilde`` (k, 2) is ``beta~``.
     """
-    from ..simulation import _StateFeedback
+    from ..simulation import StateFeedback
 
-    loop = _StateFeedback(scenario, disturbance_known=True)
+    loop = StateFeedback(scenario, disturbance_known=True)
     rng = np.random.default_rng([samples.seed, 2])  # a stream apart from the sampler's
     reference = np.flatnonzero(samples.kind == KIND_REFERENCE)
     others = np.flatnonzero(samples.kind != KIND_REFERENCE)
@@ -420,7 +420,7 @@ def beta_c_ddot_sup(scenario: Scenario, samples: DomainSamples, P_beta, c_beta: 
     """Sampled ``sup |beta^c''|`` along the state-feedback vector field.
 
     ``beta^c''`` depends on the closed loop (through ``q2''``), so it is evaluated exactly
-    with the simulator's Taylor jets (:meth:`lrctl.simulation._StateFeedback.carrier_command`,
+    with the simulator's Taylor jets (:meth:`lrctl.simulation.StateFeedback.carrier_command`,
     vectorized over the points) at the points of :func:`_carrier_points`. It uses the
     scenario's disturbance signal ``sigma(t)`` and its derivatives, not the box of bounds
     (the box bounds no derivative). A lower estimate of the supremum.
