@@ -48,7 +48,8 @@ from .invariant import (C_E_CAP, DeltaMax, FixedPoint, c_beta as c_beta_level, d
                         fixed_point)
 from .lyapunov import LyapunovSolution, lyapunov_solution, sharpened_lyapunov
 from .observer_constants import ObserverConstants, observer_constants
-from .plant_eps import LMI_TOL, EmpiricalBracket, PlantEpsStar, empirical_eps, plant_eps_star
+from .plant_eps import (LMI_TOL, EmpiricalBracket, PlantEpsStar, empirical_eps, initial_errors,
+                        plant_eps_star)
 
 SCHEMA_VERSION = 1
 #: Largest acceptable residual of ``P A + A^T P + I`` (both solvers).
@@ -220,16 +221,10 @@ def initial_levels(scenario: Scenario, P_e: LyapunovSolution, P_beta: LyapunovSo
     """``(V_e(0), V_beta(0))`` of the scenario's initial state.
 
     ``beta~(0) = (beta(0) - beta^c(0), beta_dot(0) - beta^c'(0))`` with ``beta^c'`` exact
-    along the state-feedback vector field (the simulator's jets).
+    along the state-feedback vector field (:func:`lrctl.stability.plant_eps.initial_errors`).
     """
-    from ..reference import ReferenceTrajectory
-    from ..simulation import StateFeedback, initial_state
-
-    x0 = initial_state(scenario, "state")
-    qd = ReferenceTrajectory(scenario.reference)(0.0)
-    e0 = np.concatenate([x0[0:3] - qd[0], x0[3:6] - qd[1]])
-    _, _, bc, bc_d, _ = StateFeedback(scenario, disturbance_known=True).carrier_command(0.0, x0)
-    b0 = np.array([x0[6] - bc, x0[7] - bc_d])
+    errors = initial_errors(scenario)
+    e0, b0 = errors.e0, errors.beta_tilde0
     return float(e0 @ P_e.P @ e0), float(b0 @ P_beta.P @ b0)
 
 
