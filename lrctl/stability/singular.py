@@ -143,6 +143,23 @@ def _frozen_matrix(value, what: str) -> np.ndarray:
     return M
 
 
+def _check_term(term, *, acts_on: bool) -> None:
+    """Shared invariants of :class:`NormBound` and :class:`ConstantBound` (freezes the input
+    matrix)."""
+    choices = [("enters", _ENTERS), ("method", _METHODS)] + ([("acts_on", _ACTS_ON)] if acts_on else [])
+    for name, allowed in choices:
+        if getattr(term, name) not in allowed:
+            raise ValueError(f"{term.label}: {name} must be one of {allowed}")
+    object.__setattr__(term, "input_matrix",
+                       _frozen_matrix(term.input_matrix, f"{term.label}: input_matrix"))
+
+
+def _nonnegative(label: str, name: str, value) -> float:
+    if not (math.isfinite(value) and value >= 0.0):
+        raise ValueError(f"{label}: {name} must be finite and >= 0, got {value}")
+    return float(value)
+
+
 @dataclass(frozen=True)
 class NormBound:
     """One norm-bounded coupling ``|phi| <= gain * |selector @ v|``, ``v`` = x or eta.
@@ -178,17 +195,8 @@ class NormBound:
     method: str
 
     def __post_init__(self):
-        if self.enters not in _ENTERS:
-            raise ValueError(f"{self.label}: enters must be one of {_ENTERS}")
-        if self.acts_on not in _ACTS_ON:
-            raise ValueError(f"{self.label}: acts_on must be one of {_ACTS_ON}")
-        if self.method not in _METHODS:
-            raise ValueError(f"{self.label}: method must be one of {_METHODS}")
-        if not (math.isfinite(self.gain) and self.gain >= 0.0):
-            raise ValueError(f"{self.label}: gain must be finite and >= 0, got {self.gain}")
-        object.__setattr__(self, "gain", float(self.gain))
-        object.__setattr__(self, "input_matrix",
-                           _frozen_matrix(self.input_matrix, f"{self.label}: input_matrix"))
+        _check_term(self, acts_on=True)
+        object.__setattr__(self, "gain", _nonnegative(self.label, "gain", self.gain))
         object.__setattr__(self, "selector",
                            _frozen_matrix(self.selector, f"{self.label}: selector"))
 
@@ -219,15 +227,8 @@ class ConstantBound:
     method: str
 
     def __post_init__(self):
-        if self.enters not in _ENTERS:
-            raise ValueError(f"{self.label}: enters must be one of {_ENTERS}")
-        if self.method not in _METHODS:
-            raise ValueError(f"{self.label}: method must be one of {_METHODS}")
-        if not (math.isfinite(self.bound) and self.bound >= 0.0):
-            raise ValueError(f"{self.label}: bound must be finite and >= 0, got {self.bound}")
-        object.__setattr__(self, "bound", float(self.bound))
-        object.__setattr__(self, "input_matrix",
-                           _frozen_matrix(self.input_matrix, f"{self.label}: input_matrix"))
+        _check_term(self, acts_on=False)
+        object.__setattr__(self, "bound", _nonnegative(self.label, "bound", self.bound))
 
 
 @dataclass(frozen=True)
