@@ -88,7 +88,7 @@ def ehgo_closed_loop(t, x, args, dx):
     dx[6] = x[7]
     dx[7] = u2 / p[3] + sig[0, 3]
     # The platform observer is fed the applied force (beta is measured) or the commanded one.
-    if force_mode == 0:
+    if force_mode == FORCE_APPLIED:
         h0, h1, h2 = platform_acceleration(alpha, alpha_dot_hat, ta0, ta1, ta2, p)
     else:
         h0, h1, h2 = platform_acceleration(alpha, alpha_dot_hat, tc0, tc1, tc2, p)
