@@ -1018,11 +1018,7 @@ class _Family:
         self.gains_sq = cp.Parameter(len(terms), nonneg=True)
 
         def place(block, rows, cols):
-            E_r = np.zeros((size, block.shape[0]))
-            E_r[rows, np.arange(block.shape[0])] = 1.0
-            E_c = np.zeros((size, block.shape[1]))
-            E_c[cols, np.arange(block.shape[1])] = 1.0
-            return E_r @ block @ E_c.T
+            return _place(block, rows, cols, size)
 
         x_idx, eta_idx = np.arange(n), np.arange(n, n + N)
         fast = self.Q_f @ system.A_f + system.A_f.T @ self.Q_f
@@ -1048,6 +1044,15 @@ class _Family:
             self.P_x >> margin * np.eye(n), self.Q_f >> margin * np.eye(N),
             F << -margin * np.eye(size),
         ])
+
+
+def _place(block, rows, cols, size: int):
+    """``block`` (numpy or cvxpy) embedded at ``rows`` x ``cols`` of a size x size matrix."""
+    E_r = np.zeros((size, block.shape[0]))
+    E_r[rows, np.arange(block.shape[0])] = 1.0
+    E_c = np.zeros((size, block.shape[1]))
+    E_c[cols, np.arange(block.shape[1])] = 1.0
+    return E_r @ block @ E_c.T
 
 
 def _structure(terms) -> tuple:
@@ -1249,11 +1254,7 @@ class _BoundedFamily:
         self.margins = cp.Parameter(size, nonneg=True)
 
         def place(block, rows, cols):
-            E_r = np.zeros((size, block.shape[0]))
-            E_r[rows, np.arange(block.shape[0])] = 1.0
-            E_c = np.zeros((size, block.shape[1]))
-            E_c[cols, np.arange(block.shape[1])] = 1.0
-            return E_r @ block @ E_c.T
+            return _place(block, rows, cols, size)
 
         x_idx, eta_idx = np.arange(n), np.arange(n, n + N)
         M = place(self.P @ system.A_x + system.A_x.T @ self.P + self.alpha * self.P, x_idx, x_idx)
