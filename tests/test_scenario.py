@@ -312,3 +312,13 @@ def test_cli_scenario_show_bad_file_exits_2(shown_text, tmp_path):
     proc = run_lrctl("scenario", "show", path)
     assert proc.returncode == 2 and proc.stdout == ""
     assert proc.stderr.count("\n") == 1 and "did you mean 'm_Q'" in proc.stderr
+
+
+def test_analysis_copy_of_the_default_scenario_is_the_embedded_one():
+    """analysis/paper.toml and the package's embedded copy must not drift apart."""
+    from pathlib import Path
+
+    from lrctl.scenario import default_scenario, load
+
+    repo = Path(__file__).resolve().parent.parent
+    assert load(repo / "analysis" / "paper.toml") == default_scenario()
