@@ -203,17 +203,8 @@ def caveats(plant: PlantEpsStar, evaluation: DomainEvaluation, jet_points: int) 
 
 
 def _validated(scenario: Scenario, delta, eps) -> Scenario:
-    changes = {}
-    if delta is not None:
-        if isinstance(delta, bool) or not (isinstance(delta, (int, float)) and math.isfinite(delta)
-                                           and 0.0 < delta < math.pi / 2):
-            raise ConfigError("delta", f"{delta!r} is not allowed; allowed: 0 < delta < pi/2 rad")
-        changes["certificate.delta"] = float(delta)
-    if eps is not None:
-        if isinstance(eps, bool) or not (isinstance(eps, (int, float)) and math.isfinite(eps)
-                                         and eps > 0.0):
-            raise ConfigError("eps", f"{eps!r} is not allowed; allowed: a finite eps > 0 s")
-        changes["observer.eps"] = float(eps)
+    """The scenario with the overrides, validated exactly as a loaded file would be."""
+    changes = {k: v for k, v in (("certificate.delta", delta), ("observer.eps", eps)) if v is not None}
     return scenario.replace(**changes) if changes else scenario
 
 
