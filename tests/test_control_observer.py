@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import sympy as sp
+from paper_formulas import coriolis_gravity, mass_matrix
 
 from lrctl.control import allocate, carrier_torque, commanded_force
 from lrctl.exceptions import ConfigError
@@ -51,20 +52,6 @@ def test_allocate_recovers_the_inputs():
         np.testing.assert_allclose(got, (u1, u3, beta), rtol=1e-9, atol=1e-9)
 
 
-def _M(alpha, p):
-    m_Q, m_P, L, _, I_P, _ = p
-    m, a, J = m_P + m_Q, m_Q * L, I_P + m_Q * L**2
-    c, s = np.cos(alpha), np.sin(alpha)
-    return np.array([[m, 0, -a * c], [0, m, -a * s], [-a * c, -a * s, J]])
-
-
-def _C_qd_G(alpha, alpha_dot, p):
-    m_Q, m_P, L, _, _, g = p
-    a = m_Q * L
-    c, s = np.cos(alpha), np.sin(alpha)
-    return a * alpha_dot**2 * np.array([s, -c, 0.0]) + np.array([0.0, (m_P + m_Q) * g, -a * g * s])
-
-
 def test_commanded_force_is_the_paper_formula():
     """tau^c = M (qdd^d - k1 e1 - k2 e2 - sigma) + C q2 q2 + G, i.e. M[... - f] of (6)."""
     rng = np.random.default_rng(13)
@@ -73,7 +60,7 @@ def test_commanded_force_is_the_paper_formula():
         e1, e2, sig, qdd = (rng.normal(size=3) for _ in range(4))
         k1, k2 = rng.uniform(0.5, 10, 2)
         got = commanded_force(alpha, alpha_dot, *e1, *e2, *sig, *qdd, k1, k2, p)
-        expected = _M(alpha, p) @ (qdd - k1 * e1 - k2 * e2 - sig) + _C_qd_G(alpha, alpha_dot, p)
+        expected = mass_matrix(alpha, p) @ (qdd - k1 * e1 - k2 * e2 - sig) + coriolis_gravity(alpha, alpha_dot, p)
         np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
 
 

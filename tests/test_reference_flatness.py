@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import sympy as sp
+from paper_formulas import coriolis_gravity, mass_matrix
 from scipy.integrate import solve_ivp
 
 from lrctl.flatness import flat_inputs
@@ -152,20 +153,6 @@ def test_paper_out_and_back(paper_ref):
 # --------------------------------------------------------------------------- flatness
 
 
-def _M(alpha, p):
-    m_Q, m_P, L, _, I_P, _ = p
-    m, a, J = m_P + m_Q, m_Q * L, I_P + m_Q * L**2
-    c, s = np.cos(alpha), np.sin(alpha)
-    return np.array([[m, 0, -a * c], [0, m, -a * s], [-a * c, -a * s, J]])
-
-
-def _C_qd_G(alpha, alpha_dot, p):
-    m_Q, m_P, L, _, _, g = p
-    m, a = m_P + m_Q, m_Q * L
-    c, s = np.cos(alpha), np.sin(alpha)
-    return a * alpha_dot**2 * np.array([s, -c, 0.0]) + np.array([0.0, m * g, -a * g * s])
-
-
 @pytest.fixture(scope="module")
 def flat(paper_ref, default_sc):
     p = default_sc.plant.as_array()
@@ -178,7 +165,7 @@ def test_flat_inputs_produce_the_required_generalized_force(paper_ref, flat):
     ts, f, p = flat
     for i, ti in enumerate(ts):
         d = paper_ref(ti)
-        required = _M(d[0, 2], p) @ d[2] + _C_qd_G(d[0, 2], d[1, 2], p)
+        required = mass_matrix(d[0, 2], p) @ d[2] + coriolis_gravity(d[0, 2], d[1, 2], p)
         got = generalized_force(f["u1"][i], f["u3"][i], f["beta"][i], d[0, 2], p)
         np.testing.assert_allclose(got, required, rtol=1e-12, atol=1e-12)
     assert np.all(f["u1"] > 0)

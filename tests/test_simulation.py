@@ -187,16 +187,23 @@ def test_diverging_run_reports_time_and_reason(diverged):
     assert output.summary(r)["errors"] is None
 
 
-def test_divergence_time_agrees_with_scipy(diverged):
-    """An independent integration of the same right-hand side reaches |beta| = pi/2 at
-    (just before) the reported time: lrctl checks after each accepted step."""
-    sc = diverged.scenario
+def _scipy_rhs(sc):
+    """The compiled EHGO right-hand side of ``sc`` as a scipy ``fun(t, x)``."""
     args = ehgo_args(sc)
 
     def rhs(t, x):
         dx = np.empty(20)
         ehgo_closed_loop(t, x, args, dx)
         return dx
+
+    return rhs
+
+
+def test_divergence_time_agrees_with_scipy(diverged):
+    """An independent integration of the same right-hand side reaches |beta| = pi/2 at
+    (just before) the reported time: lrctl checks after each accepted step."""
+    sc = diverged.scenario
+    rhs = _scipy_rhs(sc)
 
     def hits(t, x):
         return abs(x[6]) - np.pi / 2
@@ -215,13 +222,7 @@ def test_dense_output_equals_a_tight_scipy_solution(ehgo_default):
     """lrctl's Dormand-Prince dense output on the 0.002 s grid against scipy DOP853 at
     rtol 1e-10, atol 1e-12 of the same compiled right-hand side, called from Python."""
     sc = ehgo_default.scenario
-    args = ehgo_args(sc)
-
-    def rhs(t, x):
-        dx = np.empty(20)
-        ehgo_closed_loop(t, x, args, dx)
-        return dx
-
+    rhs = _scipy_rhs(sc)
     sol = solve_ivp(rhs, (0.0, sc.simulation.t_final), initial_state(sc, "ehgo"),
                     method="DOP853", rtol=1e-10, atol=1e-12, t_eval=ehgo_default.t)
     assert sol.success
@@ -238,13 +239,7 @@ def test_step_control_is_standard_dormand_prince(ehgo_default):
     from lrctl.simulation import MAX_STEP
 
     sc = ehgo_default.scenario
-    args = ehgo_args(sc)
-
-    def rhs(t, x):
-        dx = np.empty(20)
-        ehgo_closed_loop(t, x, args, dx)
-        return dx
-
+    rhs = _scipy_rhs(sc)
     sol = solve_ivp(rhs, (0.0, sc.simulation.t_final), initial_state(sc, "ehgo"), method="RK45",
                     rtol=sc.simulation.rtol, atol=sc.simulation.atol, max_step=MAX_STEP)
     assert sol.success
