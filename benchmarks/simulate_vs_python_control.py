@@ -4,7 +4,7 @@
 On the default ehgo scenario (analysis.md §6, eps = 0.01, 10 s):
 
 * lrctl: ``SimulationResult.simulate_s`` of :func:`lrctl.simulation.simulate`, the wall time
-  of the compiled Dormand-Prince integration alone (numba compilation is excluded by a
+  of the compiled Radau IIA integration alone (numba compilation is excluded by a
   warm-up run; the logging of signals afterwards is not timed).
 * python-control: the same right-hand side, ``lrctl.simulation.ehgo_closed_loop`` called
   from Python on the 20-state vector, wrapped as a ``control.nlsys`` with no inputs and
@@ -155,7 +155,7 @@ def run(repeat: int) -> dict:
         "output_points": int(T.size),
         "repeat": repeat,
         "lrctl": {"median_s": t_lrctl, "runs_s": lrctl_times, "integrator": result.counts,
-                  "method": f"compiled Dormand-Prince 5(4), rtol {sc.simulation.rtol:g}, "
+                  "method": f"compiled Radau IIA (order 5), rtol {sc.simulation.rtol:g}, "
                             f"atol {sc.simulation.atol:g}, dense output",
                   "deviation_from_reference": dev_lrctl},
         "python_control": {
@@ -186,7 +186,7 @@ def _print(doc: dict) -> None:
     print("max deviation from the reference over the output grid: all 20 states (plant states only)")
     print(f"{'':34}{'time [s]':>10}{'rhs evals':>11}{'ratio':>8}{'dev all':>11}{'dev plant':>11}  worst state")
     dl = doc["lrctl"]["deviation_from_reference"]
-    print(f"{'lrctl (compiled DOPRI5)':34}{doc['lrctl']['median_s']:10.4f}"
+    print(f"{'lrctl (compiled Radau IIA)':34}{doc['lrctl']['median_s']:10.4f}"
           f"{doc['lrctl']['integrator']['rhs_evaluations']:11d}{1.0:8.1f}"
           f"{dl['all_states']:11.3e}{dl['plant_states']:11.3e}  {dl['worst_state']}")
     for variant, label in (("compiled", "python-control, compiled rhs"), ("python", "python-control, Python rhs")):

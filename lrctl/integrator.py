@@ -1,16 +1,31 @@
-"""Adaptive Dormand-Prince 5(4) integration with dense output and domain checks.
+"""Adaptive integrators with dense output and domain checks: Radau IIA and Dormand-Prince.
 
-Why our own integrator: the EHGO makes the closed loop stiff-ish (observer poles at p/eps)
-and its right-hand side is cheap, so per-step interpreter overhead dominates any Python-level
-solver. This one is compiled with numba together with the right-hand side. Error control
-keeps explicit steps inside the stability region as eps shrinks (the step size scales with
-eps), so eps = 0.001 stays accurate; the 4th-order dense output (the coefficients of
-``scipy.integrate.RK45``) gives the requested output grid without shortening steps.
+Why our own integrators: the right-hand sides are cheap, so per-step interpreter overhead
+dominates any Python-level solver. Both are compiled with numba together with the
+right-hand side, and both sample the requested output grid by dense output without
+shortening steps.
 
-:func:`integrate` is generic in its right-hand side (:func:`closed_loop_rhs`): compiled
-(``lrctl.simulation.integrate_ehgo``) it runs the compiled EHGO loop, and called from
-Python it runs as plain Python with a Python right-hand side, which the state-feedback
-mode needs for its exact derivatives of beta^c.
+:func:`integrate_radau5` (the EHGO loop)
+    Implicit Radau IIA of order 5, a port of ``scipy.integrate.Radau`` (Hairer & Wanner,
+    *Solving ODEs II*, IV.8): simplified Newton iterations on the collocation system with
+    a forward-difference Jacobian that is reused across steps, the third-order embedded
+    error estimate and the cubic collocation polynomial as dense output. Why implicit
+    (measured on the default scenario): an explicit Dormand-Prince integration of the
+    EHGO loop is held to steps of about eps / 8 by the error of the carrier-observer
+    estimates, although the loop's Jacobian has no eigenvalue beyond about 1.25 / eps;
+    Radau's steps are about eps, and being L-stable it stays stable at any eps. The likely
+    cause: the EHGO multiplies the output error by ``rho3 / eps^3`` (1e6 at eps = 0.01)
+    and the carrier observer's output error contains ``beta^c`` of the platform
+    estimates, so the right-hand side has a very large curvature, which enters an
+    explicit method's local error but not the collocation solution's.
+:func:`integrate_dopri5` (the state-feedback modes)
+    Explicit Dormand-Prince 5(4) with the coefficients, error norm and 4th-order dense
+    output of ``scipy.integrate.RK45``. Those loops have no observer and are not stiff, so
+    an explicit method needs no Jacobian of their (Python, on Taylor jets) right-hand side.
+
+Both are generic in their right-hand side (:func:`closed_loop_rhs`): compiled
+(``lrctl.simulation.integrate_ehgo``) Radau runs the compiled EHGO loop, and called from
+Python either runs as plain Python with a Python right-hand side.
 
 After every accepted step the state is checked: all finite, ``|beta| < pi/2`` (state index
 ``beta_index``), and ``u1 > 0`` (the value the right-hand side returns).
@@ -38,6 +53,10 @@ STATUS_TEXT = {
     STATUS_TOO_MANY_STEPS: "integrator exceeded its step budget (solver failure)",
 }
 
+#: Entries of the ``counts`` array both integrators return.
+COUNT_NAMES = ("accepted_steps", "rejected_steps", "rhs_evaluations", "jacobian_evaluations",
+               "lu_factorizations")
+
 def _tableau():
     """Dormand-Prince 5(4) coefficients and the dense-output matrix of scipy's RK45."""
     C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0])
@@ -63,20 +82,55 @@ def _tableau():
     return C, A, B, E, P
 
 
+def _radau_tableau():
+    """Radau IIA (order 5) in the transformed form of ``scipy.integrate.Radau``.
+
+    ``C`` are the nodes, ``E`` the embedded error weights, ``T``/``TI`` diagonalize the
+    Runge-Kutta matrix (one real eigenvalue ``MU[0]`` and the pair ``MU[1] +- i MU[2]``)
+    and ``P`` gives the collocation polynomial for the dense output.
+    """
+    s6 = 6 ** 0.5
+    C = np.array([(4 - s6) / 10, (4 + s6) / 10, 1.0])
+    E = np.array([-13 - 7 * s6, -13 + 7 * s6, -1.0]) / 3
+    mu_real = 3 + 3 ** (2 / 3) - 3 ** (1 / 3)
+    mu_complex = 3 + 0.5 * (3 ** (1 / 3) - 3 ** (2 / 3)) - 0.5j * (3 ** (5 / 6) + 3 ** (7 / 6))
+    MU = np.array([mu_real, mu_complex.real, mu_complex.imag])
+    T = np.array([
+        [0.09443876248897524, -0.14125529502095421, 0.03002919410514742],
+        [0.25021312296533332, 0.20412935229379994, -0.38294211275726192],
+        [1.0, 1.0, 0.0]])
+    TI = np.array([
+        [4.17871859155190428, 0.32768282076106237, 0.52337644549944951],
+        [-4.17871859155190428, -0.32768282076106237, 0.47662355450055044],
+        [0.50287263494578682, -2.57192694985560522, 0.59603920482822492]])
+    P = np.array([
+        [13 / 3 + 7 * s6 / 3, -23 / 3 - 22 * s6 / 3, 10 / 3 + 5 * s6],
+        [13 / 3 - 7 * s6 / 3, -23 / 3 + 22 * s6 / 3, 10 / 3 - 5 * s6],
+        [1 / 3, -8 / 3, 10 / 3]])
+    return C, E, MU, T, TI, P
+
+
 def closed_loop_rhs(t, x, args, dx):
-    """The right-hand side :func:`integrate` calls: ``args.rhs(t, x, dx) -> u1``.
+    """The right-hand side the integrators call: ``args.rhs(t, x, dx) -> u1``.
 
     That is the plain-Python meaning; a compiled closed loop registers a numba overload of
     this function for its own ``args`` type (see ``lrctl.simulation``). Dispatching on the
     type of ``args``, rather than passing the right-hand side as an argument, keeps the
-    compiled integrator cacheable on disk.
+    compiled integrators cacheable on disk.
     """
     return args.rhs(t, x, dx)
 
 
-#: Passed to :func:`integrate` as an argument: numba cannot cache a compiled function that
-#: reads global arrays or builds arrays from nested literals.
+# Passed to the integrators as arguments: numba cannot cache a compiled function that
+# reads global arrays or builds arrays from nested literals.
+#: Tableau of :func:`integrate_dopri5`.
 DOPRI54 = _tableau()
+#: Tableau of :func:`integrate_radau5`.
+RADAU5 = _radau_tableau()
+
+NEWTON_MAXITER = 6
+#: Relative size of the forward-difference perturbations of the Jacobian (sqrt of machine eps).
+JACOBIAN_STEP = 2.0 ** -26
 
 
 @njit(cache=True)
@@ -88,9 +142,46 @@ def _all_finite(x):
 
 
 @register_jitable
-def integrate(args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tableau):
-    """Integrate the closed loop ``args`` and sample it on ``t_out``.
+def _domain_status(x, dx, u1, beta_index):
+    """The status of an accepted state ``x`` with derivative ``dx`` and thrust ``u1``."""
+    if not _all_finite(x) or not _all_finite(dx):
+        return STATUS_NONFINITE
+    if abs(x[beta_index]) >= 0.5 * np.pi:
+        return STATUS_BETA
+    if u1 <= 0.0:
+        return STATUS_THRUST
+    return STATUS_OK
 
+
+@register_jitable
+def _initial_step(x, dx, rtol, atol):
+    """First step from the scale of the derivative (Hairer, Norsett & Wanner I, II.4)."""
+    n = x.size
+    d0 = 0.0
+    d1 = 0.0
+    for i in range(n):
+        sc = atol + rtol * abs(x[i])
+        d0 += (x[i] / sc) ** 2
+        d1 += (dx[i] / sc) ** 2
+    d0 = np.sqrt(d0 / n)
+    d1 = np.sqrt(d1 / n)
+    return 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+
+
+@register_jitable
+def _step_too_small(h, t):
+    return h < 1e-14 * max(1.0, abs(t))
+
+
+@register_jitable
+def _fail_after(x_out, j_out):
+    """Samples past the failure time would be extrapolations: leave them NaN."""
+    for j in range(j_out, x_out.shape[0]):
+        for i in range(x_out.shape[1]):
+            x_out[j, i] = np.nan
+
+
+_RETURNS = """
     Parameters
     ----------
     args : object
@@ -106,11 +197,11 @@ def integrate(args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tabl
     max_step : float
         Largest step [s].
     max_steps : int
-        Step budget; exceeding it is a solver failure.
+        Step budget (accepted plus rejected); exceeding it is a solver failure.
     beta_index : int
         Index of beta in the state.
     tableau : tuple of ndarray
-        :data:`DOPRI54`.
+        :data:`{tableau}`.
 
     Returns
     -------
@@ -120,9 +211,13 @@ def integrate(args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tabl
         One of the ``STATUS_*`` codes.
     t_stop : float
         Time the integration reached.
-    counts : ndarray (3,)
-        Accepted steps, rejected steps, right-hand-side evaluations.
-    """
+    counts : ndarray (5,)
+        The entries of :data:`COUNT_NAMES`.
+"""
+
+
+@register_jitable
+def integrate_dopri5(args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tableau):
     _C, _A, _B, _E, _P = tableau
     n = x0.size
     n_out = t_out.size
@@ -134,24 +229,10 @@ def integrate(args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tabl
     x_out[0] = x
     u1 = closed_loop_rhs(t, x, args, k[0])
     evals = 1
-    if not _all_finite(x) or not _all_finite(k[0]):
-        return x_out, STATUS_NONFINITE, t, np.array([0.0, 0.0, evals])
-    if abs(x[beta_index]) >= 0.5 * np.pi:
-        return x_out, STATUS_BETA, t, np.array([0.0, 0.0, evals])
-    if u1 <= 0.0:
-        return x_out, STATUS_THRUST, t, np.array([0.0, 0.0, evals])
-
-    # Initial step from the scale of the derivative (Hairer, Norsett & Wanner II.4).
-    d0 = 0.0
-    d1 = 0.0
-    for i in range(n):
-        sc = atol + rtol * abs(x[i])
-        d0 += (x[i] / sc) ** 2
-        d1 += (k[0, i] / sc) ** 2
-    d0 = np.sqrt(d0 / n)
-    d1 = np.sqrt(d1 / n)
-    h = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
-    h = min(h, max_step, t_end - t)
+    status = _domain_status(x, k[0], u1, beta_index)
+    if status != STATUS_OK:
+        return x_out, status, t, np.array([0.0, 0.0, evals, 0.0, 0.0])
+    h = min(_initial_step(x, k[0], rtol, atol), max_step, t_end - t)
 
     x_new = np.empty(n)
     xs = np.empty(n)
@@ -159,12 +240,11 @@ def integrate(args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tabl
     accepted = 0
     rejected = 0
     j_out = 1
-    status = STATUS_OK
     while t < t_end:
         if accepted + rejected >= max_steps:
             status = STATUS_TOO_MANY_STEPS
             break
-        if h < 1e-14 * max(1.0, abs(t)):
+        if _step_too_small(h, t):
             status = STATUS_STEP_UNDERFLOW
             break
         h = min(h, t_end - t)
@@ -211,20 +291,353 @@ def integrate(args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tabl
         x[:] = x_new
         k[0] = k[6]
         accepted += 1
-        if not _all_finite(x) or not _all_finite(k[0]):
-            status = STATUS_NONFINITE
-            break
-        if abs(x[beta_index]) >= 0.5 * np.pi:
-            status = STATUS_BETA
-            break
-        if u1_new <= 0.0:
-            status = STATUS_THRUST
+        status = _domain_status(x, k[0], u1_new, beta_index)
+        if status != STATUS_OK:
             break
         factor = 10.0 if err == 0.0 else min(10.0, 0.9 * err ** -0.2)
         h = min(h * factor, max_step)
     if status != STATUS_OK:
-        # Samples past the failure time would be extrapolations: leave them NaN.
-        for j in range(j_out, n_out):
-            for i in range(n):
-                x_out[j, i] = np.nan
-    return x_out, status, t, np.array([float(accepted), float(rejected), float(evals)])
+        _fail_after(x_out, j_out)
+    return x_out, status, t, np.array([float(accepted), float(rejected), float(evals), 0.0, 0.0])
+
+
+integrate_dopri5.__doc__ = (
+    "Integrate the closed loop ``args`` with Dormand-Prince 5(4) and sample it on ``t_out``.\n"
+    + _RETURNS.format(tableau="DOPRI54"))
+
+
+@register_jitable
+def _lu_factor(a, piv):
+    """In-place LU factorization with partial pivoting (LAPACK ``getrf`` layout)."""
+    n = a.shape[0]
+    for k in range(n):
+        p = k
+        big = abs(a[k, k])
+        for i in range(k + 1, n):
+            if abs(a[i, k]) > big:
+                big = abs(a[i, k])
+                p = i
+        piv[k] = p
+        if p != k:
+            for j in range(n):
+                a[k, j], a[p, j] = a[p, j], a[k, j]
+        if a[k, k] != 0:
+            inv = 1.0 / a[k, k]
+            for i in range(k + 1, n):
+                a[i, k] *= inv
+                l = a[i, k]
+                if l != 0:
+                    for j in range(k + 1, n):
+                        a[i, j] -= l * a[k, j]
+
+
+@register_jitable
+def _lu_solve(a, piv, b):
+    """Solve ``A x = b`` in place from :func:`_lu_factor`'s output (a singular A gives inf/NaN)."""
+    n = a.shape[0]
+    for k in range(n):
+        p = piv[k]
+        if p != k:
+            b[k], b[p] = b[p], b[k]
+    for i in range(n):
+        s = b[i]
+        for j in range(i):
+            s -= a[i, j] * b[j]
+        b[i] = s
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for j in range(i + 1, n):
+            s -= a[i, j] * b[j]
+        b[i] = s / a[i, i]
+
+
+@register_jitable
+def _jacobian(args, t, x, f, J, xp, fp):
+    """Forward-difference Jacobian of the right-hand side at ``(t, x)`` with ``f`` there."""
+    n = x.size
+    for j in range(n):
+        xp[:] = x
+        xp[j] = x[j] + JACOBIAN_STEP * max(abs(x[j]), 1.0)
+        d = xp[j] - x[j]
+        closed_loop_rhs(t, xp, args, fp)
+        for i in range(n):
+            J[i, j] = (fp[i] - f[i]) / d
+
+
+@register_jitable
+def _rms_scaled(v, scale):
+    acc = 0.0
+    for i in range(v.size):
+        acc += (v[i] / scale[i]) ** 2
+    return np.sqrt(acc / v.size)
+
+
+@register_jitable
+def _predict_factor(h, h_old, err, err_old):
+    """Step-size factor of Hairer & Wanner IV.8 (predictive control; ``*_old < 0``: none)."""
+    if err == 0.0:
+        return np.inf
+    multiplier = 1.0
+    if err_old > 0.0 and h_old > 0.0:
+        multiplier = min(1.0, h / h_old * (err_old / err) ** 0.25)
+    return multiplier * err ** -0.25
+
+
+@register_jitable
+def _newton(args, t, x, h, Z, scale, tol, lu_r, piv_r, lu_c, piv_c, tableau, W, F, xs, fr, fc):
+    """Simplified Newton iterations on the collocation system, from the guess in ``Z``.
+
+    ``Z[i]`` is the increment ``x(t + C[i] h) - x``; on success it holds the solution.
+    Returns ``(converged, iterations, rate of convergence (< 0: unknown), evaluations)``.
+    """
+    _C, _E, MU, T, TI, _P = tableau
+    n = x.size
+    m_real = MU[0] / h
+    m_complex = complex(MU[1], MU[2]) / h
+    for i in range(3):
+        for j in range(n):
+            W[i, j] = TI[i, 0] * Z[0, j] + TI[i, 1] * Z[1, j] + TI[i, 2] * Z[2, j]
+    norm_old = -1.0
+    rate = -1.0
+    converged = False
+    evals = 0
+    iterations = 0
+    for it in range(NEWTON_MAXITER):
+        iterations = it + 1
+        finite = True
+        for i in range(3):
+            for j in range(n):
+                xs[j] = x[j] + Z[i, j]
+            closed_loop_rhs(t + _C[i] * h, xs, args, F[i])
+            evals += 1
+            finite = finite and _all_finite(F[i])
+        if not finite:
+            break
+        for j in range(n):
+            fr[j] = TI[0, 0] * F[0, j] + TI[0, 1] * F[1, j] + TI[0, 2] * F[2, j] - m_real * W[0, j]
+            fc[j] = (complex(TI[1, 0], TI[2, 0]) * F[0, j] + complex(TI[1, 1], TI[2, 1]) * F[1, j]
+                     + complex(TI[1, 2], TI[2, 2]) * F[2, j] - m_complex * complex(W[1, j], W[2, j]))
+        _lu_solve(lu_r, piv_r, fr)
+        _lu_solve(lu_c, piv_c, fc)
+        norm = 0.0
+        for j in range(n):
+            norm += (fr[j] / scale[j]) ** 2 + (fc[j].real / scale[j]) ** 2 + (fc[j].imag / scale[j]) ** 2
+        norm = np.sqrt(norm / (3 * n))
+        if norm_old >= 0.0:
+            rate = norm / norm_old
+        if rate >= 0.0 and (rate >= 1.0 or rate ** (NEWTON_MAXITER - it) / (1.0 - rate) * norm > tol):
+            break
+        if not np.isfinite(norm):
+            break
+        for j in range(n):
+            W[0, j] += fr[j]
+            W[1, j] += fc[j].real
+            W[2, j] += fc[j].imag
+        for i in range(3):
+            for j in range(n):
+                Z[i, j] = T[i, 0] * W[0, j] + T[i, 1] * W[1, j] + T[i, 2] * W[2, j]
+        if norm == 0.0 or (rate >= 0.0 and rate / (1.0 - rate) * norm < tol):
+            converged = True
+            break
+        norm_old = norm
+    return converged, iterations, rate, evals
+
+
+@register_jitable
+def integrate_radau5(args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tableau):
+    _C, _E, MU, T, TI, _P = tableau
+    n = x0.size
+    n_out = t_out.size
+    x_out = np.full((n_out, n), np.nan)
+    x = x0.copy()
+    t = t_out[0]
+    t_end = t_out[n_out - 1]
+    x_out[0] = x
+    f = np.empty(n)
+    u1 = closed_loop_rhs(t, x, args, f)
+    evals = 1
+    status = _domain_status(x, f, u1, beta_index)
+    if status != STATUS_OK:
+        return x_out, status, t, np.array([0.0, 0.0, evals, 0.0, 0.0])
+
+    J = np.empty((n, n))
+    xp = np.empty(n)
+    fp = np.empty(n)
+    _jacobian(args, t, x, f, J, xp, fp)
+    evals += n
+    jacobians = 1
+    current_jac = True
+    lu_r = np.empty((n, n))
+    lu_c = np.empty((n, n), dtype=np.complex128)
+    piv_r = np.empty(n, dtype=np.int64)
+    piv_c = np.empty(n, dtype=np.int64)
+    have_lu = False
+    factorizations = 0
+
+    Z = np.zeros((3, n))
+    W = np.empty((3, n))
+    F = np.empty((3, n))
+    xs = np.empty(n)
+    fr = np.empty(n)
+    fc = np.empty(n, dtype=np.complex128)
+    scale = np.empty(n)
+    x_new = np.empty(n)
+    f_new = np.empty(n)
+    err_vec = np.empty(n)
+    ze = np.empty(n)
+    # The previous step's collocation polynomial predicts the next step's stages.
+    Q = np.zeros((n, 3))
+    x_prev = np.empty(n)
+    t_prev = t
+    h_prev = 0.0
+    have_poly = False
+
+    newton_tol = max(10 * 2.220446049250313e-16 / rtol, min(0.03, rtol ** 0.5))
+    h_abs = min(_initial_step(x, f, rtol, atol), max_step)
+    h_abs_old = -1.0
+    err_old = -1.0
+    accepted = 0
+    rejected = 0
+    j_out = 1
+    while t < t_end:
+        if h_abs > max_step:
+            h = max_step
+            h_old = -1.0
+            e_old = -1.0
+        else:
+            h = h_abs
+            h_old = h_abs_old
+            e_old = err_old
+        step_rejected = False
+        t_new = t
+        n_iter = 0
+        rate = -1.0
+        err = 0.0
+        safety = 0.9
+        while True:
+            if accepted + rejected >= max_steps:
+                status = STATUS_TOO_MANY_STEPS
+                break
+            if _step_too_small(h, t):
+                status = STATUS_STEP_UNDERFLOW
+                break
+            t_new = min(t + h, t_end)
+            h = t_new - t
+            for i in range(3):
+                if have_poly:
+                    s = (t + _C[i] * h - t_prev) / h_prev
+                    for j in range(n):
+                        Z[i, j] = x_prev[j] + s * (Q[j, 0] + s * (Q[j, 1] + s * Q[j, 2])) - x[j]
+                else:
+                    for j in range(n):
+                        Z[i, j] = 0.0
+            for j in range(n):
+                scale[j] = atol + rtol * abs(x[j])
+            converged = False
+            while not converged:
+                if not have_lu:
+                    for i in range(n):
+                        for j in range(n):
+                            lu_r[i, j] = -J[i, j]
+                            lu_c[i, j] = -J[i, j]
+                        lu_r[i, i] += MU[0] / h
+                        lu_c[i, i] += complex(MU[1], MU[2]) / h
+                    _lu_factor(lu_r, piv_r)
+                    _lu_factor(lu_c, piv_c)
+                    factorizations += 1
+                    have_lu = True
+                converged, n_iter, rate, ev = _newton(
+                    args, t, x, h, Z, scale, newton_tol, lu_r, piv_r, lu_c, piv_c, tableau,
+                    W, F, xs, fr, fc)
+                evals += ev
+                if not converged:
+                    if current_jac:
+                        break
+                    _jacobian(args, t, x, f, J, xp, fp)
+                    evals += n
+                    jacobians += 1
+                    current_jac = True
+                    have_lu = False
+            if not converged:
+                rejected += 1
+                h *= 0.5
+                have_lu = False
+                continue
+            for j in range(n):
+                x_new[j] = x[j] + Z[2, j]
+                ze[j] = (Z[0, j] * _E[0] + Z[1, j] * _E[1] + Z[2, j] * _E[2]) / h
+                err_vec[j] = f[j] + ze[j]
+                scale[j] = atol + rtol * max(abs(x[j]), abs(x_new[j]))
+            _lu_solve(lu_r, piv_r, err_vec)
+            err = _rms_scaled(err_vec, scale)
+            safety = 0.9 * (2 * NEWTON_MAXITER + 1) / (2 * NEWTON_MAXITER + n_iter)
+            if step_rejected and err > 1.0:
+                # The improved estimate of Hairer & Wanner for stiff components.
+                for j in range(n):
+                    xs[j] = x[j] + err_vec[j]
+                closed_loop_rhs(t, xs, args, fp)
+                evals += 1
+                for j in range(n):
+                    err_vec[j] = fp[j] + ze[j]
+                _lu_solve(lu_r, piv_r, err_vec)
+                err = _rms_scaled(err_vec, scale)
+            if not np.isfinite(err) or err > 1.0:
+                rejected += 1
+                if np.isfinite(err):
+                    h *= max(0.2, safety * _predict_factor(h, h_old, err, e_old))
+                else:
+                    h *= 0.2
+                have_lu = False
+                step_rejected = True
+                continue
+            break
+        if status != STATUS_OK:
+            break
+
+        recompute_jac = n_iter > 2 and rate > 1e-3
+        factor = min(10.0, safety * _predict_factor(h, h_old, err, e_old))
+        if not recompute_jac and factor < 1.2:
+            factor = 1.0
+        else:
+            have_lu = False
+        u1 = closed_loop_rhs(t_new, x_new, args, f_new)
+        evals += 1
+        # Dense output: x(t + s h) = x + Q (s, s^2, s^3) with Q = Z^T P.
+        for j in range(n):
+            for m in range(3):
+                Q[j, m] = Z[0, j] * _P[0, m] + Z[1, j] * _P[1, m] + Z[2, j] * _P[2, m]
+        while j_out < n_out and t_out[j_out] <= t_new:
+            s = (t_out[j_out] - t) / h
+            for j in range(n):
+                x_out[j_out, j] = x[j] + s * (Q[j, 0] + s * (Q[j, 1] + s * Q[j, 2]))
+            j_out += 1
+        x_prev[:] = x
+        t_prev = t
+        h_prev = h
+        have_poly = True
+        t = t_new
+        x[:] = x_new
+        f[:] = f_new
+        accepted += 1
+        status = _domain_status(x, f, u1, beta_index)
+        if status != STATUS_OK:
+            break
+        if recompute_jac:
+            _jacobian(args, t, x, f, J, xp, fp)
+            evals += n
+            jacobians += 1
+            current_jac = True
+        else:
+            current_jac = False
+        h_abs_old = h_abs
+        err_old = err
+        h_abs = h * factor
+    if status != STATUS_OK:
+        _fail_after(x_out, j_out)
+    return x_out, status, t, np.array([float(accepted), float(rejected), float(evals),
+                                       float(jacobians), float(factorizations)])
+
+
+integrate_radau5.__doc__ = (
+    "Integrate the closed loop ``args`` with Radau IIA (order 5) and sample it on ``t_out``.\n"
+    + _RETURNS.format(tableau="RADAU5"))

@@ -95,7 +95,7 @@ def summary(result) -> dict:
         "t_final": sc.simulation.t_final,
         "errors": tracking_errors(result),
         "timing": {"simulate_s": result.simulate_s},
-        "integrator": result.counts,
+        "integrator": {"method": result.integrator, **result.counts},
         "status": result.status,
         "message": result.message,
     }

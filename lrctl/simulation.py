@@ -3,7 +3,8 @@
 ``ehgo``
     Output feedback of Theorem 1: the controls (10) use the saturated EHGO estimates; only
     q1 and beta are measured. State: plant (q1, q1_dot, beta, beta_dot) then the observer
-    ``(e1^, e2^, sigma_q^, beta~1^, beta~2^, varsigma_beta^)`` (20 entries). Compiled.
+    ``(e1^, e2^, sigma_q^, beta~1^, beta~2^, varsigma_beta^)`` (20 entries). Compiled and
+    integrated by Radau IIA (:func:`lrctl.integrator.integrate_radau5`).
 ``state``
     The ideal of Lemma 1: true states and disturbances known, ``u2`` uses
     ``beta~ = (beta - beta^c, beta_dot - beta^c')`` and ``varsigma_beta = sigma_beta -
@@ -19,6 +20,9 @@
     Feedback linearization on the true states with no disturbance estimate:
     ``sigma_q^ = 0`` in tau^c and ``varsigma_beta^ = 0`` in u2 (beta^c' is still exact).
     The baseline a reader compares against.
+
+``state`` and ``nominal`` have no observer and are integrated by Dormand-Prince
+(:func:`lrctl.integrator.integrate_dopri5`).
 
 A run that leaves the domain stops at once and is returned with ``status = "diverged"``
 and the reason; its samples after the failure time are NaN and the summary says so.
@@ -117,8 +121,8 @@ def _ehgo_rhs(t, x, args, dx):
 
 @njit(cache=True)
 def integrate_ehgo(args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tableau):
-    """:func:`lrctl.integrator.integrate` compiled for the EHGO loop."""
-    return integrator.integrate(args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tableau)
+    """:func:`lrctl.integrator.integrate_radau5` compiled for the EHGO loop."""
+    return integrator.integrate_radau5(args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tableau)
 
 
 def ehgo_args(scenario: Scenario):
@@ -215,7 +219,7 @@ class StateFeedback:
         return u1.v, u3.v, beta_c.v, beta_c.d1, beta_c.d2
 
     def rhs(self, t, x, dx):
-        """What :func:`lrctl.integrator.integrate` calls: writes ``dx``, returns u1."""
+        """What :func:`lrctl.integrator.integrate_dopri5` calls: writes ``dx``, returns u1."""
         return self.closed_loop(t, x, dx)[0]
 
     def closed_loop(self, t, x, dx):
@@ -253,8 +257,11 @@ class SimulationResult:
         Time the integration reached [s].
     simulate_s : float
         Wall time of the integration alone [s].
+    integrator : str
+        ``"radau5"`` (ehgo) or ``"dopri5"`` (state, nominal); see :mod:`lrctl.integrator`.
     counts : dict
-        Accepted and rejected steps, right-hand-side evaluations.
+        :data:`lrctl.integrator.COUNT_NAMES`: steps, right-hand-side evaluations (those of
+        the Jacobians included), Jacobians and LU factorizations.
     """
 
     scenario: Scenario
@@ -266,6 +273,7 @@ class SimulationResult:
     message: str
     t_stop: float
     simulate_s: float
+    integrator: str
     counts: dict
 
     @property
@@ -302,15 +310,15 @@ def simulate(scenario: Scenario, *, mode: str | None = None) -> SimulationResult
     x0 = initial_state(scenario, mode)
     if mode == "ehgo":
         args = ehgo_args(scenario)
-        run = integrate_ehgo
+        method, run, tableau = "radau5", integrate_ehgo, integrator.RADAU5
     else:
         args = StateFeedback(scenario, disturbance_known=(mode == "state"))
-        run = integrator.integrate
+        method, run, tableau = "dopri5", integrator.integrate_dopri5, integrator.DOPRI54
     # Compile (or load from numba's cache) before the clock starts: simulate_s times the
     # integration alone.
-    run(args, x0, t_out[:1], sim.rtol, sim.atol, MAX_STEP, MAX_STEPS, BETA_INDEX, integrator.DOPRI54)
+    run(args, x0, t_out[:1], sim.rtol, sim.atol, MAX_STEP, MAX_STEPS, BETA_INDEX, tableau)
     start = time.perf_counter()
-    x_out, status, t_stop, counts = run(args, x0, t_out, sim.rtol, sim.atol, MAX_STEP, MAX_STEPS, BETA_INDEX, integrator.DOPRI54)
+    x_out, status, t_stop, counts = run(args, x0, t_out, sim.rtol, sim.atol, MAX_STEP, MAX_STEPS, BETA_INDEX, tableau)
     elapsed = time.perf_counter() - start
     n_ok = int(np.searchsorted(t_out, t_stop, side="right"))
     if status != integrator.STATUS_OK:
@@ -325,8 +333,8 @@ def simulate(scenario: Scenario, *, mode: str | None = None) -> SimulationResult
         verdict = "diverged"
     return SimulationResult(
         scenario=scenario, mode=mode, eps=float(scenario.observer.eps), t=t, series=series,
-        status=verdict, message=message, t_stop=float(t_stop), simulate_s=elapsed,
-        counts={"accepted_steps": int(counts[0]), "rejected_steps": int(counts[1]), "rhs_evaluations": int(counts[2])},
+        status=verdict, message=message, t_stop=float(t_stop), simulate_s=elapsed, integrator=method,
+        counts={name: int(c) for name, c in zip(integrator.COUNT_NAMES, counts)},
     )
 
 

@@ -62,6 +62,8 @@ def _assert_shape(doc):
     assert isinstance(doc["message"], str) and doc["message"]
     assert isinstance(doc["eps"], float) and isinstance(doc["settle_time"], float)
     assert set(doc["timing"]) == {"simulate_s"}
+    assert doc["integrator"]["method"] == ("radau5" if doc["mode"] == "ehgo" else "dopri5")
+    assert doc["integrator"]["rhs_evaluations"] >= doc["integrator"]["accepted_steps"] >= 0
     assert isinstance(doc["timing"]["simulate_s"], float) and doc["timing"]["simulate_s"] > 0
     if doc["status"] == "ok":
         assert set(doc["errors"]) == CHANNELS

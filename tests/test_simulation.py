@@ -219,7 +219,7 @@ def test_divergence_time_agrees_with_scipy(diverged):
 
 
 def test_dense_output_equals_a_tight_scipy_solution(ehgo_default):
-    """lrctl's Dormand-Prince dense output on the 0.002 s grid against scipy DOP853 at
+    """lrctl's Radau dense output on the 0.002 s grid against scipy DOP853 at
     rtol 1e-10, atol 1e-12 of the same compiled right-hand side, called from Python."""
     sc = ehgo_default.scenario
     rhs = _scipy_rhs(sc)
@@ -232,19 +232,19 @@ def test_dense_output_equals_a_tight_scipy_solution(ehgo_default):
     assert dev[:, :8].max() <= 1e-6, dev[:, :8].max(axis=0)
 
 
-def test_step_control_is_standard_dormand_prince(ehgo_default):
-    """The compiled integrator claims scipy's RK45 tableau and error norm: at the same
-    tolerances and largest step it spends the same number of right-hand-side evaluations
-    (within 2 %) as scipy's RK45 on the same right-hand side."""
+def test_ehgo_steps_follow_scipy_radau(ehgo_default):
+    """The compiled integrator is a port of scipy's Radau: at the same tolerances and
+    largest step it takes the same number of steps (within 5 %; the first step and the
+    Jacobian's differences are chosen differently) on the same right-hand side."""
     from lrctl.simulation import MAX_STEP
 
     sc = ehgo_default.scenario
     rhs = _scipy_rhs(sc)
-    sol = solve_ivp(rhs, (0.0, sc.simulation.t_final), initial_state(sc, "ehgo"), method="RK45",
+    sol = solve_ivp(rhs, (0.0, sc.simulation.t_final), initial_state(sc, "ehgo"), method="Radau",
                     rtol=sc.simulation.rtol, atol=sc.simulation.atol, max_step=MAX_STEP)
     assert sol.success
-    ours = ehgo_default.counts["rhs_evaluations"]
-    assert abs(ours - sol.nfev) <= 0.02 * sol.nfev, (ours, sol.nfev)
+    ours = ehgo_default.counts["accepted_steps"]
+    assert abs(ours - (sol.t.size - 1)) <= 0.05 * (sol.t.size - 1), (ours, sol.t.size - 1)
 
 
 # --------------------------------------------------------------------------- output files
