@@ -5,7 +5,7 @@ dominates any Python-level solver. Both are compiled with numba together with th
 right-hand side, and both sample the requested output grid by dense output without
 shortening steps.
 
-:func:`integrate_radau5` (the EHGO loop)
+:func:`integrate_radau5` (the EHGO loop, eps >= ``lrctl.simulation.RADAU_MIN_EPS``)
     Implicit Radau IIA of order 5, a port of ``scipy.integrate.Radau`` (Hairer & Wanner,
     *Solving ODEs II*, IV.8): simplified Newton iterations on the collocation system with
     a forward-difference Jacobian that is reused across steps, the third-order embedded
@@ -18,14 +18,15 @@ shortening steps.
     and the carrier observer's output error contains ``beta^c`` of the platform
     estimates, so the right-hand side has a very large curvature, which enters an
     explicit method's local error but not the collocation solution's.
-:func:`integrate_dopri5` (the state-feedback modes)
+:func:`integrate_dopri5` (the state-feedback modes, and the EHGO loop at smaller eps)
     Explicit Dormand-Prince 5(4) with the coefficients, error norm and 4th-order dense
-    output of ``scipy.integrate.RK45``. Those loops have no observer and are not stiff, so
-    an explicit method needs no Jacobian of their (Python, on Taylor jets) right-hand side.
+    output of ``scipy.integrate.RK45``. The state-feedback loops have no observer and are
+    not stiff, so an explicit method needs no Jacobian of their (Python, on Taylor jets)
+    right-hand side. Below ``RADAU_MIN_EPS`` it beats Radau on the EHGO loop too.
 
 Both are generic in their right-hand side (:func:`closed_loop_rhs`): compiled
-(``lrctl.simulation.integrate_ehgo``) Radau runs the compiled EHGO loop, and called from
-Python either runs as plain Python with a Python right-hand side.
+(``lrctl.simulation.integrate_ehgo_*``) they run the compiled EHGO loop, and called from
+Python as plain Python with a Python right-hand side.
 
 After every accepted step the state is checked: all finite, ``|beta| < pi/2`` (state index
 ``beta_index``), and ``u1 > 0`` (the value the right-hand side returns).

@@ -4,7 +4,8 @@
     Output feedback of Theorem 1: the controls (10) use the saturated EHGO estimates; only
     q1 and beta are measured. State: plant (q1, q1_dot, beta, beta_dot) then the observer
     ``(e1^, e2^, sigma_q^, beta~1^, beta~2^, varsigma_beta^)`` (20 entries). Compiled and
-    integrated by Radau IIA (:func:`lrctl.integrator.integrate_radau5`).
+    integrated by Radau IIA (:func:`lrctl.integrator.integrate_radau5`), or by
+    Dormand-Prince for eps below :data:`RADAU_MIN_EPS` (:func:`ehgo_integrator`).
 ``state``
     The ideal of Lemma 1: true states and disturbances known, ``u2`` uses
     ``beta~ = (beta - beta^c, beta_dot - beta^c')`` and ``varsigma_beta = sigma_beta -
@@ -54,6 +55,11 @@ BETA_INDEX = 6
 #: Largest integrator step [s]; the reference and disturbances vary on a ~0.1 s scale.
 MAX_STEP = 0.05
 MAX_STEPS = 20_000_000
+#: Smallest eps the EHGO loop is integrated with Radau at (see :func:`ehgo_integrator`).
+#: Measured on the default scenario at its tolerances (10 s; seconds of integration,
+#: Radau / DOPRI5): eps = 1e-3: 0.27 / 0.59; 7e-4: 0.77 / 0.99; 5e-4: 2.0 / 1.6;
+#: 3e-4: 12 / 3.8; 1e-4: over 200 (the step budget) / 28.
+RADAU_MIN_EPS = 6e-4
 FORCE_APPLIED = 0
 FORCE_COMMANDED = 1
 
@@ -120,9 +126,28 @@ def _ehgo_rhs(t, x, args, dx):
 
 
 @njit(cache=True)
-def integrate_ehgo(args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tableau):
+def integrate_ehgo_radau5(args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tableau):
     """:func:`lrctl.integrator.integrate_radau5` compiled for the EHGO loop."""
     return integrator.integrate_radau5(args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tableau)
+
+
+@njit(cache=True)
+def integrate_ehgo_dopri5(args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tableau):
+    """:func:`lrctl.integrator.integrate_dopri5` compiled for the EHGO loop (eps < RADAU_MIN_EPS)."""
+    return integrator.integrate_dopri5(args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tableau)
+
+
+def ehgo_integrator(eps: float):
+    """``(name, compiled integrator, tableau)`` for the EHGO loop at observer parameter ``eps``.
+
+    Radau from :data:`RADAU_MIN_EPS` up, Dormand-Prince below, where the explicit method is
+    faster (measured): there Radau rejects nearly as many steps as it accepts and
+    re-evaluates its Jacobian every other step, a sign of slow Newton convergence (likely
+    because the frozen Jacobian misses the loop's curvature, which grows like 1/eps^3).
+    """
+    if eps >= RADAU_MIN_EPS:
+        return "radau5", integrate_ehgo_radau5, integrator.RADAU5
+    return "dopri5", integrate_ehgo_dopri5, integrator.DOPRI54
 
 
 def ehgo_args(scenario: Scenario):
@@ -258,7 +283,7 @@ class SimulationResult:
     simulate_s : float
         Wall time of the integration alone [s].
     integrator : str
-        ``"radau5"`` (ehgo) or ``"dopri5"`` (state, nominal); see :mod:`lrctl.integrator`.
+        ``"radau5"`` or ``"dopri5"``: see :func:`ehgo_integrator` and :mod:`lrctl.integrator`.
     counts : dict
         :data:`lrctl.integrator.COUNT_NAMES`: steps, right-hand-side evaluations (those of
         the Jacobians included), Jacobians and LU factorizations.
@@ -310,7 +335,7 @@ def simulate(scenario: Scenario, *, mode: str | None = None) -> SimulationResult
     x0 = initial_state(scenario, mode)
     if mode == "ehgo":
         args = ehgo_args(scenario)
-        method, run, tableau = "radau5", integrate_ehgo, integrator.RADAU5
+        method, run, tableau = ehgo_integrator(scenario.observer.eps)
     else:
         args = StateFeedback(scenario, disturbance_known=(mode == "state"))
         method, run, tableau = "dopri5", integrator.integrate_dopri5, integrator.DOPRI54

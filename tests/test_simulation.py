@@ -232,6 +232,28 @@ def test_dense_output_equals_a_tight_scipy_solution(ehgo_default):
     assert dev[:, :8].max() <= 1e-6, dev[:, :8].max(axis=0)
 
 
+def test_small_eps_is_integrated_by_dormand_prince_and_agrees_with_scipy(default_sc):
+    """Below RADAU_MIN_EPS the EHGO loop runs on the compiled Dormand-Prince (faster there,
+    see ehgo_integrator); its samples against a tight scipy solution of the same loop."""
+    from lrctl.simulation import RADAU_MIN_EPS
+
+    sc = default_sc.replace(**{"observer.eps": 0.5 * RADAU_MIN_EPS, "simulation.t_final": 0.3,
+                               "simulation.settle_time": 0.1})
+    run = simulate(sc, mode="ehgo")
+    assert run.ok and run.integrator == "dopri5"
+    assert simulate(default_sc.replace(**{"observer.eps": RADAU_MIN_EPS, "simulation.t_final": 0.3,
+                                          "simulation.settle_time": 0.1})).integrator == "radau5"
+    sol = solve_ivp(_scipy_rhs(sc), (0.0, 0.3), initial_state(sc, "ehgo"), method="DOP853",
+                    rtol=1e-10, atol=1e-12, t_eval=run.t)
+    assert sol.success
+    X = np.column_stack([run.series[n] for n in (*PLANT_STATES, *ESTIMATE_STATES)])
+    dev = np.abs(sol.y.T - X)
+    # varsigma_beta^ peaks at about 40 here: hold each state to 1e-4 of max(1, its peak).
+    bound = 1e-4 * np.maximum(1.0, np.abs(X).max(axis=0))
+    assert np.all(dev.max(axis=0) <= bound), dev.max(axis=0) / bound
+    assert dev[:, :8].max() <= 1e-6, dev[:, :8].max(axis=0)
+
+
 def test_ehgo_steps_follow_scipy_radau(ehgo_default):
     """The compiled integrator is a port of scipy's Radau: at the same tolerances and
     largest step it takes the same number of steps (within 5 %; the first step and the
