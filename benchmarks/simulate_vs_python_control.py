@@ -154,8 +154,9 @@ def run(repeat: int) -> dict:
         "t_final": sc.simulation.t_final,
         "output_points": int(T.size),
         "repeat": repeat,
-        "lrctl": {"median_s": t_lrctl, "runs_s": lrctl_times, "integrator": result.counts,
-                  "method": f"compiled Radau IIA (order 5), rtol {sc.simulation.rtol:g}, "
+        "lrctl": {"median_s": t_lrctl, "runs_s": lrctl_times,
+                  "integrator": {"method": result.integrator, **result.counts},
+                  "method": f"compiled {result.integrator} (lrctl.integrator), rtol {sc.simulation.rtol:g}, "
                             f"atol {sc.simulation.atol:g}, dense output",
                   "deviation_from_reference": dev_lrctl},
         "python_control": {
@@ -186,7 +187,8 @@ def _print(doc: dict) -> None:
     print("max deviation from the reference over the output grid: all 20 states (plant states only)")
     print(f"{'':34}{'time [s]':>10}{'rhs evals':>11}{'ratio':>8}{'dev all':>11}{'dev plant':>11}  worst state")
     dl = doc["lrctl"]["deviation_from_reference"]
-    print(f"{'lrctl (compiled Radau IIA)':34}{doc['lrctl']['median_s']:10.4f}"
+    label = f"lrctl (compiled {doc['lrctl']['integrator']['method']})"
+    print(f"{label:34}{doc['lrctl']['median_s']:10.4f}"
           f"{doc['lrctl']['integrator']['rhs_evaluations']:11d}{1.0:8.1f}"
           f"{dl['all_states']:11.3e}{dl['plant_states']:11.3e}  {dl['worst_state']}")
     for variant, label in (("compiled", "python-control, compiled rhs"), ("python", "python-control, Python rhs")):
