@@ -446,7 +446,7 @@ def _newton(args, t, x, h, Z, scale, tol, lu_r, piv_r, lu_c, piv_c, tableau, W, 
 
 @register_jitable
 def integrate_radau5(args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tableau):
-    _C, _E, MU, T, TI, _P = tableau
+    _C, _E, MU, _T, _TI, _P = tableau
     n = x0.size
     n_out = t_out.size
     x_out = np.full((n_out, n), np.nan)
