@@ -385,10 +385,11 @@ def _predict_factor(h, h_old, err, err_old):
 
 
 @register_jitable
-def _newton(args, t, x, h, Z, scale, tol, lu_r, piv_r, lu_c, piv_c, tableau, W, F, xs, fr, fc):
-    """Simplified Newton iterations on the collocation system, from the guess in ``Z``.
+def _newton(args, t, x, h, Z0, Z, scale, tol, lu_r, piv_r, lu_c, piv_c, tableau, W, F, xs, fr, fc):
+    """Simplified Newton iterations on the collocation system, from the guess ``Z0``.
 
     ``Z[i]`` is the increment ``x(t + C[i] h) - x``; on success it holds the solution.
+    ``Z0`` is left as it is, for a retry with a fresh Jacobian.
     Returns ``(converged, iterations, rate of convergence (< 0: unknown), evaluations)``.
     """
     _C, _E, MU, T, TI, _P = tableau
@@ -397,7 +398,8 @@ def _newton(args, t, x, h, Z, scale, tol, lu_r, piv_r, lu_c, piv_c, tableau, W, 
     m_complex = complex(MU[1], MU[2]) / h
     for i in range(3):
         for j in range(n):
-            W[i, j] = TI[i, 0] * Z[0, j] + TI[i, 1] * Z[1, j] + TI[i, 2] * Z[2, j]
+            Z[i, j] = Z0[i, j]
+            W[i, j] = TI[i, 0] * Z0[0, j] + TI[i, 1] * Z0[1, j] + TI[i, 2] * Z0[2, j]
     norm_old = -1.0
     rate = -1.0
     converged = False
@@ -475,7 +477,8 @@ def integrate_radau5(args, x0, t_out, rtol, atol, max_step, max_steps, beta_inde
     have_lu = False
     factorizations = 0
 
-    Z = np.zeros((3, n))
+    Z0 = np.empty((3, n))
+    Z = np.empty((3, n))
     W = np.empty((3, n))
     F = np.empty((3, n))
     xs = np.empty(n)
@@ -528,10 +531,10 @@ def integrate_radau5(args, x0, t_out, rtol, atol, max_step, max_steps, beta_inde
                 if have_poly:
                     s = (t + _C[i] * h - t_prev) / h_prev
                     for j in range(n):
-                        Z[i, j] = x_prev[j] + s * (Q[j, 0] + s * (Q[j, 1] + s * Q[j, 2])) - x[j]
+                        Z0[i, j] = x_prev[j] + s * (Q[j, 0] + s * (Q[j, 1] + s * Q[j, 2])) - x[j]
                 else:
                     for j in range(n):
-                        Z[i, j] = 0.0
+                        Z0[i, j] = 0.0
             for j in range(n):
                 scale[j] = atol + rtol * abs(x[j])
             converged = False
@@ -548,7 +551,7 @@ def integrate_radau5(args, x0, t_out, rtol, atol, max_step, max_steps, beta_inde
                     factorizations += 1
                     have_lu = True
                 converged, n_iter, rate, ev = _newton(
-                    args, t, x, h, Z, scale, newton_tol, lu_r, piv_r, lu_c, piv_c, tableau,
+                    args, t, x, h, Z0, Z, scale, newton_tol, lu_r, piv_r, lu_c, piv_c, tableau,
                     W, F, xs, fr, fc)
                 evals += ev
                 if not converged:

@@ -57,9 +57,9 @@ MAX_STEP = 0.05
 MAX_STEPS = 20_000_000
 #: Smallest eps the EHGO loop is integrated with Radau at (see :func:`ehgo_integrator`).
 #: Measured on the default scenario at its tolerances (10 s; seconds of integration,
-#: Radau / DOPRI5): eps = 1e-3: 0.27 / 0.59; 7e-4: 0.77 / 0.99; 5e-4: 2.0 / 1.6;
-#: 3e-4: 12 / 3.8; 1e-4: over 200 (the step budget) / 28.
-RADAU_MIN_EPS = 6e-4
+#: Radau / DOPRI5): eps = 1e-3: 0.30 / 0.59; 7e-4: 1.3 / 0.99; 5e-4: 4.6 / 1.6;
+#: 3e-4: 31 / 3.8; 1e-4: the step budget / 28.
+RADAU_MIN_EPS = 8e-4
 FORCE_APPLIED = 0
 FORCE_COMMANDED = 1
 
@@ -141,9 +141,9 @@ def ehgo_integrator(eps: float):
     """``(name, compiled integrator, tableau)`` for the EHGO loop at observer parameter ``eps``.
 
     Radau from :data:`RADAU_MIN_EPS` up, Dormand-Prince below, where the explicit method is
-    faster (measured): there Radau rejects nearly as many steps as it accepts and
-    re-evaluates its Jacobian every other step, a sign of slow Newton convergence (likely
-    because the frozen Jacobian misses the loop's curvature, which grows like 1/eps^3).
+    faster (measured): there Radau rejects a large share of its steps and re-evaluates its
+    Jacobian every few steps, a sign of slow Newton convergence (likely because the frozen
+    Jacobian misses the loop's curvature, which grows like 1/eps^3).
     """
     if eps >= RADAU_MIN_EPS:
         return "radau5", integrate_ehgo_radau5, integrator.RADAU5
