@@ -201,3 +201,35 @@ def test_lu_solve_matches_numpy_with_pivoting(dtype):
     I._lu_solve(lu, piv, x)
     np.testing.assert_allclose(A @ x, b, atol=1e-12)
     np.testing.assert_allclose(x, np.linalg.solve(A, b), rtol=1e-10)
+
+
+def test_a_failed_newton_iteration_leaves_the_guess_for_the_retry():
+    """After a failure with a stale Jacobian, the retry with a fresh one must start from the
+    step's guess, as scipy's Radau does, not from the diverged iterate."""
+    lam = -1e4
+    loop = Loop(lambda t, x: np.array([0.0, lam * x[1] ** 3]))  # stiff and nonlinear
+    n = 2
+    x = np.array([0.0, 1.0])
+    MU = I.RADAU5[2]
+
+    def newton(J, h, Z0):
+        lu_r = MU[0] / h * np.eye(n) - J
+        lu_c = complex(MU[1], MU[2]) / h * np.eye(n) - J.astype(complex)
+        piv_r, piv_c = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+        I._lu_factor(lu_r, piv_r)
+        I._lu_factor(lu_c, piv_c)
+        Z = np.empty((3, n))
+        work = (np.empty((3, n)), np.empty((3, n)), np.empty(n), np.empty(n), np.empty(n, dtype=complex))
+        scale = 1e-10 + 1e-8 * np.abs(x)
+        converged, *_ = I._newton(loop, 0.0, x, h, Z0, Z, scale, 1e-3, lu_r, piv_r, lu_c, piv_c,
+                                  I.RADAU5, *work)
+        return converged, Z
+
+    Z0 = np.zeros((3, n))
+    converged, _ = newton(np.zeros((n, n)), 1e-3, Z0)  # a stale Jacobian: that of x' = 0
+    assert not converged and np.array_equal(Z0, np.zeros((3, n)))
+    # The same guess, the Jacobian at x and a step the iteration can take.
+    converged, Z = newton(np.diag([0.0, 3 * lam]), 1e-5, Z0)
+    assert converged
+    # x(h) of x' = lam x^3 is (1 - 2 lam h)^(-1/2); one Radau step of order 5 meets it closely.
+    assert Z[2, 1] + 1.0 == pytest.approx((1 - 2 * lam * 1e-5) ** -0.5, rel=1e-6)
