@@ -475,6 +475,7 @@ def integrate_radau5(args, x0, t_out, rtol, atol, max_step, max_steps, beta_inde
     piv_r = np.empty(n, dtype=np.int64)
     piv_c = np.empty(n, dtype=np.int64)
     have_lu = False
+    h_lu = 0.0
     factorizations = 0
 
     Z0 = np.empty((3, n))
@@ -539,7 +540,9 @@ def integrate_radau5(args, x0, t_out, rtol, atol, max_step, max_steps, beta_inde
                 scale[j] = atol + rtol * abs(x[j])
             converged = False
             while not converged:
-                if not have_lu:
+                # The last step, shortened to end at t_end, needs its own matrices (h = t_new - t
+                # differs from the proposed step by rounding otherwise, which does not matter).
+                if not have_lu or abs(h - h_lu) > 1e-8 * h_lu:
                     for i in range(n):
                         for j in range(n):
                             lu_r[i, j] = -J[i, j]
@@ -550,6 +553,7 @@ def integrate_radau5(args, x0, t_out, rtol, atol, max_step, max_steps, beta_inde
                     _lu_factor(lu_c, piv_c)
                     factorizations += 1
                     have_lu = True
+                    h_lu = h
                 converged, n_iter, rate, ev = _newton(
                     args, t, x, h, Z0, Z, scale, newton_tol, lu_r, piv_r, lu_c, piv_c, tableau,
                     W, F, xs, fr, fc)
