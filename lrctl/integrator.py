@@ -170,8 +170,13 @@ def _initial_step(x, dx, rtol, atol):
 
 
 @register_jitable
-def _step_too_small(h, t):
-    return h < 1e-14 * max(1.0, abs(t))
+def _attempt_status(attempts, max_steps, h, t):
+    """Whether another step of size ``h`` at ``t`` may be tried: the budget and underflow."""
+    if attempts >= max_steps:
+        return STATUS_TOO_MANY_STEPS
+    if h < 1e-14 * max(1.0, abs(t)):
+        return STATUS_STEP_UNDERFLOW
+    return STATUS_OK
 
 
 @register_jitable
@@ -242,11 +247,8 @@ def integrate_dopri5(args, x0, t_out, rtol, atol, max_step, max_steps, beta_inde
     rejected = 0
     j_out = 1
     while t < t_end:
-        if accepted + rejected >= max_steps:
-            status = STATUS_TOO_MANY_STEPS
-            break
-        if _step_too_small(h, t):
-            status = STATUS_STEP_UNDERFLOW
+        status = _attempt_status(accepted + rejected, max_steps, h, t)
+        if status != STATUS_OK:
             break
         h = min(h, t_end - t)
         for s in range(1, 6):
@@ -520,11 +522,8 @@ def integrate_radau5(args, x0, t_out, rtol, atol, max_step, max_steps, beta_inde
         err = 0.0
         safety = 0.9
         while True:
-            if accepted + rejected >= max_steps:
-                status = STATUS_TOO_MANY_STEPS
-                break
-            if _step_too_small(h, t):
-                status = STATUS_STEP_UNDERFLOW
+            status = _attempt_status(accepted + rejected, max_steps, h, t)
+            if status != STATUS_OK:
                 break
             t_new = min(t + h, t_end)
             h = t_new - t
