@@ -11,8 +11,8 @@ from lrctl.exceptions import ConfigError, SolverError
 from lrctl.observer import fast_matrix
 from lrctl.stability.lmi import (LMIOutcome, check_negative_definite, check_positive_definite,
                                  solve_lmi)
-from lrctl.stability.lyapunov import (LyapunovSolution, _check_square, lyapunov_solution,
-                                      sharpened_lyapunov)
+from lrctl.stability.lyapunov import LyapunovSolution, lyapunov_solution, sharpened_lyapunov
+from lrctl.stability.matrices import check_matrix
 
 A_E = np.block([[np.zeros((3, 3)), np.eye(3)], [-4.0 * np.eye(3), -4.0 * np.eye(3)]])
 A_BETA = np.array([[0.0, 1.0], [-100.0, -20.0]])
@@ -72,9 +72,9 @@ def test_marginal_is_not_hurwitz():
 
 
 @pytest.mark.parametrize("bad", [np.zeros((2, 3)), np.zeros(3), np.array([[np.nan]])])
-def test_check_square_names_the_matrix(bad):
+def test_check_matrix_names_the_matrix(bad):
     with pytest.raises(ConfigError) as info:
-        _check_square(bad, "A_f")
+        check_matrix(bad, "A_f")
     assert info.value.field == "A_f"
 
 

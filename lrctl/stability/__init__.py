@@ -1,4 +1,4 @@
-"""Numbers for the stability proof (paper §IV, analysis.md §4-§5).
+"""Numbers for the stability proof (paper §IV).
 
 Modules
 -------
@@ -12,8 +12,12 @@ lyapunov
 observer_constants
     The constants of one EHGO channel: ``A0``, ``P0``, ``||P0 B||``, the H-infinity norm of
     ``(sI - A0)^{-1} B`` and the observer poles.
+matrices
+    The shape, finiteness and Hurwitz check that names the matrix, shared by every module.
+bisection
+    The one log-scale bisection behind every eps* and delta_max.
 singular
-    The generic ``eps*`` engine for a singularly perturbed comparison system with
+    (a package) The generic ``eps*`` engine for a singularly perturbed comparison system with
     norm-bounded couplings: Khalil's composite-Lyapunov bound and an LMI certificate that
     covers the whole interval ``(0, eps*]``. In the *bounded* mode (a domain Omega, an
     initial condition and non-vanishing inputs) both certify that the trajectory stays in

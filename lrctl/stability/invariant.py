@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from ..scenario import Scenario
 from .domain import (DomainSampler, ReferenceGrid, ThrustBound, evaluate_domain,
                      lipschitz_from_thrust)
+from .bisection import log_bisect
 from .lyapunov import LyapunovSolution
 
 #: Relative change of c_e between iterates below which the fixed point has converged.
@@ -236,12 +237,7 @@ def delta_max(scenario: Scenario, P_e: LyapunovSolution, *, grid: ReferenceGrid,
     if not probe(lo):
         return DeltaMax(0.0, lo, False, tuple(history), direction,
                         f"does not converge even at delta = {lo:.3g}")
-    a, b = lo, hi
-    while b / a > 1.0 + rtol:
-        mid = math.sqrt(a * b)
-        if probe(mid):
-            a = mid
-        else:
-            b = mid
+    found = log_bisect(probe, lo, hi, rtol=rtol)
+    a, b = found.lo, found.hi
     return DeltaMax(a, b, False, tuple(history), direction,
                     f"delta_max in [{a:.6g}, {b:.6g}) after {len(history)} probes")

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..exceptions import ConfigError, SolverError
+from .matrices import check_matrix, symmetric
 from .lmi import LMIOutcome, check_negative_definite, check_positive_definite, solve_lmi
 
 # control.lyap and SciPy must agree to this relative precision, or neither is trusted.
@@ -87,31 +88,8 @@ class LyapunovSolution:
         return self.lambda_max / self.lambda_min
 
 
-def _check_square(A, name: str) -> np.ndarray:
-    """Return ``A`` as a finite square float array, or raise ConfigError naming it."""
-    A = np.asarray(A, dtype=float)
-    if A.ndim != 2 or A.shape[0] != A.shape[1] or A.shape[0] == 0:
-        raise ConfigError(name, f"must be a non-empty square matrix, got shape {A.shape}")
-    if not np.all(np.isfinite(A)):
-        raise ConfigError(name, "has non-finite entries")
-    return A
-
-
-def _check_hurwitz(A: np.ndarray, name: str) -> None:
-    eig = np.linalg.eigvals(A)
-    if np.max(eig.real) >= 0.0:
-        listed = ", ".join(f"{z.real:.6g}{z.imag:+.6g}j" for z in eig)
-        raise ConfigError(name, f"is not Hurwitz: eigenvalues [{listed}]; "
-                                "allowed: every eigenvalue with Re < 0")
-
-
 def _residual(P: np.ndarray, A: np.ndarray) -> float:
     return float(np.max(np.abs(P @ A + A.T @ P + np.eye(A.shape[0]))))
-
-
-def _symmetric(P) -> np.ndarray:
-    P = np.asarray(P, dtype=float)
-    return 0.5 * (P + P.T)
 
 
 def lyapunov_solution(A, *, name: str) -> LyapunovSolution:
@@ -139,11 +117,10 @@ def lyapunov_solution(A, *, name: str) -> LyapunovSolution:
     import control
     import scipy.linalg
 
-    A = _check_square(A, name)
-    _check_hurwitz(A, name)
+    A = check_matrix(A, name, hurwitz=True)
     eye = np.eye(A.shape[0])
-    P_control = _symmetric(control.lyap(A.T, eye))
-    P_scipy = _symmetric(scipy.linalg.solve_continuous_lyapunov(A.T, -eye))
+    P_control = symmetric(control.lyap(A.T, eye))
+    P_scipy = symmetric(scipy.linalg.solve_continuous_lyapunov(A.T, -eye))
     gap = np.max(np.abs(P_control - P_scipy))
     if gap > _AGREEMENT_RTOL * max(1.0, np.max(np.abs(P_scipy))):
         raise SolverError(f"{name}: control.lyap and SciPy disagree by {gap:.3g}")
@@ -226,7 +203,7 @@ def sharpened_lyapunov(A, *, name: str, slack: float = 0.1) -> LyapunovSolution:
         kept = plain.P
         message += f"; {reason}; kept the Lyapunov equation's P"
     else:
-        P_s = _symmetric(P.value)
+        P_s = symmetric(P.value)
         kept = P_s / -np.linalg.eigvalsh(P_s @ A + A.T @ P_s)[-1]
     derivative_max = float(np.linalg.eigvalsh(kept @ A + A.T @ kept)[-1])
     if not check_negative_definite(kept @ A + A.T @ kept, 1.0 - _ROUNDING)[0]:
@@ -246,7 +223,7 @@ def _rejection(outcome: LMIOutcome, P_value, A: np.ndarray, plain: LyapunovSolut
     """Why stage 2's ``P`` cannot be used ("" when it can)."""
     if not outcome.feasible:
         return f"stage 2 gave no point (status {outcome.status})"
-    P_s = _symmetric(P_value)
+    P_s = symmetric(P_value)
     pos_ok, lam_min = check_positive_definite(P_s, 0.5 * outcome.margin)
     neg_ok, lam_der = check_negative_definite(P_s @ A + A.T @ P_s, 0.5 * outcome.value)
     if not (outcome.value > 0.0 and pos_ok and neg_ok):

@@ -26,6 +26,7 @@ import numpy as np
 
 from ..exceptions import ConfigError
 from ..observer import fast_matrix, observer_coefficients
+from .bisection import log_bisect
 from .observer_constants import PERTURBATION_B
 from .singular import NormBound, SingularSystem, khalil_eps_star, lmi_eps_star
 
@@ -121,11 +122,8 @@ def exact_eps_star(k, theta, rho, *, eps_lo: float = 1e-3, eps_hi: float = 10.0,
                                    "lower eps_lo")
     for prev, eps in zip(grid[:-1], grid[1:]):
         if not _is_hurwitz(k, theta, rho, eps):
-            lo, hi = prev, eps
-            while hi / lo > 1.0 + rtol:
-                mid = math.sqrt(lo * hi)
-                lo, hi = (mid, hi) if _is_hurwitz(k, theta, rho, mid) else (lo, mid)
-            return float(lo)
+            return float(log_bisect(lambda e: _is_hurwitz(k, theta, rho, e), prev, eps,
+                                    rtol=rtol).lo)
     return math.inf
 
 

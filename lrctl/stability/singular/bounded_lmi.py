@@ -1,0 +1,564 @@
+"""The bounded-mode LMI: invariance of Omega under non-vanishing inputs, with a search over
+the rate alpha (see :mod:`lrctl.stability.singular` for the inequalities).
+
+:class:`RateSearch` searches ``log alpha`` at one candidate eps (each rate solved once);
+:class:`BoundedSearch` runs the search over eps: Khalil's certificate first, then an
+expansion by factors of 4 and a bisection.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ...exceptions import SolverError
+from ..bisection import log_bisect
+from ..lmi import LMIOutcome, check_negative_definite, check_positive_definite, solve_lmi
+from ..lyapunov import lyapunov_solution
+from ..matrices import symmetric
+from .bridge import khalil_lmi_point
+from .khalil import KhalilBoundedModel, khalil_bounded
+from .lmi_form import BisectionStep, LMICertificate, derivative_form, place_block, structure_key
+from .problem import ConstantBound, DomainFactor, InitialCondition, NormBound, SingularSystem, \
+    level_in_domain
+
+#: Margin of the strict inequalities of the bounded LMI (posed in coordinates where Omega is
+#: O(1) and in the normalized variables phi_i / k_i, w_k / b_k), re-checked at half.
+BOUNDED_MARGIN = 1e-6
+#: The levels are posed as V(0) <= 1 - m and gamma_w <= alpha (1 - m); the re-check asks
+#: for max(V(0), gamma_w / alpha) < c_max computed from the returned P_x.
+LEVEL_MARGIN = 1e-6
+
+
+#: The search over log(alpha) spans this many decades below alpha_max.
+ALPHA_DECADES = 7.0
+#: Golden-section steps of the search over log(alpha) (about a factor 1.3 in alpha at the end).
+ALPHA_STEPS = 10
+_GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+
+
+def _solve_fast(problem, margin):
+    """One solve inside the search over alpha: CLARABEL alone when it is installed.
+
+    An SCS fallback costs 0.1-1.5 s a solve on these problems, and a failed or inaccurate
+    answer only means "not certified at this alpha" (the search moves on; every kept point
+    is re-checked by eigenvalues anyway), so a solver failure is returned as an outcome with
+    status "solver_error" instead of raising. Without CLARABEL the usual order is used.
+    """
+    import cvxpy as cp
+
+    solvers = ("CLARABEL",) if "CLARABEL" in cp.installed_solvers() else None
+    try:
+        if solvers is None:
+            return solve_lmi(problem, margin=margin)
+        return solve_lmi(problem, margin=margin, solvers=solvers)
+    except SolverError as exc:
+        return LMIOutcome("solver_error", "CLARABEL", False, None, str(exc), margin)
+
+
+def _preconditioner(system: SingularSystem) -> np.ndarray:
+    """``R = H^{-1/2}``, ``H = sum_l S_l^T W_l S_l / c_l`` (identity if H is singular)."""
+    H = sum(f.matrix for f in system.domain)
+    w, V = np.linalg.eigh(0.5 * (H + H.T))
+    if not w[0] > 1e-12 * w[-1]:
+        return np.eye(system.n)
+    return (V / np.sqrt(w)) @ V.T
+
+
+def _in_coordinates(system: SingularSystem, R: np.ndarray) -> SingularSystem:
+    """The same system in ``z`` with ``x = R z`` (terms, inputs, domain and x0 moved)."""
+    R_inv = np.linalg.inv(R)
+
+    def move(term: NormBound) -> NormBound:
+        G = R_inv @ term.input_matrix if term.enters == "slow" else term.input_matrix
+        S = term.selector @ R if term.acts_on == "x" else term.selector
+        return NormBound(term.label, term.enters, G, term.acts_on, S, term.gain, term.formula,
+                         term.method)
+
+    consts = tuple(ConstantBound(c.label, c.enters,
+                                 R_inv @ c.input_matrix if c.enters == "slow" else c.input_matrix,
+                                 c.bound, c.formula, c.method) for c in system.constant_inputs)
+    domain = tuple(DomainFactor(f.label, f.selector @ R, f.weight, f.level) for f in system.domain)
+    initial = InitialCondition(R_inv @ system.initial.x0, system.initial.eta0, system.initial.labels)
+    return SingularSystem(A_x=R_inv @ system.A_x @ R, A_f=system.A_f,
+                          terms=lambda eps: [move(t) for t in system.terms_at(eps)],
+                          name=f"{system.name} (preconditioned)", constant_inputs=consts,
+                          domain=domain, initial=initial)
+
+
+def _block_scales(system: SingularSystem, terms, eps: float):
+    """How the bounded LMI scales the input blocks, per block of :func:`derivative_form`.
+
+    Returns ``(active, s, g)`` per term then per constant input: ``active`` (gain or bound
+    > 0), ``s`` (the variable the LMI uses is ``u = s phi``: 1 for a slow input, ``eps`` for
+    a fast one, so that every coupling block is ``P_x G`` or ``Q F`` with ``Q = P_f / eps``,
+    of order one) and ``g = s k`` (or ``s b``), the coefficient that then multiplies the
+    S-procedure's ``S^T S`` block (or the input's share of ``gamma_w``).
+    """
+    out = []
+    for t in terms:
+        s = 1.0 if t.enters == "slow" else eps
+        out.append((t.gain > 0.0, s, s * t.gain, t.input_matrix.shape[1]))
+    for c in system.constant_inputs:
+        s = 1.0 if c.enters == "slow" else eps
+        out.append((c.bound > 0.0, s, s * c.bound, c.input_matrix.shape[1]))
+    return out
+
+
+def _recheck_scale(system: SingularSystem, terms, eps: float):
+    """``(keep, scale)`` over the rows of the bounded-mode ``M`` of :func:`derivative_form`.
+
+    The LMI is posed as ``T M T <= -m D`` with ``T = diag(1, 1, 1/s_i)`` (the variables
+    ``u = s phi``) and ``D = diag(1, 1, 1/max(1, g_i^2))``: the margin of an input block is
+    relative to its coefficient, so that a large gain does not turn the margin into a large
+    constraint (and a small one does not make it vanish). ``scale = T D^{-1/2}``; rows of
+    terms with zero gain and inputs with zero bound are dropped (their variables are
+    identically zero).
+    """
+    keep, scale = [True] * (system.n + system.N), [1.0] * (system.n + system.N)
+    for active, s, g, width in _block_scales(system, terms, eps):
+        keep += [active] * width
+        scale += [math.sqrt(max(1.0, g * g)) / s] * width
+    return np.array(keep), np.array(scale)
+
+
+class _BoundedFamily:
+    """The bounded-mode LMI of the module docstring for one term structure (in z).
+
+    Variables: ``P`` (``P_x`` in z), ``Q = P_f / eps_bar`` (see :class:`_Family`), one
+    ``tau`` per term, one ``sigma`` per constant input and ``rho``. Each input block uses the
+    variable ``u = s phi`` of :func:`_block_scales`: its coupling is ``P G`` (slow) or
+    ``Q F`` (fast) exactly, and its gain goes into the S-procedure,
+    ``tau (g^2 |S v|^2 - |u|^2)`` (``g = s k``), resp. into ``gamma_w = sum sigma g_w^2``. Every
+    row of the semidefinite constraint then holds entries of order one, which the solver's
+    equilibration needs (with the gains in the couplings, a row of a term with a tiny gain
+    held tiny entries only, and CLARABEL failed numerically). Margins: ``T M T << -m D``,
+    see :func:`_recheck_scale`. Terms with ``k_i = 0`` and inputs with ``b_k = 0`` are left
+    out. Parameters: ``eps_bar``, ``alpha``, ``alpha eps_bar``, the ``g^2`` and the margin
+    diagonal.
+    """
+
+    def __init__(self, system: SingularSystem, terms, margin: float, level_margin: float):
+        import cvxpy as cp
+
+        n, N = system.n, system.N
+        self.key = _bounded_key(terms)
+        self.margin = margin
+        self.active = [i for i, t in enumerate(terms) if t.gain > 0.0]
+        self.inputs = [k for k, c in enumerate(system.constant_inputs) if c.bound > 0.0]
+        used = [terms[i] for i in self.active]
+        consts = [system.constant_inputs[k] for k in self.inputs]
+        widths = [t.input_matrix.shape[1] for t in used] + [c.input_matrix.shape[1] for c in consts]
+        size = n + N + sum(widths)
+        self.P = cp.Variable((n, n), symmetric=True)
+        self.Q = cp.Variable((N, N), symmetric=True)
+        self.taus = cp.Variable(len(used), nonneg=True)
+        self.sigmas = cp.Variable(len(consts), nonneg=True)
+        self.rho = cp.Variable(nonneg=True)
+        self.eps = cp.Parameter(nonneg=True)
+        self.alpha = cp.Parameter(nonneg=True)
+        self.alpha_eps = cp.Parameter(nonneg=True)
+        self.gains_sq = cp.Parameter(len(used), nonneg=True)
+        self.bounds_sq = cp.Parameter(len(consts), nonneg=True)
+        self.margins = cp.Parameter(size, nonneg=True)
+
+        def place(block, rows, cols):
+            return place_block(block, rows, cols, size)
+
+        x_idx, eta_idx = np.arange(n), np.arange(n, n + N)
+        M = place(self.P @ system.A_x + system.A_x.T @ self.P + self.alpha * self.P, x_idx, x_idx)
+        M = M + place(self.Q @ system.A_f + system.A_f.T @ self.Q + self.alpha_eps * self.Q,
+                      eta_idx, eta_idx)
+        start = n + N
+        for i, term in enumerate(used):
+            m = term.input_matrix.shape[1]
+            idx = np.arange(start, start + m)
+            v_idx = x_idx if term.acts_on == "x" else eta_idx
+            M = M + self.gains_sq[i] * self.taus[i] * place(term.selector.T @ term.selector,
+                                                             v_idx, v_idx)
+            if term.enters == "slow":
+                coupling = place(self.P @ term.input_matrix, x_idx, idx)
+            else:
+                coupling = place(self.Q @ term.input_matrix, eta_idx, idx)
+            M = M + coupling + coupling.T - self.taus[i] * place(np.eye(m), idx, idx)
+            start += m
+        for k, c in enumerate(consts):
+            m = c.input_matrix.shape[1]
+            idx = np.arange(start, start + m)
+            if c.enters == "slow":
+                coupling = place(self.P @ c.input_matrix, x_idx, idx)
+            else:
+                coupling = place(self.Q @ c.input_matrix, eta_idx, idx)
+            M = M + coupling + coupling.T - self.sigmas[k] * place(np.eye(m), idx, idx)
+            start += m
+        M = 0.5 * (M + M.T)
+        x0, eta0 = system.initial.x0, system.initial.eta0[0]
+        # rho = max(V(0), gamma_w / alpha) relative to the level 1 that P >= H puts inside
+        # Omega; certified when rho < 1. Minimizing it (rather than asking rho <= 1) tells
+        # the search over alpha how far each candidate is.
+        constraints = [self.P >> margin * np.eye(n), self.Q >> margin * np.eye(N),
+                       M + cp.diag(self.margins) << 0]
+        constraints += [self.P >> f.matrix for f in system.domain]
+        if np.any(x0) or np.any(eta0):
+            constraints.append(x0 @ self.P @ x0 + self.eps * (eta0 @ self.Q @ eta0)
+                               <= (1.0 - level_margin) * self.rho)
+        if consts:
+            constraints.append(self.bounds_sq @ self.sigmas
+                               <= (1.0 - level_margin) * self.alpha * self.rho)
+        self.problem = cp.Problem(cp.Minimize(self.rho), constraints)
+
+    def set(self, system: SingularSystem, terms, eps: float, alpha: float) -> None:
+        self.eps.value = eps
+        self.alpha.value = alpha
+        self.alpha_eps.value = alpha * eps
+        scales = _block_scales(system, terms, eps)
+        g = [scales[i][2] for i in self.active]
+        b = [scales[len(terms) + k][2] for k in self.inputs]
+        self.gains_sq.value = np.array([v * v for v in g])
+        self.bounds_sq.value = np.array([v * v for v in b])
+        margins = [1.0] * (system.n + system.N)
+        for i in self.active:
+            margins += [1.0 / max(1.0, scales[i][2] ** 2)] * scales[i][3]
+        for k in self.inputs:
+            margins += [1.0 / max(1.0, scales[len(terms) + k][2] ** 2)] * scales[len(terms) + k][3]
+        self.margins.value = self.margin * np.array(margins)
+
+    def point(self, system: SingularSystem, terms):
+        """``(P_x, P_f, taus, sigmas)`` of the solver answer, multipliers in the physical
+        variables (``tau s^2``, ``sigma s^2`` with ``s`` of :func:`_block_scales`; 0 for
+        left-out terms and inputs)."""
+        eps = float(self.eps.value)
+        taus = np.zeros(len(terms))
+        values = np.asarray(self.taus.value, dtype=float).reshape(-1)
+        for i, v in zip(self.active, values):
+            taus[i] = v * (1.0 if terms[i].enters == "slow" else eps) ** 2
+        sigmas = np.zeros(len(system.constant_inputs))
+        values = np.asarray(self.sigmas.value, dtype=float).reshape(-1) if self.inputs else ()
+        for k, v in zip(self.inputs, values):
+            sigmas[k] = v * (1.0 if system.constant_inputs[k].enters == "slow" else eps) ** 2
+        return symmetric(self.P.value), eps * symmetric(self.Q.value), taus, sigmas
+
+
+def _bounded_key(terms) -> tuple:
+    return structure_key(terms), tuple(t.gain > 0.0 for t in terms)
+
+
+def _verify_bounded(system, terms, P_x, P_f, taus, sigmas, alpha, eps, margin):
+    """Re-check a bounded-mode answer with numpy; returns (ok, note, summary dict).
+
+    In the z coordinates the LMI was posed in: ``P_x``, ``P_f / eps`` positive definite,
+    ``P_f A_f + A_f^T P_f < 0`` (``M1 <= 0``), the ``M`` of :func:`derivative_form` (in the
+    physical variables) scaled as in :func:`_recheck_scale` below ``-margin/2``, and
+    ``max(V(0), gamma_w / alpha) < c_max`` with ``c_max`` from the eigenvalues of ``P_x``.
+    """
+    half = 0.5 * margin
+    ok_x, min_x = check_positive_definite(P_x, half)
+    ok_f, min_f = check_positive_definite(P_f / eps, half)
+    ok_fast, max_fast = check_negative_definite((P_f @ system.A_f + system.A_f.T @ P_f) / eps, half)
+    ok_mult = bool(np.all(taus >= 0.0) and np.all(sigmas >= 0.0))
+    M = derivative_form(system, terms, P_x, P_f, taus, eps, sigmas=sigmas, alpha=alpha)
+    keep, scale = _recheck_scale(system, terms, eps)
+    M = (M * scale[:, None] * scale[None, :])[np.ix_(keep, keep)]
+    ok_M, max_M = check_negative_definite(M, half)
+    summary = dict(max_M=max_M, max_fast=eps * max_fast, min_P=min(min_x, eps * min_f))
+    if not (ok_x and ok_f):
+        return False, f"re-check failed: lambda_min(P_x)={min_x:.3g}, lambda_min(P_f/eps)={min_f:.3g}", summary
+    c_max, ratios = level_in_domain(system.domain, P_x)
+    V0 = float(system.initial.x0 @ P_x @ system.initial.x0) + system.initial.fast_level(P_f)
+    gamma_w = sum(s * c.bound**2 for s, c in zip(sigmas, system.constant_inputs))
+    ultimate = gamma_w / alpha
+    summary.update(c_max=c_max, ratios=ratios, V0=V0, ultimate=ultimate)
+    ok_level = max(V0, ultimate) < c_max
+    if ok_fast and ok_mult and ok_M and ok_level:
+        return True, (f"verified (alpha = {alpha:.4g}: V(0) = {V0:.4g}, ultimate {ultimate:.4g} "
+                      f"< c_max = {c_max:.4g})"), summary
+    return False, (f"re-check failed (margin/2 = {half:.3g}): lambda_max(M)={max_M:.3g}, "
+                   f"lambda_max(P_f A_f + A_f^T P_f)/eps={max_fast:.3g}, multipliers >= 0: "
+                   f"{ok_mult}, V(0)={V0:.4g}, ultimate={ultimate:.4g}, c_max={c_max:.4g}"), summary
+
+
+
+
+class RateSearch:
+    """The search over ``log(alpha)`` at one candidate eps.
+
+    ``solve(log_alpha) -> (rho, record)`` poses and re-checks the LMI at that rate; ``rho``
+    is ``max(V(0), gamma_w / alpha) / c_max`` of the re-checked answer (infinite when there
+    is none), certified when ``rho < 1``. Each rate is solved once (:attr:`tried`). A
+    heuristic: any point it keeps is a re-checked certificate, and missing one only lowers
+    eps*.
+
+    Parameters
+    ----------
+    solve : callable
+    lo, hi : float
+        The bounds on ``log(alpha)``; every rate asked for is clamped to them.
+    """
+
+    def __init__(self, solve, lo: float, hi: float):
+        self._solve = solve
+        self.lo, self.hi = lo, hi
+        self.tried: dict = {}
+
+    def rho(self, log_alpha: float) -> float:
+        log_alpha = min(max(log_alpha, self.lo), self.hi)
+        if log_alpha not in self.tried:
+            self.tried[log_alpha] = self._solve(log_alpha)
+        return self.tried[log_alpha][0]
+
+    def any_certifies(self, starts) -> bool:
+        """True at the first of ``starts`` with ``rho < 1``."""
+        return any(self.rho(s) < 1.0 for s in starts)
+
+    def golden(self) -> bool:
+        """A golden-section search for the minimum of ``rho`` on ``[lo, hi]``, stopped at the
+        first ``rho < 1``.
+
+        ``rho`` is infinite where the LMI is infeasible, which happens for every alpha above
+        a critical rate (``M`` grows with alpha for fixed ``P``), so an infinite value moves
+        the bracket left.
+        """
+        a, b = self.lo, self.hi
+        c, d = b - _GOLDEN * (b - a), a + _GOLDEN * (b - a)
+        fc, fd = self.rho(c), self.rho(d)
+        for _ in range(ALPHA_STEPS):
+            if min(fc, fd) < 1.0:
+                return True
+            if fc <= fd:          # also when fd is infinite: the minimum is left of d
+                b, d, fd = d, c, fc
+                c = b - _GOLDEN * (b - a)
+                fc = self.rho(c)
+            else:
+                a, c, fc = c, d, fd
+                d = a + _GOLDEN * (b - a)
+                fd = self.rho(d)
+        return min(fc, fd) < 1.0
+
+    def local(self, center: float | None) -> bool:
+        """A local search around ``center``: ``center +- log 2``, then the vertex of the
+        parabola through the three values of ``log rho`` (when it is a minimum and within
+        ``+- log 8``). Stops at the first ``rho < 1``; gives up early when ``rho`` at the
+        center is above 2 (a different rate is then unlikely to help enough). Without a
+        center it is :meth:`golden`."""
+        if center is None:
+            return self.golden()
+        rho = self.rho
+        f0 = rho(center)
+        if f0 < 1.0:
+            return True
+        if not f0 <= 2.0:
+            return False
+        h = math.log(2.0)
+        fm, fp = rho(center - h), rho(center + h)
+        if min(fm, fp) < 1.0:
+            return True
+        if not (math.isfinite(fm) and math.isfinite(fp)):
+            step = -2.0 * h if not math.isfinite(fp) else 2.0 * h
+            return rho(center + step) < 1.0 if math.isfinite(fm) or math.isfinite(fp) else False
+        ym, y0, yp = math.log(fm), math.log(f0), math.log(fp)
+        curvature = ym - 2.0 * y0 + yp
+        if curvature <= 0.0:
+            return rho(center + (2.0 * h if yp < ym else -2.0 * h)) < 1.0
+        vertex = center + 0.5 * h * (ym - yp) / curvature
+        vertex = min(max(vertex, center - 3.0 * h), center + 3.0 * h)
+        return rho(vertex) < 1.0
+
+    def best(self):
+        """``(log_alpha, rho, record)`` of the smallest ``rho`` tried."""
+        key = min(self.tried, key=lambda k: self.tried[k][0])
+        return key, *self.tried[key]
+
+
+class BoundedSearch:
+    """:func:`~lrctl.stability.singular.lmi_eps_star` for a system with a domain.
+
+    The search is economical, because each solve costs 0.1-0.5 s on the plant:
+
+    1. Khalil's bounded certificate (cheap, scalar) gives ``eps_K`` and its rate ``a``.
+       Khalil's point is written as an LMI point (:func:`~.bridge.khalil_lmi_point`) and
+       re-checked: this normally certifies ``eps_K`` at once, so ``lmi >= khalil`` holds by
+       construction. Otherwise the LMI is solved at ``eps_K`` (Khalil's rate, then a
+       golden-section search), and without a Khalil certificate at ``eps_lo``; if that
+       fails, nothing is certified.
+    2. From the largest certified eps the bracket is expanded by factors of 4, then bisected
+       (geometrically) to ``tol``.
+    3. At each candidate eps only a local search over alpha is run
+       (:meth:`RateSearch.local`) around the last certified rate. Missing a better alpha
+       only lowers eps* (every candidate is a feasible point, re-checked by eigenvalues); it
+       never certifies wrongly.
+    """
+
+    def __init__(self, system: SingularSystem, *, eps_hi: float, tol: float, eps_lo: float,
+                 max_steps: int):
+        self.system = system
+        self.eps_hi, self.tol, self.eps_lo, self.max_steps = eps_hi, tol, eps_lo, max_steps
+        self.margin = BOUNDED_MARGIN
+        self.history: list = []
+        self.family = None
+        self.best = None
+        self.log_alpha = None
+        self.solves = 0
+        R = _preconditioner(system)
+        self.zsys = _in_coordinates(system, R)
+        self.R_inv = np.linalg.inv(R)
+        alpha_max = 2.0 * float(np.min(-np.linalg.eigvals(system.A_x).real))
+        self.log_hi = math.log(alpha_max * (1.0 - 1e-3))
+        self.log_lo = self.log_hi - ALPHA_DECADES * math.log(10.0)
+        self.P_x0 = lyapunov_solution(system.A_x, name="A_x")
+        self.P_f0 = lyapunov_solution(system.A_f, name="A_f")
+        self.khalil_model = KhalilBoundedModel(system, self.P_x0, self.P_f0)
+        # The same computation as khalil_eps_star with its defaults, so that the LMI starts
+        # from exactly Khalil's eps*.
+        self.khalil = khalil_bounded(system, self.P_x0, self.P_f0, eps_hi, 1e-9 * eps_hi, 1e-6)
+
+    def failed(self, reason: str) -> LMICertificate:
+        return LMICertificate(0.0, False, False, reason, self.margin, "", None, None, (), None,
+                              None, None, (), tuple(self.history), bounded=True)
+
+    def rates(self, eps: float) -> RateSearch:
+        """The search over alpha at ``eps``, in the preconditioned coordinates."""
+        zsys, margin = self.zsys, self.margin
+        terms = zsys.terms_at(eps)
+        if self.family is None or self.family.key != _bounded_key(terms):
+            self.family = _BoundedFamily(zsys, terms, margin, LEVEL_MARGIN)
+        family = self.family
+
+        def solve(log_alpha):
+            alpha = math.exp(log_alpha)
+            family.set(zsys, terms, eps, alpha)
+            outcome = _solve_fast(family.problem, margin)
+            self.solves += 1
+            value, record = math.inf, (outcome.status, outcome.solver, None)
+            if outcome.feasible:
+                P_z, P_f, taus, sigmas = family.point(zsys, terms)
+                ok, _, summary = _verify_bounded(zsys, terms, P_z, P_f, taus, sigmas, alpha, eps,
+                                                 margin)
+                if summary.get("c_max"):
+                    value = max(summary["V0"], summary["ultimate"]) / summary["c_max"]
+                if ok:
+                    record = (outcome.status, outcome.solver,
+                              dict(eps=eps, solver=outcome.solver,
+                                   P_x=self.R_inv.T @ P_z @ self.R_inv, P_f=P_f, taus=taus,
+                                   sigmas=sigmas, alpha=alpha,
+                                   terms=self.system.terms_at(eps), summary=summary))
+                else:
+                    value = max(value, 1.0)   # a point that fails the re-check certifies nothing
+            return value, record
+
+        return RateSearch(solve, self.log_lo, self.log_hi)
+
+    def attempt(self, eps: float, starts, full: bool) -> bool:
+        """Is ``eps`` certified? ``starts`` first, then a golden (``full``) or local search."""
+        search = self.rates(eps)
+        found = search.any_certifies(starts) or (
+            search.golden() if full else search.local(self.log_alpha))
+        best_log, value, (status, solver, point) = search.best()
+        certified = found and point is not None and value < 1.0
+        if certified:
+            self.best, self.log_alpha = point, best_log
+        self.history.append(BisectionStep(
+            eps, status, solver, certified,
+            f"alpha = {math.exp(best_log):.4g}: max(V(0), gamma_w/alpha)/c_max = {value:.4g} "
+            f"({len(search.tried)} rates tried)"))
+        return certified
+
+    def embed(self, eps: float) -> bool:
+        """Khalil's certificate at eps as an LMI point, re-checked like a solver answer."""
+        system, margin = self.system, self.margin
+        k_point, constants, k_terms = self.khalil_model(eps)
+        if k_point is None:
+            return False
+        ok, note = False, "Khalil's point: the reserve leaves no strict certificate"
+        for share in (1e-2, 1e-4, 1e-6, 1e-8):   # the smaller the reserve, the closer to his
+            built = khalil_lmi_point(system, self.P_x0, self.P_f0, k_point, constants, k_terms,
+                                     eps, share)
+            if built is None:
+                continue
+            P_x, P_f, taus, sigmas, alpha = built
+            ok, note, summary = _verify_bounded(system, k_terms, P_x, P_f, taus, sigmas, alpha,
+                                                eps, margin)
+            note = f"Khalil's certificate as an LMI point (reserve share {share:g}): {note}"
+            if ok:
+                self.best = dict(eps=eps, solver="Khalil (no solver)", P_x=P_x, P_f=P_f,
+                                 taus=taus, sigmas=sigmas, alpha=alpha, terms=k_terms,
+                                 summary=summary)
+                self.log_alpha = math.log(alpha)
+                break
+        self.history.append(BisectionStep(eps, "optimal" if ok else "infeasible", "", ok, note))
+        return ok
+
+    def warm(self, eps: float) -> list:
+        """The rates to try first at ``eps``: the last certified one, then Khalil's."""
+        k_point = self.khalil_model(eps)[0]
+        out = [math.log(k_point["rate"])] if k_point is not None else []
+        if self.log_alpha is not None:
+            out.insert(0, self.log_alpha)
+        return out
+
+    def run(self) -> LMICertificate:
+        system, history = self.system, self.history
+        eps_hi, eps_lo, tol = self.eps_hi, self.eps_lo, self.tol
+        peaking = system.initial.peaking
+        if peaking:
+            return self.failed("not certified for any eps_bar: the initial estimation error peaks ("
+                               + ", ".join(peaking) + "), so V(0) is unbounded on (0, eps_bar]; "
+                               "the level-set argument cannot cover it (no LMI was solved)")
+        khalil = self.khalil
+        lo = hi = None
+        if khalil.feasible and self.embed(khalil.eps_star):
+            lo = khalil.eps_star
+        elif khalil.feasible and self.attempt(khalil.eps_star, self.warm(khalil.eps_star), False):
+            lo = khalil.eps_star
+        elif khalil.feasible and self.attempt(khalil.eps_star, (), full=True):
+            lo = khalil.eps_star
+        elif self.attempt(eps_lo, self.warm(eps_lo), full=True):
+            lo = eps_lo
+        if lo is None:
+            return self.failed(
+                f"not certified for any eps_bar >= {eps_lo:.3g}: no rate alpha made the LMI "
+                "feasible with V(0) and the ultimate bound inside Omega "
+                f"({history[-1].note if history else 'no candidate'})")
+        eps = lo
+        while len(history) < self.max_steps:
+            nxt = min(4.0 * eps, eps_hi)
+            if nxt <= eps:
+                break
+            if self.attempt(nxt, self.warm(nxt), full=False):
+                lo = eps = nxt
+                if nxt >= eps_hi:
+                    break
+            else:
+                hi = nxt
+                break
+        capped = hi is None and lo >= eps_hi
+        converged = True
+        if hi is not None:
+            bracket = log_bisect(lambda e: self.attempt(e, self.warm(e), full=False), lo, hi,
+                                 rtol=tol, max_steps=self.max_steps - len(history))
+            lo, hi, converged = bracket.lo, bracket.hi, bracket.converged
+        return self._certificate(capped, hi, lo, converged)
+
+    def _certificate(self, capped, hi, lo, converged) -> LMICertificate:
+        best, system = self.best, self.system
+        s = best["summary"]
+        labels = [f.label for f in system.domain]
+        if capped:
+            reason = "eps_hi itself is certified; capped at eps_hi"
+        else:
+            bracket = "" if hi is None or converged else \
+                f" (max_steps reached; bracket [{lo:.6g}, {hi:.6g}])"
+            reason = (f"largest certified eps_bar ({self.solves} LMI solves); the next candidate "
+                      f"{hi:.6g} failed{bracket}" if hi is not None else
+                      f"largest certified eps_bar ({self.solves} LMI solves; max_steps reached)")
+        return LMICertificate(
+            eps_star=best["eps"], feasible=True, capped=capped, reason=reason, margin=self.margin,
+            solver=best["solver"], P_x=symmetric(best["P_x"]), P_f=best["P_f"],
+            multipliers=tuple((t.label, float(tau)) for t, tau in zip(best["terms"], best["taus"])),
+            lambda_max_derivative=s["max_M"], lambda_max_fast=s["max_fast"],
+            lambda_min_P=s["min_P"], terms=best["terms"], history=tuple(self.history),
+            bounded=True, rate=best["alpha"],
+            input_multipliers=tuple((c.label, float(v)) for c, v in
+                                    zip(system.constant_inputs, best["sigmas"])),
+            level=s["c_max"], domain_ratios=tuple(zip(labels, s["ratios"])),
+            initial_level=s["V0"], ultimate_level=s["ultimate"])
