@@ -180,7 +180,8 @@ def verify(scenario, delta, eps, empirical, as_json):
     certified eps*), 2 for bad usage or config.
     """
     from .output import dumps_json
-    from .stability.certificate import render_table, verify as run
+    from .report.terminal import render_table, table_width
+    from .stability.certificate import verify as run
 
     sc = apply_overrides(load_scenario(scenario), {
         "certificate.delta": (delta, "--delta"),
@@ -195,7 +196,7 @@ def verify(scenario, delta, eps, empirical, as_json):
     if as_json:
         click.echo(dumps_json(doc), nl=False)
     else:
-        click.echo(render_table(result))
+        click.echo(render_table(result, table_width()))
     raise SystemExit(EXIT_OK if doc["passed"] else EXIT_FAIL)
 
 

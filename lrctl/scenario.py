@@ -180,8 +180,8 @@ class Observer:
 class Segment:
     """One rest-to-rest polynomial segment of the reference."""
 
-    target: tuple[float, float, float] = field(metadata=_spec("m, m, rad", "pose (x_P, y_P, alpha) at the end of the segment"))
-    duration: float = field(metadata=_spec("s", "duration of the segment"))
+    target: tuple[float, float, float] = field(metadata=_spec("m, m, rad", "pose (x_P, y_P, alpha) at the end of the segment", toolbox=False))
+    duration: float = field(metadata=_spec("s", "duration of the segment", toolbox=False))
 
     def __post_init__(self):
         for v in self.target:
@@ -216,10 +216,10 @@ class Reference:
 class Sinusoid:
     """One term ``amplitude * sin(omega t + phase) + offset`` of a disturbance channel."""
 
-    amplitude: float = field(metadata=_spec("channel unit", "amplitude"))
-    omega: float = field(metadata=_spec("rad/s", "angular frequency"))
-    phase: float = field(metadata=_spec("rad", "phase"))
-    offset: float = field(metadata=_spec("channel unit", "constant offset"))
+    amplitude: float = field(metadata=_spec("channel unit", "amplitude", toolbox=False))
+    omega: float = field(metadata=_spec("rad/s", "angular frequency", toolbox=False))
+    phase: float = field(metadata=_spec("rad", "phase", toolbox=False))
+    offset: float = field(metadata=_spec("channel unit", "constant offset", toolbox=False))
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
@@ -234,10 +234,10 @@ class Disturbance:
     accelerations, eqs. (3) and (4)).
     """
 
-    x: tuple[Sinusoid, ...] = field(metadata=_spec("m/s^2", "sigma_q, x channel"))
-    y: tuple[Sinusoid, ...] = field(metadata=_spec("m/s^2", "sigma_q, y channel"))
-    alpha: tuple[Sinusoid, ...] = field(metadata=_spec("rad/s^2", "sigma_q, alpha channel"))
-    beta: tuple[Sinusoid, ...] = field(metadata=_spec("rad/s^2", "sigma_beta"))
+    x: tuple[Sinusoid, ...] = field(metadata=_spec("m/s^2", "sigma_q, x channel", toolbox=False))
+    y: tuple[Sinusoid, ...] = field(metadata=_spec("m/s^2", "sigma_q, y channel", toolbox=False))
+    alpha: tuple[Sinusoid, ...] = field(metadata=_spec("rad/s^2", "sigma_q, alpha channel", toolbox=False))
+    beta: tuple[Sinusoid, ...] = field(metadata=_spec("rad/s^2", "sigma_beta", toolbox=False))
 
     def as_array(self) -> np.ndarray:
         """Rows ``(channel index, amplitude, omega, phase, offset)`` for the kernels."""
@@ -262,7 +262,7 @@ class Disturbance:
 class InitialState:
     """Initial plant state."""
 
-    q1: tuple[float, float, float] = field(metadata=_spec("m, m, rad", "platform pose (x_P, y_P, alpha)"))
+    q1: tuple[float, float, float] = field(metadata=_spec("m, m, rad", "platform pose (x_P, y_P, alpha)", toolbox=False))
     q1_dot: tuple[float, float, float] = field(metadata=_spec("m/s, m/s, rad/s", "platform velocity"))
     beta: float = field(metadata=_spec("rad", "carrier attitude"))
     beta_dot: float = field(metadata=_spec("rad/s", "carrier rate"))

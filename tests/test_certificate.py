@@ -172,17 +172,6 @@ def test_sharpened_constants_side_by_side(result):
     assert np.array(doc["P_e"]["P"]).shape == (6, 6) and doc["P_e"]["solver"]
 
 
-def test_render_table(result):
-    text = C.render_table(result)
-    for check in result.checks:
-        assert check.name in text
-    assert "eps* bracket" in text and "PASS" in text and "FAIL" in text
-    assert f"configured eps = {result.eps:.4g}" in text
-    table, _, block = text.partition("CAVEATS")
-    assert block and all(c.name in block for c in result.caveats)
-    assert "failed: " + "; ".join(c.name for c in result.failed) in table
-
-
 @pytest.mark.slow
 def test_empirical_order_check(scenario):
     sc = scenario.replace(**{"certificate.eps_grid": [0.01, 0.02]})

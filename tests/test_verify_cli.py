@@ -71,8 +71,9 @@ def test_caveats_are_reported_not_checked(certifiable_doc, capsys):
 def test_default_scenario_fails_and_names_its_failed_checks(capsys):
     code, out, _ = _run(capsys)
     assert code == 1
-    failed_line = next(line for line in out.splitlines() if line.startswith("failed: "))
-    named = set(failed_line[len("failed: "):].split("; "))
+    lines = out.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("failed ("))
+    named = {line[len("  - "):] for line in lines[start + 1:] if line.startswith("  - ")}
     expected = {"fixed point of ell and c_e converges", "delta <= delta_max",
                 "sup |beta^c| < pi/2 - delta", "initial estimation error does not peak",
                 "eps <= certified eps* (LMI)"}

@@ -22,7 +22,8 @@ Every verdict is a :class:`~lrctl.stability.hypotheses.Check`; :attr:`VerifyResu
 is their conjunction. What no check can express -- the couplings of the implemented loop
 that the comparison system (the paper's idealization) leaves out, and the constants taken
 from samples -- is a :class:`Caveat`: in the JSON under ``"caveats"`` and printed by
-:func:`render_table` in a CAVEATS block under the table; they do not enter ``passed``.
+:func:`lrctl.report.terminal.render_table` in a CAVEATS block under the table; they do not
+enter ``passed``.
 :meth:`VerifyResult.to_json` gives the JSON document without NaN or inf (such a number
 becomes null, with a message saying why).
 """
@@ -30,7 +31,6 @@ becomes null, with a message saying why).
 from __future__ import annotations
 
 import math
-import textwrap
 import time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -556,57 +556,3 @@ def _clean(obj, path: str, messages: list):
             return None
         return v
     return obj
-
-
-# --------------------------------------------------------------------------- table
-
-
-def _fmt(v) -> str:
-    if v is None:
-        return "n/a"
-    if isinstance(v, float) and (v == 0.0 or 1e-3 <= abs(v) < 1e5):
-        return f"{v:.4g}"
-    return f"{v:.3e}"
-
-
-def render_table(result: VerifyResult) -> str:
-    """A plain-text table of the checks and the eps* bracket against the configured eps."""
-    header = ("check", "reference", "value", "threshold", "method", "")
-    rows = [(c.name, c.reference, _fmt(c.value), _fmt(c.threshold), c.method,
-             "PASS" if c.passed else "FAIL") for c in result.checks]
-    widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
-    line = "  ".join("-" * w for w in widths)
-
-    def fmt(row):
-        return "  ".join(cell.ljust(w) for cell, w in zip(row, widths)).rstrip()
-
-    lmi, khalil = result.plant.lmi, result.plant.khalil
-    emp = result.empirical
-    empirical = "not run" if emp is None else (
-        _fmt(emp.eps_star) if emp.eps_star is not None else f"> {_fmt(max(r.eps for r in emp.runs))}")
-    largest = "" if emp is None else f" (largest eps inside Omega: {_fmt(emp.largest_inside)})"
-    lines = [
-        f"lrctl verify: scenario {result.scenario.name!r}, delta = {_fmt(result.delta)} rad, "
-        f"eps = {_fmt(result.eps)} s",
-        f"Omega: c_e = {_fmt(result.c_e)}, c_beta = {_fmt(result.c_beta)}, ell = {_fmt(result.lipschitz)} "
-        f"({result.domain_source}); delta_max = {_fmt(result.delta_max.value)}",
-        "",
-        fmt(header), line, *[fmt(r) for r in rows], line,
-        f"eps* bracket: Khalil {_fmt(khalil.eps_star)} <= LMI {_fmt(lmi.eps_star)}"
-        f"{' (capped)' if lmi.capped else ''} <= empirical {empirical}{largest}",
-        f"configured eps = {_fmt(result.eps)}: "
-        + ("inside the certified interval" if lmi.feasible and result.eps <= lmi.eps_star
-           else "NOT certified"),
-        f"{len(result.checks) - len(result.failed)} of {len(result.checks)} checks passed: "
-        + ("PASS" if result.passed else "FAIL"),
-    ]
-    if result.failed:
-        lines.append("failed: " + "; ".join(c.name for c in result.failed))
-    if result.caveats:
-        lines += ["", f"CAVEATS ({len(result.caveats)}): what this certificate does not cover. They are "
-                  "not checks (no scenario can pass them) and do not enter PASS/FAIL."]
-        width = 96
-        for i, c in enumerate(result.caveats, start=1):
-            lines.append(f"  [{i}] {c.name} ({c.reference})")
-            lines += ["      " + row for row in textwrap.wrap(c.detail, width)]
-    return "\n".join(lines)

@@ -1,0 +1,65 @@
+"""``lrctl verify``'s terminal table: fits its width, names every check, counts agree."""
+
+from __future__ import annotations
+
+import pytest
+
+from lrctl.report import terminal
+from lrctl.stability.certificate import verify
+
+
+@pytest.fixture(scope="module")
+def result(default_sc):
+    return verify(default_sc)
+
+
+@pytest.mark.parametrize("width", [terminal.WIDTH, terminal.MIN_WIDTH])
+def test_every_line_fits_the_width(result, width):
+    text = terminal.render_table(result, width)
+    assert max(len(line) for line in text.splitlines()) <= width
+
+
+def test_names_every_check_with_its_verdict_under_a_header(result):
+    lines = terminal.render_table(result).splitlines()
+    header = next(i for i, line in enumerate(lines) if line.startswith("check "))
+    assert lines[header].split() == ["check", "paper", "value", "threshold", "method", "result"]
+    verdict_col = lines[header].index("result")
+    rows = lines[header + 2:]
+    for check in result.checks:
+        (row,) = [line for line in rows if line.startswith(check.name + " ")]
+        assert row[verdict_col:].strip() == ("PASS" if check.passed else "FAIL")
+
+
+def test_counts_and_failed_list_agree_with_the_result(result):
+    text = terminal.render_table(result)
+    passed = len(result.checks) - len(result.failed)
+    assert f"{passed} of {len(result.checks)} checks passed: FAIL" in text
+    listed = text.partition(f"failed ({len(result.failed)}):")[2].partition("CAVEATS")[0]
+    assert [line[4:] for line in listed.splitlines() if line.startswith("  - ")] == \
+        [c.name for c in result.failed]
+    assert f"configured eps = {terminal.number(result.eps)}: NOT certified" in text
+
+
+def test_caveats_follow_the_table_in_full(result):
+    table, _, block = terminal.render_table(result).partition("CAVEATS")
+    for caveat in result.caveats:
+        assert caveat.name in block
+        # The wrapped detail loses nothing but the line breaks.
+        assert " ".join(caveat.detail.split()) in " ".join(block.split())
+
+
+@pytest.mark.parametrize("reference, short", [
+    ("Theorem 1 / Remark 1", "Thm 1/Rem 1"), ("§III-C (peaking)", "§III-C"),
+    ("Assumption 2", "Assum. 2"), ("eq. (16)", "eq. (16)"),
+])
+def test_short_reference(reference, short):
+    assert terminal.short_reference(reference) == short
+    assert len(short) <= 11
+
+
+def test_not_a_terminal_gets_the_full_width():
+    class Pipe:
+        def isatty(self):
+            return False
+
+    assert terminal.table_width(Pipe()) == terminal.WIDTH
