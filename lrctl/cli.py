@@ -1,4 +1,4 @@
-"""Command line: ``lrctl simulate | verify | report | benchmark-eps | scenario show``.
+"""Command line: ``lrctl simulate | verify | report | sweep | benchmark-eps | scenario show``.
 
 Exit codes follow linters (ruff, mypy): 0 pass, 1 a check failed or a run diverged, 2 bad
 usage or config. ``--json`` documents go to stdout; logs and progress go to stderr. Errors
@@ -278,6 +278,50 @@ def report(scenario, out_dir, formats, eps, empirical):
                            progress=progress_bar, command_line=command_line, log=_log)
     for path in written:
         click.echo(f"wrote {path}")
+
+
+@cli.command("sweep")
+@click.argument("spec", type=click.Path(dir_okay=False))
+@click.option("--out", "out_dir", type=click.Path(file_okay=False), default="sweep-out", show_default=True,
+              help="Folder for OUT/<name>.parquet (the table) and OUT/<name>.index.jsonl (the runs done).")
+@click.option("--workers", type=int, default=1, show_default=True, metavar="N",
+              help="Local processes (1: in this process). Ignored with a Dask scheduler.")
+@click.option("--scheduler", default=None, metavar="tcp://HOST:PORT",
+              help="Run on this existing Dask scheduler (needs lrctl[dask]); overrides the study's [dask] table.")
+@json_option
+def sweep(spec, out_dir, workers, scheduler, as_json):
+    """Run the study SPEC (a TOML file: a base scenario, grid axes, Monte Carlo draws) and
+    write one table with a row per run.
+
+    Resumable: rerunning the same command runs only what OUT's index lacks. A diverged run
+    is a row with its status. Exit 0 when the table is complete, 2 for a bad study or
+    option (including an unreachable scheduler).
+    """
+    from .output import dumps_json
+    from .sweep import sweep as run
+
+    writable_folder(out_dir, "--out")
+    bar = {}
+
+    def progress(done, total):
+        if "bar" not in bar:
+            bar["bar"] = progress_bar(total, "sweep").__enter__()
+            bar["at"] = 0
+        bar["bar"].update(done - bar["at"])
+        bar["at"] = done
+
+    info = {}
+    try:
+        run(spec, out=out_dir, workers=workers, scheduler=scheduler, progress=progress, log=_log, info=info)
+    finally:
+        if "bar" in bar:
+            bar["bar"].__exit__(None, None, None)
+    if as_json:
+        click.echo(dumps_json(info), nl=False)
+    else:
+        counts = ", ".join(f"{n} {s}" for s, n in info["statuses"].items())
+        click.echo(f"wrote {info['table']} ({info['runs']} runs: {counts}; {info['reused']} reused, "
+                   f"{info['ran']} run in {info['elapsed_s']:.1f} s)")
 
 
 def main(argv=None) -> int:

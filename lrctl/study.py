@@ -1,0 +1,368 @@
+"""Study files for ``lrctl sweep``: a base scenario, grid axes and Monte Carlo draws.
+
+A study is TOML, loaded as strictly as a scenario: unknown keys are errors (with the
+closest valid key suggested), every key of a table that is present is required, and
+nothing is filled in. The optional tables ``[grid]``, ``[monte_carlo]`` and ``[dask]`` are
+*absent* when a study does not use them (absent means: no grid axis, no draws, run on
+local processes). Axes name scenario fields by their dotted path, as ``lrctl scenario
+show`` prints them, with ``[i]`` for an element of a list (``"observer.eps"``,
+``"disturbance.x[0].phase"``, ``"simulation.initial_state.q1[0]"``)::
+
+    name = "eps-trade-off"
+    base = "default"                 # the embedded default, or a scenario file (relative to this file)
+    verify = false                   # also compute the certificate's verdict for every run
+
+    [grid]                           # full factorial over these values
+    "observer.eps" = [0.005, 0.01, 0.02]
+
+    [monte_carlo]                    # `draws` draws, the same draws at every grid point
+    draws = 20
+    seed = 1
+    [monte_carlo.relative]           # value * (1 + U(-x, x)), 0 <= x < 1
+    "plant.m_Q" = 0.2
+    [monte_carlo.uniform]            # U(lo, hi), replacing the value
+    "disturbance.x[0].phase" = [0.0, 6.283185307179586]
+    [monte_carlo.normal]             # value + N(0, sigma^2), sigma >= 0 in the field's unit
+    "simulation.initial_state.q1[0]" = 0.01
+
+    [dask]                           # run on an existing Dask cluster
+    scheduler = "tcp://127.0.0.1:8786"
+
+Draw ``i`` uses ``numpy.random.Generator(PCG64(SeedSequence([seed, i])))`` and draws the
+parameters in the order ``relative``, ``uniform``, ``normal``, each in file order: the same
+study gives the same scenarios on any machine. Every run is a complete scenario; its
+identity is the SHA-256 of its canonical TOML (:meth:`lrctl.scenario.Scenario.digest`).
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import itertools
+import math
+import re
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .exceptions import ConfigError
+from .scenario import Scenario, default_scenario, from_dict, load, to_dict
+
+#: How an MC parameter is drawn (see the module docstring).
+DISTRIBUTIONS = ("relative", "uniform", "normal")
+_TOP_KEYS = {"name": True, "base": True, "verify": True, "grid": False, "monte_carlo": False, "dask": False}
+_MC_KEYS = {"draws": True, "seed": True, "relative": False, "uniform": False, "normal": False}
+_DASK_KEYS = {"scheduler": True}
+_TOKEN = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)")
+
+
+@dataclass(frozen=True)
+class Draw:
+    """One Monte Carlo parameter: ``path`` drawn by ``kind`` with ``value`` (see DISTRIBUTIONS)."""
+
+    path: str
+    kind: str
+    value: float | tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Run:
+    """One run of a study: its position, the axis values it sets and its scenario."""
+
+    index: int
+    point: int
+    draw: int
+    values: dict
+    scenario: Scenario
+
+
+@dataclass(frozen=True)
+class Study:
+    """A loaded study (see the module docstring for the file format)."""
+
+    name: str
+    base: Scenario
+    base_source: str
+    verify: bool
+    grid: dict
+    draws: int
+    seed: int | None
+    parameters: tuple[Draw, ...]
+    scheduler: str | None
+
+    @property
+    def axes(self) -> list[str]:
+        """Column names of the values each run sets: grid axes, then MC parameters."""
+        return [*self.grid, *(d.path for d in self.parameters if d.path not in self.grid)]
+
+    @property
+    def size(self) -> int:
+        return math.prod(len(v) for v in self.grid.values()) * self.draws
+
+    def runs(self) -> list[Run]:
+        """Every run, grid point by grid point, draws innermost. Each scenario is validated
+        as a loaded file would be; an invalid one is a ConfigError naming the axis."""
+        data = to_dict(self.base)
+        draws = [self._draw(i, data) for i in range(self.draws)]
+        runs = []
+        names = list(self.grid)
+        for point, combo in enumerate(itertools.product(*(enumerate(self.grid[n]) for n in names))):
+            for d, drawn in enumerate(draws):
+                doc = copy.deepcopy(data)
+                values = {}
+                for name, (j, value) in zip(names, combo):
+                    _assign(doc, name, value)
+                    values[name] = value
+                for path, value in drawn.items():
+                    _assign(doc, path, value)
+                    values[path] = value
+                try:
+                    scenario = from_dict(doc)
+                except ConfigError as err:
+                    raise ConfigError(_culprit(err, names, combo, drawn, d), err.detail) from None
+                runs.append(Run(index=len(runs), point=point, draw=d, values=values, scenario=scenario))
+        return runs
+
+    def _draw(self, i: int, data: dict) -> dict:
+        if not self.parameters:
+            return {}
+        rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([self.seed, i])))
+        out = {}
+        for p in self.parameters:
+            nominal = _lookup(data, p.path)
+            if p.kind == "relative":
+                out[p.path] = nominal * (1.0 + rng.uniform(-p.value, p.value))
+            elif p.kind == "uniform":
+                out[p.path] = rng.uniform(*p.value)
+            else:
+                out[p.path] = nominal + rng.normal(0.0, p.value)
+        return out
+
+
+def _culprit(err: ConfigError, names, combo, drawn, d) -> str:
+    """The study field behind a scenario error: the grid value or the MC draw that set it."""
+    for name, (j, _) in zip(names, combo):
+        if err.field == name or err.field.startswith(name.split("[")[0]):
+            return f"grid.{name}[{j}] ({err.field})"
+    for path in drawn:
+        if err.field == path or err.field.startswith(path.split("[")[0]):
+            return f"monte_carlo draw {d}: {path} ({err.field})"
+    return err.field
+
+
+# --------------------------------------------------------------------------- paths
+
+
+def _tokens(path: str) -> list:
+    """``"a.b[0].c"`` -> ``["a", "b", 0, "c"]``; None if the path is malformed."""
+    out = []
+    for part in path.split("."):
+        m = _TOKEN.fullmatch(part)
+        if not m:
+            return None
+        out.append(m.group(1))
+        out.extend(int(i) for i in re.findall(r"\d+", m.group(2)))
+    return out
+
+
+def leaf_paths(data: dict, prefix: str = "") -> list[str]:
+    """Every scalar field of a scenario document as a dotted path (list elements as ``[i]``)."""
+    out = []
+    for key, value in data.items():
+        path = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out += leaf_paths(value, path + ".")
+        elif isinstance(value, list):
+            for i, item in enumerate(value):
+                if isinstance(item, dict):
+                    out += leaf_paths(item, f"{path}[{i}].")
+                else:
+                    out.append(f"{path}[{i}]")
+        else:
+            out.append(path)
+    return out
+
+
+def _lookup(data, path: str):
+    node = data
+    for tok in _tokens(path):
+        node = node[tok]
+    return node
+
+
+def _assign(data, path: str, value) -> None:
+    *parents, leaf = _tokens(path)
+    node = data
+    for tok in parents:
+        node = node[tok]
+    node[leaf] = value
+
+
+def _check_path(field: str, path: str, data: dict, *, numeric: bool) -> None:
+    """``path`` must name a scalar field of the base scenario (numeric for MC draws)."""
+    paths = leaf_paths(data)
+    if path not in paths:
+        hint = _suggest(path, paths)
+        raise ConfigError(field, f"unknown axis {path!r}{hint}")
+    value = _lookup(data, path)
+    if numeric and (isinstance(value, bool) or not isinstance(value, (int, float))):
+        raise ConfigError(field, f"{path!r} is {value!r}, not a number; only numeric fields can be drawn")
+
+
+def _suggest(key: str, names) -> str:
+    tails = [n for n in names if n.endswith("." + key) or n.split(".")[-1].split("[")[0] == key]
+    close = tails[:3] or difflib.get_close_matches(key, names, n=3, cutoff=0.6)
+    return f"; did you mean {', '.join(map(repr, close))}?" if close else "; see `lrctl scenario show` for the field paths"
+
+
+# --------------------------------------------------------------------------- loading
+
+
+def _keys(table: dict, allowed: dict, prefix: str) -> None:
+    """Unknown keys are errors with a suggestion; required keys must be present."""
+    for key in table:
+        if key not in allowed:
+            close = difflib.get_close_matches(key, list(allowed), n=1, cutoff=0.5)
+            hint = f"; did you mean {close[0]!r}?" if close else f"; allowed keys: {', '.join(allowed)}"
+            raise ConfigError(f"{prefix}{key}", f"unknown key{hint}")
+    for key, required in allowed.items():
+        if required and key not in table:
+            raise ConfigError(f"{prefix}{key}", "missing key (no defaults are filled in)")
+
+
+def _table(doc: dict, key: str, prefix: str = "") -> dict | None:
+    value = doc.get(key)
+    if value is not None and not isinstance(value, dict):
+        raise ConfigError(f"{prefix}{key}", f"{value!r} has the wrong type; expected a table")
+    return value
+
+
+def _flatten(table: dict, prefix: str = "") -> dict:
+    """``{"observer": {"eps": [...]}}`` and ``{"observer.eps": [...]}`` both give ``{"observer.eps": [...]}``."""
+    out = {}
+    for key, value in table.items():
+        if isinstance(value, dict):
+            out.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def _number(field: str, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ConfigError(field, f"{value!r} is not allowed; expected a finite number")
+    return float(value)
+
+
+def _load_grid(table: dict, data: dict) -> dict:
+    grid = {}
+    for path, values in _flatten(table).items():
+        field = f"grid.{path}"
+        if _tokens(path) is None:
+            raise ConfigError(field, f"{path!r} is not a field path like 'observer.eps' or 'disturbance.x[0].phase'")
+        _check_path(field, path, data, numeric=False)
+        if not isinstance(values, list):
+            raise ConfigError(field, f"{values!r} has the wrong type; expected a list of values")
+        if not values:
+            raise ConfigError(field, "is empty; allowed: a non-empty list of values")
+        for j, v in enumerate(values):
+            if isinstance(v, (list, dict)):
+                raise ConfigError(f"{field}[{j}]", f"{v!r} is not a scalar; grid one element, e.g. '{path}[0]'")
+        if len(set(map(repr, values))) != len(values):
+            raise ConfigError(field, f"{values!r} repeats a value; allowed: distinct values")
+        # Integers given for a float field become floats, so a column has one type.
+        as_float = isinstance(_lookup(data, path), float)
+        grid[path] = [float(v) if as_float and isinstance(v, int) and not isinstance(v, bool) else v for v in values]
+    return grid
+
+
+def _load_mc(table: dict, data: dict) -> tuple[int, int, tuple[Draw, ...]]:
+    _keys(table, _MC_KEYS, "monte_carlo.")
+    draws, seed = table["draws"], table["seed"]
+    if isinstance(draws, bool) or not isinstance(draws, int) or draws < 1:
+        raise ConfigError("monte_carlo.draws", f"{draws!r} is not allowed; allowed: an integer >= 1")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ConfigError("monte_carlo.seed", f"{seed!r} is not allowed; allowed: an integer >= 0")
+    params = []
+    for kind in DISTRIBUTIONS:
+        sub = _table(table, kind, "monte_carlo.")
+        for path, value in _flatten(sub or {}).items():
+            field = f"monte_carlo.{kind}.{path}"
+            if _tokens(path) is None:
+                raise ConfigError(field, f"{path!r} is not a field path like 'plant.m_Q'")
+            _check_path(field, path, data, numeric=True)
+            if any(p.path == path for p in params):
+                raise ConfigError(field, "is drawn twice; draw each field by one distribution")
+            if kind == "uniform":
+                if not (isinstance(value, list) and len(value) == 2):
+                    raise ConfigError(field, f"{value!r} is not allowed; expected [lo, hi]")
+                lo, hi = _number(field, value[0]), _number(field, value[1])
+                if lo > hi:
+                    raise ConfigError(field, f"{value!r} is not allowed; allowed: lo <= hi")
+                params.append(Draw(path, kind, (lo, hi)))
+            else:
+                x = _number(field, value)
+                if kind == "relative" and not 0 <= x < 1:
+                    raise ConfigError(field, f"{x!r} is not allowed; allowed: 0 <= x < 1 (a fraction: 0.2 is +-20 %)")
+                if kind == "normal" and x < 0:
+                    raise ConfigError(field, f"{x!r} is not allowed; allowed: a standard deviation >= 0 in the field's unit")
+                params.append(Draw(path, kind, x))
+    if not params:
+        raise ConfigError("monte_carlo", "draws no parameter; add a [monte_carlo.relative], .uniform or .normal table")
+    return draws, seed, tuple(params)
+
+
+def loads(text: str, *, source: str = "<string>", root: Path | None = None) -> Study:
+    """Parse study TOML; ``root`` is the folder a relative ``base`` path is taken from."""
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError("", f"{source}: malformed TOML: {err}") from None
+    _keys(doc, _TOP_KEYS, "")
+    name, base, verify = doc["name"], doc["base"], doc["verify"]
+    if not isinstance(name, str) or not name.strip():
+        raise ConfigError("name", f"{name!r} is not allowed; allowed: a non-empty string")
+    if not isinstance(base, str) or not base:
+        raise ConfigError("base", f"{base!r} is not allowed; allowed: \"default\" or a scenario file path")
+    if not isinstance(verify, bool):
+        raise ConfigError("verify", f"{verify!r} has the wrong type; expected true or false")
+    if base == "default":
+        scenario, base_source = default_scenario(), "default"
+    else:
+        path = Path(base) if root is None or Path(base).is_absolute() else root / base
+        try:
+            scenario = load(path)
+        except ConfigError as err:
+            raise err.under(f"base ({path})") from None
+        base_source = str(path)
+    data = to_dict(scenario)
+    grid_table = _table(doc, "grid")
+    mc_table = _table(doc, "monte_carlo")
+    dask_table = _table(doc, "dask")
+    if grid_table is None and mc_table is None:
+        raise ConfigError("grid", "missing; a study needs a [grid] or a [monte_carlo] table (or both)")
+    grid = _load_grid(grid_table, data) if grid_table is not None else {}
+    if grid_table is not None and not grid:
+        raise ConfigError("grid", "is empty; allowed: at least one axis, e.g. \"observer.eps\" = [0.005, 0.01]")
+    draws, seed, params = _load_mc(mc_table, data) if mc_table is not None else (1, None, ())
+    scheduler = None
+    if dask_table is not None:
+        _keys(dask_table, _DASK_KEYS, "dask.")
+        scheduler = dask_table["scheduler"]
+        if not isinstance(scheduler, str) or not scheduler:
+            raise ConfigError("dask.scheduler", f"{scheduler!r} is not allowed; expected an address like 'tcp://HOST:PORT'")
+    return Study(name=name, base=scenario, base_source=base_source, verify=verify, grid=grid,
+                 draws=draws, seed=seed, parameters=params, scheduler=scheduler)
+
+
+def load_study(path) -> Study:
+    """Load a study file (``base`` paths are relative to its folder)."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as err:
+        reason = getattr(err, "strerror", None) or str(err)
+        raise ConfigError("", f"{path}: cannot read study file: {reason}") from None
+    return loads(text, source=str(path), root=path.parent)

@@ -1,0 +1,335 @@
+"""``lrctl sweep``: run a study (:mod:`lrctl.study`) and collect one tidy table.
+
+One row per run: its position (``run``, ``point``, ``draw``), the value of every axis
+(columns named by the field path, e.g. ``observer.eps``), the run's ``scenario_sha256``,
+and the summary of ``lrctl simulate --json`` flattened (``status``, ``message``,
+``t_stop``, ``x_max``, ``x_rms``, ``x_max_after_settle``, ... for x, y, alpha, beta,
+``V_e_max``, ``V_beta_max``, the integrator and its counts). With ``verify = true`` also
+the certificate's verdict (``verify_passed``, ``eps_star_khalil``, ``eps_star_lmi``,
+``c_e``, ``c_beta``) and ``left_omega`` (V_e > c_e or V_beta > c_beta at some sample, or a
+diverged run). A diverged run is a row with ``status = "diverged"`` and NaN errors.
+Wall-clock times are not in the table, so the same study gives the same table on any
+executor.
+
+Why Parquet (pandas + pyarrow) rather than netCDF (xarray): the result is a table of runs
+with typed columns of mixed kinds (strings for status and message, integers, floats), one
+row per run, and with Monte Carlo draws it is not a dense hypercube; Parquet stores exactly
+that, compressed, and pandas, polars, R (arrow) and DuckDB read it directly. netCDF fits
+dense labelled arrays and needs the HDF5/netCDF C libraries.
+
+Durability: every finished run is appended as one JSON line to the index
+``OUT/<name>.index.jsonl`` (keyed by the run's key: its scenario hash, and whether the
+certificate was asked for) and flushed to disk; the table ``OUT/<name>.parquet`` is
+rewritten from the index through a temporary file and a rename, every few seconds and at
+the end. A sweep killed at any point leaves the last complete table, and rerunning the
+same command reruns only the runs the index lacks (a torn last line is dropped). Because
+the index is keyed by scenario, a study whose grid grows reuses every run it already has.
+
+Execution: in this process (``workers=1``), on ``workers`` local processes
+(:class:`concurrent.futures.ProcessPoolExecutor`; the first run goes alone so that it
+fills numba's on-disk cache, which the others then load), or on an existing Dask
+distributed cluster (``scheduler="tcp://HOST:PORT"``; ``pip install 'lrctl[dask]'``, and
+Dask is imported only then).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import math
+import os
+import time
+from pathlib import Path
+from typing import Callable
+
+from .exceptions import ConfigError, LrctlError
+from .scenario import CHANNELS, dumps
+from .study import Study, load_study
+
+#: Table columns of a run's result, after the position, axis and hash columns.
+ERROR_STATS = ("max", "rms", "max_after_settle")
+SCHEMA_VERSION = 1
+#: Seconds between rewrites of the table while a sweep runs.
+TABLE_INTERVAL_S = 2.0
+#: Seconds to wait for a Dask scheduler to answer.
+CONNECT_TIMEOUT_S = 5
+
+
+def run_key(scenario, verify: bool) -> str:
+    """The index key of a run: its scenario's hash, and whether the verdict was asked for."""
+    return hashlib.sha256(f"{scenario.digest()}|verify={verify}".encode()).hexdigest()
+
+
+def run_one(scenario_toml: str, verify: bool) -> dict:
+    """Simulate one scenario (and verify it if asked); the result columns of its row.
+
+    Takes the scenario as TOML text so that it crosses process and network boundaries as
+    plain data. Never raises for a diverged run.
+    """
+    import numpy as np
+
+    from .output import tracking_errors
+    from .scenario import loads
+    from .simulation import simulate
+
+    sc = loads(scenario_toml)
+    result = simulate(sc)
+    errors = tracking_errors(result) or {}
+    row = {"status": result.status, "message": result.message, "t_stop": result.t_stop}
+    for ch in CHANNELS:
+        for stat in ERROR_STATS:
+            row[f"{ch}_{stat}"] = errors[ch][stat] if errors else math.nan
+    for name in ("V_e", "V_beta"):
+        v = result.series[name]
+        v = v[np.isfinite(v)]
+        row[f"{name}_max"] = float(v.max()) if v.size else math.nan
+    row["integrator"] = result.integrator
+    row.update(result.counts)
+    if verify:
+        row.update(_verdict(sc, result))
+    return row
+
+
+def _verdict(sc, result) -> dict:
+    """The certificate's verdict for ``sc`` and whether the simulated run left its Omega."""
+    from .stability.certificate import verify
+
+    try:
+        cert = verify(sc, empirical=False)
+    except LrctlError as err:  # e.g. every SDP solver failed: a result of this run
+        return {"verify_passed": None, "verify_message": str(err), "eps_star_khalil": math.nan,
+                "eps_star_lmi": math.nan, "c_e": math.nan, "c_beta": math.nan, "left_omega": None}
+    V_e, V_b = result.series["V_e"], result.series["V_beta"]
+    inside = result.ok and bool(((V_e <= cert.c_e) & (V_b <= cert.c_beta)).all())
+    failed = [c.name for c in cert.failed]
+    return {
+        "verify_passed": cert.passed,
+        "verify_message": "every check passed" if not failed else "failed: " + "; ".join(failed),
+        "eps_star_khalil": _num(cert.plant.khalil.eps_star),
+        "eps_star_lmi": _num(cert.plant.lmi.eps_star),
+        "c_e": float(cert.c_e), "c_beta": float(cert.c_beta),
+        "left_omega": not inside,
+    }
+
+
+def _num(x) -> float:
+    return math.nan if x is None else float(x)
+
+
+# --------------------------------------------------------------------------- index and table
+
+
+class RunIndex:
+    """The append-only index of finished runs: one JSON line ``{"key", "row"}`` per run."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        self.rows: dict[str, dict] = {}
+        if path.exists():
+            lines = path.read_text(encoding="utf-8").splitlines(keepends=True)
+            good = []
+            for line in lines:
+                try:
+                    entry = json.loads(line)
+                    key, row = entry["key"], entry["row"]
+                except (ValueError, KeyError, TypeError):
+                    continue  # a line torn by a kill: that run is simply redone
+                self.rows[key] = _decode(row)
+                good.append(line if line.endswith("\n") else line + "\n")
+            if len(good) != len(lines) or (lines and not lines[-1].endswith("\n")):
+                from .output import atomic_write_text
+
+                atomic_write_text(path, "".join(good))
+        self._fh = None
+
+    def add(self, key: str, row: dict) -> None:
+        if self._fh is None:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._fh = open(self.path, "a", encoding="utf-8")
+        self._fh.write(json.dumps({"key": key, "row": _encode(row)}, allow_nan=False) + "\n")
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+        self.rows[key] = row
+
+    def close(self) -> None:
+        if self._fh is not None:
+            self._fh.close()
+            self._fh = None
+
+
+def _encode(row: dict) -> dict:
+    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in row.items()}
+
+
+def _decode(row: dict) -> dict:
+    """Inverse of :func:`_encode` for the float columns (NaN was written as null)."""
+    floats = {"t_stop", *(f"{ch}_{s}" for ch in CHANNELS for s in ERROR_STATS), "V_e_max", "V_beta_max",
+              "eps_star_khalil", "eps_star_lmi", "c_e", "c_beta"}
+    return {k: (math.nan if v is None and k in floats else v) for k, v in row.items()}
+
+
+def table(study: Study, runs, keys, rows: dict):
+    """The tidy DataFrame of the finished runs, in run order."""
+    import pandas as pd
+
+    records = [{"run": run.index, "point": run.point, "draw": run.draw, **run.values,
+                "scenario_sha256": run.scenario.digest(), **rows[key]}
+               for run, key in zip(runs, keys) if key in rows]
+    present = [rows[key] for key in keys if key in rows]
+    columns = ["run", "point", "draw", *study.axes, "scenario_sha256", *(present[0] if present else ())]
+    df = pd.DataFrame.from_records(records, columns=columns)
+    return df.astype({"run": "int64", "point": "int64", "draw": "int64"})
+
+
+def write_table(df, path: Path) -> Path:
+    """Write ``df`` as Parquet through a temporary file and a rename."""
+    from .output import atomic_write_bytes
+
+    buf = io.BytesIO()
+    df.to_parquet(buf, engine="pyarrow", index=False)
+    return atomic_write_bytes(path, buf.getvalue())
+
+
+# --------------------------------------------------------------------------- executors
+
+
+def _local(pending, verify, workers, done):
+    if workers == 1:
+        for key, text in pending:
+            done(key, run_one(text, verify))
+        return
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        try:
+            (key, text), rest = pending[0], pending[1:]
+            done(key, pool.submit(run_one, text, verify).result())  # fills numba's cache
+            futures = {pool.submit(run_one, text, verify): key for key, text in rest}
+            for fut in as_completed(futures):
+                done(futures[fut], fut.result())
+        except BaseException:
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+
+
+def connect(address: str, field: str = "--scheduler"):
+    """A ``distributed.Client`` on an existing scheduler, or a ConfigError naming ``field``."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise ConfigError(field, f"{address!r} needs Dask: pip install 'lrctl[dask]'") from None
+    try:
+        return Client(address, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as err:
+        reason = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise ConfigError(field, f"{address!r} is unreachable ({reason}); expected a running Dask scheduler") from None
+
+
+def _dask(client, pending, verify, done):
+    from distributed import as_completed
+
+    futures = client.map(run_one, [text for _, text in pending], verify=verify,
+                         key=[f"lrctl-run-{key}" for key, _ in pending])
+    keys = {fut.key: key for fut, (key, _) in zip(futures, pending)}
+    try:
+        for fut in as_completed(futures, loop=client.loop):
+            done(keys[fut.key], fut.result())
+    except BaseException:
+        client.cancel(futures)
+        raise
+
+
+# --------------------------------------------------------------------------- the sweep
+
+
+def sweep(spec, *, out=None, workers: int = 1, scheduler: str | None = None,
+          progress: Callable[[int, int], None] | None = None, log: Callable[[str], None] | None = None,
+          info: dict | None = None):
+    """Run the study ``spec`` and return its table (a :class:`pandas.DataFrame`).
+
+    Parameters
+    ----------
+    spec : str, Path or Study
+        A study file (see :mod:`lrctl.study`) or a loaded study.
+    out : str or Path, optional
+        Folder for ``<name>.parquet`` and its index ``<name>.index.jsonl``; default
+        ``sweep-out``. Runs already in the index are not run again.
+    workers : int
+        Local processes (1: in this process). Ignored with a scheduler.
+    scheduler : str, optional
+        Address of a Dask scheduler (``tcp://HOST:PORT``); overrides the study's ``[dask]``.
+    progress : callable, optional
+        ``progress(done, total)`` after each finished run.
+    log : callable, optional
+        Receives one-line messages (the CLI sends them to stderr).
+    info : dict, optional
+        Filled with what the ``--json`` summary reports (paths, counts, timing).
+
+    Raises
+    ------
+    ConfigError
+        A bad study, ``workers < 1`` or an unreachable scheduler (before any run).
+    """
+    study = spec if isinstance(spec, Study) else load_study(spec)
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ConfigError("--workers", f"{workers!r} is not allowed; allowed: an integer >= 1")
+    field = "--scheduler" if scheduler else "dask.scheduler"
+    scheduler = scheduler or study.scheduler
+    out = Path(out or "sweep-out")
+    stem = "".join(c if c.isalnum() or c in "._-" else "_" for c in study.name)
+    table_path, index_path = out / f"{stem}.parquet", out / f"{stem}.index.jsonl"
+    runs = study.runs()
+    keys = [run_key(r.scenario, study.verify) for r in runs]
+    client = connect(scheduler, field) if scheduler else None
+    say = log or (lambda _m: None)
+    start = time.perf_counter()
+    index = RunIndex(index_path)
+    for stale in out.glob(f".{table_path.name}.*.tmp"):  # left by a write that was killed
+        stale.unlink(missing_ok=True)
+    pending, seen = [], set(index.rows)
+    for run, key in zip(runs, keys):
+        if key not in seen:
+            seen.add(key)
+            pending.append((key, dumps(run.scenario)))
+    reused = len(set(keys) & set(index.rows))
+    where = f"Dask scheduler {scheduler}" if client else f"{workers} local process{'es' if workers > 1 else ''}"
+    say(f"sweep {study.name!r}: {len(runs)} runs ({len(set(keys))} distinct), {reused} already in "
+        f"{index_path}, {len(pending)} to run on {where}")
+    total = len(set(keys))
+    last_write = [time.monotonic()]
+
+    def done(key, row):
+        index.add(key, row)
+        if progress is not None:
+            progress(len(set(keys) & set(index.rows)), total)
+        if time.monotonic() - last_write[0] >= TABLE_INTERVAL_S:
+            write_table(table(study, runs, keys, index.rows), table_path)
+            last_write[0] = time.monotonic()
+
+    try:
+        if pending:
+            if client is not None:
+                _dask(client, pending, study.verify, done)
+            else:
+                _local(pending, study.verify, min(workers, len(pending)), done)
+    finally:
+        index.close()
+        if client is not None:
+            client.close()
+        write_table(table(study, runs, keys, index.rows), table_path)
+    df = table(study, runs, keys, index.rows)
+    if info is not None:
+        info.update({
+            "schema_version": SCHEMA_VERSION,
+            "study": study.name, "base": study.base_source,
+            "table": str(table_path), "index": str(index_path),
+            "runs": len(runs), "distinct_runs": total, "reused": reused, "ran": len(pending),
+            "statuses": {str(k): int(v) for k, v in df["status"].value_counts().sort_index().items()},
+            "axes": study.axes, "verify": study.verify,
+            "execution": {"backend": "dask" if client else "processes",
+                          "workers": None if client else workers, "scheduler": scheduler},
+            "elapsed_s": time.perf_counter() - start,
+        })
+    return df

@@ -1,0 +1,266 @@
+"""``lrctl sweep``: study loading, draws, the table, resuming after a kill, executors.
+
+Sweeps here are small (at most 12 runs of 2 s of simulated time).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+from conftest import LRCTL, run_lrctl
+
+from lrctl.exceptions import ConfigError
+from lrctl.output import tracking_errors
+from lrctl.scenario import dumps
+from lrctl.simulation import simulate
+from lrctl.study import loads as load_study_text
+from lrctl.sweep import sweep
+
+SPEC = """\
+name = "small"
+base = "base.toml"
+verify = false
+
+[grid]
+"observer.eps" = [0.005, 0.01, 0.02]
+
+[monte_carlo]
+draws = 2
+seed = 7
+[monte_carlo.relative]
+"plant.m_Q" = 0.2
+[monte_carlo.uniform]
+"disturbance.x[0].phase" = [0.0, 6.283185307179586]
+[monte_carlo.normal]
+"simulation.initial_state.q1[0]" = 0.01
+"""
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory, default_sc):
+    """A folder with a 2 s base scenario and the study SPEC."""
+    path = tmp_path_factory.mktemp("sweep")
+    (path / "base.toml").write_text(dumps(default_sc.replace(**{"simulation.t_final": 2.0})))
+    (path / "small.toml").write_text(SPEC)
+    return path
+
+
+def study(folder, text=SPEC):
+    return load_study_text(text, root=folder)
+
+
+@pytest.fixture(scope="module")
+def reference_table(folder):
+    """The SPEC sweep run in this process, uninterrupted."""
+    return sweep(folder / "small.toml", out=folder / "reference")
+
+
+# --------------------------------------------------------------------------- loading
+
+
+@pytest.mark.parametrize("edit, field, words", [
+    (lambda s: s.replace('"observer.eps" =', '"observer.epss" ='), "grid.observer.epss", "did you mean 'observer.eps'"),
+    (lambda s: s.replace('"observer.eps" =', 'eps ='), "grid.eps", "did you mean 'observer.eps'"),
+    (lambda s: s.replace("[0.005, 0.01, 0.02]", "[]"), "grid.observer.eps", "is empty"),
+    (lambda s: s.replace('"simulation.initial_state.q1[0]" = 0.01', '"simulation.initial_state.q1[0]" = -0.01'),
+     "monte_carlo.normal.simulation.initial_state.q1[0]", "standard deviation >= 0"),
+    (lambda s: s.replace('"plant.m_Q" = 0.2', '"plant.m_Q" = 1.5'), "monte_carlo.relative.plant.m_Q", "0 <= x < 1"),
+    (lambda s: s.replace("[0.0, 6.283185307179586]", "[1.0, 0.0]"), "monte_carlo.uniform.disturbance.x[0].phase", "lo <= hi"),
+    (lambda s: s.replace("verify = false\n", ""), "verify", "missing key"),
+    (lambda s: s.replace("seed = 7\n", ""), "monte_carlo.seed", "missing key"),
+    (lambda s: s.replace("draws = 2", "draws = 0"), "monte_carlo.draws", "integer >= 1"),
+    (lambda s: s.replace("verify = false", "verify = false\nworkers = 2"), "workers", "unknown key"),
+    (lambda s: s.replace("[monte_carlo.uniform]", "[monte_carlo.uniformly]"), "monte_carlo.uniformly", "did you mean 'uniform'"),
+    (lambda s: s.replace("[0.005, 0.01, 0.02]", "[0.005, -0.01]"), "grid.observer.eps[1] (observer.eps)", "> 0"),
+    (lambda s: s.replace('"plant.m_Q" = 0.2', '"observer.platform_force" = 0.2'), "monte_carlo.relative.observer.platform_force", "not a number"),
+    (lambda s: s.replace('base = "base.toml"', 'base = "missing.toml"'), "", "cannot read scenario file"),
+])
+def test_bad_study_names_the_field(folder, edit, field, words):
+    with pytest.raises(ConfigError) as info:
+        study(folder, edit(SPEC)).runs()
+    assert info.value.field.startswith(field) if field else True
+    assert words in str(info.value)
+
+
+def test_a_study_needs_an_axis(folder):
+    with pytest.raises(ConfigError, match="needs a \\[grid\\] or a \\[monte_carlo\\]"):
+        study(folder, 'name = "x"\nbase = "default"\nverify = false\n')
+
+
+def test_bad_study_exits_2_with_one_line(folder):
+    bad = folder / "bad.toml"
+    bad.write_text(SPEC.replace('"observer.eps" =', '"observer.esp" ='))
+    proc = run_lrctl("sweep", bad, "--out", folder / "bad-out")
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "grid.observer.esp" in lines[0] and "Traceback" not in proc.stderr
+
+
+# --------------------------------------------------------------------------- draws
+
+
+def test_runs_are_the_grid_times_the_draws_with_common_draws(folder):
+    runs = study(folder).runs()
+    assert len(runs) == 3 * 2
+    assert [r.scenario.observer.eps for r in runs] == [0.005, 0.005, 0.01, 0.01, 0.02, 0.02]
+    # Draw d is the same at every grid point (common random numbers across eps).
+    for d in range(2):
+        drawn = {(r.scenario.plant.m_Q, r.scenario.disturbance.x[0].phase) for r in runs if r.draw == d}
+        assert len(drawn) == 1
+
+
+def test_draws_are_reproducible_and_follow_their_distribution(folder, default_sc):
+    text = SPEC.replace("draws = 2", "draws = 400").replace("[0.005, 0.01, 0.02]", "[0.01]")
+    a, b = study(folder, text).runs(), study(folder, text).runs()
+    assert [r.scenario.digest() for r in a] == [r.scenario.digest() for r in b]
+    m_Q = np.array([r.scenario.plant.m_Q for r in a]) / default_sc.plant.m_Q - 1
+    phase = np.array([r.scenario.disturbance.x[0].phase for r in a])
+    x0 = np.array([r.scenario.simulation.initial_state.q1[0] for r in a])
+    assert np.all(np.abs(m_Q) <= 0.2) and m_Q.max() > 0.19 and m_Q.min() < -0.19
+    assert np.all((phase >= 0) & (phase <= 2 * math.pi))
+    # Normal with sigma 0.01: the sample std within 4 standard errors (n = 400: ~3.5 %).
+    assert abs(x0.std(ddof=1) / 0.01 - 1) < 4 * 0.036
+    # The seed is the only source: another seed gives other scenarios.
+    other = study(folder, text.replace("seed = 7", "seed = 8")).runs()
+    assert other[0].scenario.digest() != a[0].scenario.digest()
+
+
+# --------------------------------------------------------------------------- the table
+
+
+def test_table_rows_are_the_runs_simulate_summaries(folder, reference_table):
+    df = reference_table
+    runs = study(folder).runs()
+    assert list(df["run"]) == list(range(len(runs)))
+    assert set(df["status"]) == {"ok"}
+    assert {"observer.eps", "plant.m_Q", "disturbance.x[0].phase", "simulation.initial_state.q1[0]"} <= set(df.columns)
+    # An independent check of one row: simulate its scenario here and compare.
+    run = runs[3]
+    row = df.iloc[3]
+    assert row["scenario_sha256"] == run.scenario.digest()
+    assert row["observer.eps"] == run.scenario.observer.eps
+    errors = tracking_errors(simulate(run.scenario))
+    for ch in ("x", "y", "alpha", "beta"):
+        assert row[f"{ch}_max_after_settle"] == errors[ch]["max_after_settle"]
+    # The parquet file holds the same table.
+    pd.testing.assert_frame_equal(pd.read_parquet(folder / "reference" / "small.parquet"), df)
+
+
+def test_a_diverged_run_is_a_row(folder):
+    text = ('name = "div"\nbase = "base.toml"\nverify = false\n'
+            '[grid]\n"disturbance.beta[0].amplitude" = [1.0, 2000.0]\n')
+    df = sweep(study(folder, text), out=folder / "div")
+    assert list(df["status"]) == ["ok", "diverged"]
+    bad = df.iloc[1]
+    assert bad["message"].startswith("diverged at t = ") and math.isnan(bad["x_max_after_settle"])
+    assert pd.read_parquet(folder / "div" / "div.parquet")["status"].tolist() == ["ok", "diverged"]
+
+
+def test_a_grown_grid_reuses_the_runs_it_has(folder, reference_table, tmp_path):
+    out = tmp_path / "grow"
+    first = SPEC.replace("[0.005, 0.01, 0.02]", "[0.01]")
+    info = {}
+    sweep(study(folder, first), out=out, info=info)
+    assert info["ran"] == 2
+    info = {}
+    df = sweep(study(folder), out=out, info=info)
+    assert (info["reused"], info["ran"]) == (2, 4)
+    pd.testing.assert_frame_equal(df, reference_table)
+
+
+def test_a_torn_index_line_is_redone(folder, reference_table, tmp_path):
+    out = tmp_path / "torn"
+    sweep(study(folder), out=out)
+    index = out / "small.index.jsonl"
+    lines = index.read_text().splitlines(keepends=True)
+    index.write_text("".join(lines[:-1]) + lines[-1][: len(lines[-1]) // 2])  # a kill mid-write
+    info = {}
+    df = sweep(study(folder), out=out, info=info)
+    assert (info["reused"], info["ran"]) == (5, 1)
+    pd.testing.assert_frame_equal(df, reference_table)
+    assert len(index.read_text().splitlines()) == 6
+
+
+def test_kill_9_then_rerun_completes_without_redoing_runs(folder, reference_table, tmp_path):
+    """A real SIGKILL of the CLI in the middle of a sweep, then the same command again."""
+    spec = folder / "twelve.toml"
+    spec.write_text(SPEC.replace("draws = 2", "draws = 4").replace('name = "small"', 'name = "twelve"'))
+    out = tmp_path / "killed"
+    index = out / "twelve.index.jsonl"
+    cmd = [*LRCTL, "sweep", str(spec), "--out", str(out), "--json"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and proc.poll() is None:
+        if index.exists() and len(index.read_text().splitlines()) >= 4:
+            break
+        time.sleep(0.02)
+    assert proc.poll() is None, "the sweep ended before it could be killed"
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+    done_before = len([ln for ln in index.read_text().splitlines() if ln.endswith("}")])
+    assert 4 <= done_before < 12
+    table = out / "twelve.parquet"
+    if table.exists():  # whatever table is there is complete and readable
+        assert len(pd.read_parquet(table)) <= done_before
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr
+    doc = json.loads(again.stdout)
+    assert doc["schema_version"] == 1
+    assert doc["reused"] >= done_before - 1 and doc["reused"] + doc["ran"] == 12
+    df = pd.read_parquet(table)
+    assert list(df["run"]) == list(range(12)) and set(df["status"]) == {"ok"}
+    assert not [p.name for p in out.iterdir() if p.name.endswith(".tmp")]  # a killed write's temp is cleared
+    # Draws 0 and 1 of the same seed are the SPEC study's: those six runs match its table.
+    ref = reference_table.set_index("scenario_sha256")
+    common = df[df["scenario_sha256"].isin(ref.index)]
+    assert len(common) == 6
+    for _, row in common.iterrows():
+        assert row["x_max_after_settle"] == ref.loc[row["scenario_sha256"], "x_max_after_settle"]
+
+
+# --------------------------------------------------------------------------- executors
+
+
+def test_two_local_processes_give_the_same_table(folder, reference_table, tmp_path):
+    df = sweep(study(folder), out=tmp_path / "two", workers=2)
+    pd.testing.assert_frame_equal(df, reference_table)
+
+
+def test_a_dask_local_cluster_gives_the_same_table(folder, reference_table, tmp_path):
+    import distributed  # the test extra installs it (lrctl[dask] for users)
+
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        info = {}
+        df = sweep(study(folder), out=tmp_path / "dask", scheduler=cluster.scheduler_address, info=info)
+    assert info["execution"]["backend"] == "dask"
+    pd.testing.assert_frame_equal(df, reference_table)
+
+
+def test_an_unreachable_scheduler_exits_2_before_any_run(folder, tmp_path):
+    proc = run_lrctl("sweep", folder / "small.toml", "--out", tmp_path / "none", "--scheduler", "tcp://127.0.0.1:9")
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert "--scheduler" in lines[-1] and "unreachable" in lines[-1] and "Traceback" not in proc.stderr
+    assert not (tmp_path / "none" / "small.index.jsonl").exists()
+
+
+def test_workers_must_be_positive(folder, tmp_path):
+    with pytest.raises(ConfigError, match="--workers"):
+        sweep(study(folder), out=tmp_path, workers=0)
+
+
+def test_dask_is_imported_only_when_asked_for():
+    code = ("import sys, lrctl.sweep, lrctl.cli; from lrctl.study import loads; "
+            "assert 'distributed' not in sys.modules and 'dask' not in sys.modules")
+    subprocess.run([sys.executable, "-c", code], check=True)
