@@ -1,18 +1,23 @@
 """lrctl.stability.certificate.verify on the default scenario and on scenarios built to fail."""
 
+import dataclasses
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.linalg import solve_continuous_lyapunov
 
 from lrctl.exceptions import ConfigError
-from lrctl.scenario import default_scenario
+from lrctl.scenario import default_scenario, load
 from lrctl.simulation import simulate
 from lrctl.stability import certificate as C, plant_eps as PE
+from lrctl.stability.hypotheses import Check
 from lrctl.stability.singular import lmi_eps_star
 from lrctl.stability.validation import comparison_system
+
+ROOT = Path(__file__).resolve().parents[1]
 
 REQUIRED = {"schema_version", "P_e", "P_beta", "c_e", "c_beta", "lipschitz_e_beta",
             "fixed_point_converged", "delta", "delta_max", "d_range", "eps", "eps_star",
@@ -22,6 +27,11 @@ REQUIRED = {"schema_version", "P_e", "P_beta", "c_e", "c_beta", "lipschitz_e_bet
 @pytest.fixture(scope="module")
 def scenario():
     return default_scenario()
+
+
+@pytest.fixture(scope="module")
+def certifiable():
+    return C.verify(load(ROOT / "analysis" / "certifiable.toml"))
 
 
 @pytest.fixture(scope="module")
@@ -65,12 +75,15 @@ def test_json_schema_without_nan(result):
     assert not any("covers the implemented loop" in c["name"] for c in doc["checks"])
 
 
-def test_nonfinite_numbers_become_null_with_a_message():
-    messages = []
-    out = C._clean({"a": [1.0, math.inf], "b": np.float64("nan")}, "", messages)
-    assert out == {"a": [1.0, None], "b": None}
-    assert len(messages) == 2 and "a[1]" in messages[0]
-    check = C.Check("x", "eq. (1)", math.inf, 1.0, False, "analytic")
+def test_nonfinite_numbers_become_null_with_a_message(result):
+    # A finite document has no messages; an inf put into a typed part is written as null
+    # with a message naming where it was.
+    assert result.to_json()["messages"] == []
+    broken = dataclasses.replace(result, timings={"stage": math.inf, "other": 1.0})
+    doc = _strict(broken.to_json())
+    assert doc["timings"] == {"stage": None, "other": 1.0}
+    assert doc["messages"] == ["timings.stage: inf is not representable in JSON; written as null"]
+    check = Check("x", "eq. (1)", math.inf, 1.0, False, "analytic")
     assert check.value is None and "inf" in check.note
 
 
@@ -79,30 +92,52 @@ def test_levels_against_their_definitions(result, scenario):
     P_b = solve_continuous_lyapunov(scenario.gains.carrier_matrix().T, -np.eye(2))
     P_e = solve_continuous_lyapunov(scenario.gains.platform_matrix().T, -np.eye(6))
     lam_b, lam_e = np.linalg.eigvalsh(P_b), np.linalg.eigvalsh(P_e)
-    assert result.c_beta == pytest.approx(lam_b[0] * delta**2, rel=1e-9)
+    omega = result.omega
+    assert omega.c_beta == pytest.approx(lam_b[0] * delta**2, rel=1e-9)
     # The default fixed point diverges, so Omega_e is the paper's one-shot construction.
-    assert not result.fixed_point.converged
-    assert result.domain_source.startswith("first iterate")
+    assert not omega.fixed_point.converged
+    assert omega.domain_source.startswith("first iterate")
     ell0 = result.to_json()["lipschitz_e_beta"]["first_iterate"]
-    assert result.c_e == pytest.approx(lam_e[-1] * (2 * lam_e[-1] * ell0 * delta) ** 2, rel=1e-9)
+    assert omega.c_e == pytest.approx(lam_e[-1] * (2 * lam_e[-1] * ell0 * delta) ** 2, rel=1e-9)
     lo, hi = result.lemma1.d_range
-    assert lo == 0.0 and hi == pytest.approx(1 / (lam_e[-1] * result.lipschitz) ** 2, rel=1e-9)
+    assert lo == 0.0 and hi == pytest.approx(1 / (lam_e[-1] * omega.lipschitz) ** 2, rel=1e-9)
+
+
+def test_levels_do_what_they_are_for(result, scenario):
+    """Sampled, not restated: Omega_beta keeps |beta~| <= delta, and on the boundary of
+    Omega_e the worst case of (13), -|e|^2 + 2 |P_e e| ell delta, is <= 0 (for ell of the
+    first iterate, which built c_e)."""
+    rng = np.random.default_rng(0)
+    delta, omega = scenario.certificate.delta, result.omega
+    P_b = result.lyapunov.P_beta.P
+    z = rng.standard_normal((2000, 2))
+    b = z / np.sqrt(np.einsum("ij,jk,ik->i", z, P_b, z))[:, None] * np.sqrt(omega.c_beta)
+    assert np.max(np.linalg.norm(b, axis=1)) <= delta * (1 + 1e-9)
+    P_e = result.lyapunov.P_e.P
+    ell0 = omega.fixed_point.first.lipschitz
+    z = rng.standard_normal((2000, 6))
+    e = z / np.sqrt(np.einsum("ij,jk,ik->i", z, P_e, z))[:, None] * np.sqrt(omega.c_e)
+    worst = -np.sum(e * e, axis=1) + 2 * np.linalg.norm(e @ P_e, axis=1) * ell0 * delta
+    assert np.max(worst) <= 1e-9 * omega.c_e
 
 
 def test_sampled_estimates_below_the_analytic_bounds(result):
     assert _check(result, "sampled ell <= analytic ell").passed
     assert _check(result, "sampled sup u1^c <= analytic bound").passed
-    assert result.evaluation.lipschitz <= result.lipschitz_direction <= result.lipschitz
+    omega = result.omega
+    assert result.domain.evaluation.lipschitz <= omega.lipschitz_direction <= omega.lipschitz
 
 
-def test_configured_eps_against_the_lmi(result, scenario):
-    check = _check(result, "eps <= certified eps* (LMI)")
-    assert check.value == scenario.observer.eps
-    assert check.threshold == result.plant.lmi.eps_star
-    assert check.passed == (result.plant.lmi.feasible and check.value <= check.threshold)
-    order = _check(result, "eps* order: Khalil <= LMI")
-    assert order.passed == (result.plant.khalil.eps_star
-                            <= result.plant.lmi.eps_star * (1 + PE.LMI_TOL))
+def test_configured_eps_against_the_lmi(certifiable):
+    """Inside and outside the certified interval of a scenario the LMI certifies."""
+    lmi = certifiable.plant.lmi.eps_star
+    assert certifiable.plant.lmi.feasible and lmi > 0.0
+    inside = C.verify(certifiable.scenario, eps=0.5 * lmi)
+    outside = C.verify(certifiable.scenario, eps=2.0 * lmi)
+    assert _check(inside, "eps <= certified eps* (LMI)").passed
+    assert not _check(outside, "eps <= certified eps* (LMI)").passed
+    assert _check(certifiable, "eps* order: Khalil <= LMI").passed
+    assert 0.0 < certifiable.eps_star.khalil <= certifiable.eps_star.lmi
 
 
 def test_eps_above_the_certified_value_fails(scenario):
@@ -159,27 +194,28 @@ def test_ehgo_run_started_inside_omega_stays_inside(result, scenario):
     assert _check(result, "initial beta~ in Omega_beta").passed
     run = simulate(scenario, mode="ehgo")
     assert run.ok
-    assert np.max(run.series["V_e"]) <= result.c_e
-    assert np.max(run.series["V_beta"]) <= result.c_beta
+    assert np.max(run.series["V_e"]) <= result.omega.c_e
+    assert np.max(run.series["V_beta"]) <= result.omega.c_beta
 
 
 def test_sharpened_constants_side_by_side(result):
     sharp = result.sharpened
-    assert sharp.P_e.lambda_min >= result.P_e.lambda_min * (1 - 1e-9)
-    assert sharp.P_e.condition_number <= result.P_e.condition_number * (1 + 1e-9)
+    assert sharp.P_e.lambda_min >= result.lyapunov.P_e.lambda_min * (1 - 1e-9)
+    assert sharp.P_e.condition_number <= result.lyapunov.P_e.condition_number * (1 + 1e-9)
     assert sharp.c_beta == pytest.approx(sharp.P_beta.lambda_min * result.delta**2)
     doc = result.to_json()["sharpened"]
     assert np.array(doc["P_e"]["P"]).shape == (6, 6) and doc["P_e"]["solver"]
 
 
 @pytest.mark.slow
-def test_empirical_order_check(scenario):
-    sc = scenario.replace(**{"certificate.eps_grid": [0.01, 0.02]})
+def test_empirical_order_check(certifiable):
+    """certifiable.toml leaves Omega at eps = 0.16 and not at 0.08 (the exit lies near 0.11):
+    the empirical value is then above the LMI's, and the order check says so."""
+    sc = certifiable.scenario.replace(**{"certificate.eps_grid": [0.08, 0.16]})
     r = C.verify(sc, empirical=True)
     emp = r.empirical
-    assert emp is not None and [run.eps for run in emp.runs] == [0.01, 0.02]
+    assert [run.eps for run in emp.runs] == [0.08, 0.16] and emp.eps_star == 0.16
     doc = _strict(r.to_json())
-    assert doc["eps_star"]["empirical"] == emp.eps_star
-    if emp.eps_star is not None:
-        check = _check(r, "eps* order: LMI <= empirical")
-        assert check.passed == (r.plant.lmi.eps_star <= emp.eps_star)
+    assert doc["eps_star"]["empirical"] == 0.16
+    check = _check(r, "eps* order: LMI <= empirical")
+    assert check.passed and check.value == r.eps_star.lmi < 0.16

@@ -1,4 +1,6 @@
-"""The plant's comparison system (lrctl.stability.plant_eps) and the empirical eps bracket."""
+"""The plant's comparison system (lrctl.stability.plant_eps)."""
+
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -7,15 +9,23 @@ from lrctl.control import allocate, commanded_force
 from lrctl.model import bias_force, mass_solve
 from lrctl.observer import observer_coefficients
 from lrctl.reference import ReferenceTrajectory, disturbance_derivatives
-from lrctl.scenario import default_scenario
+from lrctl.scenario import default_scenario, load
 from lrctl.simulation import ehgo_args, ehgo_closed_loop
 from lrctl.stability import domain as D, invariant as I, plant_eps as PE
+from lrctl.stability.certificate import verify
 from lrctl.stability.lyapunov import lyapunov_solution
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
 def scenario():
     return default_scenario()
+
+
+@pytest.fixture(scope="module")
+def certifiable():
+    return verify(load(ROOT / "analysis" / "certifiable.toml"))
 
 
 @pytest.fixture(scope="module")
@@ -142,7 +152,7 @@ def test_domain_factors_describe_omega(scenario, setup):
         assert x @ f_b.matrix @ x == pytest.approx(b @ P_beta.P @ b / 1e-6, rel=1e-9)
 
 
-def test_khalil_below_lmi_on_the_plant(scenario, setup):
+def test_peaking_default_certifies_nothing_and_says_why(scenario, setup):
     """The default scenario peaks (see above): both engines certify nothing and say why."""
     P_e, fp, samples = setup
     P_beta = lyapunov_solution(scenario.gains.carrier_matrix(), name="A_beta")
@@ -152,26 +162,17 @@ def test_khalil_below_lmi_on_the_plant(scenario, setup):
     assert res.khalil.beta2 > 0.0  # the beta^c''' sector terms couple x into eta
     assert not res.khalil.feasible and not res.lmi.feasible
     assert "peak" in res.khalil.message and "peak" in res.lmi.reason
-    assert res.khalil.eps_star <= res.lmi.eps_star * (1 + PE.LMI_TOL)
     labels = {t.label for t in res.terms}
     assert {"command_jerk_e", "command_jerk_beta"} <= labels
 
 
-@pytest.mark.slow
-def test_empirical_bracket_and_progress(scenario):
-    sc = scenario.replace(**{"certificate.eps_grid": [0.04, 0.01, 0.02]})
-    calls = []
-    P_beta = lyapunov_solution(sc.gains.carrier_matrix(), name="A_beta")
-    c_beta = I.c_beta(P_beta, 0.1)
-    bracket = PE.empirical_eps(sc, c_e=1e3, c_beta=c_beta,
-                               progress=lambda i, n, run: calls.append((i, n, run.eps)))
-    assert calls == [(1, 3, 0.01), (2, 3, 0.02), (3, 3, 0.04)]  # ascending
-    runs = {r.eps: r for r in bracket.runs}
-    for r in bracket.runs:
-        assert r.inside == (r.status == "ok" and r.V_e_max <= 1e3 and r.V_beta_max <= c_beta)
-    failed = [r.eps for r in bracket.runs if not r.inside]
-    inside = [r.eps for r in bracket.runs if r.inside]
-    assert bracket.eps_star == (min(failed) if failed else None)
-    assert bracket.largest_inside == (max(inside) if inside else None)
-    if failed:
-        assert runs[bracket.eps_star].t_exit is not None
+def test_khalil_below_lmi_on_the_plant(certifiable):
+    """On a scenario both engines certify, Khalil's eps* is positive and the LMI's at least
+    as large (the LMI starts from Khalil's certificate)."""
+    plant = certifiable.plant
+    assert plant.khalil.feasible and plant.lmi.feasible
+    assert 0.0 < plant.khalil.eps_star <= plant.lmi.eps_star * (1 + PE.LMI_TOL)
+    # The certificate the LMI kept is re-checkable: its P_x is positive definite and its
+    # levels lie below the level that keeps x in Omega.
+    assert np.linalg.eigvalsh(plant.lmi.P_x)[0] > 0.0
+    assert max(plant.lmi.initial_level, plant.lmi.ultimate_level) < plant.lmi.level

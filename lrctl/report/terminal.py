@@ -85,7 +85,7 @@ def render_table(result, width: int = WIDTH) -> str:
 
     Parameters
     ----------
-    result : lrctl.stability.certificate.VerifyResult
+    result : lrctl.stability.certificate.Certificate
     width : int, optional
         Columns the text may use; no line is longer.
     """
@@ -106,9 +106,9 @@ def render_table(result, width: int = WIDTH) -> str:
     lines = [
         *para(f"lrctl verify: scenario {result.scenario.name!r}, delta = {number(result.delta)} rad, "
               f"eps = {number(result.eps)} s"),
-        *para(f"Omega: c_e = {number(result.c_e)}, c_beta = {number(result.c_beta)}, "
-              f"ell = {number(result.lipschitz)} ({result.domain_source}); "
-              f"delta_max = {number(result.delta_max.value)}"),
+        *para(f"Omega: c_e = {number(result.omega.c_e)}, c_beta = {number(result.omega.c_beta)}, "
+              f"ell = {number(result.omega.lipschitz)} ({result.domain_source}); "
+              f"delta_max = {number(result.omega.delta_max.value)}"),
         "",
         *_grid(header, rows, width),
         "",

@@ -16,44 +16,38 @@
    :mod:`lrctl.stability.singular`: for every eps in ``(0, eps*]`` the trajectory from the
    scenario's initial state and estimate stays in Omega despite the non-vanishing
    disturbance derivatives, which is what Theorem 1 needs. With ``empirical=True`` also the
-   simulated bracket on ``certificate.eps_grid``.
+   simulated bracket on ``certificate.eps_grid`` (:mod:`lrctl.empirical`).
 
-Every verdict is a :class:`~lrctl.stability.hypotheses.Check`; :attr:`VerifyResult.passed`
+Every verdict is a :class:`~lrctl.stability.hypotheses.Check`; :attr:`Certificate.passed`
 is their conjunction. What no check can express -- the couplings of the implemented loop
 that the comparison system (the paper's idealization) leaves out, and the constants taken
 from samples -- is a :class:`Caveat`: in the JSON under ``"caveats"`` and printed by
 :func:`lrctl.report.terminal.render_table` in a CAVEATS block under the table; they do not
 enter ``passed``.
-:meth:`VerifyResult.to_json` gives the JSON document without NaN or inf (such a number
-becomes null, with a message saying why).
+:meth:`Certificate.to_json` gives the JSON document (:mod:`lrctl.stability.document`)
+without NaN or inf (such a number becomes null, with a message saying why).
 """
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 from typing import Callable
 
-import numpy as np
-
-from ..exceptions import ConfigError
+from ..empirical import EmpiricalBracket, empirical_eps
 from ..observer import observer_coefficients
 from ..scenario import Scenario
+from .document import document
 from .domain import (DomainEvaluation, DomainSampler, ThrustBound, beta_c_ddot_sup,
                      carrier_jerk, evaluate_domain, lipschitz_from_thrust, saturation_bounds)
-from .hypotheses import (Check, Lemma1, assumption_2, hurwitz_check, lemma1, lemma1_check,
-                         saturation_checks, thrust_positive)
-from .invariant import (C_E_CAP, DeltaMax, FixedPoint, c_beta as c_beta_level, delta_max,
-                        fixed_point)
+from .hypotheses import Lemma1, lemma1, proof_checks
+from .invariant import DeltaMax, FixedPoint, c_beta as c_beta_level, delta_max, fixed_point
 from .lyapunov import LyapunovSolution, lyapunov_solution, sharpened_lyapunov
 from .observer_constants import ObserverConstants, observer_constants
-from .plant_eps import (LMI_TOL, EmpiricalBracket, PlantEpsStar, empirical_eps, initial_errors,
-                        plant_eps_star)
+from .plant_eps import PlantEpsStar, initial_errors, plant_eps_star
 
-SCHEMA_VERSION = 1
-#: Largest acceptable residual of ``P A + A^T P + I`` (both solvers).
-RESIDUAL_TOL = 1e-8
+__all__ = ["Caveat", "Certificate", "DomainFacts", "EpsStar", "LyapunovConstants", "Omega",
+           "Sharpened", "verify"]
 
 
 @dataclass(frozen=True)
@@ -70,74 +64,128 @@ class Sharpened:
 
 
 @dataclass(frozen=True)
-class VerifyResult:
-    """Everything :func:`verify` computed.
+class LyapunovConstants:
+    """``P_e``, ``P_beta`` of ``P A + A^T P = -I`` (eqs. (11), (12)) and the observer channel's
+    constants."""
+
+    P_e: LyapunovSolution
+    P_beta: LyapunovSolution
+    observer: ObserverConstants
+
+
+@dataclass(frozen=True)
+class Omega:
+    """The invariant set Omega = Omega_e x Omega_beta and how it was built.
+
+    Attributes
+    ----------
+    delta : float
+        The bound on ``|beta~1|`` that ``Omega_beta`` guarantees [rad].
+    c_e, c_beta : float
+        The levels of ``Omega_e = {e^T P_e e <= c_e}`` and ``Omega_beta``.
+    domain_source : str
+        ``"fixed point"`` or the one-shot construction when the fixed point diverged.
+    fixed_point : FixedPoint
+    delta_max, delta_max_direction : DeltaMax
+        With the proof's Lipschitz bound and with the direction-exact one
+        (:func:`~lrctl.stability.domain.lipschitz_from_thrust`).
+    u1_bound : float
+        Analytic bound on ``sup u1^c`` on the domain.
+    lipschitz, lipschitz_direction : float
+        The analytic ell of (14) on the domain, and the direction-exact one.
+    """
+
+    delta: float
+    c_e: float
+    c_beta: float
+    domain_source: str
+    fixed_point: FixedPoint
+    delta_max: DeltaMax
+    delta_max_direction: DeltaMax
+    u1_bound: float
+    lipschitz: float
+    lipschitz_direction: float
+
+    def lipschitz_summary(self, evaluation: DomainEvaluation, scenario: Scenario) -> dict:
+        """Every estimate of ell side by side (the ``lipschitz_e_beta`` block of the JSON)."""
+        return {
+            "analytic": self.lipschitz, "sampled": evaluation.lipschitz,
+            "direction_exact": self.lipschitz_direction,
+            "first_iterate": self.fixed_point.first.lipschitz,
+            "formula_with_sampled_u1": lipschitz_from_thrust(evaluation.u1_sup, scenario),
+            "formula": "sup u1 sqrt(1 + rod_length^2) / lambda_min(M), sup u1 from the analytic "
+                       "bound, on the domain with c_e (first_iterate: on e = 0)",
+        }
+
+
+@dataclass(frozen=True)
+class DomainFacts:
+    """What was sampled or derived on the domain Omega.
+
+    Attributes
+    ----------
+    evaluation : DomainEvaluation
+    beta_c_ddot : float
+        Sampled ``sup |beta^c''|``.
+    beta_c_ddot_points : int
+    saturation : tuple of SaturationBound
+    initial_levels : (float, float)
+        ``V_e(0)``, ``V_beta(0)``.
+    """
+
+    evaluation: DomainEvaluation
+    beta_c_ddot: float
+    beta_c_ddot_points: int
+    saturation: tuple
+    initial_levels: tuple
+
+
+@dataclass(frozen=True)
+class EpsStar:
+    """The eps* bracket: Khalil <= LMI (certified) <= empirical (None when not run)."""
+
+    khalil: float
+    lmi: float
+    empirical: float | None
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """Everything :func:`verify` computed, grouped by concept.
 
     Attributes
     ----------
     scenario : Scenario
         The scenario with the ``delta``/``eps`` overrides applied.
-    delta, eps : float
-    P_e, P_beta : LyapunovSolution
-    observer : ObserverConstants
-    c_beta, c_e, lipschitz : float
-        The levels of Omega and the analytic ell on the domain with that ``c_e`` (see
-        ``domain_source``).
-    domain_source : str
-        ``"fixed point"`` or ``"first iterate (fixed point diverged)"``.
-    fixed_point : FixedPoint
-    delta_max, delta_max_direction : DeltaMax
-        With analysis.md's Lipschitz bound (the one the proof uses) and with the
-        direction-exact one (:func:`~lrctl.stability.domain.lipschitz_from_thrust`).
-    evaluation : DomainEvaluation
-    u1_bound : float
-        Analytic bound on sup u1^c on the domain.
-    lipschitz_direction : float
-        Direction-exact analytic ell on the domain.
-    beta_c_ddot : float
-    beta_c_ddot_points : int
-    saturation : tuple of SaturationBound
+    eps : float
+    lyapunov : LyapunovConstants
+    omega : Omega
+    domain : DomainFacts
     lemma1 : Lemma1
-    initial_levels : (float, float)
-        ``V_e(0)``, ``V_beta(0)``.
     plant : PlantEpsStar
+        The comparison system and its Khalil and LMI eps*.
     empirical : EmpiricalBracket or None
     sharpened : Sharpened
     checks : tuple of Check
+    caveats : tuple of Caveat
+        What the certificate does not cover (findings about the proof, not checks:
+        :attr:`passed` does not depend on them).
     timings : dict
         Wall time of each stage [s].
-    caveats : tuple of Caveat
-        What the certificate does not cover (not checks: they cannot pass for any scenario,
-        they are findings about the proof; :attr:`passed` does not depend on them).
     """
 
     scenario: Scenario
-    delta: float
     eps: float
-    P_e: LyapunovSolution
-    P_beta: LyapunovSolution
-    observer: ObserverConstants
-    c_beta: float
-    c_e: float
-    lipschitz: float
-    domain_source: str
-    fixed_point: FixedPoint
-    delta_max: DeltaMax
-    delta_max_direction: DeltaMax
-    evaluation: DomainEvaluation
-    u1_bound: float
-    lipschitz_direction: float
-    beta_c_ddot: float
-    beta_c_ddot_points: int
-    saturation: tuple
+    lyapunov: LyapunovConstants
+    omega: Omega
+    domain: DomainFacts
     lemma1: Lemma1
-    initial_levels: tuple
     plant: PlantEpsStar
     empirical: EmpiricalBracket | None
     sharpened: Sharpened
     checks: tuple
-    timings: dict = field(default_factory=dict)
     caveats: tuple = ()
+    timings: dict = field(default_factory=dict)
 
     @property
     def passed(self) -> bool:
@@ -149,17 +197,24 @@ class VerifyResult:
         """The checks that failed."""
         return tuple(c for c in self.checks if not c.passed)
 
+    @property
+    def delta(self) -> float:
+        return self.omega.delta
+
+    @property
+    def eps_star(self) -> EpsStar:
+        """Khalil's and the LMI's certified eps*, and the empirical one."""
+        return EpsStar(self.plant.khalil.eps_star, self.plant.lmi.eps_star,
+                       self.empirical.eps_star if self.empirical else None)
+
     def to_json(self) -> dict:
-        """The JSON document (schema version 1) as plain Python data.
+        """The JSON document as plain Python data (:func:`lrctl.stability.document.document`).
 
         Lists, floats, ints, bools, strings and None only; a NaN or inf is written as None
         with a line in ``messages`` saying where, so ``json.dumps(doc, allow_nan=False)``
         always succeeds.
         """
-        return _document(self)
-
-    #: The same document (the name the report builder uses).
-    to_dict = to_json
+        return document(self)
 
 
 @dataclass(frozen=True)
@@ -221,7 +276,7 @@ def initial_levels(scenario: Scenario, P_e: LyapunovSolution, P_beta: LyapunovSo
 
 def verify(scenario: Scenario, *, delta: float | None = None, eps: float | None = None,
            empirical: bool = False,
-           progress: Callable | None = None) -> VerifyResult:
+           progress: Callable | None = None) -> Certificate:
     """Compute every constant of the proof and check every hypothesis.
 
     Parameters
@@ -238,7 +293,7 @@ def verify(scenario: Scenario, *, delta: float | None = None, eps: float | None 
 
     Returns
     -------
-    VerifyResult
+    Certificate
         Failed hypotheses and infeasible LMIs are results, not exceptions.
 
     Raises
@@ -301,19 +356,18 @@ def verify(scenario: Scenario, *, delta: float | None = None, eps: float | None 
         bracket = empirical_eps(sc, c_e=c_e, c_beta=cb, progress=progress)
         lap("empirical")
 
-    checks = _checks(sc, delta=delta, eps=eps, P_e=P_e, P_beta=P_beta, obs=obs, fp=fp,
-                     dmax=dmax, source=source, ev=ev, u1_bound=u1_bound, ell=ell,
-                     sat=sat, lem=lem, levels=levels, c_e=c_e, c_beta=cb, plant=plant,
-                     bracket=bracket)
-    return VerifyResult(
-        scenario=sc, delta=delta, eps=eps, P_e=P_e, P_beta=P_beta, observer=obs, c_beta=cb,
-        c_e=c_e, lipschitz=ell, domain_source=source, fixed_point=fp, delta_max=dmax,
-        delta_max_direction=dmax_dir, evaluation=ev, u1_bound=u1_bound,
-        lipschitz_direction=ell_direction, beta_c_ddot=bcdd, beta_c_ddot_points=bcdd_n,
-        saturation=sat, lemma1=lem, initial_levels=levels, plant=plant, empirical=bracket,
-        sharpened=sharp, checks=tuple(checks), timings=timings,
-        caveats=caveats(plant, ev, bcdd_n),
-    )
+    checks = proof_checks(sc, delta=delta, eps=eps, P_e=P_e, P_beta=P_beta, obs=obs, fp=fp,
+                          dmax=dmax, source=source, ev=ev, u1_bound=u1_bound, ell=ell,
+                          sat=sat, lem=lem, levels=levels, c_e=c_e, c_beta=cb, plant=plant,
+                          bracket=bracket)
+    omega = Omega(delta=delta, c_e=c_e, c_beta=cb, domain_source=source, fixed_point=fp,
+                  delta_max=dmax, delta_max_direction=dmax_dir, u1_bound=u1_bound,
+                  lipschitz=ell, lipschitz_direction=ell_direction)
+    return Certificate(
+        scenario=sc, eps=eps, lyapunov=LyapunovConstants(P_e, P_beta, obs), omega=omega,
+        domain=DomainFacts(ev, bcdd, bcdd_n, sat, levels), lemma1=lem, plant=plant,
+        empirical=bracket, sharpened=sharp, checks=tuple(checks),
+        caveats=caveats(plant, ev, bcdd_n), timings=timings)
 
 
 def _domain_level(sc: Scenario, fp: FixedPoint, P_e: LyapunovSolution, grid):
@@ -330,229 +384,3 @@ def _domain_level(sc: Scenario, fp: FixedPoint, P_e: LyapunovSolution, grid):
         c_e = fp.first.c_e_out
         source = "first iterate (fixed point diverged; Omega_e is not self-consistent)"
     return c_e, ThrustBound(sc, P_e.P, grid)(c_e), source
-
-
-def _lmi_method(plant: PlantEpsStar) -> str:
-    return f"LMI ({plant.lmi.solver})" if plant.lmi.solver else "LMI (no certificate)"
-
-
-def _checks(sc, *, delta, eps, P_e, P_beta, obs, fp, dmax, source, ev, u1_bound, ell, sat, lem,
-            levels, c_e, c_beta, plant, bracket) -> list[Check]:
-    on = "" if fp.converged else f" [domain: {source}]"
-    checks = [
-        hurwitz_check(sc.gains.platform_matrix(), name="A_e", reference="eq. (7a)"),
-        hurwitz_check(sc.gains.carrier_matrix(), name="A_beta", reference="eq. (7b)"),
-        hurwitz_check(obs.A0, name="A0", reference="Lemma 2"),
-    ]
-    for sol, ref in ((P_e, "eq. (12)"), (P_beta, "eq. (11)")):
-        res = max(sol.residual_control, sol.residual_scipy)
-        checks.append(Check(f"P for {sol.name} solves P A + A^T P = -I", ref, res, RESIDUAL_TOL,
-                            res <= RESIDUAL_TOL, "analytic (control.lyap and SciPy)",
-                            "max |P A + A^T P + I| of both solvers"))
-    checks += [
-        Check("fixed point of ell and c_e converges", "eq. (16)", fp.c_e, C_E_CAP, fp.converged,
-              "analytic (iterated)", f"{fp.status}; {fp.message}"),
-        Check("delta <= delta_max", "eq. (16)", delta, dmax.value, delta <= dmax.value,
-              "analytic (bisection)", dmax.message),
-        Check("sampled sup u1^c <= analytic bound", "eq. (6)", ev.u1_sup, u1_bound,
-              ev.u1_sup <= u1_bound, ev.method, "the analytic bound must contain every sample" + on),
-        Check("sampled ell <= analytic ell", "eq. (14)", ev.lipschitz, ell, ev.lipschitz <= ell,
-              ev.method, "difference quotients of e_beta in beta~1 against "
-              "sup u1 sqrt(1+L^2)/lambda_min(M)" + on),
-        _annotated(assumption_2(ev, delta), on),
-        _annotated(thrust_positive(ev), on),
-        Check("initial e in Omega_e", "Theorem 1", levels[0], c_e, levels[0] < c_e,
-              "analytic", "V_e(0) < c_e (the interior of Omega)" + on),
-        Check("initial beta~ in Omega_beta", "Theorem 1", levels[1], c_beta, levels[1] < c_beta,
-              "analytic (jets for beta^c')", "V_beta(0) < c_beta (the interior of Omega)"),
-    ]
-    checks += [_annotated(c, on) for c in saturation_checks(sat)]
-    checks.append(lemma1_check(lem))
-
-    peaking = plant.initial.peaking
-    checks.append(Check(
-        "initial estimation error does not peak", "Theorem 1 / Remark 1", float(len(peaking)),
-        0.0, not peaking, "analytic (jets for beta^c, beta^c', beta^c'')",
-        ("x~1 and x~2 exact at t = 0 in every channel, so eta(0) does not depend on eps"
-         if not peaking else "eta(0) grows like 1/eps^k in " + ", ".join(peaking)
-         + ": V(0) is unbounded on (0, eps_bar] and no level set of V can hold it (the "
-         "paper's Remark 1 argument with saturation is not implemented)")))
-    k, l = plant.khalil.eps_star, plant.lmi.eps_star
-    checks.append(Check(
-        "eps* order: Khalil <= LMI", "Theorem 1", k, l, k <= l * (1.0 + LMI_TOL), _lmi_method(plant),
-        f"the LMI value is the low end of a bisection bracket of relative width {LMI_TOL}"
-        + ("; LMI capped at eps_hi" if plant.lmi.capped else "")))
-    if bracket is not None and bracket.eps_star is not None:
-        checks.append(Check(
-            "eps* order: LMI <= empirical", "Theorem 1", l, bracket.eps_star, l <= bracket.eps_star,
-            "simulation", "empirical: smallest grid eps whose run diverged or left Omega"))
-    checks.append(Check(
-        "eps <= certified eps* (LMI)", "Theorem 1", eps, l, plant.lmi.feasible and eps <= l,
-        _lmi_method(plant), plant.lmi.reason))
-    return checks
-
-
-def _annotated(check: Check, suffix: str) -> Check:
-    if not suffix:
-        return check
-    return Check(check.name, check.reference, check.value, check.threshold, check.passed,
-                 check.method, (check.note + suffix).strip())
-
-
-# --------------------------------------------------------------------------- JSON
-
-
-def _lyap(sol: LyapunovSolution) -> dict:
-    return {"P": sol.P, "lambda_min": sol.lambda_min, "lambda_max": sol.lambda_max,
-            "eigenvalues": np.linalg.eigvalsh(sol.P), "method": sol.method,
-            "residual_control": sol.residual_control, "residual_scipy": sol.residual_scipy,
-            "solver": sol.outcome.solver if sol.outcome else None,
-            "status": sol.outcome.status if sol.outcome else None,
-            "message": sol.outcome.message if sol.outcome else None}
-
-
-def _fixed_point(fp: FixedPoint) -> dict:
-    return {"delta": fp.delta, "converged": fp.converged, "status": fp.status,
-            "message": fp.message, "c_e": fp.c_e, "lipschitz": fp.lipschitz,
-            "history": [vars(h) for h in fp.history]}
-
-
-def _delta_max(dm: DeltaMax) -> dict:
-    return {"value": dm.value, "diverged_at": dm.diverged_at, "capped": dm.capped,
-            "message": dm.message, "history": [vars(h) for h in dm.history]}
-
-
-def _complex(z) -> list:
-    """Real poles as numbers; a complex set as ``[re, im]`` pairs (JSON has no complex)."""
-    z = np.asarray(z)
-    return z.real.tolist() if not np.iscomplexobj(z) or not np.any(z.imag) else \
-        [[float(v.real), float(v.imag)] for v in z]
-
-
-def _term(t) -> dict:
-    return {"label": t.label, "enters": t.enters, "acts_on": t.acts_on, "gain": t.gain,
-            "formula": t.formula, "method": t.method}
-
-
-def _document(r: VerifyResult) -> dict:
-    plant, khalil, lmi = r.plant, r.plant.khalil, r.plant.lmi
-    ev = r.evaluation
-    doc = {
-        "schema_version": SCHEMA_VERSION,
-        "scenario": {"name": r.scenario.name, "digest": r.scenario.digest()},
-        "P_e": r.P_e.P, "P_beta": r.P_beta.P,
-        "c_e": r.c_e, "c_beta": r.c_beta,
-        "domain_source": r.domain_source,
-        "lipschitz_e_beta": {
-            "analytic": r.lipschitz, "sampled": ev.lipschitz,
-            "direction_exact": r.lipschitz_direction,
-            "first_iterate": r.fixed_point.first.lipschitz,
-            "formula_with_sampled_u1": lipschitz_from_thrust(ev.u1_sup, r.scenario),
-            "formula": "sup u1 sqrt(1 + rod_length^2) / lambda_min(M), sup u1 from the analytic "
-                       "bound, on the domain with c_e (first_iterate: on e = 0)",
-        },
-        "fixed_point_converged": r.fixed_point.converged,
-        "delta": r.delta, "delta_max": r.delta_max.value,
-        "d_range": list(r.lemma1.d_range),
-        "eps": r.eps,
-        "eps_star": {"khalil": khalil.eps_star, "lmi": lmi.eps_star,
-                     "empirical": r.empirical.eps_star if r.empirical else None},
-        "checks": [{"name": c.name, "reference": c.reference, "value": c.value,
-                    "threshold": c.threshold, "passed": c.passed, "method": c.method,
-                    "note": c.note} for c in r.checks],
-        "passed": r.passed,
-        "caveats": [{"name": c.name, "reference": c.reference, "detail": c.detail}
-                    for c in r.caveats],
-        # ---- details
-        "lyapunov": {"P_e": _lyap(r.P_e), "P_beta": _lyap(r.P_beta)},
-        "observer": {"rho": r.observer.rho, "A0": r.observer.A0, "P0": _lyap(r.observer.lyapunov),
-                     "pb_norm": r.observer.pb_norm, "hinf_norm": r.observer.hinf_norm,
-                     "hinf_frequency": r.observer.hinf_frequency,
-                     "hinf_certified": r.observer.hinf_certified,
-                     "normalized_poles": _complex(r.observer.normalized_poles),
-                     "physical_poles": _complex(r.observer.physical_poles)},
-        "fixed_point": _fixed_point(r.fixed_point),
-        "delta_max_detail": _delta_max(r.delta_max),
-        "delta_max_direction_exact": _delta_max(r.delta_max_direction),
-        "domain": {"samples": ev.n, "seed": r.scenario.certificate.seed, "c_e": r.c_e,
-                   "delta": r.delta, "u1_sup_sampled": ev.u1_sup, "u1_sup_bound": r.u1_bound,
-                   "u1_inf_sampled": ev.u1_inf, "beta_c_sup_sampled": ev.beta_c_sup,
-                   "beta_c_ddot_sup_sampled": r.beta_c_ddot,
-                   "beta_c_ddot_points": r.beta_c_ddot_points},
-        "saturation": [{"name": b.name, "sup": b.sup, "suggested": b.suggested, "level": b.level,
-                        "inactive": b.inactive, "formula": b.formula, "method": b.method}
-                       for b in r.saturation],
-        "lemma1": {"d_range": list(r.lemma1.d_range), "d": r.lemma1.d, "rate": r.lemma1.rate,
-                   "lambda_min_Q": r.lemma1.q_min, "lipschitz": r.lemma1.lipschitz,
-                   "d_choice": "maximizes rate = lambda_min(Q)/max(d lambda_max(P_e), lambda_max(P_beta))"},
-        "initial_levels": {"V_e": r.initial_levels[0], "V_beta": r.initial_levels[1]},
-        "comparison_system": {
-            "weight": plant.weight, "bounds": vars(plant.bounds),
-            "terms": [_term(t) for t in plant.terms],
-            "constant_inputs": [{"label": c.label, "enters": c.enters, "bound": c.bound,
-                                 "formula": c.formula, "method": c.method} for c in plant.inputs],
-            "domain": [{"label": f.label, "level": f.level} for f in plant.domain],
-            "initial_condition": {
-                "x0": plant.initial.x0,
-                "eta0_by_power": [list(v) for v in plant.initial.eta0],
-                "eta_labels": list(plant.initial.labels),
-                "peaking": list(plant.initial.peaking),
-                "chi0": plant.errors.chi0, "chi_hat0": plant.errors.chi_hat0,
-            },
-            "carrier_jerk": vars(plant.jerk),
-            "excluded": [vars(t) for t in plant.excluded],
-        },
-        "khalil": {"eps_star": khalil.eps_star, "feasible": khalil.feasible, "capped": khalil.capped,
-                   "alpha1": khalil.alpha1, "alpha2": khalil.alpha2, "beta1": khalil.beta1,
-                   "beta2": khalil.beta2, "gamma": khalil.gamma, "d": khalil.d,
-                   "message": khalil.message, "bounded": khalil.bounded, "rate": khalil.rate,
-                   "level": khalil.level, "initial_level": khalil.initial_level,
-                   "ultimate_level": khalil.ultimate_level, "c_max": khalil.c_max,
-                   "input_slow": khalil.input_slow, "input_fast": khalil.input_fast},
-        "lmi": {"eps_star": lmi.eps_star, "feasible": lmi.feasible, "capped": lmi.capped,
-                "reason": lmi.reason, "solver": lmi.solver, "margin": lmi.margin,
-                "lambda_max_derivative": lmi.lambda_max_derivative,
-                "bounded": lmi.bounded, "rate": lmi.rate, "level": lmi.level,
-                "initial_level": lmi.initial_level, "ultimate_level": lmi.ultimate_level,
-                "domain_ratios": [list(p) for p in lmi.domain_ratios],
-                "multipliers": [list(p) for p in lmi.multipliers],
-                "input_multipliers": [list(p) for p in lmi.input_multipliers],
-                "history": [vars(h) for h in lmi.history]},
-        "empirical": None if r.empirical is None else {
-            "eps_star": r.empirical.eps_star, "largest_inside": r.empirical.largest_inside,
-            "c_e": r.empirical.c_e, "c_beta": r.empirical.c_beta,
-            "runs": [vars(run) for run in r.empirical.runs]},
-        "sharpened": {
-            "P_e": _lyap(r.sharpened.P_e), "P_beta": _lyap(r.sharpened.P_beta),
-            "c_beta": r.sharpened.c_beta, "c_e": r.sharpened.c_e,
-            "lipschitz": r.sharpened.lipschitz,
-            "fixed_point": _fixed_point(r.sharpened.fixed_point),
-            "delta_max": r.sharpened.delta_max.value,
-        },
-        "timings": r.timings,
-    }
-    messages = []
-    clean = _clean(doc, "", messages)
-    clean["messages"] = messages
-    return clean
-
-
-def _clean(obj, path: str, messages: list):
-    """JSON-ready copy: arrays to lists, numpy scalars to Python, NaN/inf to None (noted)."""
-    if isinstance(obj, dict):
-        return {k: _clean(v, f"{path}.{k}" if path else k, messages) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v, f"{path}[{i}]", messages) for i, v in enumerate(obj)]
-    if isinstance(obj, np.ndarray):
-        return _clean(obj.tolist(), path, messages)
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, (int, np.integer)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        v = float(obj)
-        if not math.isfinite(v):
-            messages.append(f"{path}: {v!r} is not representable in JSON; written as null")
-            return None
-        return v
-    return obj

@@ -42,6 +42,7 @@ from ..control import allocate, commanded_force
 from ..model import generalized_force, lambda_min_mass, mass_matrix, mass_solve, mass_terms
 from ..reference import ReferenceTrajectory
 from ..scenario import Scenario
+from ..simulation import StateFeedback
 
 KIND_REFERENCE, KIND_BOUNDARY, KIND_INTERIOR = 0, 1, 2
 #: One grid time per this many samples (20 000 samples: a 0.01 s grid on 10 s).
@@ -385,8 +386,6 @@ def _carrier_points(scenario: Scenario, samples: DomainSamples, P_beta, c_beta: 
     ``beta^c'`` exact along the state-feedback vector field; ``chosen`` indexes ``samples``
     and ``tilde`` (k, 2) is ``beta~``.
     """
-    from ..simulation import StateFeedback
-
     loop = StateFeedback(scenario, disturbance_known=True)
     rng = np.random.default_rng([samples.seed, 2])  # a stream apart from the sampler's
     reference = np.flatnonzero(samples.kind == KIND_REFERENCE)

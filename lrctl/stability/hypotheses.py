@@ -18,7 +18,9 @@ from typing import Sequence
 import numpy as np
 
 from .domain import DomainEvaluation, SaturationBound
+from .invariant import C_E_CAP
 from .lyapunov import LyapunovSolution
+from .plant_eps import LMI_TOL
 
 
 @dataclass(frozen=True)
@@ -154,3 +156,79 @@ def lemma1_check(result: Lemma1) -> Check:
                  result.rate > 0.0, "analytic",
                  f"d = {result.d:.6g} in (0, {result.d_range[1]:.6g}) maximizes the rate; "
                  "V' <= -rate V")
+
+
+#: Largest acceptable residual of ``P A + A^T P + I`` (both solvers).
+RESIDUAL_TOL = 1e-8
+
+
+def _lmi_method(plant) -> str:
+    return f"LMI ({plant.lmi.solver})" if plant.lmi.solver else "LMI (no certificate)"
+
+
+def proof_checks(sc, *, delta, eps, P_e, P_beta, obs, fp, dmax, source, ev, u1_bound, ell, sat,
+                 lem, levels, c_e, c_beta, plant, bracket) -> list[Check]:
+    """Every check of ``lrctl verify``, in the order of the proof.
+
+    When the fixed point diverged, the checks evaluated on the one-shot domain say so in
+    their note (``[domain: ...]``).
+    """
+    on = "" if fp.converged else f" [domain: {source}]"
+    checks = [
+        hurwitz_check(sc.gains.platform_matrix(), name="A_e", reference="eq. (7a)"),
+        hurwitz_check(sc.gains.carrier_matrix(), name="A_beta", reference="eq. (7b)"),
+        hurwitz_check(obs.A0, name="A0", reference="Lemma 2"),
+    ]
+    for sol, ref in ((P_e, "eq. (12)"), (P_beta, "eq. (11)")):
+        res = max(sol.residual_control, sol.residual_scipy)
+        checks.append(Check(f"P for {sol.name} solves P A + A^T P = -I", ref, res, RESIDUAL_TOL,
+                            res <= RESIDUAL_TOL, "analytic (control.lyap and SciPy)",
+                            "max |P A + A^T P + I| of both solvers"))
+    checks += [
+        Check("fixed point of ell and c_e converges", "eq. (16)", fp.c_e, C_E_CAP, fp.converged,
+              "analytic (iterated)", f"{fp.status}; {fp.message}"),
+        Check("delta <= delta_max", "eq. (16)", delta, dmax.value, delta <= dmax.value,
+              "analytic (bisection)", dmax.message),
+        Check("sampled sup u1^c <= analytic bound", "eq. (6)", ev.u1_sup, u1_bound,
+              ev.u1_sup <= u1_bound, ev.method, "the analytic bound must contain every sample" + on),
+        Check("sampled ell <= analytic ell", "eq. (14)", ev.lipschitz, ell, ev.lipschitz <= ell,
+              ev.method, "difference quotients of e_beta in beta~1 against "
+              "sup u1 sqrt(1+L^2)/lambda_min(M)" + on),
+        _annotated(assumption_2(ev, delta), on),
+        _annotated(thrust_positive(ev), on),
+        Check("initial e in Omega_e", "Theorem 1", levels[0], c_e, levels[0] < c_e,
+              "analytic", "V_e(0) < c_e (the interior of Omega)" + on),
+        Check("initial beta~ in Omega_beta", "Theorem 1", levels[1], c_beta, levels[1] < c_beta,
+              "analytic (jets for beta^c')", "V_beta(0) < c_beta (the interior of Omega)"),
+    ]
+    checks += [_annotated(c, on) for c in saturation_checks(sat)]
+    checks.append(lemma1_check(lem))
+
+    peaking = plant.initial.peaking
+    checks.append(Check(
+        "initial estimation error does not peak", "Theorem 1 / Remark 1", float(len(peaking)),
+        0.0, not peaking, "analytic (jets for beta^c, beta^c', beta^c'')",
+        ("x~1 and x~2 exact at t = 0 in every channel, so eta(0) does not depend on eps"
+         if not peaking else "eta(0) grows like 1/eps^k in " + ", ".join(peaking)
+         + ": V(0) is unbounded on (0, eps_bar] and no level set of V can hold it (the "
+         "paper's Remark 1 argument with saturation is not implemented)")))
+    k, l = plant.khalil.eps_star, plant.lmi.eps_star
+    checks.append(Check(
+        "eps* order: Khalil <= LMI", "Theorem 1", k, l, k <= l * (1.0 + LMI_TOL), _lmi_method(plant),
+        f"the LMI value is the low end of a bisection bracket of relative width {LMI_TOL}"
+        + ("; LMI capped at eps_hi" if plant.lmi.capped else "")))
+    if bracket is not None and bracket.eps_star is not None:
+        checks.append(Check(
+            "eps* order: LMI <= empirical", "Theorem 1", l, bracket.eps_star, l <= bracket.eps_star,
+            "simulation", "empirical: smallest grid eps whose run diverged or left Omega"))
+    checks.append(Check(
+        "eps <= certified eps* (LMI)", "Theorem 1", eps, l, plant.lmi.feasible and eps <= l,
+        _lmi_method(plant), plant.lmi.reason))
+    return checks
+
+
+def _annotated(check: Check, suffix: str) -> Check:
+    if not suffix:
+        return check
+    return Check(check.name, check.reference, check.value, check.threshold, check.passed,
+                 check.method, (check.note + suffix).strip())

@@ -1,4 +1,4 @@
-"""eps* of Theorem 1 for the real plant: its comparison system, and the empirical bracket.
+"""eps* of Theorem 1 for the real plant: its comparison system and what it leaves out.
 
 The comparison system (analysis.md §5) is built for :mod:`lrctl.stability.singular` and
 goes through the same :func:`~lrctl.stability.singular.khalil_eps_star` and
@@ -98,14 +98,15 @@ statement about that idealization.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
 from ..control import allocate, commanded_force
 from ..model import mass_terms
 from ..observer import fast_matrix, observer_coefficients
+from ..reference import ReferenceTrajectory, disturbance_derivatives
 from ..scenario import CHANNELS, Scenario
+from ..simulation import StateFeedback, initial_state
 from .domain import (CarrierJerk, DomainSamples, attitude_coupling, carrier_jerk,
                      ellipsoid_extent, sigma_bounds)
 from .lyapunov import LyapunovSolution
@@ -329,9 +330,6 @@ class InitialErrors:
 
 def initial_errors(scenario: Scenario) -> InitialErrors:
     """:class:`InitialErrors` of the scenario (``beta^c`` and two derivatives by the jets)."""
-    from ..reference import ReferenceTrajectory, disturbance_derivatives
-    from ..simulation import StateFeedback, initial_state
-
     x0 = initial_state(scenario, "state")
     qd = ReferenceTrajectory(scenario.reference)(0.0)
     e0 = np.concatenate([x0[0:3] - qd[0], x0[3:6] - qd[1]])
@@ -561,101 +559,3 @@ def plant_eps_star(scenario: Scenario, P_e: LyapunovSolution, c_e: float, lipsch
     return PlantEpsStar(khalil=khalil, lmi=lmi, bounds=bounds, weight=weight, terms=tuple(terms),
                         excluded=excluded_terms(scenario), inputs=inputs, domain=domain,
                         initial=initial, errors=errors, jerk=jerk, system=system)
-
-
-# --------------------------------------------------------------------------- empirical
-
-
-@dataclass(frozen=True)
-class EmpiricalRun:
-    """One ehgo simulation of the sweep.
-
-    ``inside`` means: status "ok", ``V_e <= c_e`` and ``V_beta <= c_beta`` at every output
-    sample. ``t_exit`` is the first time it failed (None when inside). ``errors`` holds the
-    post-settle max tracking error per channel (``lrctl.output.tracking_errors``), None
-    for a diverged run; the report's eps sweep is drawn from it.
-    """
-
-    eps: float
-    status: str
-    inside: bool
-    V_e_max: float | None
-    V_beta_max: float | None
-    t_exit: float | None
-    message: str
-    errors: dict | None
-
-
-@dataclass(frozen=True)
-class EmpiricalBracket:
-    """The empirical eps* on ``certificate.eps_grid``.
-
-    Attributes
-    ----------
-    eps_star : float or None
-        Smallest grid eps whose run diverged or left Omega (None: every run stayed inside,
-        so the empirical eps* lies above the grid).
-    largest_inside : float or None
-        Largest grid eps whose run stayed inside (None: none did).
-    runs : tuple of EmpiricalRun
-    c_e, c_beta : float
-        The levels of Omega the runs were held to.
-    """
-
-    eps_star: float | None
-    largest_inside: float | None
-    runs: tuple
-    c_e: float
-    c_beta: float
-
-
-def empirical_eps(scenario: Scenario, *, c_e: float, c_beta: float,
-                  progress: Callable[[int, int, EmpiricalRun], None] | None = None) -> EmpiricalBracket:
-    """Sweep ``certificate.eps_grid`` (ascending) with ehgo simulations.
-
-    Parameters
-    ----------
-    scenario : Scenario
-    c_e, c_beta : float
-        Omega's levels, for ``V_e`` and ``V_beta`` as logged by the simulator (weighted by
-        the Lyapunov equation's P_e and P_beta).
-    progress : callable, optional
-        ``progress(i, n, run)`` after the i-th of n runs (1-based).
-    """
-    from ..output import tracking_errors
-    from ..simulation import simulate
-
-    grid = sorted(scenario.certificate.eps_grid)
-    runs = []
-    for i, eps in enumerate(grid, start=1):
-        result = simulate(scenario.replace(**{"observer.eps": float(eps)}), mode="ehgo")
-        V_e, V_b = result.series["V_e"], result.series["V_beta"]
-        bad = ~((V_e <= c_e) & (V_b <= c_beta))  # NaN counts as outside
-        inside = result.ok and not bool(np.any(bad))
-        if inside:
-            t_exit, why = None, "stayed inside Omega"
-        elif np.any(bad):
-            t_exit = float(result.t[np.argmax(bad)])
-            why = f"left Omega at t = {t_exit:.4g} s"
-        else:
-            t_exit, why = result.t_stop, result.message
-        if not result.ok and why != result.message:
-            why = f"{why}; {result.message}"
-        errors = tracking_errors(result)
-        run = EmpiricalRun(float(eps), result.status, inside, _finite_max(V_e), _finite_max(V_b),
-                           t_exit, why,
-                           None if errors is None else {ch: e["max_after_settle"] for ch, e in errors.items()})
-        runs.append(run)
-        if progress is not None:
-            progress(i, len(grid), run)
-    failed = [r.eps for r in runs if not r.inside]
-    inside = [r.eps for r in runs if r.inside]
-    return EmpiricalBracket(eps_star=min(failed) if failed else None,
-                            largest_inside=max(inside) if inside else None,
-                            runs=tuple(runs), c_e=float(c_e), c_beta=float(c_beta))
-
-
-def _finite_max(x: np.ndarray) -> float | None:
-    x = x[np.isfinite(x)]
-    return float(np.max(x)) if x.size else None
-

@@ -1,0 +1,183 @@
+"""The ``lrctl verify --json`` document of a :class:`~lrctl.stability.certificate.Certificate`.
+
+One systematic mapping instead of a hand-kept one: every dataclass becomes the dict of its
+fields (:func:`to_plain`, recursively), except where a :class:`View` in :data:`VIEWS` says
+which fields a type leaves out (internal matrices, the terms a report does not need),
+renames, converts or adds (properties and derived numbers such as eigenvalues). Arrays become
+lists and tuples lists; :func:`lrctl.output.json_clean` then replaces a NaN or inf by null,
+and each such place is listed in ``messages``. Schema version 1: the keys below are the
+document's contract.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from ..output import json_clean
+from .domain import DomainEvaluation, SaturationBound
+from .hypotheses import Lemma1
+from .invariant import DeltaMax, FixedPoint
+from .lyapunov import LyapunovSolution
+from .observer_constants import ObserverConstants
+from .singular import ConstantBound, DomainFactor, KhalilBound, LMICertificate, NormBound
+
+__all__ = ["SCHEMA_VERSION", "VIEWS", "View", "document", "to_plain"]
+
+SCHEMA_VERSION = 1
+
+
+def _complex(z) -> list:
+    """Real poles as numbers; a complex set as ``[re, im]`` pairs (JSON has no complex)."""
+    z = np.asarray(z)
+    return z.real.tolist() if not np.iscomplexobj(z) or not np.any(z.imag) else \
+        [[float(v.real), float(v.imag)] for v in z]
+
+
+@dataclass(frozen=True)
+class View:
+    """How one dataclass appears in the document.
+
+    Attributes
+    ----------
+    omit : tuple of str
+        Fields left out.
+    rename : dict
+        ``field -> key``.
+    convert : dict
+        ``field -> function`` applied to the value before :func:`to_plain`.
+    extra : callable, optional
+        ``extra(obj) -> dict`` of keys added after the fields.
+    """
+
+    omit: tuple = ()
+    rename: dict = field(default_factory=dict)
+    convert: dict = field(default_factory=dict)
+    extra: Callable | None = None
+
+
+def _outcome(sol: LyapunovSolution) -> dict:
+    o = sol.outcome
+    return {"eigenvalues": np.linalg.eigvalsh(sol.P), "solver": o.solver if o else None,
+            "status": o.status if o else None, "message": o.message if o else None}
+
+
+#: The views of the types whose document differs from their fields.
+VIEWS = {
+    LyapunovSolution: View(omit=("name", "derivative_lambda_max", "outcome"), extra=_outcome),
+    ObserverConstants: View(omit=("hinf_crosscheck", "crosscheck_note", "eps"),
+                            rename={"lyapunov": "P0"},
+                            convert={"normalized_poles": _complex, "physical_poles": _complex}),
+    FixedPoint: View(omit=("direction",)),
+    DeltaMax: View(omit=("direction",)),
+    SaturationBound: View(extra=lambda b: {"inactive": b.inactive}),
+    Lemma1: View(rename={"q_min": "lambda_min_Q"}, extra=lambda _: {
+        "d_choice": "maximizes rate = lambda_min(Q)/max(d lambda_max(P_e), lambda_max(P_beta))"}),
+    KhalilBound: View(omit=("contributions", "terms", "P_x", "P_f")),
+    LMICertificate: View(omit=("P_x", "P_f", "lambda_max_fast", "lambda_min_P", "terms")),
+    NormBound: View(omit=("input_matrix", "selector")),
+    ConstantBound: View(omit=("input_matrix",)),
+    DomainFactor: View(omit=("selector", "weight")),
+}
+
+
+def to_plain(obj):
+    """``obj`` as dicts, lists and scalars: dataclasses through their :class:`View`."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        view = VIEWS.get(type(obj), View())
+        out = {}
+        for f in dataclasses.fields(obj):
+            if f.name in view.omit:
+                continue
+            value = getattr(obj, f.name)
+            if f.name in view.convert:
+                value = view.convert[f.name](value)
+            out[view.rename.get(f.name, f.name)] = to_plain(value)
+        if view.extra is not None:
+            out.update({k: to_plain(v) for k, v in view.extra(obj).items()})
+        return out
+    if isinstance(obj, dict):
+        return {k: to_plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [to_plain(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    return obj
+
+
+def _nonfinite(doc, path: str = ""):
+    """The paths of the NaN and inf numbers in a plain document."""
+    if isinstance(doc, dict):
+        for k, v in doc.items():
+            yield from _nonfinite(v, f"{path}.{k}" if path else k)
+    elif isinstance(doc, list):
+        for i, v in enumerate(doc):
+            yield from _nonfinite(v, f"{path}[{i}]")
+    elif isinstance(doc, float) and not math.isfinite(doc):
+        yield f"{path}: {doc!r} is not representable in JSON; written as null"
+
+
+def document(cert) -> dict:
+    """The JSON document (schema :data:`SCHEMA_VERSION`) of a certificate, as plain data.
+
+    The summary keys come first (what a script reads), then the details, each the plain
+    form of one typed part of the certificate.
+    """
+    omega, dom, plant = cert.omega, cert.domain, cert.plant
+    ev: DomainEvaluation = dom.evaluation
+    doc = {
+        "schema_version": SCHEMA_VERSION,
+        "scenario": {"name": cert.scenario.name, "digest": cert.scenario.digest()},
+        "P_e": cert.lyapunov.P_e.P, "P_beta": cert.lyapunov.P_beta.P,
+        "c_e": omega.c_e, "c_beta": omega.c_beta,
+        "domain_source": omega.domain_source,
+        "lipschitz_e_beta": omega.lipschitz_summary(ev, cert.scenario),
+        "fixed_point_converged": omega.fixed_point.converged,
+        "delta": omega.delta, "delta_max": omega.delta_max.value,
+        "d_range": cert.lemma1.d_range,
+        "eps": cert.eps,
+        "eps_star": cert.eps_star,
+        "checks": cert.checks,
+        "passed": cert.passed,
+        "caveats": cert.caveats,
+        "lyapunov": {"P_e": cert.lyapunov.P_e, "P_beta": cert.lyapunov.P_beta},
+        "observer": cert.lyapunov.observer,
+        "fixed_point": omega.fixed_point,
+        "delta_max_detail": omega.delta_max,
+        "delta_max_direction_exact": omega.delta_max_direction,
+        "domain": {"samples": ev.n, "seed": cert.scenario.certificate.seed, "c_e": omega.c_e,
+                   "delta": omega.delta, "u1_sup_sampled": ev.u1_sup,
+                   "u1_sup_bound": omega.u1_bound, "u1_inf_sampled": ev.u1_inf,
+                   "beta_c_sup_sampled": ev.beta_c_sup, "beta_c_ddot_sup_sampled": dom.beta_c_ddot,
+                   "beta_c_ddot_points": dom.beta_c_ddot_points},
+        "saturation": dom.saturation,
+        "lemma1": cert.lemma1,
+        "initial_levels": {"V_e": dom.initial_levels[0], "V_beta": dom.initial_levels[1]},
+        "comparison_system": _comparison_system(plant),
+        "khalil": plant.khalil,
+        "lmi": plant.lmi,
+        "empirical": cert.empirical,
+        "sharpened": dict(to_plain(cert.sharpened), delta_max=cert.sharpened.delta_max.value),
+        "timings": cert.timings,
+    }
+    plain = to_plain(doc)
+    messages = list(_nonfinite(plain))
+    clean = json_clean(plain)
+    clean["messages"] = messages
+    return clean
+
+
+def _comparison_system(plant) -> dict:
+    initial = plant.initial
+    return {
+        "weight": plant.weight, "bounds": plant.bounds, "terms": plant.terms,
+        "constant_inputs": plant.inputs, "domain": plant.domain,
+        "initial_condition": {"x0": initial.x0, "eta0_by_power": initial.eta0,
+                              "eta_labels": initial.labels, "peaking": initial.peaking,
+                              "chi0": plant.errors.chi0, "chi_hat0": plant.errors.chi_hat0},
+        "carrier_jerk": plant.jerk, "excluded": plant.excluded,
+    }
