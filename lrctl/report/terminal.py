@@ -107,7 +107,7 @@ def render_table(result, width: int = WIDTH) -> str:
         *para(f"lrctl verify: scenario {result.scenario.name!r}, delta = {number(result.delta)} rad, "
               f"eps = {number(result.eps)} s"),
         *para(f"Omega: c_e = {number(result.omega.c_e)}, c_beta = {number(result.omega.c_beta)}, "
-              f"ell = {number(result.omega.lipschitz)} ({result.domain_source}); "
+              f"ell = {number(result.omega.lipschitz)} ({result.omega.domain_source}); "
               f"delta_max = {number(result.omega.delta_max.value)}"),
         "",
         *_grid(header, rows, width),
