@@ -363,12 +363,104 @@ class Scenario:
         if not self.name.strip():
             raise ConfigError("name", "is empty; allowed: a non-empty string")
 
-    def replace(self, **changes) -> "Scenario":
-        """A copy with dotted-path overrides, e.g. ``replace(**{"observer.eps": 0.005})``.
+    def with_(self, **changes) -> "Scenario":
+        """A copy with some fields changed, validated exactly as a loaded file would be.
 
-        The copy is validated exactly as a loaded file would be.
+        Parameters
+        ----------
+        **changes
+            Either a shortcut of :data:`SHORTCUTS` (``eps``, ``delta``, ``mode``,
+            ``t_final``, ``settle_time``, ``rtol``, ``atol``, ``poles``), or a top-level
+            field: ``name``, ``description``, or a section given as a ``dict`` of the fields
+            to change (nested tables as nested dicts, lists as lists or tuples) or as a
+            whole section object (e.g. a :class:`Plant`).
+
+        Returns
+        -------
+        Scenario
+            A new scenario; ``self`` is unchanged (scenarios are frozen).
+
+        Raises
+        ------
+        ConfigError
+            A change is not a field, has the wrong type, or breaks a field's rule. The
+            error names the dotted field (``observer.eps``), the value and what is allowed,
+            as the loader's errors do: the copy is built by the same code as a file.
+
+        See Also
+        --------
+        replace : the same with dotted paths as keys.
+
+        Examples
+        --------
+        >>> import lrctl
+        >>> sc = lrctl.default_scenario()
+        >>> sc.with_(eps=0.005).observer.eps
+        0.005
+        >>> sc.with_(plant={"m_Q": 2.0}).plant.m_Q
+        2.0
+        >>> sc.with_(observer={"saturation": {"e1": 1.0}}, t_final=3.0).simulation.t_final
+        3.0
+        >>> sc.with_(eps=-1.0)
+        Traceback (most recent call last):
+        ...
+        lrctl.exceptions.ConfigError: observer.eps: -1.0 is not allowed; must be a finite number > 0 s
         """
-        return from_dict(_set_paths(to_dict(self), changes))
+        tree: dict = {}
+        fields = {f.name for f in dataclasses.fields(self)}
+        for key, value in changes.items():
+            if key in SHORTCUTS:
+                path = SHORTCUTS[key]
+            elif key in fields:
+                path = key
+            else:
+                allowed = sorted(SHORTCUTS) + [f.name for f in dataclasses.fields(self)]
+                close = difflib.get_close_matches(key, allowed, n=1, cutoff=0.5)
+                hint = f"did you mean {close[0]!r}? " if close else ""
+                raise ConfigError(key, f"is neither a shortcut nor a scenario field; {hint}allowed: {', '.join(allowed)}")
+            _graft(tree, path, value)
+        return self._changed(tree)
+
+    def replace(self, **changes) -> "Scenario":
+        """A copy with fields changed by dotted path, validated like :meth:`with_`.
+
+        Parameters
+        ----------
+        **changes
+            ``{"section.field": value}``, e.g. ``{"observer.eps": 0.005}``; any depth
+            (``"simulation.initial_state.beta"``); a list field takes a list or a tuple.
+
+        Returns
+        -------
+        Scenario
+
+        Raises
+        ------
+        ConfigError
+            As :meth:`with_`; an unknown path is named with the closest valid key.
+
+        Examples
+        --------
+        >>> import lrctl
+        >>> sc = lrctl.default_scenario().replace(**{"simulation.initial_state.beta": 0.05})
+        >>> sc.simulation.initial_state.beta
+        0.05
+        >>> lrctl.default_scenario().replace(**{"observer.epsilon": 0.1})
+        Traceback (most recent call last):
+        ...
+        lrctl.exceptions.ConfigError: observer.epsilon: unknown key; did you mean 'eps'?
+        """
+        tree: dict = {}
+        for path, value in changes.items():
+            _graft(tree, path, value)
+        return self._changed(tree)
+
+    def _changed(self, tree: dict) -> "Scenario":
+        """Overlay ``tree`` (nested dicts of new values) on this scenario's data and build
+        the result with the loader's :func:`_build`: one set of checks for files and code."""
+        data = to_dict(self)
+        _overlay(data, tree)
+        return _build(Scenario, data, "")
 
     def digest(self) -> str:
         """SHA-256 of the canonical TOML text: the scenario's identity in reports."""
@@ -376,18 +468,6 @@ class Scenario:
 
 
 # --------------------------------------------------------------------------- loading
-
-
-def _set_paths(data: dict, changes: dict) -> dict:
-    for path, value in changes.items():
-        node = data
-        *parents, leaf = path.split(".")
-        for key in parents:
-            node = node[key]
-        if leaf not in node:
-            raise ConfigError(path, "is not a scenario field")
-        node[leaf] = value
-    return data
 
 
 def _type_name(tp) -> str:
@@ -494,6 +574,73 @@ def default_text() -> str:
 def default_scenario() -> Scenario:
     """The embedded default scenario of analysis.md §6."""
     return loads(default_text(), source="<embedded paper.toml>")
+
+
+# --------------------------------------------------------------------------- changing
+
+#: Keyword shortcuts of :meth:`Scenario.with_`: the fields studies and the CLI change most.
+SHORTCUTS = {
+    "eps": "observer.eps",
+    "poles": "observer.poles",
+    "mode": "simulation.mode",
+    "t_final": "simulation.t_final",
+    "settle_time": "simulation.settle_time",
+    "rtol": "simulation.rtol",
+    "atol": "simulation.atol",
+    "delta": "certificate.delta",
+}
+
+
+def _graft(tree: dict, path: str, value) -> None:
+    """Merge ``value`` (as plain TOML-like data) into ``tree`` at dotted ``path``."""
+    *parents, leaf = path.split(".")
+    node = tree
+    for i, key in enumerate(parents):
+        node = node.setdefault(key, {})
+        if not isinstance(node, dict):
+            raise ConfigError(".".join(parents[: i + 1]), "is given twice (as a whole and by one of its fields)")
+    _merge(node, leaf, _plain(value), path)
+
+
+def _merge(node: dict, key: str, value, path: str) -> None:
+    """A field given twice (``eps=`` and ``observer={"eps": ...}``) is an error naming it,
+    rather than a silent choice of one of the two values."""
+    if key not in node:
+        node[key] = value
+    elif isinstance(value, dict) and isinstance(node[key], dict):
+        for sub, v in value.items():
+            _merge(node[key], sub, v, f"{path}.{sub}")
+    else:
+        raise ConfigError(path, "is given twice (directly and through its section, or by two shortcuts)")
+
+
+def _overlay(data: dict, tree: dict) -> None:
+    """Change ``data`` in place: dicts of ``tree`` update tables, anything else replaces.
+
+    Keys that are not in ``data`` are added, so that :func:`_build` reports them as
+    unknown keys with the closest valid one.
+    """
+    for key, value in tree.items():
+        if isinstance(value, dict) and isinstance(data.get(key), dict):
+            _overlay(data[key], value)
+        else:
+            data[key] = value
+
+
+def _plain(value):
+    """``value`` as the loader's input: dataclasses as dicts, tuples and arrays as lists,
+    numpy scalars as Python numbers (types are still checked by :func:`_convert`)."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return to_dict(value)
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (tuple, list)):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _plain(value.tolist())
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
 
 
 # --------------------------------------------------------------------------- dumping
