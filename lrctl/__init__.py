@@ -1,10 +1,77 @@
-"""lrctl: numbers for the stability proof of a carrier-UAV / bi-rotor-platform system.
+"""lrctl: numbers for the stability proof of a carrier UAV with a suspended bi-rotor platform.
 
-The package follows the data flow of the paper *Towards multi-body multi-rotors for long
-reach manipulation*:
+The public API is this package's namespace (``__all__``); each command of the ``lrctl``
+command line is one of these calls.
 
-``scenario`` (typed TOML) -> ``model`` -> ``reference`` / ``flatness`` -> ``control`` ->
-``observer`` -> ``simulation`` -> ``stability`` -> ``report``, with ``cli`` on top.
+========================  ==============================================================
+``load_scenario(path)``   a scenario file (TOML) as a typed, frozen :class:`Scenario`
+``default_scenario()``    the embedded default scenario
+``Scenario``              change fields with ``Scenario.with_(eps=0.005, plant={...})``
+``simulate(scenario)``    the closed loop; returns a :class:`Simulation`
+``verify(scenario)``      every constant of the proof; returns a :class:`Certificate`
+``report(scenario)``      the stability report (HTML and PDF)
+``ConfigError``, ...      the exceptions lrctl raises (subclasses of built-ins)
+========================  ==============================================================
+
+Importing ``lrctl`` is light: the names above are imported on first use (PEP 562), so
+numba, cvxpy, python-control and matplotlib are loaded only by the calls that need them.
+
+Examples
+--------
+>>> import lrctl
+>>> sc = lrctl.default_scenario()
+>>> sc.observer.eps
+0.01
+>>> sc.with_(eps=0.005).observer.eps
+0.005
+
+The modules follow the data flow of the paper, one way: ``scenario`` -> ``model`` /
+``reference`` -> ``control`` / ``observer`` -> closed loop -> ``integrator`` /
+``simulation`` -> ``stability`` -> ``report`` -> ``cli`` (tests/test_import_graph.py).
 """
 
+from __future__ import annotations
+
+import importlib
+
+from .exceptions import ConfigError, LrctlError, SolverError
+
 __version__ = "0.1.0"
+
+#: Public name -> (module, attribute), imported on first access.
+_LAZY = {
+    "load_scenario": ("lrctl.scenario", "load"),
+    "default_scenario": ("lrctl.scenario", "default_scenario"),
+    "Scenario": ("lrctl.scenario", "Scenario"),
+    "simulate": ("lrctl.simulation", "simulate"),
+    "Simulation": ("lrctl.simulation", "SimulationResult"),
+    "verify": ("lrctl.stability.certificate", "verify"),
+    "Certificate": ("lrctl.stability.certificate", "VerifyResult"),
+    # The package lrctl.report is callable: lrctl.report(scenario, ...) is report.report.
+    "report": ("lrctl.report", None),
+}
+
+__all__ = [
+    "load_scenario", "default_scenario", "Scenario",
+    "simulate", "Simulation",
+    "verify", "Certificate",
+    "report",
+    "LrctlError", "ConfigError", "SolverError",
+    "__version__",
+]
+
+
+def __getattr__(name: str):
+    try:
+        module, attribute = _LAZY[name]
+    except KeyError:
+        raise AttributeError(f"module 'lrctl' has no attribute {name!r}") from None
+    value = importlib.import_module(module)
+    if attribute is not None:
+        value = getattr(value, attribute)
+    globals()[name] = value  # later accesses skip this function
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

@@ -12,8 +12,13 @@ from pathlib import Path
 
 import click
 
+import lrctl
+
 from . import __version__
 from .exceptions import ConfigError, LrctlError
+from .scenario import SHORTCUTS
+
+__all__ = ["cli", "main", "EXIT_OK", "EXIT_FAIL", "EXIT_USAGE"]
 
 EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
 
@@ -22,38 +27,37 @@ def _log(message: str) -> None:
     click.echo(message, err=True)
 
 
-def load_scenario(path: str | None):
-    """The scenario at ``path``, or the embedded default when no path is given."""
-    from .scenario import default_scenario, load
+def _blame(err: ConfigError, options: dict[str, str]) -> ConfigError:
+    """``err`` naming the command-line option behind its field.
 
-    return default_scenario() if path is None else load(path)
+    ``options`` maps a keyword of the public call (a :meth:`Scenario.with_` shortcut such as
+    ``eps``, or a parameter such as ``out``) to the option that set it; only options the
+    user gave are passed, so an error is never blamed on an option that was not used.
+    """
+    for key, option in options.items():
+        if err.field == key:
+            return ConfigError(option, err.detail)
+        if key in SHORTCUTS and err.field.startswith(SHORTCUTS[key]):
+            return ConfigError(f"{err.field} ({option})", err.detail)
+    return err
 
 
-def apply_overrides(scenario, overrides: dict):
-    """Apply ``{dotted field: (value, option name)}``; errors name the option."""
-    changes = {field: value for field, (value, _) in overrides.items() if value is not None}
-    if not changes:
-        return scenario
+def scenario_from(path: str | None, **changes):
+    """The scenario at ``path`` (the embedded default without one) with the options that
+    were given applied through :meth:`Scenario.with_` (``None`` means not given)."""
+    sc = lrctl.default_scenario() if path is None else lrctl.load_scenario(path)
+    given = {key: value for key, value in changes.items() if value is not None}
+    if not given:
+        return sc
     try:
-        return scenario.replace(**changes)
+        return sc.with_(**given)
     except ConfigError as err:
-        options = {field: opt for field, (value, opt) in overrides.items() if value is not None}
-        opt = next((o for f, o in options.items() if err.field.startswith(f)), None)
-        raise ConfigError(f"{err.field} ({opt})" if opt else err.field, err.detail) from None
+        raise _blame(err, {key: OPTIONS[key] for key in given}) from None
 
 
-def writable_folder(path: str, option: str) -> Path:
-    """Create the output folder up front, so a bad --out fails before any long work."""
-    folder = Path(path)
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        probe = folder / ".lrctl-write-test"
-        probe.touch()
-        probe.unlink()
-    except OSError as err:
-        raise ConfigError(option, f"{path!r} is not a writable folder: {err.strerror or err}") from None
-    return folder
-
+#: The option of each public-call keyword, for error messages (see :func:`_blame`).
+OPTIONS = {"eps": "--eps", "delta": "--delta", "mode": "--mode", "t_final": "--t-final",
+           "settle_time": "--settle", "out": "--out", "formats": "--format"}
 
 # Shared options, defined once.
 scenario_argument = click.argument("scenario", required=False, type=click.Path(dir_okay=False))
@@ -61,6 +65,12 @@ eps_option = click.option("--eps", type=float, default=None, metavar="E",
                           help="Observer parameter epsilon [s], overriding observer.eps.")
 json_option = click.option("--json", "as_json", is_flag=True,
                            help="Print a JSON document (with schema_version) on stdout; logs go to stderr.")
+
+
+def out_option(default: str, what: str):
+    """``--out DIR``: the folder a command writes into (created; checked writable first)."""
+    return click.option("--out", "out_dir", type=click.Path(file_okay=False), default=default,
+                        show_default=True, help=what)
 
 
 def progress_bar(length: int, label: str):
@@ -76,7 +86,7 @@ def cli():
     observer).
 
     SCENARIO arguments are TOML files (see `lrctl scenario show`); without one, the
-    embedded default scenario of analysis.md §6 is used.
+    embedded default scenario is used (docs/theory.md, "The default scenario").
 
     Exit codes: 0 pass, 1 a check failed or a run diverged, 2 bad usage or config.
     """
@@ -96,7 +106,7 @@ def scenario_show(file):
     """
     from .scenario import dumps
 
-    click.echo(dumps(load_scenario(file)), nl=False)
+    click.echo(dumps(scenario_from(file)), nl=False)
 
 
 @cli.command()
@@ -108,8 +118,7 @@ def scenario_show(file):
 @click.option("--t-final", type=float, default=None, metavar="T", help="End time [s], overriding simulation.t_final.")
 @click.option("--settle", type=float, default=None, metavar="T",
               help="Errors after this time are reported as max_after_settle [s], overriding simulation.settle_time.")
-@click.option("--out", "out_dir", type=click.Path(file_okay=False), default="lrctl-out", show_default=True,
-              help="Folder for the time series, summary.json and figures.")
+@out_option("lrctl-out", "Folder for the time series, summary.json and figures.")
 @click.option("--format", "fmt", type=click.Choice(["csv", "npz"]), default="csv", show_default=True,
               help="Format of the time series file.")
 @click.option("--no-plots", is_flag=True, help="Do not draw the figures.")
@@ -122,19 +131,13 @@ def simulate(scenario, mode, eps, t_final, settle, out_dir, fmt, no_plots, as_js
     and unless --no-plots OUT/fig2_tracking.{png,svg} (the paper's Fig. 2) and, for ehgo,
     OUT/estimation_errors.{png,svg}. A diverged run writes nothing and exits 1.
     """
-    from .output import atomic_write_text, dumps_json, summary, write_timeseries
-    from .simulation import simulate as run
+    from .output import atomic_write_text, dumps_json, summary, writable_folder, write_timeseries
 
-    sc = apply_overrides(load_scenario(scenario), {
-        "simulation.mode": (mode, "--mode"),
-        "observer.eps": (eps, "--eps"),
-        "simulation.t_final": (t_final, "--t-final"),
-        "simulation.settle_time": (settle, "--settle"),
-    })
+    sc = scenario_from(scenario, mode=mode, eps=eps, t_final=t_final, settle_time=settle)
     out = writable_folder(out_dir, "--out")
     _log(f"simulating {sc.name!r}: mode {sc.simulation.mode}, eps = {sc.observer.eps:g} s, "
          f"t_final = {sc.simulation.t_final:g} s")
-    result = run(sc)
+    result = lrctl.simulate(sc, mode=sc.simulation.mode)
     doc = summary(result)
     if result.ok:
         doc["outputs"] = [str(write_timeseries(result, out / f"timeseries.{fmt}", fmt))]
@@ -181,17 +184,13 @@ def verify(scenario, delta, eps, empirical, as_json):
     """
     from .output import dumps_json
     from .report.terminal import render_table, table_width
-    from .stability.certificate import verify as run
 
-    sc = apply_overrides(load_scenario(scenario), {
-        "certificate.delta": (delta, "--delta"),
-        "observer.eps": (eps, "--eps"),
-    })
+    sc = scenario_from(scenario, delta=delta, eps=eps)
     if empirical:
         with progress_bar(len(sc.certificate.eps_grid), "empirical eps sweep") as bar:
-            result = run(sc, empirical=True, progress=lambda *_: bar.update(1))
+            result = lrctl.verify(sc, empirical=True, progress=lambda *_: bar.update(1))
     else:
-        result = run(sc, empirical=False)
+        result = lrctl.verify(sc, empirical=False)
     doc = result.to_json()
     if as_json:
         click.echo(dumps_json(doc), nl=False)
@@ -218,7 +217,7 @@ def _poles(ctx, param, value):
 @click.option("--poles", type=str, default="-1,-1,-1", show_default=True, callback=_poles, help="Normalized observer poles P,P,P.")
 @json_option
 def benchmark_eps(k1, k2, theta1, theta2, poles, as_json):
-    """The linear validation case of analysis.md §5 (double integrator with model error
+    """The linear validation case (docs/theory.md; a double integrator with model error
     and an EHGO): the exact eps* (eigenvalue sweep), Khalil's bound and the LMI bound, by
     the same code paths that `lrctl verify` uses."""
     from .output import dumps_json
@@ -251,9 +250,8 @@ def benchmark_eps(k1, k2, theta1, theta2, poles, as_json):
 
 @cli.command()
 @scenario_argument
-@click.option("--out", "out_dir", type=click.Path(file_okay=False), default="reports", show_default=True,
-              help="Folder for OUT/<name>.html and .pdf, <name> being the scenario name with "
-                   "characters other than letters, digits, '.', '-' and '_' replaced by '_'.")
+@out_option("reports", "Folder for OUT/<name>.html and .pdf, <name> being the scenario name with "
+                      "characters other than letters, digits, '.', '-' and '_' replaced by '_'.")
 @click.option("--format", "formats", default="html,pdf", show_default=True, metavar="html,pdf",
               help="Comma-separated outputs: html, pdf.")
 @eps_option
@@ -266,24 +264,20 @@ def report(scenario, out_dir, formats, eps, empirical):
     An existing report is replaced only when the new one is complete. Exit 2 when the PDF
     cannot be produced (the HTML is still written).
     """
-    from .report.build import build_report
-
+    sc = scenario_from(scenario, eps=eps)
     wanted = [f.strip() for f in formats.split(",") if f.strip()]
-    bad = [f for f in wanted if f not in ("html", "pdf")]
-    if bad or not wanted:
-        raise click.BadParameter(f"{formats!r}: allowed a comma-separated list of html, pdf", param_hint="--format")
-    sc = apply_overrides(load_scenario(scenario), {"observer.eps": (eps, "--eps")})
-    command_line = "lrctl " + " ".join(sys.argv[1:])
-    written = build_report(sc, writable_folder(out_dir, "--out"), formats=wanted, empirical=empirical,
-                           progress=progress_bar, command_line=command_line, log=_log)
+    try:
+        written = lrctl.report(sc, out=out_dir, formats=wanted, empirical=empirical, progress=progress_bar,
+                               command_line="lrctl " + " ".join(sys.argv[1:]), log=_log)
+    except ConfigError as err:
+        raise _blame(err, {"out": "--out", "formats": "--format"}) from None
     for path in written:
         click.echo(f"wrote {path}")
 
 
 @cli.command("sweep")
 @click.argument("spec", type=click.Path(dir_okay=False))
-@click.option("--out", "out_dir", type=click.Path(file_okay=False), default="sweep-out", show_default=True,
-              help="Folder for OUT/<name>.parquet (the table) and OUT/<name>.index.jsonl (the runs done).")
+@out_option("sweep-out", "Folder for OUT/<name>.parquet (the table) and OUT/<name>.index.jsonl (the runs done).")
 @click.option("--workers", type=int, default=1, show_default=True, metavar="N",
               help="Local processes (1: in this process). Ignored with a Dask scheduler.")
 @click.option("--scheduler", default=None, metavar="tcp://HOST:PORT",
@@ -297,7 +291,7 @@ def sweep(spec, out_dir, workers, scheduler, as_json):
     is a row with its status. Exit 0 when the table is complete, 2 for a bad study or
     option (including an unreachable scheduler).
     """
-    from .output import dumps_json
+    from .output import dumps_json, writable_folder
     from .sweep import sweep as run
 
     writable_folder(out_dir, "--out")

@@ -15,12 +15,28 @@ from pathlib import Path
 
 import numpy as np
 
+from .exceptions import ConfigError
+
 SCHEMA_VERSION = 1
 
 # mkstemp creates files 0600 and the rename keeps that; results get the usual mode instead.
 _UMASK = os.umask(0)
 os.umask(_UMASK)
 ERROR_CHANNELS = {"x": ("x", "x_d"), "y": ("y", "y_d"), "alpha": ("alpha", "alpha_d"), "beta": ("beta", "beta_c")}
+
+
+def writable_folder(path, field: str) -> Path:
+    """Create the output folder ``path`` up front and check it is writable, so that a bad
+    folder fails before any long work; a :class:`ConfigError` names ``field``."""
+    folder = Path(path)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / ".lrctl-write-test"
+        probe.touch()
+        probe.unlink()
+    except OSError as err:
+        raise ConfigError(field, f"{str(path)!r} is not a writable folder: {err.strerror or err}") from None
+    return folder
 
 
 def atomic_write_bytes(path, data: bytes) -> Path:

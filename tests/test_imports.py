@@ -1,7 +1,12 @@
-"""Light imports: simulating must not pay for the certificate's solver or the report."""
+"""Light imports: ``import lrctl`` loads no heavy dependency, and each layer loads only what
+it needs (simulating does not pay for the certificate's solver or the report)."""
 
 import subprocess
 import sys
+
+import pytest
+
+HEAVY = ("numba", "cvxpy", "control", "matplotlib", "scipy", "weasyprint", "jinja2", "pandas")
 
 
 def _modules_after(statement: str) -> set[str]:
@@ -10,12 +15,40 @@ def _modules_after(statement: str) -> set[str]:
     return set(out.stdout.split())
 
 
+def _top_level(modules: set[str]) -> set[str]:
+    return {m.split(".")[0] for m in modules}
+
+
+def test_import_lrctl_loads_no_heavy_dependency():
+    loaded = _top_level(_modules_after("import lrctl"))
+    assert not loaded & set(HEAVY), sorted(loaded & set(HEAVY))
+    # and none of lrctl's own computing modules: the public names are resolved on use
+    assert not {m for m in _modules_after("import lrctl") if m.startswith("lrctl.")} - {"lrctl.exceptions"}
+
+
+def test_the_check_would_see_a_heavy_import():
+    """The test above must be able to fail: resolving a public name loads its module."""
+    loaded = _top_level(_modules_after("import lrctl; lrctl.simulate"))
+    assert "numba" in loaded
+
+
+@pytest.mark.parametrize("name", ["load_scenario", "default_scenario", "Scenario", "ConfigError", "__version__"])
+def test_scenario_names_stay_light(name):
+    loaded = _top_level(_modules_after(f"import lrctl; lrctl.{name}"))
+    assert not loaded & set(HEAVY), (name, sorted(loaded & set(HEAVY)))
+
+
 def test_simulation_does_not_import_cvxpy_control_or_matplotlib():
-    loaded = _modules_after("import lrctl.simulation, lrctl.output, lrctl.cli")
+    loaded = _top_level(_modules_after("import lrctl.simulation, lrctl.output, lrctl.cli"))
     for heavy in ("cvxpy", "control", "matplotlib", "weasyprint", "jinja2"):
         assert heavy not in loaded, heavy
 
 
 def test_stability_modules_import_cvxpy_lazily():
-    loaded = _modules_after("import lrctl.stability.certificate")
+    loaded = _top_level(_modules_after("import lrctl.stability.certificate"))
     assert "cvxpy" not in loaded
+
+
+def test_report_package_is_light_until_a_report_is_built():
+    loaded = _top_level(_modules_after("import lrctl; lrctl.report"))
+    assert not loaded & set(HEAVY), sorted(loaded & set(HEAVY))
