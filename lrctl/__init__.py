@@ -10,6 +10,7 @@ command line is one of these calls.
 ``simulate(scenario)``    the closed loop; returns a :class:`Simulation`
 ``verify(scenario)``      every constant of the proof; returns a :class:`Certificate`
 ``report(scenario)``      the stability report (HTML and PDF)
+``sweep(study)``          a study over many scenarios, as one table (pandas)
 ``ConfigError``, ...      the exceptions lrctl raises (subclasses of built-ins)
 ========================  ==============================================================
 
@@ -47,6 +48,7 @@ _LAZY = {
     "Simulation": ("lrctl.simulation", "SimulationResult"),
     "verify": ("lrctl.stability.certificate", "verify"),
     "Certificate": ("lrctl.stability.certificate", "VerifyResult"),
+    "sweep": ("lrctl.sweep", "sweep"),
     # The package lrctl.report is callable: lrctl.report(scenario, ...) is report.report.
     "report": ("lrctl.report", None),
 }
@@ -55,7 +57,7 @@ __all__ = [
     "load_scenario", "default_scenario", "Scenario",
     "simulate", "Simulation",
     "verify", "Certificate",
-    "report",
+    "report", "sweep",
     "LrctlError", "ConfigError", "SolverError",
     "__version__",
 ]

@@ -1,7 +1,7 @@
 """The import graph of lrctl flows one way.
 
 Data flows scenario -> model/reference -> control/observer -> closed loop ->
-integrator/simulation -> stability -> report -> cli, and so may the imports: a module may
+integrator/simulation -> stability -> study (sweeps) -> report -> cli, and so may the imports: a module may
 import its own layer or a lower one, never a higher one. Every import is walked with
 ``ast``, at module level and inside functions alike: a function-level import that reaches
 up is an upward edge too (deferring an import hides a cycle, it does not remove it). A
@@ -36,6 +36,8 @@ LAYERS = [
     # output: the simulation's results (errors, summary, files); plots: its figures.
     ("integrator/simulation", ["lrctl.integrator", "lrctl.simulation", "lrctl.output", "lrctl.plots"]),
     ("stability", ["lrctl.stability", "lrctl.empirical"]),
+    # studies run simulate and verify over many scenarios
+    ("study", ["lrctl.study", "lrctl.sweep"]),
     ("report", ["lrctl.report"]),
     ("cli", ["lrctl.cli"]),
 ]
@@ -46,14 +48,7 @@ LAYERS = [
 KNOWN_UPWARD: dict[tuple[str, str], str] = {}
 
 #: Private names imported across modules today, with the same rules as KNOWN_UPWARD.
-KNOWN_PRIVATE: dict[tuple[str, str], str] = {
-    ("lrctl.stability.singular", "lrctl.stability.lyapunov._check_hurwitz"):
-        "issue 8, stability half (stab): the shape/Hurwitz checks become public helpers",
-    ("lrctl.stability.singular", "lrctl.stability.lyapunov._check_square"):
-        "issue 8, stability half (stab): the shape/Hurwitz checks become public helpers",
-    ("lrctl.stability.singular", "lrctl.stability.lyapunov._symmetric"):
-        "issue 8, stability half (stab): the shape/Hurwitz checks become public helpers",
-}
+KNOWN_PRIVATE: dict[tuple[str, str], str] = {}
 
 
 @dataclass(frozen=True)
@@ -188,12 +183,13 @@ def _known():
                                marks=pytest.mark.xfail(strict=True, reason=reason))
 
 
-@pytest.mark.parametrize(("kind", "edge"), list(_known()))
-def test_known_exception_is_gone(kind, edge):
-    edges = graph()
-    found = ({(e.source, e.target) for e in upward(edges)} if kind == "upward"
-             else {(e.source, f"{e.target}.{e.name}") for e in private(edges)})
-    assert edge not in found
+if KNOWN_UPWARD or KNOWN_PRIVATE:  # an empty list would be a vacuous test
+    @pytest.mark.parametrize(("kind", "edge"), list(_known()))
+    def test_known_exception_is_gone(kind, edge):
+        edges = graph()
+        found = ({(e.source, e.target) for e in upward(edges)} if kind == "upward"
+                 else {(e.source, f"{e.target}.{e.name}") for e in private(edges)})
+        assert edge not in found
 
 
 # --------------------------------------------------------------------------- the walker can fail
