@@ -47,7 +47,7 @@ _LAZY = {
     "simulate": ("lrctl.simulation", "simulate"),
     "Simulation": ("lrctl.simulation", "SimulationResult"),
     "verify": ("lrctl.stability.certificate", "verify"),
-    "Certificate": ("lrctl.stability.certificate", "VerifyResult"),
+    "Certificate": ("lrctl.stability.certificate", "Certificate"),
     "sweep": ("lrctl.sweep", "sweep"),
     # The package lrctl.report is callable: lrctl.report(scenario, ...) is report.report.
     "report": ("lrctl.report", None),
