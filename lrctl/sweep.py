@@ -50,15 +50,15 @@ from .study import Study, load_study
 #: Table columns of a run's result, after the position, axis and hash columns.
 ERROR_STATS = ("max", "rms", "max_after_settle")
 SCHEMA_VERSION = 1
-#: Seconds between rewrites of the table while a sweep runs.
+#: Least seconds between rewrites of the table while a sweep runs.
 TABLE_INTERVAL_S = 2.0
 #: Seconds to wait for a Dask scheduler to answer.
 CONNECT_TIMEOUT_S = 5
 
 
-def run_key(scenario, verify: bool) -> str:
+def run_key(digest: str, verify: bool) -> str:
     """The index key of a run: its scenario's hash, and whether the verdict was asked for."""
-    return hashlib.sha256(f"{scenario.digest()}|verify={verify}".encode()).hexdigest()
+    return hashlib.sha256(f"{digest}|verify={verify}".encode()).hexdigest()
 
 
 def run_one(scenario_toml: str, verify: bool) -> dict:
@@ -169,15 +169,17 @@ def _decode(row: dict) -> dict:
     return {k: (math.nan if v is None and k in floats else v) for k, v in row.items()}
 
 
-def table(study: Study, runs, keys, rows: dict):
-    """The tidy DataFrame of the finished runs, in run order."""
+def table(study: Study, heads: list[dict], keys: list[str], rows: dict):
+    """The tidy DataFrame of the finished runs, in run order.
+
+    ``heads[i]``: the position, axis values and scenario hash of run ``i``; ``keys[i]`` its
+    index key; ``rows``: the index's result columns by key.
+    """
     import pandas as pd
 
-    records = [{"run": run.index, "point": run.point, "draw": run.draw, **run.values,
-                "scenario_sha256": run.scenario.digest(), **rows[key]}
-               for run, key in zip(runs, keys) if key in rows]
-    present = [rows[key] for key in keys if key in rows]
-    columns = ["run", "point", "draw", *study.axes, "scenario_sha256", *(present[0] if present else ())]
+    records = [{**head, **rows[key]} for head, key in zip(heads, keys) if key in rows]
+    first = next((rows[key] for key in keys if key in rows), {})
+    columns = ["run", "point", "draw", *study.axes, "scenario_sha256", *first]
     df = pd.DataFrame.from_records(records, columns=columns)
     return df.astype({"run": "int64", "point": "int64", "draw": "int64"})
 
@@ -281,7 +283,10 @@ def sweep(spec, *, out=None, workers: int = 1, scheduler: str | None = None,
     stem = "".join(c if c.isalnum() or c in "._-" else "_" for c in study.name)
     table_path, index_path = out / f"{stem}.parquet", out / f"{stem}.index.jsonl"
     runs = study.runs()
-    keys = [run_key(r.scenario, study.verify) for r in runs]
+    digests = [r.scenario.digest() for r in runs]
+    keys = [run_key(d, study.verify) for d in digests]
+    heads = [{"run": r.index, "point": r.point, "draw": r.draw, **r.values, "scenario_sha256": d}
+             for r, d in zip(runs, digests)]
     client = connect(scheduler, field) if scheduler else None
     say = log or (lambda _m: None)
     start = time.perf_counter()
@@ -293,20 +298,26 @@ def sweep(spec, *, out=None, workers: int = 1, scheduler: str | None = None,
         if key not in seen:
             seen.add(key)
             pending.append((key, dumps(run.scenario)))
-    reused = len(set(keys) & set(index.rows))
-    where = f"Dask scheduler {scheduler}" if client else f"{workers} local process{'es' if workers > 1 else ''}"
-    say(f"sweep {study.name!r}: {len(runs)} runs ({len(set(keys))} distinct), {reused} already in "
-        f"{index_path}, {len(pending)} to run on {where}")
     total = len(set(keys))
-    last_write = [time.monotonic()]
+    reused = total - len(pending)
+    where = f"Dask scheduler {scheduler}" if client else f"{workers} local process{'es' if workers > 1 else ''}"
+    say(f"sweep {study.name!r}: {len(runs)} runs ({total} distinct), {reused} already in "
+        f"{index_path}, {len(pending)} to run on {where}")
+    state = {"done": reused, "next_write": time.monotonic() + TABLE_INTERVAL_S}
+
+    def write():
+        began = time.monotonic()
+        write_table(table(study, heads, keys, index.rows), table_path)
+        # Rewriting the whole table costs O(runs): keep it a small share of the time.
+        state["next_write"] = time.monotonic() + max(TABLE_INTERVAL_S, 20 * (time.monotonic() - began))
 
     def done(key, row):
         index.add(key, row)
+        state["done"] += 1
         if progress is not None:
-            progress(len(set(keys) & set(index.rows)), total)
-        if time.monotonic() - last_write[0] >= TABLE_INTERVAL_S:
-            write_table(table(study, runs, keys, index.rows), table_path)
-            last_write[0] = time.monotonic()
+            progress(state["done"], total)
+        if time.monotonic() >= state["next_write"]:
+            write()
 
     try:
         if pending:
@@ -318,8 +329,8 @@ def sweep(spec, *, out=None, workers: int = 1, scheduler: str | None = None,
         index.close()
         if client is not None:
             client.close()
-        write_table(table(study, runs, keys, index.rows), table_path)
-    df = table(study, runs, keys, index.rows)
+        write()
+    df = table(study, heads, keys, index.rows)
     if info is not None:
         info.update({
             "schema_version": SCHEMA_VERSION,

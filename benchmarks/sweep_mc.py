@@ -1,0 +1,81 @@
+#!/usr/bin/env python
+"""Benchmark: a 1000-run Monte Carlo of the default scenario with ``lrctl sweep --workers 2``
+(target: under 5 minutes on a 2-core machine, numba's cache warm).
+
+The study draws the five plant parameters +-20 % and the phases of the four disturbances.
+The peer, measured in the same run, is the plain loop a user would otherwise write: the
+same scenarios through :func:`lrctl.simulation.simulate` one after another in this process
+(on the first 100 runs, scaled to 1000). The script prints the sweep's wall time, the
+ratio to the target and to the peer, and exits 1 when over the target.
+
+Usage: ``python benchmarks/sweep_mc.py [--runs N]`` (default 1000).
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+TARGET_S = 300.0
+PEER_RUNS = 100
+
+STUDY = """\
+name = "mc"
+base = "default"
+verify = false
+
+[monte_carlo]
+draws = {runs}
+seed = 2026
+[monte_carlo.relative]
+"plant.m_Q" = 0.2
+"plant.m_P" = 0.2
+"plant.L" = 0.2
+"plant.I_Q" = 0.2
+"plant.I_P" = 0.2
+[monte_carlo.uniform]
+"disturbance.x[0].phase" = [0.0, 6.283185307179586]
+"disturbance.y[0].phase" = [0.0, 6.283185307179586]
+"disturbance.alpha[0].phase" = [0.0, 6.283185307179586]
+"disturbance.beta[0].phase" = [0.0, 6.283185307179586]
+"""
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--runs", type=int, default=1000)
+    runs = parser.parse_args().runs
+    from lrctl.simulation import simulate
+    from lrctl.study import loads
+
+    with tempfile.TemporaryDirectory() as tmp:
+        spec = Path(tmp) / "mc.toml"
+        spec.write_text(STUDY.format(runs=runs))
+        simulate(loads(STUDY.format(runs=1)).runs()[0].scenario)  # warms numba's cache
+        start = time.perf_counter()
+        proc = subprocess.run([sys.executable, "-m", "lrctl.cli", "sweep", str(spec), "--out", tmp,
+                               "--workers", "2", "--json"], capture_output=True, text=True)
+        sweep_s = time.perf_counter() - start
+        if proc.returncode != 0:
+            print(proc.stderr, file=sys.stderr)
+            return 1
+        study = loads(STUDY.format(runs=runs))
+        scenarios = [r.scenario for r in study.runs()[:PEER_RUNS]]
+        start = time.perf_counter()
+        for sc in scenarios:
+            simulate(sc)
+        peer_s = (time.perf_counter() - start) * runs / len(scenarios)
+    print(f"lrctl sweep, {runs} runs, --workers 2: {sweep_s:.1f} s (end to end, interpreter start included)")
+    print(f"peer: sequential simulate() loop in one process, {peer_s:.1f} s for {runs} runs "
+          f"(measured on {len(scenarios)})")
+    print(f"sweep / target ({TARGET_S:.0f} s): {sweep_s / TARGET_S:.3f}")
+    print(f"sweep / peer: {sweep_s / peer_s:.3f}")
+    return 0 if sweep_s < TARGET_S else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
