@@ -3,10 +3,10 @@
 
 On the default ehgo scenario (analysis.md §6, eps = 0.01, 10 s):
 
-* lrctl: ``SimulationResult.simulate_s`` of :func:`lrctl.simulation.simulate`, the wall time
+* lrctl: ``Simulation.simulate_s`` of :func:`lrctl.simulation.simulate`, the wall time
   of the compiled Radau IIA integration alone (numba compilation is excluded by a
   warm-up run; the logging of signals afterwards is not timed).
-* python-control: the same right-hand side, ``lrctl.simulation.ehgo_closed_loop`` called
+* python-control: the same right-hand side, ``lrctl.closed_loop.ehgo_closed_loop`` called
   from Python on the 20-state vector, wrapped as a ``control.nlsys`` with no inputs and
   simulated by ``control.input_output_response`` with LSODA (rtol 1e-7, atol 1e-9,
   max_step 0.01) on the same output grid. The whole call is timed. The same is also run
@@ -67,8 +67,8 @@ def run(repeat: int) -> dict:
     from scipy.integrate import solve_ivp
 
     from lrctl.scenario import default_scenario
-    from lrctl.simulation import (ESTIMATE_STATES, PLANT_STATES, ehgo_args, ehgo_closed_loop,
-                                  initial_state, output_times, simulate)
+    from lrctl.closed_loop import ESTIMATE_STATES, PLANT_STATES, ehgo_args, ehgo_closed_loop, initial_state
+    from lrctl.simulation import output_times, simulate
 
     sc = default_scenario()
     assert sc.simulation.mode == "ehgo"
@@ -85,7 +85,7 @@ def run(repeat: int) -> dict:
         result = simulate(sc)
         assert result.ok, result.message
         lrctl_times.append(result.simulate_s)
-    X_lrctl = np.column_stack([result.series[n] for n in names])
+    X_lrctl = np.column_stack([result.states, result.estimates])
     assert np.array_equal(result.t, T)
 
     # --- the same right-hand side, called from Python
@@ -141,8 +141,8 @@ def run(repeat: int) -> dict:
             "median_s": median, "runs_s": r["times"], "rhs_evaluations": r["rhs_evaluations"],
             "ratio": median / t_lrctl, "deviation_from_reference": deviation(r["X"]),
         }
-    pc_doc["compiled"]["rhs"] = "lrctl.simulation.ehgo_closed_loop (numba dispatcher) called from Python"
-    pc_doc["python"]["rhs"] = "lrctl.simulation.ehgo_closed_loop.py_func (the loop in Python, as a python-control user writes it)"
+    pc_doc["compiled"]["rhs"] = "lrctl.closed_loop.ehgo_closed_loop (numba dispatcher) called from Python"
+    pc_doc["python"]["rhs"] = "lrctl.closed_loop.ehgo_closed_loop.py_func (the loop in Python, as a python-control user writes it)"
     ratio = pc_doc["compiled"]["ratio"]
     accurate = dev_lrctl["all_states"] <= DEVIATION_MAX
     verdicts = {variant: bool(pc_doc[variant]["ratio"] >= RATIO_MIN and accurate) for variant in pc_doc}

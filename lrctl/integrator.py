@@ -1,140 +1,155 @@
-"""Adaptive integrators with dense output and domain checks: Radau IIA and Dormand-Prince.
+"""Adaptive integrators with dense output, domain guards, a wall-clock budget and progress.
 
-Why our own integrators: the right-hand sides are cheap, so per-step interpreter overhead
-dominates any Python-level solver. Both are compiled with numba together with the
-right-hand side, and both sample the requested output grid by dense output without
-shortening steps.
+Two methods, both generic in the model they integrate:
 
-:func:`integrate_radau5` (the EHGO loop, eps >= ``lrctl.simulation.RADAU_MIN_EPS``)
+:func:`radau5`
     Implicit Radau IIA of order 5, a port of ``scipy.integrate.Radau`` (Hairer & Wanner,
     *Solving ODEs II*, IV.8): simplified Newton iterations on the collocation system with
-    a forward-difference Jacobian that is reused across steps, the third-order embedded
-    error estimate and the cubic collocation polynomial as dense output. Why implicit
-    (measured on the default scenario): an explicit Dormand-Prince integration of the
-    EHGO loop is held to steps of about eps / 8 by the error of the carrier-observer
-    estimates, although the loop's Jacobian has no eigenvalue beyond about 1.25 / eps;
-    Radau's steps are about eps, and being L-stable it stays stable at any eps. The likely
-    cause: the EHGO multiplies the output error by ``rho3 / eps^3`` (1e6 at eps = 0.01)
-    and the carrier observer's output error contains ``beta^c`` of the platform
-    estimates, so the right-hand side has a very large curvature, which enters an
-    explicit method's local error but not the collocation solution's.
-:func:`integrate_dopri5` (the state-feedback modes, and the EHGO loop at smaller eps)
-    Explicit Dormand-Prince 5(4) with the coefficients, error norm and 4th-order dense
-    output of ``scipy.integrate.RK45``. The state-feedback loops have no observer and are
-    not stiff, so an explicit method needs no Jacobian of their (Python, on Taylor jets)
-    right-hand side. Below ``RADAU_MIN_EPS`` it beats Radau on the EHGO loop too.
+    a forward-difference Jacobian reused across steps, the third-order embedded error
+    estimate and the cubic collocation polynomial as dense output.
+:func:`dopri5`
+    Explicit Dormand-Prince 5(4) with the coefficients, error norm and quartic dense
+    output of ``scipy.integrate.RK45``.
 
-Both are generic in their right-hand side (:func:`closed_loop_rhs`): compiled
-(``lrctl.simulation.integrate_ehgo_*``) they run the compiled EHGO loop, and called from
-Python as plain Python with a Python right-hand side.
+Why our own integrators: the right-hand sides are cheap, so the per-step interpreter
+overhead of a Python-level solver dominates (``benchmarks/simulate_vs_python_control.py``).
+Both are compiled together with the right-hand side and sample the requested output grid
+by dense output, without shortening steps.
 
-After every accepted step the state is checked: all finite, ``|beta| < pi/2`` (state index
-``beta_index``), and ``u1 > 0`` (the value the right-hand side returns).
+The pieces are apart, as scipy and diffrax keep them: the tableaus (:mod:`lrctl.tableau`,
+checked on construction), the step-size controllers (:func:`dopri5_factor`,
+:func:`radau5_factor`), the dense output (:func:`dopri5_sample`, :func:`radau5_sample`),
+the Newton iteration (:func:`radau5_newton`) and the two solver loops.
+
+The model's contract
+--------------------
+A model is a ``typing.NamedTuple`` class of the arrays its right-hand side reads, and a
+right-hand side ``rhs(t, x, args, dx) -> int`` that writes ``dx`` and returns 0 when
+``(t, x)`` is inside the model's domain, or a positive code of its own naming why not
+(the integrators never look at states themselves beyond checking that they are finite).
+:func:`register_model` ties the two together for compiled code, so the compiled
+integrators dispatch on the exact ``NamedTuple`` class and an unregistered one is a
+typing error, never another model's right-hand side. (Passing the right-hand side as a
+first-class function, or closing over it in a factory, would be simpler, but numba then
+cannot cache the compiled integrator on disk and every process would recompile it for
+seconds: measured with numba 0.61.) Called from Python, the integrators run as plain
+Python on ``args.rhs(t, x, dx)``, which is how a Python right-hand side is integrated.
+
+The code is checked after every accepted step, with finiteness of the state and of its
+derivative; the run stops at the first failure and the samples after it are NaN.
 """
 
 from __future__ import annotations
 
+import threading
+import time
+from dataclasses import dataclass
+
 import numpy as np
-from numba import njit
-from numba.extending import register_jitable
+from numba import objmode, types
+from numba.extending import overload, register_jitable
+
+from .tableau import DOPRI5, RADAU5, ButcherTableau  # noqa: F401  (re-exported for callers)
 
 STATUS_OK = 0
-STATUS_NONFINITE = 1
-STATUS_BETA = 2
-STATUS_THRUST = 3
-STATUS_STEP_UNDERFLOW = 4
-STATUS_TOO_MANY_STEPS = 5
+STATUS_NONFINITE = -1
+STATUS_STEP_UNDERFLOW = -2
+STATUS_TOO_MANY_STEPS = -3
+STATUS_BUDGET = -4
 
+#: What the integrator's own (negative) codes mean; positive codes are the model's.
 STATUS_TEXT = {
     STATUS_OK: "ok",
     STATUS_NONFINITE: "state became non-finite",
-    STATUS_BETA: "|beta| reached pi/2 (carrier thrust horizontal)",
-    STATUS_THRUST: "carrier thrust u1 <= 0",
     STATUS_STEP_UNDERFLOW: "integrator step size underflow (solver failure)",
     STATUS_TOO_MANY_STEPS: "integrator exceeded its step budget (solver failure)",
+    STATUS_BUDGET: "wall-clock budget exhausted",
 }
 
 #: Entries of the ``counts`` array both integrators return.
 COUNT_NAMES = ("accepted_steps", "rejected_steps", "rhs_evaluations", "jacobian_evaluations",
                "lu_factorizations")
 
-def _tableau():
-    """Dormand-Prince 5(4) coefficients and the dense-output matrix of scipy's RK45."""
-    C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0])
-    A = np.array([
-        [0.0, 0.0, 0.0, 0.0, 0.0],
-        [1 / 5, 0.0, 0.0, 0.0, 0.0],
-        [3 / 40, 9 / 40, 0.0, 0.0, 0.0],
-        [44 / 45, -56 / 15, 32 / 9, 0.0, 0.0],
-        [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729, 0.0],
-        [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656],
-    ])
-    B = np.array([35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84])
-    E = np.array([-71 / 57600, 0.0, 71 / 16695, -71 / 1920, 17253 / 339200, -22 / 525, 1 / 40])
-    P = np.array([
-        [1.0, -8048581381 / 2820520608, 8663915743 / 2820520608, -12715105075 / 11282082432],
-        [0.0, 0.0, 0.0, 0.0],
-        [0.0, 131558114200 / 32700410799, -68118460800 / 10900136933, 87487479700 / 32700410799],
-        [0.0, -1754552775 / 470086768, 14199869525 / 1410260304, -10690763975 / 1880347072],
-        [0.0, 127303824393 / 49829197408, -318862633887 / 49829197408, 701980252875 / 199316789632],
-        [0.0, -282668133 / 205662961, 2019193451 / 616988883, -1453857185 / 822651844],
-        [0.0, 40617522 / 29380423, -110615467 / 29380423, 69997945 / 29380423],
-    ])
-    return C, A, B, E, P
+NEWTON_MAXITER = 6
+#: Relative size of the forward-difference perturbations of the Jacobian (sqrt of machine eps).
+JACOBIAN_STEP = 2.0 ** -26
+#: Step attempts between two looks at the clock (budget and progress).
+CHECK_EVERY = 64
 
 
-def _radau_tableau():
-    """Radau IIA (order 5) in the transformed form of ``scipy.integrate.Radau``.
+# --------------------------------------------------------------------------- the model's contract
 
-    ``C`` are the nodes, ``E`` the embedded error weights, ``T``/``TI`` diagonalize the
-    Runge-Kutta matrix (one real eigenvalue ``MU[0]`` and the pair ``MU[1] +- i MU[2]``)
-    and ``P`` gives the collocation polynomial for the dense output.
-    """
-    s6 = 6 ** 0.5
-    C = np.array([(4 - s6) / 10, (4 + s6) / 10, 1.0])
-    E = np.array([-13 - 7 * s6, -13 + 7 * s6, -1.0]) / 3
-    mu_real = 3 + 3 ** (2 / 3) - 3 ** (1 / 3)
-    mu_complex = 3 + 0.5 * (3 ** (1 / 3) - 3 ** (2 / 3)) - 0.5j * (3 ** (5 / 6) + 3 ** (7 / 6))
-    MU = np.array([mu_real, mu_complex.real, mu_complex.imag])
-    T = np.array([
-        [0.09443876248897524, -0.14125529502095421, 0.03002919410514742],
-        [0.25021312296533332, 0.20412935229379994, -0.38294211275726192],
-        [1.0, 1.0, 0.0]])
-    TI = np.array([
-        [4.17871859155190428, 0.32768282076106237, 0.52337644549944951],
-        [-4.17871859155190428, -0.32768282076106237, 0.47662355450055044],
-        [0.50287263494578682, -2.57192694985560522, 0.59603920482822492]])
-    P = np.array([
-        [13 / 3 + 7 * s6 / 3, -23 / 3 - 22 * s6 / 3, 10 / 3 + 5 * s6],
-        [13 / 3 - 7 * s6 / 3, -23 / 3 + 22 * s6 / 3, 10 / 3 - 5 * s6],
-        [1 / 3, -8 / 3, 10 / 3]])
-    return C, E, MU, T, TI, P
+_MODELS: dict = {}
 
 
-def closed_loop_rhs(t, x, args, dx):
-    """The right-hand side the integrators call: ``args.rhs(t, x, dx) -> u1``.
+def rhs(t, x, args, dx):
+    """Evaluate the model ``args`` at ``(t, x)``: write ``dx``, return its domain code.
 
-    That is the plain-Python meaning; a compiled closed loop registers a numba overload of
-    this function for its own ``args`` type (see ``lrctl.simulation``). Dispatching on the
-    type of ``args``, rather than passing the right-hand side as an argument, keeps the
-    compiled integrators cacheable on disk.
+    From Python this is ``args.rhs(t, x, dx)``. In compiled code it is the right-hand side
+    :func:`register_model` registered for the exact class of ``args``.
     """
     return args.rhs(t, x, dx)
 
 
-# Passed to the integrators as arguments: numba cannot cache a compiled function that
-# reads global arrays or builds arrays from nested literals.
-#: Tableau of :func:`integrate_dopri5`.
-DOPRI54 = _tableau()
-#: Tableau of :func:`integrate_radau5`.
-RADAU5 = _radau_tableau()
-
-NEWTON_MAXITER = 6
-#: Relative size of the forward-difference perturbations of the Jacobian (sqrt of machine eps).
-JACOBIAN_STEP = 2.0 ** -26
+@overload(rhs)
+def _rhs_of_model(t, x, args, dx):
+    model = _MODELS.get(getattr(args, "instance_class", None))
+    if model is None:
+        return None  # numba reports "no implementation": never another model's rhs
+    return lambda t, x, args, dx: model(t, x, args, dx)
 
 
-@njit(cache=True)
+def register_model(args_class, compiled_rhs) -> None:
+    """Make ``compiled_rhs(t, x, args, dx) -> int`` the right-hand side of ``args_class``.
+
+    Parameters
+    ----------
+    args_class : type
+        A ``typing.NamedTuple`` subclass; compiled integrators called with an instance of
+        it evaluate ``compiled_rhs``.
+    compiled_rhs : numba dispatcher
+        Writes the derivative into ``dx`` and returns 0 inside the domain, else a positive
+        code (see the module docstring).
+
+    Raises
+    ------
+    TypeError
+        If ``args_class`` is not a NamedTuple class or already has a right-hand side.
+    """
+    if not (isinstance(args_class, type) and issubclass(args_class, tuple) and hasattr(args_class, "_fields")):
+        raise TypeError(f"{args_class!r} is not a NamedTuple class")
+    if _MODELS.get(args_class, compiled_rhs) is not compiled_rhs:
+        raise TypeError(f"{args_class.__name__} already has a right-hand side: {_MODELS[args_class]!r}")
+    _MODELS[args_class] = compiled_rhs
+
+
+# --------------------------------------------------------------------------- budget and progress
+
+_PROGRESS = threading.local()
+
+
+def _checkpoint(t: float, t_end: float) -> float:
+    """The clock, after reporting progress to this thread's callback (if any)."""
+    callback = getattr(_PROGRESS, "callback", None)
+    if callback is not None:
+        callback(t, t_end)
+    return time.perf_counter()
+
+
+@register_jitable
+def _out_of_time(attempts, t, t_end, deadline, report):
+    """Every :data:`CHECK_EVERY` attempts: report progress; whether ``deadline`` has passed."""
+    if attempts % CHECK_EVERY != 0 or not (report or deadline < np.inf):
+        return False
+    with objmode(now="float64"):
+        now = _checkpoint(t, t_end)
+    return now > deadline
+
+
+# --------------------------------------------------------------------------- shared pieces
+
+
+@register_jitable
 def _all_finite(x):
     for v in x:
         if not np.isfinite(v):
@@ -143,15 +158,11 @@ def _all_finite(x):
 
 
 @register_jitable
-def _domain_status(x, dx, u1, beta_index):
-    """The status of an accepted state ``x`` with derivative ``dx`` and thrust ``u1``."""
+def _accepted_status(x, dx, code):
+    """The status of an accepted state ``x`` with derivative ``dx`` and domain ``code``."""
     if not _all_finite(x) or not _all_finite(dx):
         return STATUS_NONFINITE
-    if abs(x[beta_index]) >= 0.5 * np.pi:
-        return STATUS_BETA
-    if u1 <= 0.0:
-        return STATUS_THRUST
-    return STATUS_OK
+    return code
 
 
 @register_jitable
@@ -161,7 +172,7 @@ def _initial_step(x, dx, rtol, atol):
     d0 = 0.0
     d1 = 0.0
     for i in range(n):
-        sc = atol + rtol * abs(x[i])
+        sc = atol[i] + rtol * abs(x[i])
         d0 += (x[i] / sc) ** 2
         d1 += (dx[i] / sc) ** 2
     d0 = np.sqrt(d0 / n)
@@ -170,12 +181,14 @@ def _initial_step(x, dx, rtol, atol):
 
 
 @register_jitable
-def _attempt_status(attempts, max_steps, h, t):
-    """Whether another step of size ``h`` at ``t`` may be tried: the budget and underflow."""
+def _attempt_status(attempts, max_steps, h, t, t_end, deadline, report):
+    """Whether another step of size ``h`` at ``t`` may be tried: budgets and underflow."""
     if attempts >= max_steps:
         return STATUS_TOO_MANY_STEPS
     if h < 1e-14 * max(1.0, abs(t)):
         return STATUS_STEP_UNDERFLOW
+    if _out_of_time(attempts, t, t_end, deadline, report):
+        return STATUS_BUDGET
     return STATUS_OK
 
 
@@ -187,43 +200,81 @@ def _fail_after(x_out, j_out):
             x_out[j, i] = np.nan
 
 
-_RETURNS = """
+@register_jitable
+def _rms_scaled(v, scale):
+    acc = 0.0
+    for i in range(v.size):
+        acc += (v[i] / scale[i]) ** 2
+    return np.sqrt(acc / v.size)
+
+
+# --------------------------------------------------------------------------- Dormand-Prince
+
+
+@register_jitable
+def dopri5_factor(err):
+    """Step-size factor after an error norm ``err`` (order 5: ``0.9 err^(-1/5)`` in [0.2, 10])."""
+    if not np.isfinite(err):
+        return 0.2
+    if err > 1.0:
+        return max(0.2, 0.9 * err ** -0.2)
+    return 10.0 if err == 0.0 else min(10.0, 0.9 * err ** -0.2)
+
+
+@register_jitable
+def dopri5_sample(x, k, h, theta, P, out):
+    """Dense output ``x(t + theta h)`` of a Dormand-Prince step with stages ``k``."""
+    q = np.empty(7)
+    for r in range(7):
+        q[r] = h * theta * (P[r, 0] + theta * (P[r, 1] + theta * (P[r, 2] + theta * P[r, 3])))
+    for i in range(x.size):
+        acc = x[i]
+        for r in range(7):
+            acc += k[r, i] * q[r]
+        out[i] = acc
+
+
+@register_jitable
+def dopri5(args, x0, t_out, rtol, atol, max_step, max_steps, tableau, deadline, report):
+    """Integrate the model ``args`` with Dormand-Prince 5(4) and sample it on ``t_out``.
+
     Parameters
     ----------
-    args : object
-        The closed loop: :func:`closed_loop_rhs` ``(t, x, args, dx) -> u1`` writes the
-        derivative into ``dx`` and returns the carrier thrust at ``(t, x)`` (checked to
-        be positive).
-    x0 : ndarray
+    args : NamedTuple or object
+        The model (see the module docstring): its right-hand side writes the derivative
+        and returns its domain code.
+    x0 : ndarray (n,)
         State at ``t_out[0]``.
     t_out : ndarray
         Increasing output times.
-    rtol, atol : float
-        Tolerances of the mixed error norm ``atol + rtol |x|`` (RMS over states).
+    rtol : float
+        Relative tolerance of the error norm ``RMS(err / (atol + rtol |x|))``.
+    atol : ndarray (n,)
+        Absolute tolerance of each state.
     max_step : float
         Largest step [s].
     max_steps : int
         Step budget (accepted plus rejected); exceeding it is a solver failure.
-    beta_index : int
-        Index of beta in the state.
     tableau : tuple of ndarray
-        :data:`{tableau}`.
+        ``lrctl.tableau.DOPRI5.arrays()``.
+    deadline : float
+        ``time.perf_counter()`` value at which the run stops with :data:`STATUS_BUDGET`
+        (``inf``: none).
+    report : bool
+        Whether to report progress to this thread's callback (see :func:`integrate`).
 
     Returns
     -------
-    x_out : ndarray (len(t_out), len(x0))
+    x_out : ndarray (len(t_out), n)
         Samples; rows after a failure are NaN and must not be reported as results.
     status : int
-        One of the ``STATUS_*`` codes.
+        :data:`STATUS_OK`, an integrator code (negative, :data:`STATUS_TEXT`) or the
+        model's positive domain code.
     t_stop : float
         Time the integration reached.
     counts : ndarray (5,)
         The entries of :data:`COUNT_NAMES`.
-"""
-
-
-@register_jitable
-def integrate_dopri5(args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tableau):
+    """
     _C, _A, _B, _E, _P = tableau
     n = x0.size
     n_out = t_out.size
@@ -233,21 +284,20 @@ def integrate_dopri5(args, x0, t_out, rtol, atol, max_step, max_steps, beta_inde
     t = t_out[0]
     t_end = t_out[n_out - 1]
     x_out[0] = x
-    u1 = closed_loop_rhs(t, x, args, k[0])
+    code = rhs(t, x, args, k[0])
     evals = 1
-    status = _domain_status(x, k[0], u1, beta_index)
+    status = _accepted_status(x, k[0], code)
     if status != STATUS_OK:
         return x_out, status, t, np.array([0.0, 0.0, evals, 0.0, 0.0])
     h = min(_initial_step(x, k[0], rtol, atol), max_step, t_end - t)
 
     x_new = np.empty(n)
     xs = np.empty(n)
-    q = np.empty(7)
     accepted = 0
     rejected = 0
     j_out = 1
     while t < t_end:
-        status = _attempt_status(accepted + rejected, max_steps, h, t)
+        status = _attempt_status(accepted + rejected, max_steps, h, t, t_end, deadline, report)
         if status != STATUS_OK:
             break
         h = min(h, t_end - t)
@@ -257,56 +307,44 @@ def integrate_dopri5(args, x0, t_out, rtol, atol, max_step, max_steps, beta_inde
                 for r in range(s):
                     acc += _A[s, r] * k[r, i]
                 xs[i] = x[i] + h * acc
-            closed_loop_rhs(t + _C[s] * h, xs, args, k[s])
+            rhs(t + _C[s] * h, xs, args, k[s])
         for i in range(n):
             acc = 0.0
             for r in range(6):
                 acc += _B[r] * k[r, i]
             x_new[i] = x[i] + h * acc
-        u1_new = closed_loop_rhs(t + h, x_new, args, k[6])
+        code = rhs(t + h, x_new, args, k[6])
         evals += 6
         err = 0.0
         for i in range(n):
             e = 0.0
             for r in range(7):
                 e += _E[r] * k[r, i]
-            sc = atol + rtol * max(abs(x[i]), abs(x_new[i]))
+            sc = atol[i] + rtol * max(abs(x[i]), abs(x_new[i]))
             err += (h * e / sc) ** 2
         err = np.sqrt(err / n)
         if not np.isfinite(err) or err > 1.0:
             rejected += 1
-            factor = 0.2 if not np.isfinite(err) else max(0.2, 0.9 * err ** -0.2)
-            h *= factor
+            h *= dopri5_factor(err)
             continue
-        # Dense output for every requested time inside (t, t + h].
         t_next = t + h
         while j_out < n_out and t_out[j_out] <= t_next:
-            theta = (t_out[j_out] - t) / h
-            for r in range(7):
-                q[r] = h * theta * (_P[r, 0] + theta * (_P[r, 1] + theta * (_P[r, 2] + theta * _P[r, 3])))
-            for i in range(n):
-                acc = x[i]
-                for r in range(7):
-                    acc += k[r, i] * q[r]
-                x_out[j_out, i] = acc
+            dopri5_sample(x, k, h, (t_out[j_out] - t) / h, _P, x_out[j_out])
             j_out += 1
         t = t_next
         x[:] = x_new
         k[0] = k[6]
         accepted += 1
-        status = _domain_status(x, k[0], u1_new, beta_index)
+        status = _accepted_status(x, k[0], code)
         if status != STATUS_OK:
             break
-        factor = 10.0 if err == 0.0 else min(10.0, 0.9 * err ** -0.2)
-        h = min(h * factor, max_step)
+        h = min(h * dopri5_factor(err), max_step)
     if status != STATUS_OK:
         _fail_after(x_out, j_out)
     return x_out, status, t, np.array([float(accepted), float(rejected), float(evals), 0.0, 0.0])
 
 
-integrate_dopri5.__doc__ = (
-    "Integrate the closed loop ``args`` with Dormand-Prince 5(4) and sample it on ``t_out``.\n"
-    + _RETURNS.format(tableau="DOPRI54"))
+# --------------------------------------------------------------------------- Radau IIA
 
 
 @register_jitable
@@ -362,21 +400,27 @@ def _jacobian(args, t, x, f, J, xp, fp):
         xp[:] = x
         xp[j] = x[j] + JACOBIAN_STEP * max(abs(x[j]), 1.0)
         d = xp[j] - x[j]
-        closed_loop_rhs(t, xp, args, fp)
+        rhs(t, xp, args, fp)
         for i in range(n):
             J[i, j] = (fp[i] - f[i]) / d
 
 
 @register_jitable
-def _rms_scaled(v, scale):
-    acc = 0.0
-    for i in range(v.size):
-        acc += (v[i] / scale[i]) ** 2
-    return np.sqrt(acc / v.size)
+def _factor_newton_matrices(J, h, MU, lu_r, piv_r, lu_c, piv_c):
+    """LU of ``MU[0]/h - J`` (real) and ``(MU[1] + i MU[2])/h - J`` (complex)."""
+    n = J.shape[0]
+    for i in range(n):
+        for j in range(n):
+            lu_r[i, j] = -J[i, j]
+            lu_c[i, j] = -J[i, j]
+        lu_r[i, i] += MU[0] / h
+        lu_c[i, i] += complex(MU[1], MU[2]) / h
+    _lu_factor(lu_r, piv_r)
+    _lu_factor(lu_c, piv_c)
 
 
 @register_jitable
-def _predict_factor(h, h_old, err, err_old):
+def radau5_factor(h, h_old, err, err_old):
     """Step-size factor of Hairer & Wanner IV.8 (predictive control; ``*_old < 0``: none)."""
     if err == 0.0:
         return np.inf
@@ -387,12 +431,34 @@ def _predict_factor(h, h_old, err, err_old):
 
 
 @register_jitable
-def _newton(args, t, x, h, Z0, Z, scale, tol, lu_r, piv_r, lu_c, piv_c, tableau, W, F, xs, fr, fc):
+def radau5_polynomial(Z, P, Q):
+    """``Q = Z^T P``: the collocation polynomial ``x + Q (s, s^2, s^3)`` of a step."""
+    for j in range(Z.shape[1]):
+        for m in range(3):
+            Q[j, m] = Z[0, j] * P[0, m] + Z[1, j] * P[1, m] + Z[2, j] * P[2, m]
+
+
+@register_jitable
+def radau5_sample(x, Q, s, out):
+    """Dense output ``x(t + s h)`` of a Radau step whose polynomial is ``Q``."""
+    for j in range(x.size):
+        out[j] = x[j] + s * (Q[j, 0] + s * (Q[j, 1] + s * Q[j, 2]))
+
+
+@register_jitable
+def radau5_newton(args, t, x, h, Z0, Z, scale, tol, lu_r, piv_r, lu_c, piv_c, tableau, W, F, xs, fr, fc):
     """Simplified Newton iterations on the collocation system, from the guess ``Z0``.
 
     ``Z[i]`` is the increment ``x(t + C[i] h) - x``; on success it holds the solution.
     ``Z0`` is left as it is, for a retry with a fresh Jacobian.
-    Returns ``(converged, iterations, rate of convergence (< 0: unknown), evaluations)``.
+
+    Returns
+    -------
+    converged : bool
+    iterations : int
+    rate : float
+        Last ratio of successive increments (< 0: unknown).
+    evaluations : int
     """
     _C, _E, MU, T, TI, _P = tableau
     n = x.size
@@ -413,7 +479,7 @@ def _newton(args, t, x, h, Z0, Z, scale, tol, lu_r, piv_r, lu_c, piv_c, tableau,
         for i in range(3):
             for j in range(n):
                 xs[j] = x[j] + Z[i, j]
-            closed_loop_rhs(t + _C[i] * h, xs, args, F[i])
+            rhs(t + _C[i] * h, xs, args, F[i])
             evals += 1
             finite = finite and _all_finite(F[i])
         if not finite:
@@ -449,7 +515,12 @@ def _newton(args, t, x, h, Z0, Z, scale, tol, lu_r, piv_r, lu_c, piv_c, tableau,
 
 
 @register_jitable
-def integrate_radau5(args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tableau):
+def radau5(args, x0, t_out, rtol, atol, max_step, max_steps, tableau, deadline, report):
+    """Integrate the model ``args`` with Radau IIA (order 5) and sample it on ``t_out``.
+
+    Parameters and returns as :func:`dopri5`, with ``tableau`` the arrays of
+    ``lrctl.tableau.RADAU5``; ``counts`` includes the Jacobians and LU factorizations.
+    """
     _C, _E, MU, _T, _TI, _P = tableau
     n = x0.size
     n_out = t_out.size
@@ -459,9 +530,9 @@ def integrate_radau5(args, x0, t_out, rtol, atol, max_step, max_steps, beta_inde
     t_end = t_out[n_out - 1]
     x_out[0] = x
     f = np.empty(n)
-    u1 = closed_loop_rhs(t, x, args, f)
+    code = rhs(t, x, args, f)
     evals = 1
-    status = _domain_status(x, f, u1, beta_index)
+    status = _accepted_status(x, f, code)
     if status != STATUS_OK:
         return x_out, status, t, np.array([0.0, 0.0, evals, 0.0, 0.0])
 
@@ -522,38 +593,31 @@ def integrate_radau5(args, x0, t_out, rtol, atol, max_step, max_steps, beta_inde
         err = 0.0
         safety = 0.9
         while True:
-            status = _attempt_status(accepted + rejected, max_steps, h, t)
+            status = _attempt_status(accepted + rejected, max_steps, h, t, t_end, deadline, report)
             if status != STATUS_OK:
                 break
             t_new = min(t + h, t_end)
             h = t_new - t
             for i in range(3):
                 if have_poly:
-                    s = (t + _C[i] * h - t_prev) / h_prev
+                    radau5_sample(x_prev, Q, (t + _C[i] * h - t_prev) / h_prev, Z0[i])
                     for j in range(n):
-                        Z0[i, j] = x_prev[j] + s * (Q[j, 0] + s * (Q[j, 1] + s * Q[j, 2])) - x[j]
+                        Z0[i, j] -= x[j]
                 else:
                     for j in range(n):
                         Z0[i, j] = 0.0
             for j in range(n):
-                scale[j] = atol + rtol * abs(x[j])
+                scale[j] = atol[j] + rtol * abs(x[j])
             converged = False
             while not converged:
                 # The last step, shortened to end at t_end, needs its own matrices (h = t_new - t
                 # differs from the proposed step by rounding otherwise, which does not matter).
                 if not have_lu or abs(h - h_lu) > 1e-8 * h_lu:
-                    for i in range(n):
-                        for j in range(n):
-                            lu_r[i, j] = -J[i, j]
-                            lu_c[i, j] = -J[i, j]
-                        lu_r[i, i] += MU[0] / h
-                        lu_c[i, i] += complex(MU[1], MU[2]) / h
-                    _lu_factor(lu_r, piv_r)
-                    _lu_factor(lu_c, piv_c)
+                    _factor_newton_matrices(J, h, MU, lu_r, piv_r, lu_c, piv_c)
                     factorizations += 1
                     have_lu = True
                     h_lu = h
-                converged, n_iter, rate, ev = _newton(
+                converged, n_iter, rate, ev = radau5_newton(
                     args, t, x, h, Z0, Z, scale, newton_tol, lu_r, piv_r, lu_c, piv_c, tableau,
                     W, F, xs, fr, fc)
                 evals += ev
@@ -574,7 +638,7 @@ def integrate_radau5(args, x0, t_out, rtol, atol, max_step, max_steps, beta_inde
                 x_new[j] = x[j] + Z[2, j]
                 ze[j] = (Z[0, j] * _E[0] + Z[1, j] * _E[1] + Z[2, j] * _E[2]) / h
                 err_vec[j] = f[j] + ze[j]
-                scale[j] = atol + rtol * max(abs(x[j]), abs(x_new[j]))
+                scale[j] = atol[j] + rtol * max(abs(x[j]), abs(x_new[j]))
             _lu_solve(lu_r, piv_r, err_vec)
             err = _rms_scaled(err_vec, scale)
             safety = 0.9 * (2 * NEWTON_MAXITER + 1) / (2 * NEWTON_MAXITER + n_iter)
@@ -582,7 +646,7 @@ def integrate_radau5(args, x0, t_out, rtol, atol, max_step, max_steps, beta_inde
                 # The improved estimate of Hairer & Wanner for stiff components.
                 for j in range(n):
                     xs[j] = x[j] + err_vec[j]
-                closed_loop_rhs(t, xs, args, fp)
+                rhs(t, xs, args, fp)
                 evals += 1
                 for j in range(n):
                     err_vec[j] = fp[j] + ze[j]
@@ -591,7 +655,7 @@ def integrate_radau5(args, x0, t_out, rtol, atol, max_step, max_steps, beta_inde
             if not np.isfinite(err) or err > 1.0:
                 rejected += 1
                 if np.isfinite(err):
-                    h *= max(0.2, safety * _predict_factor(h, h_old, err, e_old))
+                    h *= max(0.2, safety * radau5_factor(h, h_old, err, e_old))
                 else:
                     h *= 0.2
                 have_lu = False
@@ -602,21 +666,16 @@ def integrate_radau5(args, x0, t_out, rtol, atol, max_step, max_steps, beta_inde
             break
 
         recompute_jac = n_iter > 2 and rate > 1e-3
-        factor = min(10.0, safety * _predict_factor(h, h_old, err, e_old))
+        factor = min(10.0, safety * radau5_factor(h, h_old, err, e_old))
         if not recompute_jac and factor < 1.2:
             factor = 1.0
         else:
             have_lu = False
-        u1 = closed_loop_rhs(t_new, x_new, args, f_new)
+        code = rhs(t_new, x_new, args, f_new)
         evals += 1
-        # Dense output: x(t + s h) = x + Q (s, s^2, s^3) with Q = Z^T P.
-        for j in range(n):
-            for m in range(3):
-                Q[j, m] = Z[0, j] * _P[0, m] + Z[1, j] * _P[1, m] + Z[2, j] * _P[2, m]
+        radau5_polynomial(Z, _P, Q)
         while j_out < n_out and t_out[j_out] <= t_new:
-            s = (t_out[j_out] - t) / h
-            for j in range(n):
-                x_out[j_out, j] = x[j] + s * (Q[j, 0] + s * (Q[j, 1] + s * Q[j, 2]))
+            radau5_sample(x, Q, (t_out[j_out] - t) / h, x_out[j_out])
             j_out += 1
         x_prev[:] = x
         t_prev = t
@@ -626,7 +685,7 @@ def integrate_radau5(args, x0, t_out, rtol, atol, max_step, max_steps, beta_inde
         x[:] = x_new
         f[:] = f_new
         accepted += 1
-        status = _domain_status(x, f, u1, beta_index)
+        status = _accepted_status(x, f, code)
         if status != STATUS_OK:
             break
         if recompute_jac:
@@ -645,6 +704,71 @@ def integrate_radau5(args, x0, t_out, rtol, atol, max_step, max_steps, beta_inde
                                        float(jacobians), float(factorizations)])
 
 
-integrate_radau5.__doc__ = (
-    "Integrate the closed loop ``args`` with Radau IIA (order 5) and sample it on ``t_out``.\n"
-    + _RETURNS.format(tableau="RADAU5"))
+# --------------------------------------------------------------------------- from Python
+
+
+@dataclass(frozen=True)
+class Solution:
+    """What :func:`integrate` returns.
+
+    Attributes
+    ----------
+    x : ndarray (len(t_out), n)
+        Samples; rows after a failure are NaN.
+    status : int
+        :data:`STATUS_OK`, an integrator code (negative) or the model's domain code.
+    t_stop : float
+        Time the integration reached [s].
+    counts : dict
+        :data:`COUNT_NAMES` to int.
+    elapsed_s : float
+        Wall time of the integration [s] (compilation, or loading it, excluded).
+    """
+
+    x: np.ndarray
+    status: int
+    t_stop: float
+    counts: dict
+    elapsed_s: float
+
+
+def integrate(solver, args, x0, t_out, *, rtol, atol, max_step, max_steps, tableau,
+              max_wall_s=None, progress=None) -> Solution:
+    """Run ``solver`` (:func:`radau5`, :func:`dopri5` or a compiled one) on the model ``args``.
+
+    Parameters
+    ----------
+    solver : callable
+        One of the solver loops, plain (a Python model) or compiled (``numba.njit`` of it,
+        for a registered NamedTuple model).
+    args, x0, t_out, rtol, max_step, max_steps
+        As :func:`dopri5`.
+    atol : float or ndarray (n,)
+        Absolute tolerance, one for every state or one per state.
+    tableau : ButcherTableau
+    max_wall_s : float, optional
+        Wall-clock budget [s]; a run that exceeds it stops with :data:`STATUS_BUDGET`
+        (checked every :data:`CHECK_EVERY` step attempts).
+    progress : callable, optional
+        ``progress(t, t_final)``, called every :data:`CHECK_EVERY` step attempts.
+
+    Returns
+    -------
+    Solution
+    """
+    x0 = np.ascontiguousarray(x0, dtype=float)
+    atol = np.ascontiguousarray(np.broadcast_to(np.asarray(atol, dtype=float), x0.shape))
+    arrays = tableau.arrays()
+    if hasattr(solver, "py_func"):  # compiled: compile (or load from numba's cache) before the clock starts
+        solver(args, x0, t_out[:1], rtol, atol, max_step, max_steps, arrays, np.inf, False)
+    _PROGRESS.callback = progress
+    try:
+        start = time.perf_counter()
+        deadline = np.inf if max_wall_s is None else start + float(max_wall_s)
+        x_out, status, t_stop, counts = solver(args, x0, t_out, rtol, atol, max_step, max_steps,
+                                               arrays, deadline, progress is not None)
+        elapsed = time.perf_counter() - start
+    finally:
+        _PROGRESS.callback = None
+    return Solution(x=x_out, status=int(status), t_stop=float(t_stop), elapsed_s=elapsed,
+                    counts={name: int(c) for name, c in zip(COUNT_NAMES, counts)})

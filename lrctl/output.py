@@ -6,6 +6,7 @@ a reader never sees a half-written result and an old result survives a failed ru
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
 import math
@@ -22,7 +23,6 @@ SCHEMA_VERSION = 1
 # mkstemp creates files 0600 and the rename keeps that; results get the usual mode instead.
 _UMASK = os.umask(0)
 os.umask(_UMASK)
-ERROR_CHANNELS = {"x": ("x", "x_d"), "y": ("y", "y_d"), "alpha": ("alpha", "alpha_d"), "beta": ("beta", "beta_c")}
 
 
 def writable_folder(path, field: str) -> Path:
@@ -81,21 +81,12 @@ def dumps_json(doc) -> str:
 
 
 def tracking_errors(result) -> dict | None:
-    """Max, RMS and post-settle max of |x - x^d|, |y - y^d|, |alpha - alpha^d| and
-    |beta - beta^c| (beta^c is the command the controller used). ``None`` for a diverged run."""
-    if not result.ok:
+    """The ``errors`` block of the summary: :attr:`lrctl.simulation.Simulation.errors` as
+    plain dicts (max, RMS and post-settle max of each channel). ``None`` for a run that
+    did not finish."""
+    if result.errors is None:
         return None
-    settle = result.scenario.simulation.settle_time
-    after = result.t >= settle
-    out = {}
-    for name, (actual, desired) in ERROR_CHANNELS.items():
-        err = np.abs(result.series[actual] - result.series[desired])
-        out[name] = {
-            "max": float(err.max()),
-            "rms": float(np.sqrt(np.mean(err**2))),
-            "max_after_settle": float(err[after].max()),
-        }
-    return out
+    return {name: dataclasses.asdict(err) for name, err in result.errors.items()}
 
 
 def summary(result) -> dict:

@@ -1,57 +1,37 @@
-"""Closed-loop simulation in three modes.
+"""Closed-loop simulation: run a scenario's loop and return a typed :class:`Simulation`.
 
-``ehgo``
-    Output feedback of Theorem 1: the controls (10) use the saturated EHGO estimates; only
-    q1 and beta are measured. State: plant (q1, q1_dot, beta, beta_dot) then the observer
-    ``(e1^, e2^, sigma_q^, beta~1^, beta~2^, varsigma_beta^)`` (20 entries). Compiled and
-    integrated by Radau IIA (:func:`lrctl.integrator.integrate_radau5`), or by
-    Dormand-Prince for eps below :data:`RADAU_MIN_EPS` (:func:`ehgo_integrator`).
-``state``
-    The ideal of Lemma 1: true states and disturbances known, ``u2`` uses
-    ``beta~ = (beta - beta^c, beta_dot - beta^c')`` and ``varsigma_beta = sigma_beta -
-    beta^c''`` with the derivatives of ``beta^c(t, q1, q2)`` taken exactly along the true
-    closed-loop vector field. They are computed with second-order Taylor jets
-    (:mod:`lrctl.jets`) in two passes: (1) evaluate the closed loop once to get
-    ``q2' = F(t, q1, q2, beta)``; (2) push jets ``q1 -> (q1, q2, q2')``,
-    ``q2 -> (q2, q2', .)``, ``beta -> (beta, beta_dot, .)`` and the exact derivatives of
-    q^d and sigma through ``F`` to get ``q2''`` (a first derivative needs first-order
-    inputs only); (3) push ``q2 -> (q2, q2', q2'')`` through the command to get
-    ``(beta^c, beta^c', beta^c'')``. No finite differences are involved.
-``nominal``
-    Feedback linearization on the true states with no disturbance estimate:
-    ``sigma_q^ = 0`` in tau^c and ``varsigma_beta^ = 0`` in u2 (beta^c' is still exact).
-    The baseline a reader compares against.
+The loops themselves (vector fields, state layout, argument packing) are in
+:mod:`lrctl.closed_loop`; the solvers in :mod:`lrctl.integrator`. This module chooses the
+solver, integrates, and logs the signals a reader needs (references, controls, Lyapunov
+functions, estimation errors) at the output samples.
 
-``state`` and ``nominal`` have no observer and are integrated by Dormand-Prince
-(:func:`lrctl.integrator.integrate_dopri5`).
+``ehgo`` (20 states, stiff for small eps) is integrated by the compiled Radau IIA, or by
+the compiled Dormand-Prince below :data:`RADAU_MIN_EPS` (:func:`ehgo_integrator`);
+``state`` and ``nominal`` (no observer, not stiff, a Python right-hand side on jets) by
+Dormand-Prince as plain Python.
 
 A run that leaves the domain stops at once and is returned with ``status = "diverged"``
-and the reason; its samples after the failure time are NaN and the summary says so.
+and the reason; one that exhausts its wall-clock budget with ``status = "budget"``. Their
+samples end at the stop time.
 """
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit, types
-from numba.extending import overload, register_jitable
+from numba import njit
 
 from . import integrator
-from .control import allocate, carrier_torque, commanded_force
-from .jets import Jet
-from .model import generalized_force, platform_acceleration
-from .observer import observer_coefficients
-from .reference import ReferenceTrajectory, disturbance_derivatives, reference_derivatives
+from .closed_loop import (BETA_INDEX, DOMAIN_TEXT, ESTIMATE_STATES, PLANT_STATES, EhgoArgs,  # noqa: F401
+                          StateFeedback, ehgo_args, ehgo_closed_loop, ehgo_rhs, initial_state)
+from .reference import ReferenceTrajectory
 from .scenario import Scenario
+from .tableau import DOPRI5, RADAU5
 
-PLANT_STATES = ("x", "y", "alpha", "x_dot", "y_dot", "alpha_dot", "beta", "beta_dot")
-ESTIMATE_STATES = (
-    "e1_x_hat", "e1_y_hat", "e1_alpha_hat", "e2_x_hat", "e2_y_hat", "e2_alpha_hat",
-    "sigma_x_hat", "sigma_y_hat", "sigma_alpha_hat", "beta1_hat", "beta2_hat", "varsigma_beta_hat",
-)
-BETA_INDEX = 6
+__all__ = ["Simulation", "TrackingError", "simulate", "output_times", "initial_state", "StateFeedback",
+           "ERROR_CHANNELS", "ehgo_integrator"]
+
 #: Largest integrator step [s]; the reference and disturbances vary on a ~0.1 s scale.
 MAX_STEP = 0.05
 MAX_STEPS = 20_000_000
@@ -60,262 +40,164 @@ MAX_STEPS = 20_000_000
 #: Radau / DOPRI5): eps = 1e-3: 0.30 / 0.59; 7e-4: 1.3 / 0.99; 5e-4: 4.6 / 1.6;
 #: 3e-4: 31 / 3.8; 1e-4: the step budget / 28.
 RADAU_MIN_EPS = 8e-4
-FORCE_APPLIED = 0
-FORCE_COMMANDED = 1
+#: The tracking-error channels: (signal, its desired value). beta's is the command the
+#: controller used.
+ERROR_CHANNELS = {"x": ("x", "x_d"), "y": ("y", "y_d"), "alpha": ("alpha", "alpha_d"), "beta": ("beta", "beta_c")}
 
-
-# --------------------------------------------------------------------------- ehgo
-
-
-@register_jitable
-def _clip(x, sat, i):
-    """Estimate ``i`` (observer state ``8 + i``) clipped to ``[-sat[i], sat[i]]``."""
-    return min(max(x[8 + i], -sat[i]), sat[i])
+integrator.register_model(EhgoArgs, ehgo_rhs)
 
 
 @njit(cache=True)
-def ehgo_closed_loop(t, x, args, dx):
-    """Closed loop under output feedback (10) with the EHGO (9) (errata fixed).
-
-    Writes ``dx`` and returns ``(u1, u2, u3, beta^c-hat)``.
-    """
-    p, k, rho, eps, sat, force_mode, starts, deltas, t0, table, terms = args
-    qd = reference_derivatives(t, starts, deltas, t0, table)
-    sig = disturbance_derivatives(t, terms, 0)
-    alpha = x[2]
-    # Estimates are saturated before they reach the control (and the observer's model).
-    alpha_dot_hat = _clip(x, sat, 5) + qd[1, 2]
-    tc0, tc1, tc2 = commanded_force(
-        alpha, alpha_dot_hat, _clip(x, sat, 0), _clip(x, sat, 1), _clip(x, sat, 2),
-        _clip(x, sat, 3), _clip(x, sat, 4), _clip(x, sat, 5), _clip(x, sat, 6), _clip(x, sat, 7),
-        _clip(x, sat, 8), qd[2, 0], qd[2, 1], qd[2, 2], k[0], k[1], p)
-    u1, u3, beta_c = allocate(tc0, tc1, tc2, alpha, p)
-    u2 = carrier_torque(_clip(x, sat, 9), _clip(x, sat, 10), _clip(x, sat, 11), k[2], k[3], p[3])
-    ta0, ta1, ta2 = generalized_force(u1, u3, x[6], alpha, p)
-    a0, a1, a2 = platform_acceleration(alpha, x[5], ta0, ta1, ta2, p)
-    dx[0], dx[1], dx[2] = x[3], x[4], x[5]
-    dx[3], dx[4], dx[5] = a0 + sig[0, 0], a1 + sig[0, 1], a2 + sig[0, 2]
-    dx[6] = x[7]
-    dx[7] = u2 / p[3] + sig[0, 3]
-    # The platform observer is fed the applied force (beta is measured) or the commanded one.
-    if force_mode == FORCE_APPLIED:
-        h0, h1, h2 = platform_acceleration(alpha, alpha_dot_hat, ta0, ta1, ta2, p)
-    else:
-        h0, h1, h2 = platform_acceleration(alpha, alpha_dot_hat, tc0, tc1, tc2, p)
-    model = (h0, h1, h2)
-    g1, g2, g3 = rho[0] / eps, rho[1] / eps**2, rho[2] / eps**3
-    for j in range(3):
-        y = (x[j] - qd[0, j]) - x[8 + j]
-        dx[8 + j] = x[11 + j] + g1 * y
-        # -q_ddot^d belongs here (eq. (8)); the paper's (9) drops it.
-        dx[11 + j] = model[j] + x[14 + j] - qd[2, j] + g2 * y
-        dx[14 + j] = g3 * y
-    yb = (x[6] - beta_c) - x[17]
-    dx[17] = x[18] + g1 * yb
-    dx[18] = u2 / p[3] + x[19] + g2 * yb
-    dx[19] = g3 * yb
-    return u1, u2, u3, beta_c
-
-
-@overload(integrator.closed_loop_rhs, jit_options={"cache": True})
-def _ehgo_rhs(t, x, args, dx):
-    """In compiled code, a tuple ``args`` is the EHGO loop of :func:`ehgo_args`."""
-    if isinstance(args, types.BaseTuple):
-        return lambda t, x, args, dx: ehgo_closed_loop(t, x, args, dx)[0]
-    return None
+def _ehgo_radau5(args, x0, t_out, rtol, atol, max_step, max_steps, tableau, deadline, report):
+    """:func:`lrctl.integrator.radau5` compiled for the EHGO loop."""
+    return integrator.radau5(args, x0, t_out, rtol, atol, max_step, max_steps, tableau, deadline, report)
 
 
 @njit(cache=True)
-def integrate_ehgo_radau5(args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tableau):
-    """:func:`lrctl.integrator.integrate_radau5` compiled for the EHGO loop."""
-    return integrator.integrate_radau5(args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tableau)
-
-
-@njit(cache=True)
-def integrate_ehgo_dopri5(args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tableau):
-    """:func:`lrctl.integrator.integrate_dopri5` compiled for the EHGO loop (eps < RADAU_MIN_EPS)."""
-    return integrator.integrate_dopri5(args, x0, t_out, rtol, atol, max_step, max_steps, beta_index, tableau)
+def _ehgo_dopri5(args, x0, t_out, rtol, atol, max_step, max_steps, tableau, deadline, report):
+    """:func:`lrctl.integrator.dopri5` compiled for the EHGO loop (eps < RADAU_MIN_EPS)."""
+    return integrator.dopri5(args, x0, t_out, rtol, atol, max_step, max_steps, tableau, deadline, report)
 
 
 def ehgo_integrator(eps: float):
-    """``(name, compiled integrator, tableau)`` for the EHGO loop at observer parameter ``eps``.
+    """``(name, compiled solver, tableau)`` for the EHGO loop at observer parameter ``eps``.
 
     Radau from :data:`RADAU_MIN_EPS` up, Dormand-Prince below, where the explicit method is
     faster (measured): there Radau rejects a large share of its steps and re-evaluates its
-    Jacobian every few steps, a sign of slow Newton convergence (likely because the frozen
-    Jacobian misses the loop's curvature, which grows like 1/eps^3).
+    Jacobian every few steps.
     """
     if eps >= RADAU_MIN_EPS:
-        return "radau5", integrate_ehgo_radau5, integrator.RADAU5
-    return "dopri5", integrate_ehgo_dopri5, integrator.DOPRI54
-
-
-def ehgo_args(scenario: Scenario):
-    """The tuple of arrays the compiled closed loop reads."""
-    sc = scenario
-    ref = ReferenceTrajectory(sc.reference)
-    force_mode = FORCE_APPLIED if sc.observer.platform_force == "applied" else FORCE_COMMANDED
-    starts, deltas, t0, table = ref.arrays
-    return (
-        sc.plant.as_array(),
-        np.array([sc.gains.k1, sc.gains.k2, sc.gains.k3, sc.gains.k4]),
-        observer_coefficients(sc.observer.poles),
-        float(sc.observer.eps),
-        sc.observer.saturation.as_array(),
-        force_mode,
-        starts, deltas, t0,
-        # The control laws need q^d up to its 2nd derivative only.
-        np.ascontiguousarray(table[:3]),
-        sc.disturbance.as_array(),
-    )
-
-
-# --------------------------------------------------------------------------- state / nominal
-
-
-class StateFeedback:
-    """The ``state`` and ``nominal`` loops (plain Python, on jets).
-
-    Every method takes one time ``t`` with a state vector, or an array of times with the
-    states as rows of ``x`` (shape (8, n)): the arithmetic is elementwise, so logging a
-    whole run costs one vectorized pass.
-    """
-
-    def __init__(self, scenario: Scenario, *, disturbance_known: bool):
-        self.p = scenario.plant.as_array()
-        g = scenario.gains
-        self.k = (g.k1, g.k2, g.k3, g.k4)
-        self.ref = ReferenceTrajectory(scenario.reference)
-        self.terms = scenario.disturbance.as_array()
-        self.known = disturbance_known
-
-    def signals(self, t):
-        """Derivatives of q^d, shape (6, 3[, n]), and of the true disturbances, (3, 4[, n])."""
-        if np.ndim(t) == 0:
-            return reference_derivatives(t, *self.ref.arrays), disturbance_derivatives(t, self.terms, 2)
-        sig = np.stack([disturbance_derivatives(ti, self.terms, 2) for ti in t], axis=-1)
-        return np.moveaxis(self.ref(t), 0, -1), sig
-
-    def command(self, qd, sig, q1, q2, *, order):
-        """``(u1, u3, beta^c)`` of the state-feedback law (6) with disturbance model ``sig``.
-
-        ``q1``, ``q2`` are values (order 0) or jets carrying their time derivatives.
-        """
-        if order == 0:
-            ref = [[qd[0, j], qd[1, j], qd[2, j]] for j in range(3)]
-            s = [sig[0, j] for j in range(3)]
-        else:
-            ref = [[Jet(qd[i, j], qd[i + 1, j], qd[i + 2, j]) for i in range(3)] for j in range(3)]
-            s = [Jet(sig[0, j], sig[1, j], sig[2, j]) for j in range(3)]
-        e1 = [q1[j] - ref[j][0] for j in range(3)]
-        e2 = [q2[j] - ref[j][1] for j in range(3)]
-        tau = commanded_force(q1[2], q2[2], *e1, *e2, *s, ref[0][2], ref[1][2], ref[2][2],
-                              self.k[0], self.k[1], self.p)
-        return allocate(*tau, q1[2], self.p)
-
-    def model(self, sig):
-        """The disturbance the controller cancels: the true one, or none (``nominal``)."""
-        return sig if self.known else np.zeros_like(sig)
-
-    def acceleration(self, qd, sig, q1, q2, beta, *, order):
-        """True ``q2' = M^{-1}(tau(u1, u3, beta) - C q2 - G) + sigma_q`` under the command."""
-        u1, u3, _ = self.command(qd, self.model(sig), q1, q2, order=order)
-        tau = generalized_force(u1, u3, beta, q1[2], self.p)
-        acc = platform_acceleration(q1[2], q2[2], *tau, self.p)
-        if order == 0:
-            return [acc[j] + sig[0, j] for j in range(3)]
-        return [acc[j] + Jet(sig[0, j], sig[1, j], sig[2, j]) for j in range(3)]
-
-    def carrier_command(self, t, x, acc=None):
-        """``(u1, u3, beta^c, beta^c', beta^c'')`` exactly along the true vector field.
-
-        ``acc``: the true q2' at (t, x) if the caller already has it (e.g. from another
-        closed loop); otherwise it is the one of this loop.
-        """
-        qd, sig = self.signals(t)
-        q1, q2, b = x[0:3], x[3:6], x[6:8]
-        if acc is None:
-            acc = self.acceleration(qd, sig, q1, q2, b[0], order=0)
-        q1j = [Jet(q1[j], q2[j], acc[j]) for j in range(3)]
-        q2j = [Jet(q2[j], acc[j], 0.0) for j in range(3)]
-        jerk = [a.d1 for a in self.acceleration(qd, sig, q1j, q2j, Jet(b[0], b[1], 0.0), order=2)]
-        q2j = [Jet(q2[j], acc[j], jerk[j]) for j in range(3)]
-        u1, u3, beta_c = self.command(qd, self.model(sig), q1j, q2j, order=2)
-        return u1.v, u3.v, beta_c.v, beta_c.d1, beta_c.d2
-
-    def rhs(self, t, x, dx):
-        """What :func:`lrctl.integrator.integrate_dopri5` calls: writes ``dx``, returns u1."""
-        return self.closed_loop(t, x, dx)[0]
-
-    def closed_loop(self, t, x, dx):
-        """Write ``dx`` for the plant state and return ``(u1, u2, u3, beta^c)``."""
-        qd, sig = self.signals(t)
-        acc = self.acceleration(qd, sig, x[0:3], x[3:6], x[6], order=0)
-        u1, u3, bc, bc_d, bc_dd = self.carrier_command(t, x, acc)
-        sig_beta = sig[0, 3]
-        varsigma = (sig_beta - bc_dd) if self.known else 0.0 * sig_beta
-        u2 = carrier_torque(x[6] - bc, x[7] - bc_d, varsigma, self.k[2], self.k[3], self.p[3])
-        dx[0:3] = x[3:6]
-        dx[3], dx[4], dx[5] = acc
-        dx[6] = x[7]
-        dx[7] = u2 / self.p[3] + sig_beta
-        return u1, u2, u3, bc
-
-
-# --------------------------------------------------------------------------- running
+        return "radau5", _ehgo_radau5, RADAU5
+    return "dopri5", _ehgo_dopri5, DOPRI5
 
 
 @dataclass(frozen=True)
-class SimulationResult:
-    """Outcome of :func:`simulate`.
+class TrackingError:
+    """Statistics of one tracking-error channel ``|signal - desired|`` over a run.
 
     Attributes
     ----------
-    mode, eps : the mode and the observer parameter the run used.
+    max, rms : float
+        Over every sample.
+    max_after_settle : float
+        Over the samples at or after ``simulation.settle_time``.
+    """
+
+    max: float
+    rms: float
+    max_after_settle: float
+
+
+@dataclass(frozen=True)
+class Simulation:
+    """The outcome of :func:`simulate`, in the spirit of python-control's ``TimeResponseData``.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        The scenario that ran (with the overrides of :func:`simulate` applied).
+    mode : str
+        ``"ehgo"``, ``"state"`` or ``"nominal"``.
+    eps : float
+        Observer parameter [s].
     t : ndarray (n,)
-    series : dict of name -> ndarray (n,)
-        Samples up to the stop time (a diverged run is cut at the failure).
-    status : ``"ok"`` or ``"diverged"``.
+        Output times [s], up to the stop time.
+    states : ndarray (n, 8)
+        Plant states, columns :data:`lrctl.closed_loop.PLANT_STATES` (SI units).
+    estimates : ndarray (n, 12) or None
+        The EHGO's states (``ehgo`` mode), columns :data:`lrctl.closed_loop.ESTIMATE_STATES`.
+    signals : dict of str to ndarray (n,)
+        Every logged signal by name (the columns of ``timeseries.csv`` after ``t``): states,
+        references, controls, ``V_e``, ``V_beta``, and in ``ehgo`` mode the estimates and
+        their errors.
+    errors : dict of str to TrackingError, or None
+        Per channel of :data:`ERROR_CHANNELS`; None unless ``status == "ok"``.
+    status : str
+        ``"ok"``, ``"diverged"`` (the state left the domain, or the solver failed) or
+        ``"budget"`` (the wall-clock budget ran out).
     message : str
-        What happened, with the time for a diverged run.
+        What happened, with the stop time.
     t_stop : float
         Time the integration reached [s].
     simulate_s : float
         Wall time of the integration alone [s].
     integrator : str
-        ``"radau5"`` or ``"dopri5"``: see :func:`ehgo_integrator` and :mod:`lrctl.integrator`.
+        ``"radau5"`` or ``"dopri5"``.
     counts : dict
-        :data:`lrctl.integrator.COUNT_NAMES`: steps, right-hand-side evaluations (those of
-        the Jacobians included), Jacobians and LU factorizations.
+        :data:`lrctl.integrator.COUNT_NAMES` to int.
+
+    Examples
+    --------
+    >>> from lrctl.scenario import default_scenario
+    >>> run = simulate(default_scenario(), eps=0.01, t_final=2.0)
+    >>> run.status, run.states.shape
+    ('ok', (1001, 8))
+    >>> err = run.errors["x"]
+    >>> bool(err.max_after_settle <= err.max), type(err).__name__
+    (True, 'TrackingError')
     """
 
-    scenario: Scenario
+    scenario: Scenario = field(repr=False)
     mode: str
     eps: float
-    t: np.ndarray
-    series: dict = field(repr=False)
+    t: np.ndarray = field(repr=False)
+    states: np.ndarray = field(repr=False)
+    estimates: np.ndarray | None = field(repr=False)
+    signals: dict = field(repr=False)
+    errors: dict | None = field(repr=False)
     status: str
     message: str
     t_stop: float
     simulate_s: float
     integrator: str
-    counts: dict
+    counts: dict = field(repr=False)
 
     @property
     def ok(self) -> bool:
+        """Whether the run reached ``t_final`` inside the domain."""
         return self.status == "ok"
 
+    @property
+    def series(self) -> dict:
+        """The same dict as :attr:`signals` (the name the output and report code use)."""
+        return self.signals
 
-def initial_state(scenario: Scenario, mode: str) -> np.ndarray:
-    """Plant state, then (for ``ehgo``) the initial estimates."""
-    ini = scenario.simulation.initial_state
-    plant = np.array([*ini.q1, *ini.q1_dot, ini.beta, ini.beta_dot], dtype=float)
-    if mode != "ehgo":
-        return plant
-    return np.concatenate([plant, scenario.simulation.initial_estimate.as_array()])
+    def to_pandas(self):
+        """The logged signals as a ``pandas.DataFrame`` indexed by ``t``.
+
+        Raises
+        ------
+        ImportError
+            If pandas is not installed (it is optional for lrctl).
+        """
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError("Simulation.to_pandas() needs pandas, which is not installed: "
+                              "pip install pandas") from None
+        return pd.DataFrame(self.signals, index=pd.Index(self.t, name="t"))
+
+    def plot(self, kind: str = "tracking"):
+        """Draw the run with matplotlib (imported only now) and return the figure.
+
+        Parameters
+        ----------
+        kind : {"tracking", "estimation"}
+            The paper's Fig. 2 (x, y, alpha and beta against their references), or the
+            EHGO's estimation errors (``ehgo`` mode only).
+        """
+        from . import plots
+
+        if kind == "tracking":
+            return plots.tracking_figure(self)
+        if kind == "estimation" and self.estimates is not None:
+            return plots.estimation_figure(self)
+        allowed = "'tracking' or 'estimation'" if self.estimates is not None else "'tracking' (no observer in this mode)"
+        raise ValueError(f"kind={kind!r} is not allowed; allowed: {allowed}")
 
 
 def output_times(scenario: Scenario) -> np.ndarray:
+    """The output grid ``0, output_dt, ..., t_final`` (t_final always included) [s]."""
     sim = scenario.simulation
     n = int(round(sim.t_final / sim.output_dt))
     t = np.linspace(0.0, n * sim.output_dt, n + 1)
@@ -324,43 +206,98 @@ def output_times(scenario: Scenario) -> np.ndarray:
     return np.minimum(t, sim.t_final)
 
 
-def simulate(scenario: Scenario, *, mode: str | None = None) -> SimulationResult:
-    """Simulate the closed loop of ``scenario`` (mode from the scenario unless given).
+def _overridden(scenario: Scenario, mode, eps, t_final, rtol, atol) -> Scenario:
+    """``scenario`` with the given fields replaced, validated as the loader validates them."""
+    changes = {"simulation.mode": mode, "observer.eps": eps, "simulation.t_final": t_final,
+               "simulation.rtol": rtol, "simulation.atol": atol}
+    changes = {name: value for name, value in changes.items() if value is not None}
+    return scenario.replace(**changes) if changes else scenario
 
-    Never raises for a diverging run: the result says ``status = "diverged"``.
+
+def simulate(scenario: Scenario, *, mode: str | None = None, eps: float | None = None,
+             t_final: float | None = None, rtol: float | None = None, atol: float | None = None,
+             max_wall_s: float | None = None, progress=None) -> Simulation:
+    """Simulate the closed loop of ``scenario``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    mode : {"ehgo", "state", "nominal"}, optional
+        Overrides ``simulation.mode`` (the default scenario's is ``"ehgo"``).
+    eps : float, optional
+        Overrides ``observer.eps`` [s].
+    t_final : float, optional
+        Overrides ``simulation.t_final`` [s].
+    rtol, atol : float, optional
+        Override ``simulation.rtol`` and ``simulation.atol``.
+    max_wall_s : float, optional
+        Wall-clock budget of the integration [s]; beyond it the run stops with
+        ``status = "budget"``.
+    progress : callable, optional
+        ``progress(t, t_final)``, called from the integrator every
+        :data:`lrctl.integrator.CHECK_EVERY` step attempts.
+
+    Returns
+    -------
+    Simulation
+        Never raises for a diverging run: its ``status`` says so.
+
+    Raises
+    ------
+    lrctl.exceptions.ConfigError
+        If an override is not allowed (naming the field and what is allowed).
+
+    Examples
+    --------
+    >>> from lrctl.scenario import default_scenario
+    >>> run = simulate(default_scenario(), mode="nominal", t_final=1.5)
+    >>> run.ok, run.estimates is None
+    (True, True)
     """
-    mode = mode or scenario.simulation.mode
-    sim = scenario.simulation
-    t_out = output_times(scenario)
-    x0 = initial_state(scenario, mode)
+    sc = _overridden(scenario, mode, eps, t_final, rtol, atol)
+    mode = sc.simulation.mode
+    sim = sc.simulation
+    t_out = output_times(sc)
+    x0 = initial_state(sc, mode)
     if mode == "ehgo":
-        args = ehgo_args(scenario)
-        method, run, tableau = ehgo_integrator(scenario.observer.eps)
+        args = ehgo_args(sc)
+        method, solver, tableau = ehgo_integrator(sc.observer.eps)
     else:
-        args = StateFeedback(scenario, disturbance_known=(mode == "state"))
-        method, run, tableau = "dopri5", integrator.integrate_dopri5, integrator.DOPRI54
-    # Compile (or load from numba's cache) before the clock starts: simulate_s times the
-    # integration alone.
-    run(args, x0, t_out[:1], sim.rtol, sim.atol, MAX_STEP, MAX_STEPS, BETA_INDEX, tableau)
-    start = time.perf_counter()
-    x_out, status, t_stop, counts = run(args, x0, t_out, sim.rtol, sim.atol, MAX_STEP, MAX_STEPS, BETA_INDEX, tableau)
-    elapsed = time.perf_counter() - start
-    n_ok = int(np.searchsorted(t_out, t_stop, side="right"))
-    if status != integrator.STATUS_OK:
-        n_ok = max(1, min(n_ok, int(np.all(np.isfinite(x_out), axis=1).sum())))
-    t, x = t_out[:n_ok], x_out[:n_ok]
-    series = _signals(scenario, mode, t, x, args)
-    if status == integrator.STATUS_OK:
-        message = f"reached t = {t_stop:.6g} s"
-        verdict = "ok"
+        args = StateFeedback(sc, disturbance_known=(mode == "state"))
+        method, solver, tableau = "dopri5", integrator.dopri5, DOPRI5
+    sol = integrator.integrate(solver, args, x0, t_out, rtol=sim.rtol, atol=sim.atol, max_step=MAX_STEP,
+                               max_steps=MAX_STEPS, tableau=tableau, max_wall_s=max_wall_s, progress=progress)
+    n_ok = int(np.searchsorted(t_out, sol.t_stop, side="right"))
+    if sol.status != integrator.STATUS_OK:
+        n_ok = max(1, min(n_ok, int(np.all(np.isfinite(sol.x), axis=1).sum())))
+    t, x = t_out[:n_ok], sol.x[:n_ok]
+    signals = _signals(sc, mode, t, x, args)
+    if sol.status == integrator.STATUS_OK:
+        verdict, message = "ok", f"reached t = {sol.t_stop:.6g} s"
+    elif sol.status == integrator.STATUS_BUDGET:
+        verdict = "budget"
+        message = (f"stopped at t = {sol.t_stop:.6g} s: {integrator.STATUS_TEXT[sol.status]} "
+                   f"({max_wall_s:g} s)")
     else:
-        message = f"diverged at t = {t_stop:.6g} s: {integrator.STATUS_TEXT[int(status)]}"
-        verdict = "diverged"
-    return SimulationResult(
-        scenario=scenario, mode=mode, eps=float(scenario.observer.eps), t=t, series=series,
-        status=verdict, message=message, t_stop=float(t_stop), simulate_s=elapsed, integrator=method,
-        counts={name: int(c) for name, c in zip(integrator.COUNT_NAMES, counts)},
-    )
+        why = DOMAIN_TEXT[sol.status] if sol.status > 0 else integrator.STATUS_TEXT[sol.status]
+        verdict, message = "diverged", f"diverged at t = {sol.t_stop:.6g} s: {why}"
+    return Simulation(
+        scenario=sc, mode=mode, eps=float(sc.observer.eps), t=t, states=x[:, :8],
+        estimates=x[:, 8:] if mode == "ehgo" else None, signals=signals,
+        errors=_tracking_errors(signals, t, sim.settle_time) if verdict == "ok" else None,
+        status=verdict, message=message, t_stop=sol.t_stop, simulate_s=sol.elapsed_s,
+        integrator=method, counts=sol.counts)
+
+
+def _tracking_errors(signals: dict, t: np.ndarray, settle_time: float) -> dict:
+    """:class:`TrackingError` of every channel of :data:`ERROR_CHANNELS`."""
+    after = t >= settle_time
+    out = {}
+    for name, (actual, desired) in ERROR_CHANNELS.items():
+        err = np.abs(signals[actual] - signals[desired])
+        out[name] = TrackingError(max=float(err.max()), rms=float(np.sqrt(np.mean(err**2))),
+                                  max_after_settle=float(err[after].max()))
+    return out
 
 
 def lyapunov_weights(gains):

@@ -19,7 +19,7 @@ from lrctl.model import forward_dynamics, generalized_force
 from lrctl.observer import (CHAIN_A, CHAIN_C, fast_matrix, observer_coefficients, observer_gain,
                             observer_gain_acker)
 from lrctl.reference import ReferenceTrajectory, disturbance_derivatives
-from lrctl.simulation import ehgo_args, ehgo_closed_loop
+from lrctl.closed_loop import ehgo_args, ehgo_closed_loop
 
 
 def _plants(rng, n):

@@ -1,36 +1,48 @@
-"""Both integrators on small closed loops written in Python (they run as plain Python for
-them, the same source the EHGO loop compiles): known solutions, step control against
-scipy's implementations of the same methods, stiffness, and every failure path."""
+"""Both integrators on small models written in Python (they run as plain Python for them,
+the same source the EHGO loop compiles): known solutions, step control against scipy's
+implementations of the same methods, stiffness, the model's domain codes, the budgets and
+every failure path; the tableaus' own checks; compiled dispatch by model class."""
+
+from typing import NamedTuple
 
 import numpy as np
 import pytest
+from numba import njit
+from numba.core.errors import TypingError
 from scipy.integrate import solve_ivp
 
 from lrctl import integrator as I
+from lrctl import tableau as TB
 
 METHODS = {
-    "radau5": (I.integrate_radau5, I.RADAU5),
-    "dopri5": (I.integrate_dopri5, I.DOPRI54),
+    "radau5": (I.radau5, TB.RADAU5),
+    "dopri5": (I.dopri5, TB.DOPRI5),
 }
+#: A domain code of the test models (the integrator passes positive codes through).
+OUTSIDE = 7
 
 
 class Loop:
-    """x' = f(t, x) on a state whose index 0 plays beta; rhs returns u1."""
+    """x' = f(t, x); the domain guard returns OUTSIDE where ``inside(t, x)`` is false."""
 
-    def __init__(self, f, u1=lambda t, x: 1.0):
-        self.f, self.u1 = f, u1
+    def __init__(self, f, inside=lambda t, x: True):
+        self.f, self.inside = f, inside
         self.calls = 0
 
     def rhs(self, t, x, dx):
         self.calls += 1
         dx[:] = self.f(t, x)
-        return self.u1(t, x)
+        return 0 if self.inside(t, x) else OUTSIDE
 
 
-def run(method, loop, x0, t_end=1.0, n=11, max_steps=100_000, rtol=1e-8, atol=1e-10, max_step=0.05):
+def run(method, loop, x0, t_end=1.0, n=11, max_steps=100_000, rtol=1e-8, atol=1e-10, max_step=0.05,
+        **options):
+    """``(x, status, t_stop, counts)`` of :func:`lrctl.integrator.integrate`."""
     fn, tableau = METHODS[method]
     t_out = np.linspace(0.0, t_end, n)
-    return fn(loop, np.asarray(x0, float), t_out, rtol, atol, max_step, max_steps, 0, tableau)
+    sol = I.integrate(fn, loop, np.asarray(x0, float), t_out, rtol=rtol, atol=atol, max_step=max_step,
+                      max_steps=max_steps, tableau=tableau, **options)
+    return sol.x, sol.status, sol.t_stop, [sol.counts[name] for name in I.COUNT_NAMES]
 
 
 def counted(counts):
@@ -93,7 +105,7 @@ def van_der_pol(mu):
 
 
 def with_beta(f):
-    """The loop of a plain ODE ``f``, behind a state entry 0 that plays a constant beta."""
+    """The loop of a plain ODE ``f``, behind a constant state entry 0."""
     return Loop(lambda t, x: np.concatenate([[0.0], f(t, x[1:])]))
 
 
@@ -130,19 +142,38 @@ def test_radau5_is_scipy_radau_on_a_stiff_van_der_pol():
 
 
 @pytest.mark.parametrize("method", METHODS)
-def test_beta_reaching_half_pi_stops_the_run_with_nan_after_it(method):
-    # beta' = 1 from 1.5 reaches pi/2 at t = 0.0708
-    x, status, t_stop, _ = run(method, Loop(lambda t, x: np.ones(1)), [1.5])
-    assert status == I.STATUS_BETA
+def test_the_models_domain_code_stops_the_run_with_nan_after_it(method):
+    # x' = 1 from 1.5 leaves the domain x < pi/2 at t = 0.0708: the run stops at the first
+    # accepted step past it, with the model's own code.
+    loop = Loop(lambda t, x: np.ones(1), inside=lambda t, x: abs(x[0]) < np.pi / 2)
+    x, status, t_stop, _ = run(method, loop, [1.5])
+    assert status == OUTSIDE
     assert np.pi / 2 - 1.5 <= t_stop < 0.2
     assert np.all(np.isnan(x[2:]))  # samples after the failure are never extrapolated
 
 
+def test_a_domain_code_off_the_accepted_states_does_not_stop_the_run():
+    """Only accepted states are judged. x1' = 0 keeps x1 = 0 exactly on every accepted state,
+    but Radau's finite-difference Jacobian perturbs it: the guard says 'outside' on those
+    evaluations, and the run must ignore them."""
+    flagged = []
+
+    def inside(t, x):
+        if x[1] != 0.0:
+            flagged.append(t)
+        return x[1] == 0.0
+
+    loop = Loop(lambda t, x: np.array([-x[0], 0.0]), inside=inside)
+    _, status, t_stop, counts = run("radau5", loop, [1.0, 0.0])
+    assert status == I.STATUS_OK and t_stop == 1.0
+    assert len(flagged) == counts[3]  # once per Jacobian, each of them ignored
+
+
 @pytest.mark.parametrize("method", METHODS)
-def test_thrust_at_or_below_zero_stops_the_run(method):
-    loop = Loop(lambda t, x: np.zeros(1), u1=lambda t, x: 1.0 - 2.0 * t)
-    _, status, t_stop, _ = run(method, loop, [0.0])
-    assert status == I.STATUS_THRUST and 0.5 <= t_stop < 0.6
+def test_outside_the_domain_at_the_start_stops_at_once(method):
+    loop = Loop(lambda t, x: np.zeros(1), inside=lambda t, x: t > 0.5)
+    x, status, t_stop, counts = run(method, loop, [0.0])
+    assert status == OUTSIDE and t_stop == 0.0 and np.all(np.isnan(x[1:]))
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -180,9 +211,158 @@ def test_step_budget_is_enforced(method):
     assert status == I.STATUS_TOO_MANY_STEPS and c["accepted_steps"] + c["rejected_steps"] == 5
 
 
-@pytest.mark.parametrize("code", sorted(I.STATUS_TEXT))
-def test_every_status_has_a_message(code):
-    assert I.STATUS_TEXT[code]
+@pytest.mark.parametrize("method", METHODS)
+def test_wall_clock_budget_stops_the_run_with_its_status(method):
+    """A slow right-hand side (a sleep) against a 0.05 s budget: the run stops early with
+    STATUS_BUDGET, its samples end there, and a generous budget changes nothing."""
+    import time
+
+    def slow(t, x):
+        time.sleep(2e-4)
+        return -x
+
+    x, status, t_stop, counts = run(method, Loop(slow), [1.0], t_end=10.0, n=101, max_wall_s=0.05)
+    assert status == I.STATUS_BUDGET and 0.0 < t_stop < 10.0
+    assert np.all(np.isnan(x[int(t_stop * 10) + 2:]))
+    assert sum(counts[:2]) >= I.CHECK_EVERY  # it was looked at on the step-count schedule
+    free = run(method, Loop(lambda t, x: -x), [1.0], t_end=2.0)
+    budget = run(method, Loop(lambda t, x: -x), [1.0], t_end=2.0, max_wall_s=1e6)
+    assert budget[1] == I.STATUS_OK and np.array_equal(free[0], budget[0])
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_progress_is_reported_with_the_time_reached(method):
+    seen = []
+    _, status, _, counts = run(method, Loop(lambda t, x: -x), [1.0], t_end=50.0, n=11, max_step=0.01,
+                               progress=lambda t, t_end: seen.append((t, t_end)))
+    assert status == I.STATUS_OK
+    attempts = counts[0] + counts[1]
+    assert len(seen) == (attempts - 1) // I.CHECK_EVERY + 1  # at attempts 0, 64, 128, ...
+    times = [t for t, _ in seen]
+    assert times == sorted(times) and times[0] == 0.0 and 0 < times[-1] < 50.0
+    assert {t_end for _, t_end in seen} == {50.0}
+
+
+def test_every_integrator_status_is_negative_and_has_a_message():
+    """Positive codes belong to models: the integrator's own are negative, and each is explained."""
+    codes = [I.STATUS_NONFINITE, I.STATUS_STEP_UNDERFLOW, I.STATUS_TOO_MANY_STEPS, I.STATUS_BUDGET]
+    assert len(set(codes)) == len(codes) and all(c < 0 for c in codes)
+    assert set(I.STATUS_TEXT) == {I.STATUS_OK, *codes}
+    assert all(len(I.STATUS_TEXT[c]) > 10 for c in codes)
+
+
+# --------------------------------------------------------------------------- tableaus
+
+
+def test_the_shipped_tableaus_meet_their_order_conditions_to_rounding():
+    """An independent check in exact arithmetic: the Radau IIA tableau is the collocation
+    method on the given nodes (A c^(k-1) = c^k / k, k = 1..3), derived here with sympy."""
+    import sympy as sp
+
+    s6 = sp.sqrt(6)
+    c = [(4 - s6) / 10, (4 + s6) / 10, sp.Integer(1)]
+    A = sp.Matrix(3, 3, lambda i, j: sp.Symbol(f"a{i}{j}"))
+    eqs = [sum(A[i, j] * c[j] ** (k - 1) for j in range(3)) - c[i] ** k / k for i in range(3) for k in (1, 2, 3)]
+    sol = sp.solve(eqs, list(A))
+    exact = np.array([[float(sol[A[i, j]]) for j in range(3)] for i in range(3)])
+    np.testing.assert_allclose(TB.RADAU5.a, exact, rtol=0, atol=1e-15)
+
+
+def _dopri_parts(**changes):
+    t = TB.DOPRI5
+    parts = dict(name="broken", order=5, explicit=True, a=t.a, b=t.b, c=t.c, error=t.error, dense=t.dense)
+    parts.update(changes)
+    return parts
+
+
+@pytest.mark.parametrize("what, change", [
+    ("row sums", lambda p: p["a"].__setitem__((3, 0), p["a"][3, 0] + 1e-6)),
+    ("b . c^0 = 1/1", lambda p: p["b"].__setitem__(0, p["b"][0] + 1e-6)),
+    ("order condition b . c^", lambda p: (p["b"].__setitem__(2, p["b"][2] + 1e-6),
+                                                 p["b"].__setitem__(3, p["b"][3] - 1e-6))),
+    ("error weights summing to 0", lambda p: p["error"].__setitem__(6, 0.0)),
+    ("dense output ending at the step", lambda p: p["dense"].__setitem__((2, 3), 0.0)),
+    ("strictly lower triangular", lambda p: p["a"].__setitem__((1, 1), 0.1)),
+])
+def test_a_broken_dormand_prince_tableau_is_refused_naming_the_condition(what, change):
+    parts = _dopri_parts(**{k: np.array(v, dtype=float) for k, v in _dopri_parts().items()
+                            if isinstance(v, np.ndarray)})
+    change(parts)
+    with pytest.raises(TB.TableauError, match=what.replace("^", r"\^").replace(".", r"\.")):
+        TB.ButcherTableau(**parts)
+
+
+@pytest.mark.parametrize("field, index, what", [
+    ("ti", (0, 1), "TI T = I"),
+    ("mu", (0,), "TI A\\^-1 T"),
+    ("error", (0,), "error estimate exact"),
+    ("dense", (1, 1), "dense output through the stages"),
+])
+def test_a_broken_radau_tableau_is_refused_naming_the_condition(field, index, what):
+    t = TB.RADAU5
+    parts = {k: np.array(getattr(t, k)) for k in ("a", "b", "c", "error", "dense", "t", "ti", "mu")}
+    parts[field][index] += 1e-6
+    with pytest.raises(TB.TableauError, match=what):
+        TB.RadauTableau(name="broken", order=5, **parts)
+
+
+def test_tableaus_are_frozen():
+    with pytest.raises(ValueError):
+        TB.RADAU5.b[0] = 1.0
+    with pytest.raises(Exception):
+        TB.RADAU5.order = 3
+
+
+# --------------------------------------------------------------------------- compiled dispatch
+
+
+class Decay(NamedTuple):
+    rate: float
+
+
+class Growth(NamedTuple):
+    rate: float
+
+
+@njit(cache=True)
+def _decay_rhs(t, x, args, dx):
+    dx[0] = -args.rate * x[0]
+    return 0
+
+
+@njit(cache=True)
+def _growth_rhs(t, x, args, dx):
+    dx[0] = args.rate * x[0]
+    return OUTSIDE if x[0] > 2.0 else 0
+
+
+I.register_model(Decay, _decay_rhs)
+I.register_model(Growth, _growth_rhs)
+_compiled_dopri5 = njit(I.dopri5)
+
+
+def _compiled(args, t_end=1.0):
+    return I.integrate(_compiled_dopri5, args, np.ones(1), np.linspace(0, t_end, 3), rtol=1e-9,
+                       atol=1e-12, max_step=0.1, max_steps=10_000, tableau=TB.DOPRI5)
+
+
+def test_compiled_dispatch_follows_the_model_class():
+    """Two models with the same field layout compile into two integrators, each with its own
+    right-hand side (and domain code); a tuple of no registered class is a typing error,
+    never another model's right-hand side."""
+    down, up = _compiled(Decay(1.0)), _compiled(Growth(1.0))
+    assert down.status == I.STATUS_OK and down.x[-1, 0] == pytest.approx(np.exp(-1.0), rel=1e-8)
+    assert up.status == OUTSIDE and up.t_stop == pytest.approx(np.log(2.0), abs=0.1)
+    with pytest.raises(TypingError, match="rhs"):
+        _compiled((1.0,))
+
+
+def test_a_model_class_gets_one_right_hand_side():
+    I.register_model(Decay, _decay_rhs)  # the same again is harmless
+    with pytest.raises(TypeError, match="already has a right-hand side"):
+        I.register_model(Decay, _growth_rhs)
+    with pytest.raises(TypeError, match="not a NamedTuple"):
+        I.register_model(tuple, _decay_rhs)
 
 
 # --------------------------------------------------------------------------- linear algebra
@@ -210,7 +390,7 @@ def test_a_failed_newton_iteration_leaves_the_guess_for_the_retry():
     loop = Loop(lambda t, x: np.array([0.0, lam * x[1] ** 3]))  # stiff and nonlinear
     n = 2
     x = np.array([0.0, 1.0])
-    MU = I.RADAU5[2]
+    MU = TB.RADAU5.mu
 
     def newton(J, h, Z0):
         lu_r = MU[0] / h * np.eye(n) - J
@@ -221,8 +401,8 @@ def test_a_failed_newton_iteration_leaves_the_guess_for_the_retry():
         Z = np.empty((3, n))
         work = (np.empty((3, n)), np.empty((3, n)), np.empty(n), np.empty(n), np.empty(n, dtype=complex))
         scale = 1e-10 + 1e-8 * np.abs(x)
-        converged, *_ = I._newton(loop, 0.0, x, h, Z0, Z, scale, 1e-3, lu_r, piv_r, lu_c, piv_c,
-                                  I.RADAU5, *work)
+        converged, *_ = I.radau5_newton(loop, 0.0, x, h, Z0, Z, scale, 1e-3, lu_r, piv_r, lu_c, piv_c,
+                                        TB.RADAU5.arrays(), *work)
         return converged, Z
 
     Z0 = np.zeros((3, n))

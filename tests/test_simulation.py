@@ -19,8 +19,8 @@ from lrctl import output
 from lrctl.model import generalized_force, mass_solve
 from lrctl.output import atomic_write_bytes, atomic_write_text, tracking_errors, write_timeseries
 from lrctl.reference import ReferenceTrajectory
-from lrctl.simulation import (ESTIMATE_STATES, PLANT_STATES, ehgo_args, ehgo_closed_loop,
-                              initial_state, simulate)
+from lrctl.closed_loop import ESTIMATE_STATES, PLANT_STATES, ehgo_args, ehgo_closed_loop, initial_state
+from lrctl.simulation import simulate
 
 AXES = ("x", "y", "alpha")
 
@@ -320,3 +320,94 @@ def test_timeseries_files_round_trip(ehgo_default, tmp_path, fmt):
     for n, v in ehgo_default.series.items():
         np.testing.assert_allclose(cols[n], v, rtol=rtol, atol=1e-300 if rtol == 0 else 1e-12)
     assert [p.name for p in tmp_path.iterdir()] == [path.name]
+
+
+# --------------------------------------------------------------------------- the Simulation object
+
+
+def test_simulation_arrays_are_the_logged_states(ehgo_default):
+    r = ehgo_default
+    assert r.states.shape == (r.t.size, 8) and r.estimates.shape == (r.t.size, 12)
+    for j, name in enumerate(PLANT_STATES):
+        assert np.array_equal(r.states[:, j], r.signals[name])
+    for j, name in enumerate(ESTIMATE_STATES):
+        assert np.array_equal(r.estimates[:, j], r.signals[name])
+    assert r.series is r.signals
+
+
+def test_simulation_errors_are_typed_and_frozen(ehgo_default):
+    from dataclasses import FrozenInstanceError
+
+    errs = ehgo_default.errors
+    assert set(errs) == {"x", "y", "alpha", "beta"}
+    e = errs["x"]
+    assert 0 < e.rms <= e.max and e.max_after_settle <= e.max
+    with pytest.raises(FrozenInstanceError):
+        e.max = 0.0
+    assert tracking_errors(ehgo_default)["x"] == {"max": e.max, "rms": e.rms, "max_after_settle": e.max_after_settle}
+
+
+def test_state_modes_have_no_estimates(state_default):
+    assert state_default.estimates is None and state_default.states.shape[1] == 8
+    with pytest.raises(ValueError, match="no observer"):
+        state_default.plot("estimation")
+
+
+def test_to_pandas_is_the_timeseries_table(ehgo_default):
+    df = ehgo_default.to_pandas()
+    assert df.index.name == "t" and np.array_equal(df.index.to_numpy(), ehgo_default.t)
+    assert list(df.columns) == list(ehgo_default.signals)
+    assert np.array_equal(df["beta"].to_numpy(), ehgo_default.signals["beta"])
+
+
+def test_to_pandas_without_pandas_says_what_to_install(ehgo_default, monkeypatch):
+    import builtins
+
+    real_import = builtins.__import__
+
+    def no_pandas(name, *args, **kwargs):
+        if name == "pandas":
+            raise ImportError("No module named 'pandas'")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_pandas)
+    with pytest.raises(ImportError, match="pip install pandas"):
+        ehgo_default.to_pandas()
+
+
+def test_plot_returns_the_figures(ehgo_default):
+    import matplotlib.pyplot as plt
+
+    fig = ehgo_default.plot()
+    assert len(fig.axes) == 4
+    plt.close(fig)
+    fig = ehgo_default.plot("estimation")
+    assert len(fig.axes) >= 1
+    plt.close(fig)
+    with pytest.raises(ValueError, match="allowed: 'tracking' or 'estimation'"):
+        ehgo_default.plot("bode")
+
+
+def test_keyword_overrides_go_through_the_scenario(default_sc):
+    from lrctl.exceptions import ConfigError
+
+    r = simulate(default_sc, mode="nominal", t_final=1.5, rtol=1e-6, atol=1e-8)
+    sim = r.scenario.simulation
+    assert (r.mode, sim.mode, sim.t_final, sim.rtol, sim.atol) == ("nominal", "nominal", 1.5, 1e-6, 1e-8)
+    assert r.t[-1] == 1.5 and r.ok
+    with pytest.raises(ConfigError, match="settle_time"):
+        simulate(default_sc, t_final=0.5)  # the scenario's settle_time is 1 s
+    with pytest.raises(ConfigError, match="observer.eps"):
+        simulate(default_sc, eps=-1.0)
+    with pytest.raises(ConfigError, match="simulation.mode"):
+        simulate(default_sc, mode="open-loop")
+    with pytest.raises(TypeError):
+        simulate(default_sc, 0.01)  # keyword-only
+
+
+def test_a_run_over_its_wall_clock_budget_says_so(default_sc):
+    r = simulate(default_sc, mode="state", max_wall_s=0.05)
+    assert r.status == "budget" and not r.ok and r.errors is None
+    assert r.message.startswith(f"stopped at t = {r.t_stop:.6g} s: wall-clock budget exhausted")
+    assert 0 < r.t_stop < default_sc.simulation.t_final and r.t[-1] <= r.t_stop
+    assert all(np.all(np.isfinite(v)) for v in r.signals.values())

@@ -34,7 +34,7 @@ from .. import __version__
 from ..exceptions import ConfigError
 from ..output import atomic_write_bytes, atomic_write_text, tracking_errors
 from ..scenario import Scenario, dumps, field_table
-from ..simulation import SimulationResult, simulate
+from ..simulation import Simulation, simulate
 
 FORMATS = ("html", "pdf")
 #: Packages whose versions the reproducibility section lists (the SDP solvers included).
@@ -60,7 +60,7 @@ class ReportData:
     scenario : Scenario
     certificate : dict
         The ``lrctl verify --json`` document, JSON-clean (non-finite numbers are None).
-    ehgo, nominal : SimulationResult
+    ehgo, nominal : Simulation
         The runs at the scenario's eps: output feedback, and feedback linearization on the
         true states without disturbance estimate.
     sweep : list of dict or None
@@ -74,8 +74,8 @@ class ReportData:
 
     scenario: Scenario
     certificate: dict
-    ehgo: SimulationResult
-    nominal: SimulationResult
+    ehgo: Simulation
+    nominal: Simulation
     sweep: list | None
     fit: dict | None
     command_line: str
@@ -297,7 +297,7 @@ def _lambda_min_mass(sc: Scenario) -> float:
     return lambda_min_mass(sc.plant.as_array())
 
 
-def _run_summary(result: SimulationResult) -> dict:
+def _run_summary(result: Simulation) -> dict:
     """What the report prints of one run: mode, status and the tracking errors."""
     return {"mode": result.mode, "eps": result.eps, "ok": result.ok, "message": result.message,
             "errors": tracking_errors(result)}

@@ -163,7 +163,7 @@ def lyapunov_figure(results, c_e: float, c_beta: float):
 
     Parameters
     ----------
-    results : dict of label -> SimulationResult
+    results : dict of label -> Simulation
         Runs to compare (e.g. ``{"ehgo": ..., "nominal": ...}``); the first is drawn solid.
     c_e, c_beta : float
         Levels of Omega_e and Omega_beta from the certificate.

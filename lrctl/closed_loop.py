@@ -1,0 +1,272 @@
+"""The closed loops as vector fields: their state layout, argument packing and domain.
+
+``ehgo``
+    Output feedback of Theorem 1: the controls (10) use the saturated EHGO estimates; only
+    q1 and beta are measured. State: plant (q1, q1_dot, beta, beta_dot) then the observer
+    ``(e1^, e2^, sigma_q^, beta~1^, beta~2^, varsigma_beta^)`` (20 entries). Compiled
+    (:func:`ehgo_closed_loop`), reading the arrays of :class:`EhgoArgs`.
+``state``
+    The ideal of Lemma 1: true states and disturbances known, ``u2`` uses
+    ``beta~ = (beta - beta^c, beta_dot - beta^c')`` and ``varsigma_beta = sigma_beta -
+    beta^c''`` with the derivatives of ``beta^c(t, q1, q2)`` taken exactly along the true
+    closed-loop vector field. They are computed with second-order Taylor jets
+    (:mod:`lrctl.jets`) in two passes: (1) evaluate the closed loop once to get
+    ``q2' = F(t, q1, q2, beta)``; (2) push jets ``q1 -> (q1, q2, q2')``,
+    ``q2 -> (q2, q2', .)``, ``beta -> (beta, beta_dot, .)`` and the exact derivatives of
+    q^d and sigma through ``F`` to get ``q2''`` (a first derivative needs first-order
+    inputs only); (3) push ``q2 -> (q2, q2', q2'')`` through the command to get
+    ``(beta^c, beta^c', beta^c'')``. No finite differences are involved.
+``nominal``
+    Feedback linearization on the true states with no disturbance estimate:
+    ``sigma_q^ = 0`` in tau^c and ``varsigma_beta^ = 0`` in u2 (beta^c' is still exact).
+    The baseline a reader compares against.
+
+Every right-hand side follows the contract of :mod:`lrctl.integrator`: it writes the
+derivative and returns :data:`DOMAIN_OK`, or the code of the first domain condition the
+state violates (:data:`DOMAIN_TEXT`): the carrier thrust must stay positive and
+``|beta| < pi/2`` (beyond it the thrust points down and the model's allocation breaks).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+from numba.extending import register_jitable
+
+from .control import allocate, carrier_torque, commanded_force
+from .jets import Jet
+from .model import generalized_force, platform_acceleration
+from .observer import observer_coefficients
+from .reference import ReferenceTrajectory, disturbance_derivatives, reference_derivatives
+from .scenario import Scenario
+
+PLANT_STATES = ("x", "y", "alpha", "x_dot", "y_dot", "alpha_dot", "beta", "beta_dot")
+ESTIMATE_STATES = (
+    "e1_x_hat", "e1_y_hat", "e1_alpha_hat", "e2_x_hat", "e2_y_hat", "e2_alpha_hat",
+    "sigma_x_hat", "sigma_y_hat", "sigma_alpha_hat", "beta1_hat", "beta2_hat", "varsigma_beta_hat",
+)
+BETA_INDEX = PLANT_STATES.index("beta")
+FORCE_APPLIED = 0
+FORCE_COMMANDED = 1
+
+DOMAIN_OK = 0
+DOMAIN_BETA = 1
+DOMAIN_THRUST = 2
+#: Why a state is outside the model's domain, by the code its right-hand side returns.
+DOMAIN_TEXT = {
+    DOMAIN_BETA: "|beta| reached pi/2 (carrier thrust horizontal)",
+    DOMAIN_THRUST: "carrier thrust u1 <= 0",
+}
+
+
+@register_jitable
+def domain_code(beta, u1):
+    """:data:`DOMAIN_OK`, or the code of the first domain condition ``(beta, u1)`` violates."""
+    if abs(beta) >= 0.5 * np.pi:
+        return DOMAIN_BETA
+    if u1 <= 0.0:
+        return DOMAIN_THRUST
+    return DOMAIN_OK
+
+
+def initial_state(scenario: Scenario, mode: str) -> np.ndarray:
+    """Plant state, then (for ``ehgo``) the initial estimates."""
+    ini = scenario.simulation.initial_state
+    plant = np.array([*ini.q1, *ini.q1_dot, ini.beta, ini.beta_dot], dtype=float)
+    if mode != "ehgo":
+        return plant
+    return np.concatenate([plant, scenario.simulation.initial_estimate.as_array()])
+
+
+# --------------------------------------------------------------------------- ehgo
+
+
+class EhgoArgs(NamedTuple):
+    """The arrays the compiled EHGO loop reads (:func:`ehgo_args` packs them)."""
+
+    p: np.ndarray
+    k: np.ndarray
+    rho: np.ndarray
+    eps: float
+    sat: np.ndarray
+    force_mode: int
+    starts: np.ndarray
+    deltas: np.ndarray
+    t0: np.ndarray
+    table: np.ndarray
+    terms: np.ndarray
+
+    def rhs(self, t, x, dx):
+        """The right-hand side's contract from Python (see :func:`ehgo_rhs`)."""
+        return ehgo_rhs(t, x, self, dx)
+
+
+def ehgo_args(scenario: Scenario) -> EhgoArgs:
+    """Pack the arrays the compiled closed loop of ``scenario`` reads."""
+    sc = scenario
+    ref = ReferenceTrajectory(sc.reference)
+    force_mode = FORCE_APPLIED if sc.observer.platform_force == "applied" else FORCE_COMMANDED
+    starts, deltas, t0, table = ref.arrays
+    return EhgoArgs(
+        p=sc.plant.as_array(),
+        k=np.array([sc.gains.k1, sc.gains.k2, sc.gains.k3, sc.gains.k4]),
+        rho=observer_coefficients(sc.observer.poles),
+        eps=float(sc.observer.eps),
+        sat=sc.observer.saturation.as_array(),
+        force_mode=force_mode,
+        starts=starts, deltas=deltas, t0=t0,
+        # The control laws need q^d up to its 2nd derivative only.
+        table=np.ascontiguousarray(table[:3]),
+        terms=sc.disturbance.as_array(),
+    )
+
+
+@register_jitable
+def _clip(x, sat, i):
+    """Estimate ``i`` (observer state ``8 + i``) clipped to ``[-sat[i], sat[i]]``."""
+    return min(max(x[8 + i], -sat[i]), sat[i])
+
+
+@njit(cache=True)
+def ehgo_closed_loop(t, x, args, dx):
+    """Closed loop under output feedback (10) with the EHGO (9) (errata fixed).
+
+    Writes ``dx`` and returns ``(u1, u2, u3, beta^c-hat)``.
+    """
+    p, k, rho, eps, sat, force_mode, starts, deltas, t0, table, terms = args
+    qd = reference_derivatives(t, starts, deltas, t0, table)
+    sig = disturbance_derivatives(t, terms, 0)
+    alpha = x[2]
+    # Estimates are saturated before they reach the control (and the observer's model).
+    alpha_dot_hat = _clip(x, sat, 5) + qd[1, 2]
+    tc0, tc1, tc2 = commanded_force(
+        alpha, alpha_dot_hat, _clip(x, sat, 0), _clip(x, sat, 1), _clip(x, sat, 2),
+        _clip(x, sat, 3), _clip(x, sat, 4), _clip(x, sat, 5), _clip(x, sat, 6), _clip(x, sat, 7),
+        _clip(x, sat, 8), qd[2, 0], qd[2, 1], qd[2, 2], k[0], k[1], p)
+    u1, u3, beta_c = allocate(tc0, tc1, tc2, alpha, p)
+    u2 = carrier_torque(_clip(x, sat, 9), _clip(x, sat, 10), _clip(x, sat, 11), k[2], k[3], p[3])
+    ta0, ta1, ta2 = generalized_force(u1, u3, x[6], alpha, p)
+    a0, a1, a2 = platform_acceleration(alpha, x[5], ta0, ta1, ta2, p)
+    dx[0], dx[1], dx[2] = x[3], x[4], x[5]
+    dx[3], dx[4], dx[5] = a0 + sig[0, 0], a1 + sig[0, 1], a2 + sig[0, 2]
+    dx[6] = x[7]
+    dx[7] = u2 / p[3] + sig[0, 3]
+    # The platform observer is fed the applied force (beta is measured) or the commanded one.
+    if force_mode == FORCE_APPLIED:
+        h0, h1, h2 = platform_acceleration(alpha, alpha_dot_hat, ta0, ta1, ta2, p)
+    else:
+        h0, h1, h2 = platform_acceleration(alpha, alpha_dot_hat, tc0, tc1, tc2, p)
+    model = (h0, h1, h2)
+    g1, g2, g3 = rho[0] / eps, rho[1] / eps**2, rho[2] / eps**3
+    for j in range(3):
+        y = (x[j] - qd[0, j]) - x[8 + j]
+        dx[8 + j] = x[11 + j] + g1 * y
+        # -q_ddot^d belongs here (eq. (8)); the paper's (9) drops it.
+        dx[11 + j] = model[j] + x[14 + j] - qd[2, j] + g2 * y
+        dx[14 + j] = g3 * y
+    yb = (x[6] - beta_c) - x[17]
+    dx[17] = x[18] + g1 * yb
+    dx[18] = u2 / p[3] + x[19] + g2 * yb
+    dx[19] = g3 * yb
+    return u1, u2, u3, beta_c
+
+
+@njit(cache=True)
+def ehgo_rhs(t, x, args, dx):
+    """:func:`ehgo_closed_loop` under the integrator's contract: its domain code."""
+    u1 = ehgo_closed_loop(t, x, args, dx)[0]
+    return domain_code(x[BETA_INDEX], u1)
+
+
+# --------------------------------------------------------------------------- state / nominal
+
+
+class StateFeedback:
+    """The ``state`` and ``nominal`` loops (plain Python, on jets).
+
+    Every method takes one time ``t`` with a state vector, or an array of times with the
+    states as rows of ``x`` (shape (8, n)): the arithmetic is elementwise, so logging a
+    whole run costs one vectorized pass.
+    """
+
+    def __init__(self, scenario: Scenario, *, disturbance_known: bool):
+        self.p = scenario.plant.as_array()
+        g = scenario.gains
+        self.k = (g.k1, g.k2, g.k3, g.k4)
+        self.ref = ReferenceTrajectory(scenario.reference)
+        self.terms = scenario.disturbance.as_array()
+        self.known = disturbance_known
+
+    def signals(self, t):
+        """Derivatives of q^d, shape (6, 3[, n]), and of the true disturbances, (3, 4[, n])."""
+        if np.ndim(t) == 0:
+            return reference_derivatives(t, *self.ref.arrays), disturbance_derivatives(t, self.terms, 2)
+        sig = np.stack([disturbance_derivatives(ti, self.terms, 2) for ti in t], axis=-1)
+        return np.moveaxis(self.ref(t), 0, -1), sig
+
+    def command(self, qd, sig, q1, q2, *, order):
+        """``(u1, u3, beta^c)`` of the state-feedback law (6) with disturbance model ``sig``.
+
+        ``q1``, ``q2`` are values (order 0) or jets carrying their time derivatives.
+        """
+        if order == 0:
+            ref = [[qd[0, j], qd[1, j], qd[2, j]] for j in range(3)]
+            s = [sig[0, j] for j in range(3)]
+        else:
+            ref = [[Jet(qd[i, j], qd[i + 1, j], qd[i + 2, j]) for i in range(3)] for j in range(3)]
+            s = [Jet(sig[0, j], sig[1, j], sig[2, j]) for j in range(3)]
+        e1 = [q1[j] - ref[j][0] for j in range(3)]
+        e2 = [q2[j] - ref[j][1] for j in range(3)]
+        tau = commanded_force(q1[2], q2[2], *e1, *e2, *s, ref[0][2], ref[1][2], ref[2][2],
+                              self.k[0], self.k[1], self.p)
+        return allocate(*tau, q1[2], self.p)
+
+    def model(self, sig):
+        """The disturbance the controller cancels: the true one, or none (``nominal``)."""
+        return sig if self.known else np.zeros_like(sig)
+
+    def acceleration(self, qd, sig, q1, q2, beta, *, order):
+        """True ``q2' = M^{-1}(tau(u1, u3, beta) - C q2 - G) + sigma_q`` under the command."""
+        u1, u3, _ = self.command(qd, self.model(sig), q1, q2, order=order)
+        tau = generalized_force(u1, u3, beta, q1[2], self.p)
+        acc = platform_acceleration(q1[2], q2[2], *tau, self.p)
+        if order == 0:
+            return [acc[j] + sig[0, j] for j in range(3)]
+        return [acc[j] + Jet(sig[0, j], sig[1, j], sig[2, j]) for j in range(3)]
+
+    def carrier_command(self, t, x, acc=None):
+        """``(u1, u3, beta^c, beta^c', beta^c'')`` exactly along the true vector field.
+
+        ``acc``: the true q2' at (t, x) if the caller already has it (e.g. from another
+        closed loop); otherwise it is the one of this loop.
+        """
+        qd, sig = self.signals(t)
+        q1, q2, b = x[0:3], x[3:6], x[6:8]
+        if acc is None:
+            acc = self.acceleration(qd, sig, q1, q2, b[0], order=0)
+        q1j = [Jet(q1[j], q2[j], acc[j]) for j in range(3)]
+        q2j = [Jet(q2[j], acc[j], 0.0) for j in range(3)]
+        jerk = [a.d1 for a in self.acceleration(qd, sig, q1j, q2j, Jet(b[0], b[1], 0.0), order=2)]
+        q2j = [Jet(q2[j], acc[j], jerk[j]) for j in range(3)]
+        u1, u3, beta_c = self.command(qd, self.model(sig), q1j, q2j, order=2)
+        return u1.v, u3.v, beta_c.v, beta_c.d1, beta_c.d2
+
+    def rhs(self, t, x, dx):
+        """The integrator's contract (:mod:`lrctl.integrator`): write ``dx``, return the domain code."""
+        return domain_code(x[BETA_INDEX], self.closed_loop(t, x, dx)[0])
+
+    def closed_loop(self, t, x, dx):
+        """Write ``dx`` for the plant state and return ``(u1, u2, u3, beta^c)``."""
+        qd, sig = self.signals(t)
+        acc = self.acceleration(qd, sig, x[0:3], x[3:6], x[6], order=0)
+        u1, u3, bc, bc_d, bc_dd = self.carrier_command(t, x, acc)
+        sig_beta = sig[0, 3]
+        varsigma = (sig_beta - bc_dd) if self.known else 0.0 * sig_beta
+        u2 = carrier_torque(x[6] - bc, x[7] - bc_d, varsigma, self.k[2], self.k[3], self.p[3])
+        dx[0:3] = x[3:6]
+        dx[3], dx[4], dx[5] = acc
+        dx[6] = x[7]
+        dx[7] = u2 / self.p[3] + sig_beta
+        return u1, u2, u3, bc
