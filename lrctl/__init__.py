@@ -45,7 +45,7 @@ _LAZY = {
     "default_scenario": ("lrctl.scenario", "default_scenario"),
     "Scenario": ("lrctl.scenario", "Scenario"),
     "simulate": ("lrctl.simulation", "simulate"),
-    "Simulation": ("lrctl.simulation", "SimulationResult"),
+    "Simulation": ("lrctl.simulation", "Simulation"),
     "verify": ("lrctl.stability.certificate", "verify"),
     "Certificate": ("lrctl.stability.certificate", "Certificate"),
     "sweep": ("lrctl.sweep", "sweep"),

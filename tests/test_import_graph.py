@@ -34,7 +34,7 @@ LAYERS = [
     ("control/observer", ["lrctl.control", "lrctl.observer", "lrctl.flatness"]),
     ("closed loop", ["lrctl.closed_loop"]),
     # output: the simulation's results (errors, summary, files); plots: its figures.
-    ("integrator/simulation", ["lrctl.integrator", "lrctl.simulation", "lrctl.output", "lrctl.plots"]),
+    ("integrator/simulation", ["lrctl.tableau", "lrctl.integrator", "lrctl.simulation", "lrctl.output", "lrctl.plots"]),
     ("stability", ["lrctl.stability", "lrctl.empirical"]),
     # studies run simulate and verify over many scenarios
     ("study", ["lrctl.study", "lrctl.sweep"]),
