@@ -7,15 +7,16 @@ are one line, without a traceback.
 
 from __future__ import annotations
 
+import re
 import sys
-from pathlib import Path
 
 import click
 
 import lrctl
 
 from . import __version__
-from .exceptions import ConfigError, LrctlError
+from .errors import GuardedGroup, escape
+from .exceptions import ConfigError
 from .scenario import SHORTCUTS
 
 __all__ = ["cli", "main", "EXIT_OK", "EXIT_FAIL", "EXIT_USAGE"]
@@ -34,12 +35,18 @@ def _blame(err: ConfigError, options: dict[str, str]) -> ConfigError:
     ``eps``, or a parameter such as ``out``) to the option that set it; only options the
     user gave are passed, so an error is never blamed on an option that was not used.
     """
+    # A limit across fields (settle_time < t_final, samples = t_final / output_dt) names
+    # the other field in its message: name the option that set it too.
+    others = [f"{key} set by {option}" for key, option in options.items()
+              if key in SHORTCUTS and not err.field.startswith(SHORTCUTS[key])
+              and re.search(rf"\b{re.escape(key)}\b", err.detail)]
+    detail = err.detail + (f" ({', '.join(others)})" if others else "")
     for key, option in options.items():
         if err.field == key:
-            return ConfigError(option, err.detail)
+            return ConfigError(option, detail)
         if key in SHORTCUTS and err.field.startswith(SHORTCUTS[key]):
-            return ConfigError(f"{err.field} ({option})", err.detail)
-    return err
+            return ConfigError(f"{err.field} ({option})", detail)
+    return ConfigError(err.field, detail) if others else err
 
 
 def scenario_from(path: str | None, **changes):
@@ -57,7 +64,7 @@ def scenario_from(path: str | None, **changes):
 
 #: The option of each public-call keyword, for error messages (see :func:`_blame`).
 OPTIONS = {"eps": "--eps", "delta": "--delta", "mode": "--mode", "t_final": "--t-final",
-           "settle_time": "--settle", "out": "--out", "formats": "--format"}
+           "settle_time": "--settle", "out": "--out", "formats": "--format", "max_wall_s": "--timeout"}
 
 # Shared options, defined once.
 scenario_argument = click.argument("scenario", required=False, type=click.Path(dir_okay=False))
@@ -78,9 +85,10 @@ def progress_bar(length: int, label: str):
     return click.progressbar(length=length, label=label, file=sys.stderr, show_pos=True)
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(cls=GuardedGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="lrctl")
-def cli():
+@click.option("--debug", is_flag=True, help="Print the traceback of an internal error instead of saving it to a file.")
+def cli(debug):
     """lrctl: numbers for the stability proof of a carrier UAV with a suspended bi-rotor
     platform (feedback linearization through flat outputs and an extended high-gain
     observer).
@@ -88,7 +96,8 @@ def cli():
     SCENARIO arguments are TOML files (see `lrctl scenario show`); without one, the
     embedded default scenario is used (docs/theory.md, "The default scenario").
 
-    Exit codes: 0 pass, 1 a check failed or a run diverged, 2 bad usage or config.
+    Exit codes: 0 pass; 1 a check failed, or a run diverged, ran out of its budget or is
+    not tracking; 2 bad usage or config; 70 an internal error (a bug).
     """
 
 
@@ -122,39 +131,43 @@ def scenario_show(file):
 @click.option("--format", "fmt", type=click.Choice(["csv", "npz"]), default="csv", show_default=True,
               help="Format of the time series file.")
 @click.option("--no-plots", is_flag=True, help="Do not draw the figures.")
+@click.option("--timeout", type=float, default=None, metavar="S",
+              help="Wall-clock budget of the run [s], overriding simulation.max_wall_s; a run that "
+                   "needs longer stops with status 'budget', exit 1.")
 @json_option
-def simulate(scenario, mode, eps, t_final, settle, out_dir, fmt, no_plots, as_json):
+def simulate(scenario, mode, eps, t_final, settle, out_dir, fmt, no_plots, timeout, as_json):
     """Simulate the closed loop of SCENARIO and write what it did.
 
     Writes OUT/timeseries.csv (or .npz) with t, q1, q1_dot, beta, beta_dot, q^d, beta^c,
     the estimates and their errors (ehgo), u1, u2, u3, V_e and V_beta; OUT/summary.json;
     and unless --no-plots OUT/fig2_tracking.{png,svg} (the paper's Fig. 2) and, for ehgo,
-    OUT/estimation_errors.{png,svg}. A diverged run writes nothing and exits 1.
+    OUT/estimation_errors.{png,svg}. OUT is replaced as a whole (stale files of an earlier
+    run go). A run that diverged or ran out of its budget writes nothing and exits 1; a run
+    that finished but is not tracking (post-settle error above the scenario's tolerance) is
+    written and exits 1.
     """
-    from .output import atomic_write_text, dumps_json, summary, writable_folder, write_timeseries
+    from .output import OutputFolder, dumps_json, summary, write_run
 
-    sc = scenario_from(scenario, mode=mode, eps=eps, t_final=t_final, settle_time=settle)
-    out = writable_folder(out_dir, "--out")
-    _log(f"simulating {sc.name!r}: mode {sc.simulation.mode}, eps = {sc.observer.eps:g} s, "
-         f"t_final = {sc.simulation.t_final:g} s")
-    result = lrctl.simulate(sc, mode=sc.simulation.mode)
-    doc = summary(result)
-    if result.ok:
-        doc["outputs"] = [str(write_timeseries(result, out / f"timeseries.{fmt}", fmt))]
-        if not no_plots:
-            from .plots import estimation_figure, save_figure, tracking_figure
-
-            doc["outputs"] += [str(p) for p in save_figure(tracking_figure(result), out / "fig2_tracking")]
-            if result.mode == "ehgo":
-                doc["outputs"] += [str(p) for p in save_figure(estimation_figure(result), out / "estimation_errors")]
-        doc["outputs"].append(str(out / "summary.json"))
-        atomic_write_text(out / "summary.json", dumps_json(doc))
+    sc = scenario_from(scenario, mode=mode, eps=eps, t_final=t_final, settle_time=settle, max_wall_s=timeout)
+    out = OutputFolder(out_dir, "--out")
+    try:
+        _log(f"simulating {escape(repr(sc.name))}: mode {sc.simulation.mode}, eps = {sc.observer.eps:g} s, "
+             f"t_final = {sc.simulation.t_final:g} s")
+        result = lrctl.simulate(sc, mode=sc.simulation.mode)
+        doc = summary(result)
+        if result.ok:
+            write_run(out, result, doc, fmt=fmt, plots=not no_plots)
+    finally:
+        out.abort()
     if as_json:
         click.echo(dumps_json(doc), nl=False)
     else:
         _print_simulation(doc)
     if not result.ok:
-        _log(f"lrctl: simulation {result.message}; no results were written")
+        _log(f"lrctl: simulation {escape(result.message)}; no results were written")
+        raise SystemExit(EXIT_FAIL)
+    if doc["status"] != "ok":
+        _log(f"lrctl: {escape(doc['message'])}")
         raise SystemExit(EXIT_FAIL)
 
 
@@ -199,21 +212,43 @@ def verify(scenario, delta, eps, empirical, as_json):
     raise SystemExit(EXIT_OK if doc["passed"] else EXIT_FAIL)
 
 
+#: Magnitudes the validation case is tested on (tests/test_cli_benchmark_eps.py runs both
+#: ends); outside them its linear algebra overflows.
+BENCHMARK_GAINS = (1e-3, 1e3)
+BENCHMARK_THETA = 1e3
+BENCHMARK_POLES = (1e-2, 1e2)
+
+
+def _magnitude(lo: float, hi: float, unit: str):
+    """A click callback: the value is finite with ``lo <= |value| <= hi`` (``lo = 0``: zero allowed)."""
+    def check(ctx, param, value):
+        if not (lo <= abs(value) <= hi or (lo == 0 and value == 0)):
+            allowed = f"{lo:g} <= |value| <= {hi:g}" if lo else f"|value| <= {hi:g}"
+            raise click.BadParameter(f"{value!r} is outside the range this case is tested on; allowed: {allowed} {unit}".rstrip())
+        return value
+    return check
+
+
 def _poles(ctx, param, value):
     try:
         poles = [float(v) for v in value.split(",")]
     except ValueError:
-        raise click.BadParameter(f"{value!r} is not a comma-separated list of numbers") from None
-    if len(poles) != 3 or any(p >= 0 for p in poles):
-        raise click.BadParameter(f"{value!r}: need 3 normalized poles, each < 0")
+        raise click.BadParameter(f"{escape(repr(value))} is not a comma-separated list of numbers") from None
+    lo, hi = BENCHMARK_POLES
+    if len(poles) != 3 or not all(p < 0 and lo <= -p <= hi for p in poles):
+        raise click.BadParameter(f"{escape(repr(value))}: need 3 normalized poles, each < 0 with {lo:g} <= |p| <= {hi:g}")
     return poles
 
 
 @cli.command("benchmark-eps")
-@click.option("--k1", type=float, default=4.0, show_default=True, help="Position gain [1/s^2] (> 0).")
-@click.option("--k2", type=float, default=4.0, show_default=True, help="Velocity gain [1/s] (> 0).")
-@click.option("--theta1", type=float, default=1.0, show_default=True, help="Model error sigma = theta1 x + theta2 x_dot.")
-@click.option("--theta2", type=float, default=0.5, show_default=True, help="See --theta1.")
+@click.option("--k1", type=float, default=4.0, show_default=True, callback=_magnitude(0, BENCHMARK_GAINS[1], "1/s^2"),
+              help="Position gain [1/s^2] (> 0).")
+@click.option("--k2", type=float, default=4.0, show_default=True, callback=_magnitude(0, BENCHMARK_GAINS[1], "1/s"),
+              help="Velocity gain [1/s] (> 0).")
+@click.option("--theta1", type=float, default=1.0, show_default=True, callback=_magnitude(0, BENCHMARK_THETA, "1/s^2"),
+              help="Model error sigma = theta1 x + theta2 x_dot.")
+@click.option("--theta2", type=float, default=0.5, show_default=True, callback=_magnitude(0, BENCHMARK_THETA, "1/s"),
+              help="See --theta1.")
 @click.option("--poles", type=str, default="-1,-1,-1", show_default=True, callback=_poles, help="Normalized observer poles P,P,P.")
 @json_option
 def benchmark_eps(k1, k2, theta1, theta2, poles, as_json):
@@ -225,6 +260,9 @@ def benchmark_eps(k1, k2, theta1, theta2, poles, as_json):
 
     if k1 <= 0 or k2 <= 0:
         raise ConfigError("--k1/--k2", f"({k1!r}, {k2!r}) make the double-integrator loop non-Hurwitz; allowed: k1 > 0 and k2 > 0")
+    if min(k1, k2) < BENCHMARK_GAINS[0]:
+        raise ConfigError("--k1/--k2", f"({k1!r}, {k2!r}) is outside the range this case is tested on; "
+                                       f"allowed: {BENCHMARK_GAINS[0]:g} <= k <= {BENCHMARK_GAINS[1]:g}")
     res = benchmark(k1, k2, theta1, theta2, poles)
     kh, lmi = res["khalil_result"], res["lmi_result"]
     doc = {
@@ -319,29 +357,9 @@ def sweep(spec, out_dir, workers, scheduler, as_json):
 
 
 def main(argv=None) -> int:
-    """Entry point: run the CLI and turn lrctl's errors into one line and an exit code."""
-    try:
-        cli.main(args=argv, prog_name="lrctl", standalone_mode=False)
-    except click.exceptions.Exit as exc:
-        return exc.exit_code
-    except click.ClickException as exc:
-        exc.show()
-        return exc.exit_code
-    except click.exceptions.Abort:
-        _log("lrctl: aborted")
-        return EXIT_FAIL
-    except ConfigError as exc:
-        _log(f"lrctl: error: {exc}")
-        return EXIT_USAGE
-    except LrctlError as exc:
-        _log(f"lrctl: error: {exc}")
-        return EXIT_FAIL
-    except OSError as exc:
-        _log(f"lrctl: error: cannot write {exc.filename or ''}: {exc.strerror or exc}")
-        return EXIT_USAGE
-    except SystemExit as exc:
-        return int(exc.code or 0)
-    return EXIT_OK
+    """Entry point: run the CLI; every error ends in one line and an exit code
+    (:func:`lrctl.errors.handle`)."""
+    return cli.main(args=argv, prog_name="lrctl", standalone_mode=False)
 
 
 if __name__ == "__main__":

@@ -19,33 +19,89 @@ import hashlib
 import math
 import tomllib
 import typing
+import unicodedata
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
+from .errors import escape, show, truncate
 from .exceptions import ConfigError
 
 PLATFORM_FORCES = ("applied", "commanded")
+#: Magnitudes lrctl is tested on (see :func:`_spec`), shared by fields of one kind.
+MASS_RANGE = (1e-3, 1e3)
+INERTIA_RANGE = (1e-6, 1e3)
+GAIN_RANGE = (1e-6, 1e6)
+EPS_RANGE = (1e-5, 1.0)
+#: Disturbance amplitudes and offsets [m/s^2 or rad/s^2]; the default's are 1.
+DISTURBANCE_LIMIT = 1e4
+SATURATION_RANGE = (1e-6, 1e6)
+#: Poses, velocities and estimates in the initial state and the reference [m, rad, per s].
+POSE_LIMIT = 1e3
+#: Upper bounds of the run's size, checked before any work starts.
+MAX_OUTPUT_SAMPLES = 1_000_000
+#: Memory of one output sample (ehgo: the state, ~45 logged signals, their table and CSV
+#: text, the temporaries of the logging pass), an estimate [bytes].
+BYTES_PER_SAMPLE = 2048
+MAX_SAMPLES_CERTIFICATE = 1_000_000
+MAX_SEED = 2**32 - 1
+MAX_NAME_LENGTH = 120
+#: Text limits, checked before the TOML parser sees the text.
+MAX_FILE_BYTES = 1_000_000
+MAX_NESTING = 32
 MODES = ("state", "ehgo", "nominal")
 CHANNELS = ("x", "y", "alpha", "beta")
 
 
-def _spec(unit: str, doc: str, *, toolbox: bool = True) -> dict:
+def _spec(unit: str, doc: str, *, toolbox: bool = True, tested: tuple[float, float] | None = None) -> dict:
     """Field metadata: SI unit, one-line meaning, and whether the value is the toolbox's
-    choice (the paper gives no physical numbers) rather than the paper's."""
-    return {"unit": unit, "doc": doc, "toolbox_choice": toolbox}
+    choice (the paper gives no physical numbers) rather than the paper's.
+
+    ``tested = (lo, hi)``: the magnitudes ``lo <= |value| <= hi`` (every entry of a list;
+    ``lo = 0`` admits zero) over which lrctl's numerics were checked (``verify`` and a short
+    ``simulate`` at both ends, tests/test_scenario.py). Outside it the linear algebra
+    overflows, the LMIs lose their meaning or a run never ends, so a value outside is a
+    config error rather than a traceback or a silent nonsense result.
+    """
+    return {"unit": unit, "doc": doc, "toolbox_choice": toolbox, "tested": tested}
 
 
 def _positive(name: str, value: float, unit: str) -> None:
     if not (math.isfinite(value) and value > 0):
-        raise ConfigError(name, f"{value!r} is not allowed; must be a finite number > 0 {unit}".rstrip())
+        raise ConfigError(name, f"{show(value)} is not allowed; must be a finite number > 0 {unit}".rstrip())
 
 
 def _finite(name: str, value: float, unit: str = "") -> None:
     if not math.isfinite(value):
-        raise ConfigError(name, f"{value!r} is not allowed; must be finite {unit}".rstrip())
+        raise ConfigError(name, f"{show(value)} is not allowed; must be finite {unit}".rstrip())
+
+
+def _check_tested(obj) -> None:
+    """Every field of ``obj`` with a ``tested`` range lies inside it (see :func:`_spec`)."""
+    for f in dataclasses.fields(obj):
+        bounds = f.metadata.get("tested")
+        if bounds is None:
+            continue
+        lo, hi = bounds
+        value = getattr(obj, f.name)
+        for v in (value if isinstance(value, tuple) else (value,)):
+            if not (lo <= abs(v) <= hi or (lo == 0 and v == 0)):
+                what = f"{lo:g} <= |{f.name}| <= {hi:g}" if lo > 0 else f"|{f.name}| <= {hi:g}"
+                unit = f.metadata["unit"]
+                unit = f" {unit}" if unit and unit != "-" else ""
+                raise ConfigError(
+                    f.name,
+                    f"{show(v)} is outside the range lrctl is tested on; allowed: {what}{unit}",
+                )
+
+
+def _no_control_characters(name: str, text: str) -> None:
+    bad = next((c for c in text if unicodedata.category(c) in ("Cc", "Cf", "Zl", "Zp")), None)
+    if bad is not None:
+        raise ConfigError(name, f"{show(text)} contains the control character {bad!r}; "
+                                "allowed: printable characters only")
 
 
 # --------------------------------------------------------------------------- sections
@@ -55,16 +111,17 @@ def _finite(name: str, value: float, unit: str = "") -> None:
 class Plant:
     """Physical parameters of carrier, rod and platform (paper §II-A)."""
 
-    m_Q: float = field(metadata=_spec("kg", "carrier UAV mass"))
-    m_P: float = field(metadata=_spec("kg", "platform mass"))
-    L: float = field(metadata=_spec("m", "rod length (carrier centre to platform centre)"))
-    I_Q: float = field(metadata=_spec("kg m^2", "carrier moment of inertia"))
-    I_P: float = field(metadata=_spec("kg m^2", "platform moment of inertia"))
-    g: float = field(metadata=_spec("m/s^2", "gravitational acceleration"))
+    m_Q: float = field(metadata=_spec("kg", "carrier UAV mass", tested=MASS_RANGE))
+    m_P: float = field(metadata=_spec("kg", "platform mass", tested=MASS_RANGE))
+    L: float = field(metadata=_spec("m", "rod length (carrier centre to platform centre)", tested=(1e-2, 1e2)))
+    I_Q: float = field(metadata=_spec("kg m^2", "carrier moment of inertia", tested=INERTIA_RANGE))
+    I_P: float = field(metadata=_spec("kg m^2", "platform moment of inertia", tested=INERTIA_RANGE))
+    g: float = field(metadata=_spec("m/s^2", "gravitational acceleration", tested=(1e-1, 1e2)))
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
             _positive(f.name, getattr(self, f.name), f.metadata["unit"])
+        _check_tested(self)
 
     @property
     def m(self) -> float:
@@ -98,22 +155,26 @@ def _fmt_eigs(eigs) -> str:
 class Gains:
     """Feedback gains of (6)/(10): platform ``-k1 e1 - k2 e2``, carrier ``-k3 b1 - k4 b2``."""
 
-    k1: float = field(metadata=_spec("1/s^2", "platform position gain (A_e)"))
-    k2: float = field(metadata=_spec("1/s", "platform velocity gain (A_e)"))
-    k3: float = field(metadata=_spec("1/s^2", "carrier attitude gain (A_beta)"))
-    k4: float = field(metadata=_spec("1/s", "carrier rate gain (A_beta)"))
+    k1: float = field(metadata=_spec("1/s^2", "platform position gain (A_e)", tested=GAIN_RANGE))
+    k2: float = field(metadata=_spec("1/s", "platform velocity gain (A_e)", tested=GAIN_RANGE))
+    k3: float = field(metadata=_spec("1/s^2", "carrier attitude gain (A_beta)", tested=GAIN_RANGE))
+    k4: float = field(metadata=_spec("1/s", "carrier rate gain (A_beta)", tested=GAIN_RANGE))
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
             _finite(f.name, getattr(self, f.name), f.metadata["unit"])
         for matrix, kp, kd in (("A_e", "k1", "k2"), ("A_beta", "k3", "k4")):
-            eigs = _second_order_eigenvalues(getattr(self, kp), getattr(self, kd))
-            if np.any(eigs.real >= 0):
+            # s^2 + kd s + kp is Hurwitz iff kp > 0 and kd > 0; the eigenvalues are only
+            # for the message (np.roots would overflow on huge gains).
+            if not (getattr(self, kp) > 0 and getattr(self, kd) > 0):
+                with np.errstate(all="ignore"):
+                    eigs = _second_order_eigenvalues(getattr(self, kp), getattr(self, kd))
                 raise ConfigError(
                     f"{kp}/{kd}",
-                    f"({getattr(self, kp)!r}, {getattr(self, kd)!r}) make {matrix} non-Hurwitz, "
+                    f"({show(getattr(self, kp))}, {show(getattr(self, kd))}) make {matrix} non-Hurwitz, "
                     f"eigenvalues {_fmt_eigs(eigs)}; allowed: {kp} > 0 and {kd} > 0",
                 )
+        _check_tested(self)
 
     def platform_matrix(self) -> np.ndarray:
         """A_e (6x6) of (7a)."""
@@ -134,16 +195,17 @@ class Saturation:
     saturation is inactive there, as the proof needs.
     """
 
-    e1: float = field(metadata=_spec("m, m, rad", "platform position error estimate"))
-    e2: float = field(metadata=_spec("m/s, m/s, rad/s", "platform velocity error estimate"))
-    sigma_q: float = field(metadata=_spec("m/s^2, m/s^2, rad/s^2", "platform disturbance estimate"))
-    beta1: float = field(metadata=_spec("rad", "carrier attitude error estimate"))
-    beta2: float = field(metadata=_spec("rad/s", "carrier rate error estimate"))
-    varsigma_beta: float = field(metadata=_spec("rad/s^2", "carrier lumped disturbance estimate"))
+    e1: float = field(metadata=_spec("m, m, rad", "platform position error estimate", tested=SATURATION_RANGE))
+    e2: float = field(metadata=_spec("m/s, m/s, rad/s", "platform velocity error estimate", tested=SATURATION_RANGE))
+    sigma_q: float = field(metadata=_spec("m/s^2, m/s^2, rad/s^2", "platform disturbance estimate", tested=SATURATION_RANGE))
+    beta1: float = field(metadata=_spec("rad", "carrier attitude error estimate", tested=SATURATION_RANGE))
+    beta2: float = field(metadata=_spec("rad/s", "carrier rate error estimate", tested=SATURATION_RANGE))
+    varsigma_beta: float = field(metadata=_spec("rad/s^2", "carrier lumped disturbance estimate", tested=SATURATION_RANGE))
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
             _positive(f.name, getattr(self, f.name), f.metadata["unit"])
+        _check_tested(self)
 
     def as_array(self) -> np.ndarray:
         """Per-state clip levels in the order of the observer state (12 entries)."""
@@ -157,8 +219,8 @@ class Saturation:
 class Observer:
     """EHGO settings (paper §III-B)."""
 
-    eps: float = field(metadata=_spec("s", "high-gain parameter epsilon; physical poles are poles/eps"))
-    poles: tuple[float, ...] = field(metadata=_spec("-", "normalized observer poles (3, real, Re < 0)"))
+    eps: float = field(metadata=_spec("s", "high-gain parameter epsilon; physical poles are poles/eps", tested=EPS_RANGE))
+    poles: tuple[float, ...] = field(metadata=_spec("1/s", "normalized observer poles (3, real, Re < 0)", tested=(1e-2, 1e2)))
     platform_force: str = field(
         metadata=_spec("-", "force fed to the platform observer: 'applied' tau(u1,u3,beta) or 'commanded' tau^c")
     )
@@ -167,33 +229,35 @@ class Observer:
     def __post_init__(self):
         _positive("eps", self.eps, "s")
         if len(self.poles) != 3:
-            raise ConfigError("poles", f"{list(self.poles)!r} has {len(self.poles)} entries; the EHGO needs 3 normalized poles")
+            raise ConfigError("poles", f"{show(list(self.poles))} has {len(self.poles)} entries; the EHGO needs 3 normalized poles [1/s]")
         for p in self.poles:
-            _finite("poles", p)
+            _finite("poles", p, "1/s")
         if any(p >= 0 for p in self.poles):
-            raise ConfigError("poles", f"{list(self.poles)!r} has a pole with Re >= 0; allowed: every pole < 0 (normalized, 1/s)")
+            raise ConfigError("poles", f"{show(list(self.poles))} has a pole with Re >= 0; allowed: every pole < 0 (normalized, 1/s)")
         if self.platform_force not in PLATFORM_FORCES:
-            raise ConfigError("platform_force", f"{self.platform_force!r} is not allowed; allowed: {', '.join(PLATFORM_FORCES)}")
+            raise ConfigError("platform_force", f"{show(self.platform_force)} is not allowed; allowed: {', '.join(PLATFORM_FORCES)}")
+        _check_tested(self)
 
 
 @dataclass(frozen=True, kw_only=True)
 class Segment:
     """One rest-to-rest polynomial segment of the reference."""
 
-    target: tuple[float, float, float] = field(metadata=_spec("m, m, rad", "pose (x_P, y_P, alpha) at the end of the segment", toolbox=False))
-    duration: float = field(metadata=_spec("s", "duration of the segment", toolbox=False))
+    target: tuple[float, float, float] = field(metadata=_spec("m, m, rad", "pose (x_P, y_P, alpha) at the end of the segment", toolbox=False, tested=(0, POSE_LIMIT)))
+    duration: float = field(metadata=_spec("s", "duration of the segment", toolbox=False, tested=(1e-3, 1e5)))
 
     def __post_init__(self):
         for v in self.target:
             _finite("target", v, "(m, m, rad)")
         _positive("duration", self.duration, "s")
+        _check_tested(self)
 
 
 @dataclass(frozen=True, kw_only=True)
 class Reference:
     """Desired platform pose q^d(t): chained rest-to-rest polynomial segments (paper §V)."""
 
-    start: tuple[float, float, float] = field(metadata=_spec("m, m, rad", "pose at t = 0", toolbox=False))
+    start: tuple[float, float, float] = field(metadata=_spec("m, m, rad", "pose at t = 0", toolbox=False, tested=(0, POSE_LIMIT)))
     zero_derivatives: int = field(
         metadata=_spec("-", "derivatives 1..r vanish at both ends of a segment; degree 2r+1 (r = 4: the paper's 9th order)", toolbox=False)
     )
@@ -202,10 +266,14 @@ class Reference:
     def __post_init__(self):
         for v in self.start:
             _finite("start", v, "(m, m, rad)")
-        if not (isinstance(self.zero_derivatives, int) and 1 <= self.zero_derivatives <= 8):
-            raise ConfigError("zero_derivatives", f"{self.zero_derivatives!r} is not allowed; allowed: an integer 1..8 (the controller needs q^d to be C^4: use >= 4)")
+        if not (isinstance(self.zero_derivatives, int) and 4 <= self.zero_derivatives <= 8):
+            raise ConfigError("zero_derivatives", f"{show(self.zero_derivatives)} is not allowed; allowed: an integer 4..8 "
+                              "(the controller differentiates q^d four times, so derivatives 1..4 must vanish at the joints)")
         if not self.segments:
             raise ConfigError("segments", "is empty; allowed: at least one segment")
+        if len(self.segments) > 1000:
+            raise ConfigError("segments", f"has {len(self.segments)} entries; allowed: at most 1000")
+        _check_tested(self)
 
     @property
     def duration(self) -> float:
@@ -216,14 +284,15 @@ class Reference:
 class Sinusoid:
     """One term ``amplitude * sin(omega t + phase) + offset`` of a disturbance channel."""
 
-    amplitude: float = field(metadata=_spec("channel unit", "amplitude", toolbox=False))
-    omega: float = field(metadata=_spec("rad/s", "angular frequency", toolbox=False))
-    phase: float = field(metadata=_spec("rad", "phase", toolbox=False))
-    offset: float = field(metadata=_spec("channel unit", "constant offset", toolbox=False))
+    amplitude: float = field(metadata=_spec("channel unit", "amplitude", toolbox=False, tested=(0, DISTURBANCE_LIMIT)))
+    omega: float = field(metadata=_spec("rad/s", "angular frequency", toolbox=False, tested=(0, 1e3)))
+    phase: float = field(metadata=_spec("rad", "phase", toolbox=False, tested=(0, 1e3)))
+    offset: float = field(metadata=_spec("channel unit", "constant offset", toolbox=False, tested=(0, DISTURBANCE_LIMIT)))
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
             _finite(f.name, getattr(self, f.name), f.metadata["unit"])
+        _check_tested(self)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -238,6 +307,11 @@ class Disturbance:
     y: tuple[Sinusoid, ...] = field(metadata=_spec("m/s^2", "sigma_q, y channel", toolbox=False))
     alpha: tuple[Sinusoid, ...] = field(metadata=_spec("rad/s^2", "sigma_q, alpha channel", toolbox=False))
     beta: tuple[Sinusoid, ...] = field(metadata=_spec("rad/s^2", "sigma_beta", toolbox=False))
+
+    def __post_init__(self):
+        for name in CHANNELS:
+            if len(getattr(self, name)) > 100:
+                raise ConfigError(name, f"has {len(getattr(self, name))} terms; allowed: at most 100 per channel")
 
     def as_array(self) -> np.ndarray:
         """Rows ``(channel index, amplitude, omega, phase, offset)`` for the kernels."""
@@ -262,17 +336,18 @@ class Disturbance:
 class InitialState:
     """Initial plant state."""
 
-    q1: tuple[float, float, float] = field(metadata=_spec("m, m, rad", "platform pose (x_P, y_P, alpha)", toolbox=False))
-    q1_dot: tuple[float, float, float] = field(metadata=_spec("m/s, m/s, rad/s", "platform velocity"))
-    beta: float = field(metadata=_spec("rad", "carrier attitude"))
-    beta_dot: float = field(metadata=_spec("rad/s", "carrier rate"))
+    q1: tuple[float, float, float] = field(metadata=_spec("m, m, rad", "platform pose (x_P, y_P, alpha)", toolbox=False, tested=(0, POSE_LIMIT)))
+    q1_dot: tuple[float, float, float] = field(metadata=_spec("m/s, m/s, rad/s", "platform velocity", tested=(0, POSE_LIMIT)))
+    beta: float = field(metadata=_spec("rad", "carrier attitude", tested=(0, POSE_LIMIT)))
+    beta_dot: float = field(metadata=_spec("rad/s", "carrier rate", tested=(0, POSE_LIMIT)))
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
             for v in np.atleast_1d(getattr(self, f.name)):
                 _finite(f.name, float(v), f.metadata["unit"])
+        _check_tested(self)
         if abs(self.beta) >= math.pi / 2:
-            raise ConfigError("beta", f"{self.beta!r} is not allowed; allowed: |beta| < pi/2 rad")
+            raise ConfigError("beta", f"{show(self.beta)} is not allowed; allowed: |beta| < pi/2 rad")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -283,17 +358,18 @@ class InitialEstimate:
     show peaking and what saturation does about it.
     """
 
-    e1: tuple[float, float, float] = field(metadata=_spec("m, m, rad", "estimate of e1"))
-    e2: tuple[float, float, float] = field(metadata=_spec("m/s, m/s, rad/s", "estimate of e2"))
-    sigma_q: tuple[float, float, float] = field(metadata=_spec("m/s^2, m/s^2, rad/s^2", "estimate of sigma_q"))
-    beta1: float = field(metadata=_spec("rad", "estimate of beta~1"))
-    beta2: float = field(metadata=_spec("rad/s", "estimate of beta~2"))
-    varsigma_beta: float = field(metadata=_spec("rad/s^2", "estimate of varsigma_beta"))
+    e1: tuple[float, float, float] = field(metadata=_spec("m, m, rad", "estimate of e1", tested=(0, POSE_LIMIT)))
+    e2: tuple[float, float, float] = field(metadata=_spec("m/s, m/s, rad/s", "estimate of e2", tested=(0, POSE_LIMIT)))
+    sigma_q: tuple[float, float, float] = field(metadata=_spec("m/s^2, m/s^2, rad/s^2", "estimate of sigma_q", tested=(0, POSE_LIMIT)))
+    beta1: float = field(metadata=_spec("rad", "estimate of beta~1", tested=(0, POSE_LIMIT)))
+    beta2: float = field(metadata=_spec("rad/s", "estimate of beta~2", tested=(0, POSE_LIMIT)))
+    varsigma_beta: float = field(metadata=_spec("rad/s^2", "estimate of varsigma_beta", tested=(0, POSE_LIMIT)))
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
             for v in np.atleast_1d(getattr(self, f.name)):
                 _finite(f.name, float(v), f.metadata["unit"])
+        _check_tested(self)
 
     def as_array(self) -> np.ndarray:
         return np.array([*self.e1, *self.e2, *self.sigma_q, self.beta1, self.beta2, self.varsigma_beta])
@@ -309,22 +385,61 @@ class Simulation:
     output_dt: float = field(metadata=_spec("s", "spacing of the written time series"))
     rtol: float = field(metadata=_spec("-", "relative tolerance of the integrator"))
     atol: float = field(metadata=_spec("state unit", "absolute tolerance of the integrator"))
+    position_tolerance: float = field(metadata=_spec("m", "largest |x - x^d|, |y - y^d| after settle_time of a run that tracks; above it the run is 'not tracking' (exit 1)"))
+    angle_tolerance: float = field(metadata=_spec("rad", "largest |alpha - alpha^d| after settle_time of a run that tracks; above it the run is 'not tracking' (exit 1)"))
+    max_wall_s: float = field(metadata=_spec("s", "wall-clock budget of one run; a run that needs longer stops with status 'budget' (exit 1, nothing written)"))
     initial_state: InitialState = field(metadata=_spec("", "initial plant state"))
     initial_estimate: InitialEstimate = field(metadata=_spec("", "initial observer state"))
 
     def __post_init__(self):
         if self.mode not in MODES:
-            raise ConfigError("mode", f"{self.mode!r} is not allowed; allowed: {', '.join(MODES)}")
+            raise ConfigError("mode", f"{show(self.mode)} is not allowed; allowed: {', '.join(MODES)}")
         _positive("t_final", self.t_final, "s")
         if not (math.isfinite(self.settle_time) and 0 <= self.settle_time < self.t_final):
-            raise ConfigError("settle_time", f"{self.settle_time!r} is not allowed; allowed: 0 <= settle_time < t_final = {self.t_final!r} s")
+            raise ConfigError("settle_time", f"{show(self.settle_time)} is not allowed; allowed: 0 <= settle_time < t_final = {self.t_final!r} s")
         _positive("output_dt", self.output_dt, "s")
         if self.output_dt > self.t_final:
-            raise ConfigError("output_dt", f"{self.output_dt!r} is not allowed; allowed: 0 < output_dt <= t_final = {self.t_final!r} s")
+            raise ConfigError("output_dt", f"{show(self.output_dt)} is not allowed; allowed: 0 < output_dt <= t_final = {self.t_final!r} s")
+        self._check_size()
         if not (1e-13 <= self.rtol <= 1e-2):
-            raise ConfigError("rtol", f"{self.rtol!r} is not allowed; allowed: 1e-13 <= rtol <= 1e-2")
+            raise ConfigError("rtol", f"{show(self.rtol)} is not allowed; allowed: 1e-13 <= rtol <= 1e-2")
         if not (0 < self.atol <= 1e-2):
-            raise ConfigError("atol", f"{self.atol!r} is not allowed; allowed: 0 < atol <= 1e-2")
+            raise ConfigError("atol", f"{show(self.atol)} is not allowed; allowed: 0 < atol <= 1e-2")
+        _positive("position_tolerance", self.position_tolerance, "m")
+        _positive("angle_tolerance", self.angle_tolerance, "rad")
+        if not (math.isfinite(self.max_wall_s) and 0 < self.max_wall_s <= 86400):
+            raise ConfigError("max_wall_s", f"{show(self.max_wall_s)} is not allowed; allowed: 0 < max_wall_s <= 86400 s")
+
+    @property
+    def output_samples(self) -> float:
+        """Number of output samples (at most; a float, since it may be astronomically large
+        or infinite)."""
+        return self.t_final / self.output_dt + 2
+
+    def _check_size(self) -> None:
+        """The output series must fit :data:`MAX_OUTPUT_SAMPLES` and its memory estimate,
+        before any work starts."""
+        n = self.output_samples
+        if n <= MAX_OUTPUT_SAMPLES:
+            return
+        raise ConfigError(
+            "output_dt",
+            f"{show(self.output_dt)} s with t_final = {self.t_final:g} s needs {n:.3g} output samples "
+            f"(about {_bytes(n * BYTES_PER_SAMPLE)} of memory); allowed: at most {MAX_OUTPUT_SAMPLES} samples "
+            f"(about {_bytes(MAX_OUTPUT_SAMPLES * BYTES_PER_SAMPLE)}): output_dt >= "
+            f"{self.t_final / (MAX_OUTPUT_SAMPLES - 2):.3g} s at this t_final, or t_final <= "
+            f"{self.output_dt * (MAX_OUTPUT_SAMPLES - 2):.3g} s at this output_dt",
+        )
+
+
+def _bytes(n: float) -> str:
+    if not math.isfinite(n):
+        return "unbounded"
+    for unit in ("B", "kB", "MB", "GB", "TB", "PB"):
+        if n < 1000:
+            return f"{n:.3g} {unit}"
+        n /= 1000
+    return f"{n:.3g} EB"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -338,11 +453,16 @@ class Certificate:
 
     def __post_init__(self):
         if not (math.isfinite(self.delta) and 0 < self.delta < math.pi / 2):
-            raise ConfigError("delta", f"{self.delta!r} is not allowed; allowed: 0 < delta < pi/2 rad")
-        if not (isinstance(self.samples, int) and self.samples >= 100):
-            raise ConfigError("samples", f"{self.samples!r} is not allowed; allowed: an integer >= 100")
-        if not self.eps_grid or any(not (math.isfinite(e) and e > 0) for e in self.eps_grid):
-            raise ConfigError("eps_grid", f"{list(self.eps_grid)!r} is not allowed; allowed: a non-empty list of eps > 0 s")
+            raise ConfigError("delta", f"{show(self.delta)} is not allowed; allowed: 0 < delta < pi/2 rad")
+        if not (isinstance(self.samples, int) and 100 <= self.samples <= MAX_SAMPLES_CERTIFICATE):
+            raise ConfigError("samples", f"{show(self.samples)} is not allowed; allowed: an integer "
+                                         f"100..{MAX_SAMPLES_CERTIFICATE} (memory grows with it)")
+        if not (isinstance(self.seed, int) and 0 <= self.seed <= MAX_SEED):
+            raise ConfigError("seed", f"{show(self.seed)} is not allowed; allowed: an integer 0..{MAX_SEED}")
+        lo, hi = EPS_RANGE
+        if not (1 <= len(self.eps_grid) <= 64) or any(not (lo <= e <= hi) for e in self.eps_grid):
+            raise ConfigError("eps_grid", f"{show(list(self.eps_grid))} is not allowed; allowed: 1 to 64 values "
+                                          f"of eps, each {lo:g} <= eps <= {hi:g} s")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -362,6 +482,9 @@ class Scenario:
     def __post_init__(self):
         if not self.name.strip():
             raise ConfigError("name", "is empty; allowed: a non-empty string")
+        if len(self.name) > MAX_NAME_LENGTH:
+            raise ConfigError("name", f"{show(self.name)} has {len(self.name)} characters; allowed: at most {MAX_NAME_LENGTH}")
+        _no_control_characters("name", self.name)
 
     def with_(self, **changes) -> "Scenario":
         """A copy with some fields changed, validated exactly as a loaded file would be.
@@ -482,53 +605,65 @@ def _type_name(tp) -> str:
     return {float: "number", int: "integer", str: "string"}.get(tp, str(tp))
 
 
-def _convert(tp, value, path: str):
-    """Convert a TOML value to the annotated type, or raise a ConfigError naming ``path``."""
+def _wrong(path: str, value, expected: str, unit: str) -> ConfigError:
+    unit = f" [{unit}]" if unit and unit != "-" else ""
+    return ConfigError(path, f"{show(value)} has the wrong type; expected {expected}{unit}")
+
+
+def _convert(tp, value, path: str, unit: str = ""):
+    """Convert a TOML value to the annotated type, or raise a ConfigError naming ``path``
+    and the field's ``unit``."""
     if dataclasses.is_dataclass(tp):
         if not isinstance(value, dict):
-            raise ConfigError(path, f"{value!r} has the wrong type; expected a table")
+            raise _wrong(path, value, "a table", "")
         return _build(tp, value, path)
     origin = typing.get_origin(tp)
     if origin is tuple:
         args = typing.get_args(tp)
         if not isinstance(value, list):
-            raise ConfigError(path, f"{value!r} has the wrong type; expected {_type_name(tp)}")
+            raise _wrong(path, value, _type_name(tp), unit)
         if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_convert(args[0], v, f"{path}[{i}]") for i, v in enumerate(value))
+            return tuple(_convert(args[0], v, f"{path}[{i}]", unit) for i, v in enumerate(value))
         if len(value) != len(args):
-            raise ConfigError(path, f"{value!r} has {len(value)} entries; expected {_type_name(tp)}")
-        return tuple(_convert(a, v, f"{path}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
+            raise ConfigError(path, f"{show(value)} has {len(value)} entries; expected {_type_name(tp)}"
+                                    + (f" [{unit}]" if unit and unit != "-" else ""))
+        return tuple(_convert(a, v, f"{path}[{i}]", unit) for i, (a, v) in enumerate(zip(args, value)))
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(path, f"{value!r} has the wrong type; expected a number")
-        return float(value)
+            raise _wrong(path, value, "a number", unit)
+        try:
+            return float(value)
+        except OverflowError:  # an integer beyond 1.8e308
+            raise ConfigError(path, f"{show(value)} is too large for a floating-point number; "
+                                    "allowed: |value| < 1.8e308" + (f" {unit}" if unit and unit != "-" else "")) from None
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(path, f"{value!r} has the wrong type; expected an integer")
+            raise _wrong(path, value, "an integer", unit)
         return value
     if tp is str:
         if not isinstance(value, str):
-            raise ConfigError(path, f"{value!r} has the wrong type; expected a string")
+            raise _wrong(path, value, "a string", unit)
         return value
     raise TypeError(f"unsupported field type {tp!r} at {path}")  # a programming error
 
 
 def _build(cls, table: dict, path: str):
     hints = typing.get_type_hints(cls)
-    names = [f.name for f in dataclasses.fields(cls)]
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    names = list(fields)
     prefix = f"{path}." if path else ""
     for key in table:
-        if key not in names:
+        if key not in fields:
             close = difflib.get_close_matches(key, names, n=1, cutoff=0.5)
             hint = f"; did you mean {close[0]!r}?" if close else f"; allowed keys: {', '.join(names)}"
-            raise ConfigError(f"{prefix}{key}", f"unknown key{hint}")
+            raise ConfigError(f"{prefix}{truncate(escape(key), 40)}", f"unknown key{hint}")
     kwargs = {}
-    for name in names:
+    for name, f in fields.items():
+        unit = f.metadata.get("unit", "")
         if name not in table:
-            unit = next(f.metadata.get("unit", "") for f in dataclasses.fields(cls) if f.name == name)
             what = _type_name(hints[name]) + (f" [{unit}]" if unit and unit not in ("-", "") else "")
             raise ConfigError(f"{prefix}{name}", f"missing key; expected {what} (no defaults are filled in)")
-        kwargs[name] = _convert(hints[name], table[name], f"{prefix}{name}")
+        kwargs[name] = _convert(hints[name], table[name], f"{prefix}{name}", unit)
     try:
         return cls(**kwargs)
     except ConfigError as err:
@@ -540,29 +675,83 @@ def from_dict(data: dict) -> Scenario:
     return _build(Scenario, data, "")
 
 
+def _nesting_depth(text: str, limit: int) -> int:
+    """Deepest nesting of ``[`` and ``{`` outside strings and comments, scanning no deeper
+    than ``limit + 1``: checked before tomllib, which recurses once per level."""
+    depth = deepest = 0
+    i, n = 0, len(text)
+    while i < n:
+        c = text[i]
+        if c == "#":
+            j = text.find("\n", i)
+            i = n if j < 0 else j
+            continue
+        if c in "\"'":
+            triple = text.startswith(c * 3, i)
+            quote = c * 3 if triple else c
+            i += len(quote)
+            while i < n and not text.startswith(quote, i):
+                if c == '"' and text[i] == "\\":
+                    i += 1
+                elif not triple and text[i] == "\n":
+                    break  # an unterminated string: tomllib will say so
+                i += 1
+            i += len(quote)
+            continue
+        if c in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+            if deepest > limit:
+                return deepest
+        elif c in "]}":
+            depth -= 1
+        i += 1
+    return deepest
+
+
 def loads(text: str, *, source: str = "<string>") -> Scenario:
-    """Parse scenario TOML text."""
+    """Parse scenario TOML text.
+
+    A leading UTF-8 byte-order mark is accepted. Text longer than :data:`MAX_FILE_BYTES`
+    or nested deeper than :data:`MAX_NESTING` is rejected before it is parsed.
+    """
+    where = escape(source)
+    if len(text) > MAX_FILE_BYTES:
+        raise ConfigError("", f"{where}: {len(text)} characters is too large for a scenario; allowed: at most {MAX_FILE_BYTES} bytes")
+    text = text.removeprefix("\ufeff")
+    if _nesting_depth(text, MAX_NESTING) > MAX_NESTING:
+        raise ConfigError("", f"{where}: arrays or tables are nested more than {MAX_NESTING} deep; "
+                              f"allowed: at most {MAX_NESTING} levels")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
-        raise ConfigError("", f"{source}: malformed TOML: {err}") from None
+        raise ConfigError("", f"{where}: malformed TOML: {err}") from None
+    except (ValueError, RecursionError) as err:  # an integer beyond Python's 4300 digits
+        raise ConfigError("", f"{where}: malformed TOML: {truncate(str(err), 120)}") from None
     return from_dict(data)
 
 
 def load(path) -> Scenario:
-    """Load a scenario file.
+    """Load a scenario file (at most :data:`MAX_FILE_BYTES` bytes, UTF-8, an optional BOM).
 
     Raises
     ------
     ConfigError
-        The file is unreadable or malformed, or a field is invalid.
+        The file is unreadable, too large or malformed, or a field is invalid.
     """
     path = Path(path)
+    where = escape(str(path))
     try:
-        text = path.read_text(encoding="utf-8")
+        with open(path, "rb") as fh:
+            # Read no more than one byte past the cap: a 50 MB file is rejected at once.
+            data = fh.read(MAX_FILE_BYTES + 1)
+        if len(data) > MAX_FILE_BYTES:
+            raise ConfigError("", f"{where}: the file is larger than {MAX_FILE_BYTES} bytes; allowed: at most "
+                                  f"{MAX_FILE_BYTES} bytes (the cap on scenario files)")
+        text = data.decode("utf-8")
     except (OSError, UnicodeDecodeError) as err:
         reason = getattr(err, "strerror", None) or str(err)
-        raise ConfigError("", f"{path}: cannot read scenario file: {reason}") from None
+        raise ConfigError("", f"{where}: cannot read scenario file: {escape(reason)}") from None
     return loads(text, source=str(path))
 
 
@@ -588,6 +777,7 @@ SHORTCUTS = {
     "rtol": "simulation.rtol",
     "atol": "simulation.atol",
     "delta": "certificate.delta",
+    "max_wall_s": "simulation.max_wall_s",
 }
 
 

@@ -231,8 +231,8 @@ def simulate(scenario: Scenario, *, mode: str | None = None, eps: float | None =
     rtol, atol : float, optional
         Override ``simulation.rtol`` and ``simulation.atol``.
     max_wall_s : float, optional
-        Wall-clock budget of the integration [s]; beyond it the run stops with
-        ``status = "budget"``.
+        Wall-clock budget of the integration [s] (default: ``simulation.max_wall_s``);
+        beyond it the run stops with ``status = "budget"``.
     progress : callable, optional
         ``progress(t, t_final)``, called from the integrator every
         :data:`lrctl.integrator.CHECK_EVERY` step attempts.
@@ -257,6 +257,7 @@ def simulate(scenario: Scenario, *, mode: str | None = None, eps: float | None =
     sc = _overridden(scenario, mode, eps, t_final, rtol, atol)
     mode = sc.simulation.mode
     sim = sc.simulation
+    max_wall_s = sim.max_wall_s if max_wall_s is None else max_wall_s
     t_out = output_times(sc)
     x0 = initial_state(sc, mode)
     if mode == "ehgo":

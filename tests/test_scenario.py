@@ -9,6 +9,7 @@ line on stderr and no traceback. Every bad file is derived from the text that
 from __future__ import annotations
 
 import cmath
+import json
 import math
 import re
 
@@ -322,3 +323,239 @@ def test_analysis_copy_of_the_default_scenario_is_the_embedded_one():
 
     repo = Path(__file__).resolve().parent.parent
     assert load(repo / "analysis" / "paper.toml") == default_scenario()
+
+
+# --------------------------------------------------------------------------- hostile inputs (issue 12)
+
+HUGE = "9" * 400
+
+
+@pytest.mark.parametrize("section, key, field", [
+    ("plant", "m_Q", "plant.m_Q"), ("observer", "eps", "observer.eps"),
+    ("simulation", "t_final", "simulation.t_final"), ("certificate", "samples", "certificate.samples"),
+    ("certificate", "seed", "certificate.seed"), ("reference", "zero_derivatives", "reference.zero_derivatives"),
+])
+def test_huge_integer_is_a_config_error(shown_text, section, key, field):
+    """Issue 12 item 1: a 400-digit integer gave an OverflowError traceback in _convert."""
+    with pytest.raises(ConfigError) as err:
+        loads(edit_toml(shown_text, section, key, f"{key} = {HUGE}"))
+    assert err.value.field == field
+    message = str(err.value)
+    assert "\n" not in message and len(message) < 300 and HUGE not in message
+
+
+def test_huge_integer_through_the_cli(shown_text, tmp_path):
+    path = tmp_path / "huge.toml"
+    path.write_text(edit_toml(shown_text, "plant", "m_Q", f"m_Q = {HUGE}"), encoding="utf-8")
+    for command in (["scenario", "show"], ["verify"], ["simulate", "--no-plots", "--out", tmp_path / "o"]):
+        proc = run_lrctl(*command, path)
+        assert proc.returncode == 2, (command, proc.stderr)
+        assert proc.stderr.count("\n") == 1 and "plant.m_Q" in proc.stderr, proc.stderr
+
+
+def test_integer_beyond_pythons_digit_limit(shown_text):
+    """tomllib raises a plain ValueError beyond 4300 digits."""
+    with pytest.raises(ConfigError) as err:
+        loads(edit_toml(shown_text, "plant", "m_Q", "m_Q = " + "1" * 5000))
+    assert "malformed TOML" in str(err.value) and len(str(err.value)) < 400
+
+
+@pytest.mark.parametrize("opening, closing", [("[", "]"), ("{a=", "}")])
+def test_deep_nesting_is_rejected_before_parsing(opening, closing):
+    """Issue 12 item 2: ~500 nested arrays or inline tables gave a RecursionError (exit 1)."""
+    text = "x = " + opening * 500 + "1" + closing * 500 + "\n"
+    with pytest.raises(ConfigError) as err:
+        loads(text, source="deep.toml")
+    assert "nested more than 32" in str(err.value) and "deep.toml" in str(err.value)
+
+
+def test_nesting_scanner_ignores_brackets_in_strings_and_comments(default_sc):
+    from lrctl.scenario import _nesting_depth
+
+    assert _nesting_depth('a = "[[[[" # [[[[\nb = \'{{{{\'\nc = """\n[[[[\n"""\n', 32) == 0
+    assert _nesting_depth("a = [[1], [2]]", 32) == 2
+    assert loads(dumps(default_sc)) == default_sc  # the real file is well within the cap
+
+
+def test_deep_nesting_through_the_cli(tmp_path):
+    path = tmp_path / "deep.toml"
+    path.write_text("x = " + "[" * 600 + "]" * 600 + "\n", encoding="utf-8")
+    proc = run_lrctl("scenario", "show", path)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
+
+
+def test_large_file_is_rejected_at_once_naming_the_cap(tmp_path):
+    """A 50 MB file is refused after reading one byte past the cap, in well under a second."""
+    import time
+
+    from lrctl.scenario import MAX_FILE_BYTES
+
+    path = tmp_path / "big.toml"
+    with open(path, "wb") as fh:
+        fh.truncate(50_000_000)
+    start = time.perf_counter()
+    with pytest.raises(ConfigError) as err:
+        load(path)
+    assert time.perf_counter() - start < 1.0
+    assert str(MAX_FILE_BYTES) in str(err.value) and "larger than" in str(err.value)
+    with pytest.raises(ConfigError) as err:
+        loads("#" * (MAX_FILE_BYTES + 1))
+    assert str(MAX_FILE_BYTES) in str(err.value)
+
+
+def test_utf8_bom_is_accepted(shown_text, default_sc, tmp_path):
+    """Issue 12 item 15: a UTF-8 BOM was rejected as malformed TOML."""
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + shown_text.encode("utf-8"))
+    assert load(path) == default_sc
+    proc = run_lrctl("scenario", "show", path)
+    assert proc.returncode == 0 and loads(proc.stdout) == default_sc
+
+
+@pytest.mark.parametrize("name", ["bad\nname", "a\x1b[31mred", "tab\there", "bidi\u202eevil"])
+def test_control_characters_in_the_name_are_rejected(shown_text, name):
+    text = edit_toml(shown_text, "", "name", f"name = {json.dumps(name)}")
+    with pytest.raises(ConfigError) as err:
+        loads(text)
+    assert err.value.field == "name" and "control character" in str(err.value)
+    assert "\n" not in str(err.value) and "\x1b" not in str(err.value)
+
+
+def test_key_with_a_newline_gives_a_one_line_message(shown_text, tmp_path):
+    """Issue 12 item 8: a key "bad\\nkey" or a path with a newline gave a 2-line message."""
+    text = shown_text.replace("[plant]\n", '[plant]\n"bad\\nkey" = 1\n', 1)
+    with pytest.raises(ConfigError) as err:
+        loads(text)
+    assert "\n" not in str(err.value) and "bad\\nkey" in str(err.value)
+    path = tmp_path / "bad\nname.toml"
+    path.write_text(text, encoding="utf-8")
+    proc = run_lrctl("scenario", "show", path)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    missing = run_lrctl("scenario", "show", tmp_path / "no\nsuch.toml")
+    assert missing.returncode == 2 and missing.stderr.count("\n") == 1, missing.stderr
+
+
+def test_million_entry_list_gives_a_short_message(shown_text, tmp_path):
+    """Issue 12 item 8: a million-entry poles list gave a 6 MB message."""
+    poles = "poles = [" + ", ".join(["-1.0"] * 100_000) + "]"
+    with pytest.raises(ConfigError) as err:
+        loads(edit_toml(shown_text, "observer", "poles", poles))
+    assert err.value.field == "observer.poles"
+    assert len(str(err.value)) < 300 and "100000 entries" in str(err.value)
+
+
+@pytest.mark.parametrize("section, key, value, unit", [
+    ("plant", "m_Q", '"1.5"', "[kg]"), ("observer", "eps", "[0.01]", "[s]"),
+    ("reference", "start", '["a", 0.0, 0.0]', "[m, m, rad]"), ("simulation", "t_final", "true", "[s]"),
+    ("gains", "k1", "{ a = 1 }", "[1/s^2]"),
+])
+def test_type_errors_name_the_unit(shown_text, section, key, value, unit):
+    """Issue 12 item 10: m_Q = "1.5" said "expected a number" without kg."""
+    with pytest.raises(ConfigError) as err:
+        loads(edit_toml(shown_text, section, key, f"{key} = {value}"))
+    assert "wrong type" in str(err.value) and unit in str(err.value), str(err.value)
+
+
+@pytest.mark.parametrize("r", [1, 2, 3])
+def test_zero_derivatives_below_4_is_rejected(shown_text, r):
+    """Issue 12 item 15: the controller differentiates q^d four times."""
+    with pytest.raises(ConfigError) as err:
+        loads(edit_toml(shown_text, "reference", "zero_derivatives", f"zero_derivatives = {r}"))
+    assert err.value.field == "reference.zero_derivatives" and "4..8" in str(err.value)
+
+
+@pytest.mark.parametrize("key, value, expected", [
+    ("seed", "-1", "0..4294967295"), ("seed", str(2**32), "0..4294967295"),
+    ("samples", str(10**12), "100..1000000"), ("samples", "99", "100..1000000"),
+    ("eps_grid", "[" + ", ".join(["0.01"] * 65) + "]", "1 to 64"), ("eps_grid", "[1e-9]", "1e-05 <= eps <= 1"),
+])
+def test_certificate_bounds(shown_text, key, value, expected):
+    """Issue 12 item 4: a negative seed gave a ValueError traceback, samples = 1e12 a
+    MemoryError (373 GiB)."""
+    with pytest.raises(ConfigError) as err:
+        loads(edit_toml(shown_text, "certificate", key, f"{key} = {value}"))
+    assert err.value.field == f"certificate.{key}" and expected in str(err.value), str(err.value)
+
+
+#: Issue 12 item 4 (and 6): magnitudes where the numerics broke, each now a config error
+#: naming the field and the tested range.
+OUT_OF_RANGE = [
+    ("plant", "m_Q", "1e300", "plant.m_Q", "0.001 <= |m_Q| <= 1000 kg"),
+    ("gains", "k3", "1e12", "gains.k3", "1e-06 <= |k3| <= 1e+06 1/s^2"),
+    ("gains", "k4", "2e13", "gains.k4", "1e-06 <= |k4| <= 1e+06 1/s"),
+    ("gains", "k2", "4e9", "gains.k2", "|k2| <= 1e+06"),
+    ("observer", "poles", "[-1e200, -1e200, -1e200]", "observer.poles", "0.01 <= |poles| <= 100 1/s"),
+    ("observer", "eps", "1e-10", "observer.eps", "1e-05 <= |eps| <= 1 s"),
+    ("disturbance", "alpha", "[{ amplitude = 0.0, omega = 1.0, phase = 0.0, offset = 1e11 }]",
+     "disturbance.alpha[0].offset", "|offset| <= 10000"),
+    ("disturbance", "x", "[{ amplitude = 1e12, omega = 2.0, phase = 0.0, offset = 0.0 }]",
+     "disturbance.x[0].amplitude", "|amplitude| <= 10000"),
+]
+
+
+@pytest.mark.parametrize("case", OUT_OF_RANGE, ids=[c[1] + "=" + c[2][:12] for c in OUT_OF_RANGE])
+def test_magnitudes_outside_the_tested_range(shown_text, case):
+    section, key, value, field, expected = case
+    with pytest.raises(ConfigError) as err:
+        loads(edit_toml(shown_text, section, key, f"{key} = {value}"))
+    assert err.value.field == field and expected in str(err.value), str(err.value)
+    assert "tested" in str(err.value)
+
+
+#: Both ends of the tested ranges: verify must finish with an answer (pass or fail),
+#: without an exception or a numerical warning. This is what "tested" means in the
+#: messages above.
+RANGE_EDGES = [
+    {"gains.k1": 1e6, "gains.k2": 1e6, "gains.k3": 1e6, "gains.k4": 1e6},
+    {"gains.k1": 1e-6, "gains.k2": 1e-6, "gains.k3": 1e-6, "gains.k4": 1e-6},
+    {"plant.m_Q": 1e3, "plant.m_P": 1e3}, {"plant.m_Q": 1e-3, "plant.m_P": 1e-3},
+    {"plant.I_Q": 1e3, "plant.I_P": 1e3}, {"plant.I_Q": 1e-6, "plant.I_P": 1e-6},
+    {"plant.L": 1e2}, {"plant.L": 1e-2}, {"plant.g": 1e2}, {"plant.g": 0.1},
+    {"observer.eps": 1e-5}, {"observer.eps": 1.0},
+    {"observer.poles": [-100.0, -100.0, -100.0]}, {"observer.poles": [-0.01, -0.01, -0.01]},
+]
+
+
+@pytest.mark.parametrize("edit", RANGE_EDGES, ids=[",".join(f"{k}={v}" for k, v in e.items())[:40] for e in RANGE_EDGES])
+def test_verify_answers_at_the_ends_of_the_tested_ranges(default_sc, edit):
+    import warnings
+
+    from lrctl.stability.certificate import verify
+
+    sc = default_sc.replace(**{"certificate.samples": 2000, **edit})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        doc = verify(sc, empirical=False).to_json()
+    assert isinstance(doc["passed"], bool)
+
+
+def test_output_sample_cap_names_the_fields_and_the_numbers(default_sc, tmp_path):
+    """Issue 12 item 3: --t-final 1e9 tried to allocate 3.6 TiB, output_dt = 1e-9 the same,
+    and t_final = 1e300 with output_dt = 1e-10 gave an OverflowError."""
+    from lrctl.scenario import MAX_OUTPUT_SAMPLES
+
+    for changes in ({"simulation.output_dt": 1e-9},
+                    {"simulation.t_final": 1e300, "simulation.output_dt": 1e-10}):
+        with pytest.raises(ConfigError) as err:
+            default_sc.replace(**changes)
+        assert err.value.field == "simulation.output_dt"
+        assert str(MAX_OUTPUT_SAMPLES) in str(err.value) and "output samples" in str(err.value)
+    with pytest.raises(ConfigError) as err:
+        default_sc.replace(**{"simulation.output_dt": 1e-9})
+    assert "1e+10 output samples" in str(err.value) and "output_dt >= 1e-05 s" in str(err.value)
+    proc = run_lrctl("simulate", "--t-final", "1e9", "--out", tmp_path / "o")
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1
+    assert "simulation.output_dt" in proc.stderr and "--t-final" in proc.stderr
+    assert "5e+11 output samples" in proc.stderr and "t_final <= 2e+03 s" in proc.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_new_simulation_fields_are_in_every_shipped_scenario():
+    """analysis/paper.toml, analysis/certifiable.toml and the embedded default all carry the
+    tolerance and budget fields (the loader fills nothing in)."""
+    from pathlib import Path
+
+    repo = Path(__file__).resolve().parent.parent
+    for path in (repo / "analysis" / "paper.toml", repo / "analysis" / "certifiable.toml"):
+        sim = load(path).simulation
+        assert (sim.position_tolerance, sim.angle_tolerance, sim.max_wall_s) == (0.1, 0.1, 300.0)
