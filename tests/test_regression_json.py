@@ -41,7 +41,7 @@ CASES = {
 }
 
 #: Keys never compared: wall-clock times, content hashes, where files were written.
-VOLATILE = {"timing", "timings", "lmi_seconds", "seconds", "scenario_sha256", "outputs"}
+VOLATILE = {"timing", "timings", "lmi_seconds", "seconds", "scenario_sha256", "outputs", "sha256"}
 
 #: Leaves that are round-off by nature: both values must stay below ROUNDOFF.
 ROUNDOFF_KEYS = re.compile(r"residual")
