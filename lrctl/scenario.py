@@ -493,7 +493,7 @@ class Scenario:
         ----------
         **changes
             Either a shortcut of :data:`SHORTCUTS` (``eps``, ``delta``, ``mode``,
-            ``t_final``, ``settle_time``, ``rtol``, ``atol``, ``poles``), or a top-level
+            ``t_final``, ``settle_time``, ``rtol``, ``atol``, ``poles``, ``max_wall_s``), or a top-level
             field: ``name``, ``description``, or a section given as a ``dict`` of the fields
             to change (nested tables as nested dicts, lists as lists or tuples) or as a
             whole section object (e.g. a :class:`Plant`).

@@ -94,7 +94,7 @@ def test_every_shortcut_changes_its_field_and_nothing_else(sc, shortcut):
     section, leaf = path.split(".")
     old = getattr(getattr(sc, section), leaf)
     new = {"eps": 0.004, "poles": (-1.0, -2.0, -3.0), "mode": "state", "t_final": 4.0,
-           "settle_time": 0.5, "rtol": 1e-7, "atol": 1e-9, "delta": 0.05}[shortcut]
+           "settle_time": 0.5, "rtol": 1e-7, "atol": 1e-9, "delta": 0.05, "max_wall_s": 60.0}[shortcut]
     assert new != old
     changed = sc.with_(**{shortcut: new})
     assert getattr(getattr(changed, section), leaf) == new
