@@ -167,7 +167,7 @@ def simulate(scenario, mode, eps, t_final, settle, out_dir, fmt, no_plots, timeo
         _log(f"lrctl: simulation {escape(result.message)}; no results were written")
         raise SystemExit(EXIT_FAIL)
     if doc["status"] != "ok":
-        _log(f"lrctl: {escape(doc['message'])}")
+        _log(f"lrctl: {doc['status']}: {escape(doc['message'])}")
         raise SystemExit(EXIT_FAIL)
 
 
