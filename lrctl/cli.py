@@ -288,8 +288,8 @@ def benchmark_eps(k1, k2, theta1, theta2, poles, as_json):
 
 @cli.command()
 @scenario_argument
-@out_option("reports", "Folder for OUT/<name>.html and .pdf, <name> being the scenario name with "
-                      "characters other than letters, digits, '.', '-' and '_' replaced by '_'.")
+@out_option("reports", "Folder for OUT/<name>.html and .pdf, <name> being the whole scenario name with "
+                      "characters other than ASCII letters, digits, '.', '-' and '_' percent-encoded.")
 @click.option("--format", "formats", default="html,pdf", show_default=True, metavar="html,pdf",
               help="Comma-separated outputs: html, pdf.")
 @eps_option

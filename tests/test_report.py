@@ -333,8 +333,8 @@ def test_fmt(value, unit, text):
 
 def test_report_stem_is_a_safe_file_name():
     assert build.report_stem("paper") == "paper"
-    assert build.report_stem("../../etc/passwd") == "etc_passwd"
-    assert build.report_stem("<>") == "report"
+    assert build.report_stem("../../etc/passwd") == "%2E.%2F..%2Fetc%2Fpasswd"
+    assert build.report_stem("<>") == "%3C%3E"
 
 
 def test_fit_slope_uses_the_small_eps_half_of_the_finite_runs():

@@ -25,8 +25,8 @@ def report(scenario, out="reports", formats=None, *, empirical: bool = True,
     scenario : Scenario
         The scenario (change fields first with :meth:`Scenario.with_`, e.g. ``eps``).
     out : str or path-like, default ``"reports"``
-        Folder for ``<name>.html`` and ``<name>.pdf`` (``<name>``: the scenario name with
-        characters other than letters, digits, ``.``, ``-`` and ``_`` replaced by ``_``).
+        Folder for ``<name>.html`` and ``<name>.pdf`` (``<name>``: the whole scenario name with
+        characters other than ASCII letters, digits, ``.``, ``-`` and ``_`` percent-encoded).
         Created if missing; checked to be writable before any work starts.
     formats : sequence of {"html", "pdf"}, optional
         Default: both.

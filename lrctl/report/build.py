@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import hashlib
 import json
 import math
 import platform
@@ -178,10 +179,25 @@ def versions() -> dict[str, str]:
     return out
 
 
+#: Longest file-name stem [characters]; file systems allow 255 bytes, the suffix needs a few.
+STEM_LIMIT = 200
+
+
 def report_stem(name: str) -> str:
-    """A file name for the scenario ``name``: anything but letters, digits, ``.-_`` becomes ``_``."""
-    stem = re.sub(r"[^\w.-]+", "_", name).strip("._")
-    return stem or "report"
+    """The file name (without suffix) for the scenario ``name``: the whole name, escaped.
+
+    ASCII letters, digits, ``-``, ``_`` and ``.`` (except a leading one) are kept; every
+    other character is percent-encoded as its UTF-8 bytes (``%`` itself too), so distinct
+    names give distinct files (``paper.v2`` is not ``paper``, ``a b`` is not ``a_b``). A
+    stem longer than :data:`STEM_LIMIT` is cut and ends in a hash of the whole name.
+    """
+    stem = "".join(c if re.fullmatch(r"[A-Za-z0-9_.-]", c) else "".join(f"%{b:02X}" for b in c.encode())
+                   for c in name)
+    if stem.startswith("."):
+        stem = "%2E" + stem[1:]
+    if len(stem) > STEM_LIMIT:
+        stem = f"{stem[:STEM_LIMIT - 17]}-{hashlib.sha256(name.encode()).hexdigest()[:16]}"
+    return stem
 
 
 def _environment():
@@ -383,9 +399,9 @@ def write_report(data: ReportData, out_dir: Path, *, formats=FORMATS,
             pdf = render_pdf(html, weasyprint)
     written = []
     if "html" in formats or pdf_error:
-        written.append(atomic_write_text(stem.with_suffix(".html"), html))
+        written.append(atomic_write_text(stem.parent / f"{stem.name}.html", html))
     if pdf is not None:
-        written.append(atomic_write_bytes(stem.with_suffix(".pdf"), pdf))
+        written.append(atomic_write_bytes(stem.parent / f"{stem.name}.pdf", pdf))
     if pdf_error:
         raise ConfigError("--format", f"pdf output needs WeasyPrint, which cannot load: {pdf_error}; "
                           f"the HTML was written to {written[0]}")
