@@ -14,7 +14,6 @@ from .exceptions import ConfigError
 
 #: The chain matrix A2 of one channel (printed 2x3 in the paper; it is 3x3).
 CHAIN_A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]])
-CHAIN_B = np.array([[0.0], [1.0], [0.0]])
 CHAIN_C = np.array([[1.0, 0.0, 0.0]])
 
 
