@@ -1,4 +1,4 @@
-"""Extended high-gain observer (EHGO), paper eq. (9), with the errata of analysis.md §3.
+"""Extended high-gain observer (EHGO), paper eq. (9), with the errata of docs/theory.md §4.
 
 One channel of the observer estimates a chain ``(x1, x2, sigma)`` with
 ``x1' = x2``, ``x2' = (known part) + sigma`` and ``sigma' = unknown``. The platform has three
