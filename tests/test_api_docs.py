@@ -133,3 +133,27 @@ def test_readme_and_cli_help_point_at_the_theory():
     from lrctl.cli import cli
 
     assert "docs/theory.md" in (cli.help or "")
+
+
+def _quick_start_commands() -> list[str]:
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = readme.split("## Quick start", 1)[1].split("\n## ", 1)[0]
+    return re.findall(r"```sh\n(.+?)\n```", section)
+
+
+def test_quick_start_is_two_commands_in_a_virtual_environment():
+    commands = _quick_start_commands()
+    assert len(commands) == 2, commands
+    for command in commands:
+        # A stock Debian/Ubuntu python3 refuses `pip install` outside a venv
+        # (externally-managed-environment).
+        assert command.startswith("python3 -m venv .venv && . .venv/bin/activate && "), command
+    assert commands[0].endswith("&& lrctl report")
+    assert commands[1].endswith("&& python3 -m pytest")
+
+
+def test_ci_runs_the_readme_test_command_verbatim():
+    ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
+    lines = [ln.strip() for ln in ci.splitlines() if ln.strip() and not ln.strip().startswith("#")]
+    assert lines[-1] == _quick_start_commands()[1]
+    assert ci.startswith("#!/usr/bin/env bash")  # `.` (source) needs a POSIX shell; bash it is
