@@ -282,7 +282,7 @@ def summary(result) -> dict:
     sc = result.scenario
     errors = tracking_errors(result)
     status, message = verdict(result, errors)
-    return {
+    doc = {
         "schema_version": SCHEMA_VERSION,
         "scenario": sc.name,
         "scenario_sha256": sc.digest(),
@@ -296,6 +296,9 @@ def summary(result) -> dict:
         "status": status,
         "message": message,
     }
+    if result.saturated_s is not None:  # with [actuators]: time with a rotor at a limit
+        doc["saturated_s"] = result.saturated_s
+    return doc
 
 
 def series_table(result) -> tuple[list[str], np.ndarray]:

@@ -7,17 +7,8 @@ errors (with the closest valid key suggested), and no missing key is ever filled
 are SI and documented per field in the ``metadata`` of each field (``unit`` and ``doc``),
 which is also what the report prints.
 
-The default scenario (docs/theory.md, "The default scenario") ships inside the package
-(``lrctl/data/paper.toml``) and as ``analysis/paper.toml``; :func:`default_scenario` loads
-it. Change fields in code with :meth:`Scenario.with_` (or :meth:`Scenario.replace` with
-dotted paths): the copy is built by the same code as a loaded file.
-
-Examples
---------
->>> from lrctl.scenario import default_scenario, dumps, loads
->>> sc = default_scenario()
->>> loads(dumps(sc)) == sc
-True
+The default scenario of analysis.md §6 ships inside the package (``lrctl/data/paper.toml``)
+and as ``analysis/paper.toml``; :func:`default_scenario` loads it.
 """
 
 from __future__ import annotations
@@ -474,34 +465,130 @@ class Certificate:
                                           f"of eps, each {lo:g} <= eps <= {hi:g} s")
 
 
+# --------------------------------------------------------------------------- the loop as built (issue 13)
+# Optional tables: absent from a file means "off" and the attribute is None; `dumps` omits
+# them, so a scenario without them keeps its text, its digest and its numbers. A table that
+# is present is loaded as strictly as any other (every key required).
+
+
+@dataclass(frozen=True, kw_only=True)
+class Measurement:
+    """What the sensors deliver: measured = true + bias + noise, ``delay`` seconds late.
+
+    Channels in the order x, y, alpha (q1) and beta. The noise is Gaussian, drawn once per
+    sample period of ``[implementation]`` (and held over it) by numpy's
+    ``Generator(PCG64(seed))`` before the run: the same seed gives the same run anywhere.
+    """
+
+    std: tuple[float, float, float, float] = field(metadata=_spec("m, m, rad, rad", "noise standard deviation per channel (x, y, alpha, beta)"))
+    bias: tuple[float, float, float, float] = field(metadata=_spec("m, m, rad, rad", "constant bias per channel"))
+    delay: float = field(metadata=_spec("s", "measurement delay, a whole number of sample periods"))
+    seed: int = field(metadata=_spec("-", "seed of the noise (PCG64)"))
+
+    def __post_init__(self):
+        if any(not (math.isfinite(v) and v >= 0) for v in self.std):
+            raise ConfigError("std", f"{list(self.std)!r} is not allowed; allowed: 4 standard deviations >= 0 (m, m, rad, rad)")
+        for v in self.bias:
+            _finite("bias", v, "(m, m, rad, rad)")
+        if not (math.isfinite(self.delay) and self.delay >= 0):
+            raise ConfigError("delay", f"{self.delay!r} is not allowed; allowed: delay >= 0 s")
+        if not (0 <= self.seed < 2**63):
+            raise ConfigError("seed", f"{self.seed!r} is not allowed; allowed: an integer 0 <= seed < 2^63")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Implementation:
+    """Sampled-data implementation: the controller and the EHGO run at ``rate_hz`` with
+    zero-order-hold outputs, the observer discretized exactly; the plant stays continuous."""
+
+    rate_hz: float = field(metadata=_spec("Hz", "sample rate f_s of controller and observer"))
+
+    def __post_init__(self):
+        _positive("rate_hz", self.rate_hz, "Hz")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Actuators:
+    """Rotor thrust limits: two carrier rotors and two platform rotors.
+
+    Allocation: the carrier rotors sit at ``-carrier_arm`` and ``+carrier_arm`` from its
+    centre, so ``f1 + f2 = u1`` and ``carrier_arm (f2 - f1) = u2``; the platform rotors
+    both push along its axis, ``f3 = f4 = u3 / 2``. Each force is clipped to its limits and
+    the applied ``u1, u2, u3`` are recomputed from the clipped forces.
+    """
+
+    carrier_arm: float = field(metadata=_spec("m", "distance of each carrier rotor from the carrier's centre"))
+    thrust_min: tuple[float, float, float, float] = field(metadata=_spec("N", "least force of rotors (carrier 1, carrier 2, platform 1, platform 2)"))
+    thrust_max: tuple[float, float, float, float] = field(metadata=_spec("N", "largest force of the same rotors"))
+
+    def __post_init__(self):
+        _positive("carrier_arm", self.carrier_arm, "m")
+        for name in ("thrust_min", "thrust_max"):
+            for v in getattr(self, name):
+                _finite(name, v, "N")
+        if any(lo >= hi for lo, hi in zip(self.thrust_min, self.thrust_max)):
+            raise ConfigError("thrust_max", f"{list(self.thrust_max)!r} is not allowed; allowed: thrust_max > thrust_min "
+                                            f"= {list(self.thrust_min)!r} N for every rotor")
+
+    def as_array(self) -> np.ndarray:
+        """``[carrier_arm, thrust_min (4), thrust_max (4)]``, the layout the sampled loop reads."""
+        return np.array([self.carrier_arm, *self.thrust_min, *self.thrust_max])
+
+
+def loop_bandwidth_hz(gains: Gains) -> float:
+    """The fastest closed-loop mode of the tracking loops A_e and A_beta [Hz] (|pole| / 2 pi).
+
+    The observer's poles p_i/eps are not counted: the sampled observer is discretized
+    exactly, so it is stable at any rate, and how eps and f_s interact is what a study asks.
+    """
+    poles = np.concatenate([_second_order_eigenvalues(gains.k1, gains.k2),
+                            _second_order_eigenvalues(gains.k3, gains.k4)])
+    return float(np.max(np.abs(poles))) / (2 * math.pi)
+
+
+def _check_loop_as_built(sc: "Scenario") -> None:
+    """Checks across the optional tables and the rest of the scenario."""
+    if sc.measurement is not None and sc.implementation is None:
+        raise ConfigError("measurement", "needs an [implementation] table: noise, bias and delay apply to the "
+                                         "samples the controller reads at implementation.rate_hz")
+    if sc.actuators is not None:
+        if sc.implementation is None:
+            raise ConfigError("actuators", "needs an [implementation] table: the limits apply to the rotor "
+                                           "commands of the sampled controller")
+        hover = sc.plant.m * sc.plant.g
+        if sum(sc.actuators.thrust_max[:2]) <= hover:
+            raise ConfigError("actuators.thrust_max", f"{list(sc.actuators.thrust_max[:2])!r} (carrier rotors) cannot "
+                                                      f"hold the system up; allowed: their sum > (m_P + m_Q) g = {hover:.4g} N")
+    if sc.implementation is None:
+        return
+    rate = sc.implementation.rate_hz
+    if sc.simulation.mode != "ehgo":
+        raise ConfigError("implementation", f"is only for simulation.mode = 'ehgo' (got {sc.simulation.mode!r}): "
+                                            "the other modes read true states")
+    nyquist = 2 * loop_bandwidth_hz(sc.gains)
+    if rate < nyquist:
+        raise ConfigError("implementation.rate_hz", f"{rate!r} is below twice the loop bandwidth "
+                                                    f"({nyquist:.4g} Hz, from the poles of A_e and A_beta); allowed: rate_hz >= {nyquist:.4g} Hz")
+    if sc.measurement is not None:
+        samples = sc.measurement.delay * rate
+        if abs(samples - round(samples)) > 1e-6:
+            raise ConfigError("measurement.delay", f"{sc.measurement.delay!r} is not a whole number of sample periods "
+                                                   f"1/rate_hz = {1 / rate:.6g} s")
+        if sc.measurement.delay >= sc.simulation.t_final:
+            raise ConfigError("measurement.delay", f"{sc.measurement.delay!r} is not allowed; allowed: delay < t_final = {sc.simulation.t_final!r} s")
+
+
+def _optional(tp):
+    """The table type of an optional field (``X | None``), or None for a required one."""
+    args = typing.get_args(tp)
+    if type(None) in args and len(args) == 2:
+        return next(a for a in args if a is not type(None))
+    return None
+
+
 @dataclass(frozen=True, kw_only=True)
 class Scenario:
-    """A whole scenario: one section per concern.
-
-    Frozen: change fields with :meth:`with_` or :meth:`replace`, which validate the copy as
-    the loader does. Load one with :func:`load` (``lrctl.load_scenario``) or
-    :func:`default_scenario`; write one with :func:`dumps`.
-
-    Attributes
-    ----------
-    name, description : str
-    plant : Plant
-    gains : Gains
-    observer : Observer
-    reference : Reference
-    disturbance : Disturbance
-    simulation : Simulation
-    certificate : Certificate
-
-    Examples
-    --------
-    >>> import lrctl
-    >>> sc = lrctl.default_scenario()
-    >>> sc.name, sc.plant.m_Q, sc.gains.k1, sc.observer.poles
-    ('paper', 1.5, 4.0, (-1.0, -1.0, -1.0))
-    >>> len(sc.digest())  # SHA-256 of the canonical TOML text
-    64
-    """
+    """A whole scenario: one section per concern."""
 
     name: str = field(metadata=_spec("-", "scenario name (used for output file names)"))
     description: str = field(metadata=_spec("-", "one-paragraph description"))
@@ -512,6 +599,10 @@ class Scenario:
     disturbance: Disturbance = field(metadata=_spec("", ""))
     simulation: Simulation = field(metadata=_spec("", ""))
     certificate: Certificate = field(metadata=_spec("", ""))
+    # Optional tables (None: off; see "the loop as built" above).
+    implementation: Implementation | None = field(default=None, metadata=_spec("", "sampled-data controller and observer"))
+    measurement: Measurement | None = field(default=None, metadata=_spec("", "sensor noise, bias and delay"))
+    actuators: Actuators | None = field(default=None, metadata=_spec("", "rotor thrust limits"))
 
     def __post_init__(self):
         if not self.name.strip():
@@ -519,6 +610,7 @@ class Scenario:
         if len(self.name) > MAX_NAME_LENGTH:
             raise ConfigError("name", f"{show(self.name)} has {len(self.name)} characters; allowed: at most {MAX_NAME_LENGTH}")
         _no_control_characters("name", self.name)
+        _check_loop_as_built(self)
 
     def with_(self, **changes) -> "Scenario":
         """A copy with some fields changed, validated exactly as a loaded file would be.
@@ -694,10 +786,14 @@ def _build(cls, table: dict, path: str):
     kwargs = {}
     for name, f in fields.items():
         unit = f.metadata.get("unit", "")
+        optional = _optional(hints[name])
+        if optional is not None and table.get(name) is None:
+            kwargs[name] = None  # an absent optional table is off (None only comes from to_dict)
+            continue
         if name not in table:
             what = _type_name(hints[name]) + (f" [{unit}]" if unit and unit not in ("-", "") else "")
             raise ConfigError(f"{prefix}{name}", f"missing key; expected {what} (no defaults are filled in)")
-        kwargs[name] = _convert(hints[name], table[name], f"{prefix}{name}", unit)
+        kwargs[name] = _convert(optional or hints[name], table[name], f"{prefix}{name}", unit)
     try:
         return cls(**kwargs)
     except ConfigError as err:
@@ -766,34 +862,12 @@ def loads(text: str, *, source: str = "<string>") -> Scenario:
 
 
 def load(path) -> Scenario:
-    """Load a scenario file (``lrctl.load_scenario``): at most :data:`MAX_FILE_BYTES` bytes,
-    UTF-8, an optional BOM.
-
-    Parameters
-    ----------
-    path : str or path-like
-        A TOML file with every table and key of a scenario (``lrctl scenario show`` prints
-        a complete one); nothing missing is filled in.
-
-    Returns
-    -------
-    Scenario
+    """Load a scenario file (at most :data:`MAX_FILE_BYTES` bytes, UTF-8, an optional BOM).
 
     Raises
     ------
     ConfigError
-        The file is unreadable, too large or malformed, or a field is invalid; the message
-        names the dotted field, the value and what is allowed.
-
-    Examples
-    --------
-    >>> import lrctl
-    >>> lrctl.load_scenario("analysis/certifiable.toml").observer.eps
-    0.002
-    >>> lrctl.load_scenario("no-such-file.toml")
-    Traceback (most recent call last):
-    ...
-    lrctl.exceptions.ConfigError: no-such-file.toml: cannot read scenario file: No such file or directory
+        The file is unreadable, too large or malformed, or a field is invalid.
     """
     path = Path(path)
     where = escape(str(path))
@@ -812,28 +886,12 @@ def load(path) -> Scenario:
 
 
 def default_text() -> str:
-    """The TOML text of the embedded default scenario, with its comments."""
+    """The TOML text of the embedded default scenario (analysis.md §6)."""
     return resources.files("lrctl").joinpath("data/paper.toml").read_text(encoding="utf-8")
 
 
 def default_scenario() -> Scenario:
-    """The embedded default scenario (``lrctl/data/paper.toml``, also ``analysis/paper.toml``).
-
-    The paper gives no physical numbers; the plant, gains, observer and certificate
-    settings are the toolbox's choice, the reference and disturbances the paper's (§V).
-    docs/theory.md says where each number comes from.
-
-    Returns
-    -------
-    Scenario
-
-    Examples
-    --------
-    >>> import lrctl
-    >>> sc = lrctl.default_scenario()
-    >>> sc.observer.eps, sc.simulation.t_final, sc.certificate.delta
-    (0.01, 10.0, 0.1)
-    """
+    """The embedded default scenario of analysis.md §6."""
     return loads(default_text(), source="<embedded paper.toml>")
 
 
@@ -948,7 +1006,7 @@ def _toml_value(v) -> str:
 
 
 def _dump_table(data: dict, name: str, lines: list[str]) -> None:
-    scalars = {k: v for k, v in data.items() if not isinstance(v, dict)}
+    scalars = {k: v for k, v in data.items() if not isinstance(v, dict) and v is not None}  # None: an absent optional table
     tables = {k: v for k, v in data.items() if isinstance(v, dict)}
     if name:
         lines.append(f"\n[{name}]")
@@ -971,6 +1029,8 @@ def field_table(scenario: Scenario):
         for f in dataclasses.fields(obj):
             value = getattr(obj, f.name)
             path = f"{prefix}{f.name}"
+            if value is None:  # an absent optional table
+                continue
             if dataclasses.is_dataclass(value):
                 yield from walk(value, path + ".")
             elif isinstance(value, tuple) and value and dataclasses.is_dataclass(value[0]):

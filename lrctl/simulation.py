@@ -10,6 +10,10 @@ the compiled Dormand-Prince below :data:`RADAU_MIN_EPS` (:func:`ehgo_integrator`
 ``state`` and ``nominal`` (no observer, not stiff, a Python right-hand side on jets) by
 Dormand-Prince as plain Python.
 
+With an ``[implementation]`` table the loop is the sampled-data one of
+:mod:`lrctl.sampled` instead (controller and observer at ``rate_hz``, ``integrator =
+"sampled"``), logged the same way.
+
 A run that leaves the domain stops at once and is returned with ``status = "diverged"``
 and the reason; one that exhausts its wall-clock budget with ``status = "budget"``. Their
 samples end at the stop time.
@@ -26,6 +30,7 @@ from . import integrator
 from .closed_loop import (BETA_INDEX, DOMAIN_TEXT, ESTIMATE_STATES, PLANT_STATES, EhgoArgs,  # noqa: F401
                           StateFeedback, ehgo_args, ehgo_closed_loop, ehgo_rhs, initial_state)
 from .reference import ReferenceTrajectory
+from .sampled import simulate_sampled
 from .scenario import Scenario
 from .tableau import DOPRI5, RADAU5
 
@@ -122,9 +127,12 @@ class Simulation:
     simulate_s : float
         Wall time of the integration alone [s].
     integrator : str
-        ``"radau5"`` or ``"dopri5"``.
+        ``"radau5"`` or ``"dopri5"``; ``"sampled"`` for the loop of ``[implementation]``.
     counts : dict
-        :data:`lrctl.integrator.COUNT_NAMES` to int.
+        :data:`lrctl.integrator.COUNT_NAMES` to int (sampled-data runs: ``samples`` and
+        ``plant_steps``).
+    saturated_s : float or None
+        Time with a rotor at a thrust limit [s] (with ``[actuators]``, else None).
 
     Examples
     --------
@@ -151,6 +159,7 @@ class Simulation:
     simulate_s: float
     integrator: str
     counts: dict = field(repr=False)
+    saturated_s: float | None = None
 
     @property
     def ok(self) -> bool:
@@ -255,6 +264,8 @@ def simulate(scenario: Scenario, *, mode: str | None = None, eps: float | None =
     (True, True)
     """
     sc = _overridden(scenario, mode, eps, t_final, rtol, atol)
+    if sc.implementation is not None:
+        return _simulate_sampled(sc)
     mode = sc.simulation.mode
     sim = sc.simulation
     max_wall_s = sim.max_wall_s if max_wall_s is None else max_wall_s
@@ -290,6 +301,24 @@ def simulate(scenario: Scenario, *, mode: str | None = None, eps: float | None =
         integrator=method, counts=sol.counts)
 
 
+def _simulate_sampled(sc: Scenario) -> Simulation:
+    """The sampled-data loop of ``[implementation]`` (:mod:`lrctl.sampled`), logged like
+    the continuous one (plus ``saturated``, 0/1, with ``[actuators]``)."""
+    args = ehgo_args(sc)
+    run = simulate_sampled(sc, args, initial_state(sc, "ehgo"))
+    signals = _signals(sc, "ehgo", run.t, run.x, args, controls=(run.u.T, run.acc.T))
+    if sc.actuators is not None:
+        signals["saturated"] = run.clipped
+    verdict = "ok" if run.ok else "diverged"
+    return Simulation(
+        scenario=sc, mode="ehgo", eps=float(sc.observer.eps), t=run.t, states=run.x[:, :8],
+        estimates=run.x[:, 8:], signals=signals,
+        errors=_tracking_errors(signals, run.t, sc.simulation.settle_time) if run.ok else None,
+        status=verdict, message=run.message, t_stop=run.t_stop, simulate_s=run.simulate_s,
+        integrator="sampled", counts=run.counts,
+        saturated_s=run.saturated_s if sc.actuators is not None else None)
+
+
 def _tracking_errors(signals: dict, t: np.ndarray, settle_time: float) -> dict:
     """:class:`TrackingError` of every channel of :data:`ERROR_CHANNELS`."""
     after = t >= settle_time
@@ -315,13 +344,19 @@ def lyapunov_weights(gains):
     )
 
 
-def _signals(scenario: Scenario, mode: str, t: np.ndarray, x: np.ndarray, args) -> dict:
-    """Logged signals at the output samples (states, references, controls, errors, V)."""
+def _signals(scenario: Scenario, mode: str, t: np.ndarray, x: np.ndarray, args, controls=None) -> dict:
+    """Logged signals at the output samples (states, references, controls, errors, V).
+
+    ``controls``: ``(u (4, n): u1, u2, u3, beta^c-hat; the true q2' (3, n))`` when the
+    caller has them (the sampled loop's are held, not a function of the state).
+    """
     ref = ReferenceTrajectory(scenario.reference)
     qd = ref(t)
     truth = StateFeedback(scenario, disturbance_known=True)
     X = x.T
-    if mode == "ehgo":
+    if controls is not None:
+        u, acc = controls
+    elif mode == "ehgo":
         u = np.zeros((4, t.size))
         acc = np.zeros((3, t.size))
         dx = np.zeros(x.shape[1])

@@ -28,8 +28,11 @@ show`` prints them, with ``[i]`` for an element of a list (``"observer.eps"``,
     [dask]                           # run on an existing Dask cluster
     scheduler = "tcp://127.0.0.1:8786"
 
+``seeds = ["measurement.seed"]`` in ``[monte_carlo]`` gives every draw a fresh integer
+seed (uniform in [0, 2^63 - 1)) for those integer fields.
+
 Draw ``i`` uses ``numpy.random.Generator(PCG64(SeedSequence([seed, i])))`` and draws the
-parameters in the order ``relative``, ``uniform``, ``normal``, each in file order: the same
+parameters in the order ``relative``, ``uniform``, ``normal``, ``seeds``, each in file order: the same
 study gives the same scenarios on any machine. Every run is a complete scenario; its
 identity is the SHA-256 of its canonical TOML (:meth:`lrctl.scenario.Scenario.digest`).
 """
@@ -50,17 +53,17 @@ import numpy as np
 from .exceptions import ConfigError
 from .scenario import Scenario, default_scenario, from_dict, load, to_dict
 
-#: How an MC parameter is drawn (see the module docstring).
+#: How an MC parameter is drawn (see the module docstring); integer seeds come last.
 DISTRIBUTIONS = ("relative", "uniform", "normal")
 _TOP_KEYS = {"name": True, "base": True, "verify": True, "grid": False, "monte_carlo": False, "dask": False}
-_MC_KEYS = {"draws": True, "seed": True, "relative": False, "uniform": False, "normal": False}
+_MC_KEYS = {"draws": True, "seed": True, "relative": False, "uniform": False, "normal": False, "seeds": False}
 _DASK_KEYS = {"scheduler": True}
 _TOKEN = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)")
 
 
 @dataclass(frozen=True)
 class Draw:
-    """One Monte Carlo parameter: ``path`` drawn by ``kind`` with ``value`` (see DISTRIBUTIONS)."""
+    """One Monte Carlo parameter: ``path`` drawn by ``kind`` (one of DISTRIBUTIONS, or "seed") with ``value``."""
 
     path: str
     kind: str
@@ -114,7 +117,8 @@ class Study:
                 values = {}
                 for name, (j, value) in zip(names, combo):
                     _assign(doc, name, value)
-                    values[name] = value
+                    # A list value (e.g. measurement.std) is labelled by its text in the table.
+                    values[name] = repr(value) if isinstance(value, list) else value
                 for path, value in drawn.items():
                     _assign(doc, path, value)
                     values[path] = value
@@ -136,8 +140,10 @@ class Study:
                 out[p.path] = nominal * (1.0 + rng.uniform(-p.value, p.value))
             elif p.kind == "uniform":
                 out[p.path] = rng.uniform(*p.value)
-            else:
+            elif p.kind == "normal":
                 out[p.path] = nominal + rng.normal(0.0, p.value)
+            else:  # a fresh seed, e.g. of the measurement noise
+                out[p.path] = int(rng.integers(0, 2**63 - 1))
         return out
 
 
@@ -168,13 +174,18 @@ def _tokens(path: str) -> list:
 
 
 def leaf_paths(data: dict, prefix: str = "") -> list[str]:
-    """Every scalar field of a scenario document as a dotted path (list elements as ``[i]``)."""
+    """Every field of a scenario document as a dotted path: scalars, lists of numbers, and
+    their elements as ``[i]`` (an absent optional table has none)."""
     out = []
     for key, value in data.items():
         path = f"{prefix}{key}"
+        if value is None:
+            continue
         if isinstance(value, dict):
             out += leaf_paths(value, path + ".")
         elif isinstance(value, list):
+            if not any(isinstance(item, dict) for item in value):
+                out.append(path)
             for i, item in enumerate(value):
                 if isinstance(item, dict):
                     out += leaf_paths(item, f"{path}[{i}].")
@@ -268,8 +279,8 @@ def _load_grid(table: dict, data: dict) -> dict:
         if not values:
             raise ConfigError(field, "is empty; allowed: a non-empty list of values")
         for j, v in enumerate(values):
-            if isinstance(v, (list, dict)):
-                raise ConfigError(f"{field}[{j}]", f"{v!r} is not a scalar; grid one element, e.g. '{path}[0]'")
+            if isinstance(v, dict):
+                raise ConfigError(f"{field}[{j}]", f"{v!r} is a table; allowed: values of the field")
         if len(set(map(repr, values))) != len(values):
             raise ConfigError(field, f"{values!r} repeats a value; allowed: distinct values")
         # Integers given for a float field become floats, so a column has one type.
@@ -309,8 +320,21 @@ def _load_mc(table: dict, data: dict) -> tuple[int, int, tuple[Draw, ...]]:
                 if kind == "normal" and x < 0:
                     raise ConfigError(field, f"{x!r} is not allowed; allowed: a standard deviation >= 0 in the field's unit")
                 params.append(Draw(path, kind, x))
+    seeds = table.get("seeds", [])
+    if not isinstance(seeds, list) or not all(isinstance(x, str) for x in seeds):
+        raise ConfigError("monte_carlo.seeds", f"{seeds!r} is not allowed; expected a list of field paths, e.g. [\"measurement.seed\"]")
+    for j, path in enumerate(seeds):
+        field = f"monte_carlo.seeds[{j}]"
+        _check_path(field, path, data, numeric=True)
+        value = _lookup(data, path)
+        if isinstance(value, float):
+            raise ConfigError(field, f"{path!r} is a number, not an integer seed; draw it in .uniform or .normal")
+        if any(p.path == path for p in params):
+            raise ConfigError(field, "is drawn twice; draw each field by one distribution")
+        params.append(Draw(path, "seed", 0.0))
     if not params:
-        raise ConfigError("monte_carlo", "draws no parameter; add a [monte_carlo.relative], .uniform or .normal table")
+        raise ConfigError("monte_carlo", "draws no parameter; add a [monte_carlo.relative], .uniform or .normal "
+                                         "table, or seeds = [...]")
     return draws, seed, tuple(params)
 
 

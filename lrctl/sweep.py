@@ -4,7 +4,8 @@ One row per run: its position (``run``, ``point``, ``draw``), the value of every
 (columns named by the field path, e.g. ``observer.eps``), the run's ``scenario_sha256``,
 and the summary of ``lrctl simulate --json`` flattened (``status``, ``message``,
 ``t_stop``, ``x_max``, ``x_rms``, ``x_max_after_settle``, ... for x, y, alpha, beta,
-``V_e_max``, ``V_beta_max``, the integrator and its counts). With ``verify = true`` also
+``V_e_max``, ``V_beta_max``, ``saturated_s`` (time with a rotor at a limit, NaN without
+``[actuators]``), the integrator and its counts). With ``verify = true`` also
 the certificate's verdict (``verify_passed``, ``eps_star_khalil``, ``eps_star_lmi``,
 ``c_e``, ``c_beta``) and ``left_omega`` (V_e > c_e or V_beta > c_beta at some sample, or a
 diverged run). A diverged run is a row with ``status = "diverged"`` and NaN errors.
@@ -69,14 +70,15 @@ def run_one(scenario_toml: str, verify: bool) -> dict:
     """
     import numpy as np
 
-    from .output import tracking_errors
+    from .output import summary
     from .scenario import loads
     from .simulation import simulate
 
     sc = loads(scenario_toml)
     result = simulate(sc)
-    errors = tracking_errors(result) or {}
-    row = {"status": result.status, "message": result.message, "t_stop": result.t_stop}
+    doc = summary(result)  # what `lrctl simulate --json` prints for this run
+    errors = doc["errors"] or {}
+    row = {"status": doc["status"], "message": doc["message"], "t_stop": result.t_stop}
     for ch in CHANNELS:
         for stat in ERROR_STATS:
             row[f"{ch}_{stat}"] = errors[ch][stat] if errors else math.nan
@@ -84,6 +86,7 @@ def run_one(scenario_toml: str, verify: bool) -> dict:
         v = result.series[name]
         v = v[np.isfinite(v)]
         row[f"{name}_max"] = float(v.max()) if v.size else math.nan
+    row["saturated_s"] = math.nan if result.saturated_s is None else result.saturated_s
     row["integrator"] = result.integrator
     row.update(result.counts)
     if verify:
@@ -164,7 +167,7 @@ def _encode(row: dict) -> dict:
 
 def _decode(row: dict) -> dict:
     """Inverse of :func:`_encode` for the float columns (NaN was written as null)."""
-    floats = {"t_stop", *(f"{ch}_{s}" for ch in CHANNELS for s in ERROR_STATS), "V_e_max", "V_beta_max",
+    floats = {"t_stop", *(f"{ch}_{s}" for ch in CHANNELS for s in ERROR_STATS), "V_e_max", "V_beta_max", "saturated_s",
               "eps_star_khalil", "eps_star_lmi", "c_e", "c_beta"}
     return {k: (math.nan if v is None and k in floats else v) for k, v in row.items()}
 
@@ -178,8 +181,10 @@ def table(study: Study, heads: list[dict], keys: list[str], rows: dict):
     import pandas as pd
 
     records = [{**head, **rows[key]} for head, key in zip(heads, keys) if key in rows]
-    first = next((rows[key] for key in keys if key in rows), {})
-    columns = ["run", "point", "draw", *study.axes, "scenario_sha256", *first]
+    results = {}  # result columns in first-seen order (runs of different loops log different counts)
+    for key in keys:
+        results.update(dict.fromkeys(rows.get(key, ())))
+    columns = ["run", "point", "draw", *study.axes, "scenario_sha256", *results]
     df = pd.DataFrame.from_records(records, columns=columns)
     return df.astype({"run": "int64", "point": "int64", "draw": "int64"})
 
@@ -269,34 +274,10 @@ def sweep(spec, *, out=None, workers: int = 1, scheduler: str | None = None,
     info : dict, optional
         Filled with what the ``--json`` summary reports (paths, counts, timing).
 
-    Returns
-    -------
-    pandas.DataFrame
-        One row per run: its grid point and draw, the value of every axis, the scenario's
-        SHA-256 and the run's summary (status, tracking errors, integrator counts).
-
     Raises
     ------
     ConfigError
         A bad study, ``workers < 1`` or an unreachable scheduler (before any run).
-
-    Examples
-    --------
-    >>> import tempfile
-    >>> import lrctl
-    >>> from lrctl.study import loads
-    >>> study = loads('''
-    ... name = "two_eps"
-    ... base = "default"
-    ... verify = false
-    ... [grid]
-    ... "observer.eps" = [0.01, 0.02]
-    ... "simulation.t_final" = [2.0]
-    ... ''')
-    >>> with tempfile.TemporaryDirectory() as out:
-    ...     table = lrctl.sweep(study, out=out)
-    >>> list(table["observer.eps"]), list(table["status"])
-    ([0.01, 0.02], ['ok', 'ok'])
     """
     study = spec if isinstance(spec, Study) else load_study(spec)
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:

@@ -218,7 +218,8 @@ def test_kill_9_then_rerun_completes_without_redoing_runs(folder, reference_tabl
     assert doc["schema_version"] == 1
     assert doc["reused"] >= done_before - 1 and doc["reused"] + doc["ran"] == 12
     df = pd.read_parquet(table)
-    assert list(df["run"]) == list(range(12)) and set(df["status"]) == {"ok"}
+    # Finished runs; a few draws start far enough off to miss the angle tolerance at 2 s.
+    assert list(df["run"]) == list(range(12)) and set(df["status"]) <= {"ok", "not tracking"}
     assert not [p.name for p in out.iterdir() if p.name.endswith(".tmp")]  # a killed write's temp is cleared
     # Draws 0 and 1 of the same seed are the SPEC study's: those six runs match its table.
     ref = reference_table.set_index("scenario_sha256")

@@ -127,7 +127,7 @@ def math_figure(lhs: str, rows, *, fontsize: float = 10.0, brackets: bool = True
 
 
 def model_figures() -> dict[str, object]:
-    """M, C, G and tau of paper §II (with the geometry of docs/theory.md §1) and the flat map.
+    """M, C, G and tau of paper §II (with analysis.md §1's geometry) and the flat map.
 
     Returns ``{"M": fig, "C": fig, "G": fig, "tau": fig, "flat": fig}``.
     """
