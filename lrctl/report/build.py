@@ -36,6 +36,7 @@ from ..exceptions import ConfigError
 from ..output import atomic_write_bytes, atomic_write_text, tracking_errors
 from ..scenario import Scenario, dumps, field_table
 from ..simulation import Simulation, simulate
+from .presentation import caveat_title, fmt, present_checks, si_unit, typeset
 
 FORMATS = ("html", "pdf")
 #: Packages whose versions the reproducibility section lists (the SDP solvers included).
@@ -47,9 +48,29 @@ SKETCH_FRACTIONS = (0.0, 0.25, 0.5, 0.75, 1.0)
 EXACT_KEYS = ("c_e", "c_beta", "eps_star.khalil", "eps_star.lmi", "eps_star.empirical", "eps",
               "delta", "delta_max", "lipschitz_e_beta.analytic", "lipschitz_e_beta.sampled",
               "fixed_point_converged", "passed")
-DISTURBANCE_CHANNELS = (("x", "σ_x", "m/s²"), ("y", "σ_y", "m/s²"), ("alpha", "σ_α", "rad/s²"),
-                        ("beta", "σ_β", "rad/s²"))
-_SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+DISTURBANCE_CHANNELS = (("x", "σ<sub>x</sub>", "m/s^2"), ("y", "σ<sub>y</sub>", "m/s^2"),
+                        ("alpha", "σ<sub>α</sub>", "rad/s^2"), ("beta", "σ<sub>β</sub>", "rad/s^2"))
+#: The figures in the order they appear, numbered from 1.
+FIGURE_ORDER = ("fig-bracket", "fig-reference", "fig-tracking-ehgo", "fig-tracking-nominal",
+                "fig-estimation", "fig-lyapunov", "fig-eps-sweep", "fig-poles", "fig-sketch")
+#: Numbered sections: (id, title), for the headings and the table of contents.
+SECTIONS = (("summary", "Summary"), ("scenario", "Scenario"), ("model", "Model"),
+            ("certificate", "Certificate"), ("figures", "Figures"),
+            ("errata", "Errata of the paper and how lrctl handles them"),
+            ("reproducibility", "Reproducibility"))
+#: The groups of the parameter table, by concern: (title, dotted prefixes).
+PARAMETER_GROUPS = (
+    ("Scenario", ("name", "description")),
+    ("Plant", ("plant.",)),
+    ("Controller gains", ("gains.",)),
+    ("Observer", ("observer.",)),
+    ("Reference trajectory", ("reference.",)),
+    ("Disturbances", ("disturbance.",)),
+    ("Simulation", ("simulation.",)),
+    ("Certificate", ("certificate.",)),
+)
+#: What the report calls each source of a value.
+SOURCES = {"paper": "paper (§V)", "toolbox": "toolbox's choice", "scenario": "this scenario"}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -138,22 +159,6 @@ def fit_slope(sweep: list[dict]) -> dict | None:
 # --------------------------------------------------------------------------- rendering
 
 
-def fmt(value, unit: str = "", digits: int = 4) -> str:
-    """A number with ``digits`` significant digits, powers of ten as ``×10⁻³``, and its unit.
-
-    None (a value the certificate could not compute) prints as "n/a".
-    """
-    if value is None or (isinstance(value, float) and not math.isfinite(value)):
-        return "n/a"
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    text = f"{float(value):.{digits}g}"
-    if "e" in text:
-        mantissa, exponent = text.split("e")
-        text = f"{mantissa}×10{str(int(exponent)).translate(_SUPERSCRIPT)}"
-    return f"{text} {unit}".rstrip() if unit and unit != "-" else text
-
-
 def scenario_value(value) -> str:
     """A scenario input as written: numbers to 6 significant digits, lists in parentheses."""
     if isinstance(value, str):
@@ -206,6 +211,8 @@ def _environment():
     env = Environment(loader=PackageLoader("lrctl.report", "templates"), autoescape=True,
                       undefined=StrictUndefined, trim_blocks=True, lstrip_blocks=True)
     env.filters["fmt"] = fmt
+    env.filters["typeset"] = typeset
+    env.filters["unit"] = si_unit
     env.filters["exact"] = exact
     env.filters["scenario_value"] = scenario_value
     return env
@@ -220,11 +227,13 @@ def figures(data: ReportData) -> dict:
 
     cert, sc = data.certificate, data.scenario
     t_final = data.ehgo.t[-1]
+    runs = cert["empirical"]["runs"] if cert.get("empirical") else None
     drawn = {
+        "fig-bracket": fg.bracket_figure(cert["eps_star"], sc.observer.eps, sc.certificate.eps_grid, runs),
         "fig-reference": fg.reference_figure(data.ehgo),
-        "fig-tracking-ehgo": tracking_figure(data.ehgo, title=f"Output feedback (ehgo), eps = {data.ehgo.eps:g} s"),
-        "fig-tracking-nominal": tracking_figure(data.nominal, title="Nominal: true states, no disturbance estimate"),
-        "fig-estimation": estimation_figure(data.ehgo),
+        "fig-tracking-ehgo": tracking_figure(data.ehgo, title=""),
+        "fig-tracking-nominal": tracking_figure(data.nominal, title=""),
+        "fig-estimation": estimation_figure(data.ehgo, title=""),
         "fig-lyapunov": fg.lyapunov_figure({"ehgo": data.ehgo, "nominal": data.nominal},
                                            cert["c_e"], cert["c_beta"]),
         "fig-poles": fg.poles_figure(sc, sc.certificate.eps_grid),
@@ -232,9 +241,46 @@ def figures(data: ReportData) -> dict:
     }
     if data.sweep is not None:
         drawn["fig-eps-sweep"] = fg.eps_sweep_figure(data.sweep, data.fit, cert["eps_star"], sc.observer.eps)
-    drawn.update({f"math-{k}": fig for k, fig in fg.model_figures().items()})
     # Our own SVG, from matplotlib: the only markup the template does not escape.
     return {key: Markup(fg.inline_svg(fig, key)) for key, fig in drawn.items()}
+
+
+def figure_numbers(drawn) -> dict[str, int]:
+    """``{figure id: number}`` for the figures that are drawn, in :data:`FIGURE_ORDER`."""
+    return {key: i for i, key in enumerate((k for k in FIGURE_ORDER if k in drawn), start=1)}
+
+
+def parameter_groups(sc: Scenario) -> list[dict]:
+    """The scenario's leaves grouped by concern, each with its unit, meaning and source.
+
+    The source of a leaf is "paper" when the scenario declares the field as the paper's
+    (§V) and the value is the one of the default scenario; "toolbox" when the field is the
+    toolbox's choice and the value is the default's; "scenario" when the value differs from
+    the default (then it is neither the paper's nor the toolbox's default).
+    """
+    from ..scenario import default_scenario
+
+    defaults = {path: value for path, value, *_ in field_table(default_scenario())}
+    groups = [{"title": title, "prefixes": prefixes, "rows": []} for title, prefixes in PARAMETER_GROUPS]
+    for path, value, unit, doc, toolbox in field_table(sc):
+        declared = "toolbox" if toolbox else "paper"
+        source = declared if path in defaults and defaults[path] == value else "scenario"
+        group = next(g for g in groups if any(path == p or path.startswith(p) for p in g["prefixes"]))
+        prefix = next(p for p in group["prefixes"] if path.startswith(p))
+        group["rows"].append({"path": path, "leaf": path[len(prefix):] if prefix.endswith(".") else path,
+                              "value": value, "unit": _leaf_unit(path, unit), "doc": doc,
+                              "declared": declared, "source": source})
+    return [g for g in groups if g["rows"]]
+
+
+def _leaf_unit(path: str, unit: str) -> str:
+    """The SI unit of a leaf; a disturbance term's "channel unit" is its channel's."""
+    if unit == "channel unit":
+        channel = path.split(".")[1].split("[")[0]
+        unit = dict((ch, u) for ch, _, u in DISTURBANCE_CHANNELS)[channel]
+    if unit == "state unit":
+        return "SI unit of each state"
+    return si_unit(unit)
 
 
 def render_html(data: ReportData, *, generated: str | None = None) -> str:
@@ -245,12 +291,20 @@ def render_html(data: ReportData, *, generated: str | None = None) -> str:
     """
     sc, cert = data.scenario, data.certificate
     generated = generated or datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
+    checks = present_checks(cert)
+    drawn = figures(data)
     context = {
         "sc": sc,
         "cert": cert,
-        "failed": [c for c in cert["checks"] if not c["passed"]],
+        "checks": checks,
+        "failed": [c for c in checks if not c.passed],
+        "caveats": [{"title": caveat_title(c["name"]), "reference": typeset(c["reference"]),
+                     "detail": typeset(c["detail"])} for c in cert["caveats"]],
+        "sources": SOURCES,
+        "sections": {key: (i, title) for i, (key, title) in enumerate(SECTIONS, start=1)},
+        "figno": figure_numbers(drawn),
         "exact_values": [(key, _lookup(cert, key)) for key in EXACT_KEYS],
-        "fields": list(field_table(sc)),
+        "groups": parameter_groups(sc),
         "disturbances": [(name, disturbance_formula(getattr(sc.disturbance, ch)), unit)
                          for ch, name, unit in DISTURBANCE_CHANNELS],
         "plant": sc.plant,
@@ -260,7 +314,7 @@ def render_html(data: ReportData, *, generated: str | None = None) -> str:
         "sweep_rows": _sweep_rows(data),
         "sweep_max": max(sc.certificate.eps_grid),
         "fit": data.fit,
-        "fig": figures(data),
+        "fig": drawn,
         "sketch_times": [f * data.ehgo.t[-1] for f in SKETCH_FRACTIONS],
         "versions": versions(),
         "digest": sc.digest(),

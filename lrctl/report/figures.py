@@ -1,11 +1,16 @@
 """Figures that only the report draws, and the SVG that goes inline into its HTML.
 
 The figures of a single run (the paper's Fig. 2 and the estimation errors) come from
-:mod:`lrctl.plots`, which also fixes the rcParams that make the SVG deterministic; this
-module adds the Lyapunov levels, the eps sweep, the observer poles, a sketch of the system,
-the reference and disturbances, and the model's equations rendered with mathtext. Every
-function takes numbers that :mod:`lrctl.report.build` computed and returns a matplotlib
-figure; :func:`inline_svg` turns one into an SVG fragment for the HTML.
+:mod:`lrctl.plots`, which also fixes the palette and the rcParams that make the SVG
+deterministic; this module adds the eps* bracket of the summary, the reference and
+disturbances, the Lyapunov levels, the eps sweep, the observer poles and a sketch of the
+system. Every function takes numbers that :mod:`lrctl.report.build` computed and returns a
+matplotlib figure; :func:`inline_svg` turns one into an SVG fragment for the HTML.
+
+A mark that a caption names (an eps* value, say) is drawn as an artist with the SVG id
+``mark-<name>`` (:func:`marked`), whatever its value: an eps* of 0 cannot sit on a log axis,
+so it is drawn as a labelled marker on the axis's left edge. The tests check that every
+mark a caption names is in its figure.
 """
 
 from __future__ import annotations
@@ -14,19 +19,32 @@ import re
 
 import numpy as np
 from matplotlib.lines import Line2D
+from matplotlib.patches import FancyArrowPatch
 
-from ..plots import figure_svg, plt
+from ..plots import CHANNEL_COLOURS, PALETTE, figure_svg, plt
 from ..reference import disturbance_derivatives
-from ..scenario import CHANNELS
 
 _METADATA = re.compile(r"\s*<metadata>.*?</metadata>", re.DOTALL)
 _ID = re.compile(r'\bid="([^"]+)"')
 _REF = re.compile(r'(href="#|url\(#)([^")]+)')
 
-#: Colours of the three eps* estimates in the sweep figure.
-_EPS_STAR_STYLE = {"khalil": ("C3", "certified (Khalil)"), "lmi": ("C2", "certified (LMI)"),
-                   "empirical": ("C1", "empirical")}
-_CHANNEL_COLOURS = ("C0", "C4", "C5", "C9")
+#: Colour, marker and label of the eps* values and the configured eps, in every figure.
+EPS_MARKS = {
+    "khalil": (PALETTE[1], "v", r"$\varepsilon^*_{\mathrm{Khalil}}$"),
+    "lmi": (PALETTE[2], "s", r"$\varepsilon^*_{\mathrm{LMI}}$"),
+    "empirical": (PALETTE[3], "D", r"$\varepsilon^*_{\mathrm{empirical}}$"),
+    "eps": (PALETTE[7], "o", r"configured $\varepsilon$"),
+}
+
+
+def marked(artist, name: str):
+    """Give ``artist`` the SVG id ``mark-<name>`` (what the captions' marks are checked against)."""
+    artist.set_gid(f"mark-{name}")
+    return artist
+
+
+def _value_text(value: float) -> str:
+    return "0" if value == 0 else f"{value:.3g} s"
 
 
 def inline_svg(fig, prefix: str) -> str:
@@ -41,118 +59,101 @@ def inline_svg(fig, prefix: str) -> str:
     return _REF.sub(lambda m: f"{m.group(1)}{prefix}-{m.group(2)}", svg)
 
 
+# --------------------------------------------------------------------------- summary
+
+
+def bracket_figure(eps_star: dict, eps: float, grid, runs=None):
+    """The eps* bracket on a number line (log eps): what is certified, where eps sits.
+
+    Parameters
+    ----------
+    eps_star : dict
+        ``khalil``, ``lmi`` [s] (0 when nothing is certified) and ``empirical`` [s] (None
+        when not run or when every run of the grid stayed inside Omega).
+    eps : float
+        The configured eps [s].
+    grid : sequence of float
+        The eps grid of the empirical bracket (sets the span of the line).
+    runs : list of dict, optional
+        verify's empirical runs (``eps``, ``inside``): drawn as filled (inside Omega) and
+        open (left it or diverged) dots.
+    """
+    values = [v for v in (*grid, eps, eps_star.get("khalil"), eps_star.get("lmi"),
+                          eps_star.get("empirical")) if v]
+    lo, hi = min(values) / 4.0, max(values) * 4.0
+    fig, ax = plt.subplots(figsize=(6.4, 1.9))
+    ax.set_xscale("log")
+    ax.set_xlim(lo, hi)
+    ax.set_ylim(-1.0, 1.6)
+    ax.axhline(0.0, color="0.2", lw=1.0)
+    ax.grid(False)
+    ax.set_yticks([])
+    for side in ("left", "right", "top"):
+        ax.spines[side].set_visible(False)
+    ax.set_xlabel(r"observer parameter $\varepsilon$ [s]")
+    lmi = eps_star.get("lmi") or 0.0
+    if lmi > 0:
+        ax.axvspan(lo, lmi, ymin=0.28, ymax=0.5, color=PALETTE[2], alpha=0.25, lw=0)
+        ax.text(np.sqrt(lo * lmi), 0.22, "certified", ha="center", va="bottom", fontsize=7, color="0.2")
+    if runs:
+        inside = [r["eps"] for r in runs if r["inside"]]
+        outside = [r["eps"] for r in runs if not r["inside"]]
+        ax.plot(inside, [-0.45] * len(inside), "o", ms=4, color="0.35", label="simulated: stays in Ω")
+        ax.plot(outside, [-0.45] * len(outside), "o", ms=4, mfc="white", color="0.35",
+                label="simulated: leaves Ω")
+        ax.text(lo * 1.05, -0.45, "grid runs", fontsize=7, va="center", color="0.35")
+    heights = {"khalil": 1.25, "lmi": 0.85, "empirical": 1.25, "eps": 0.85}
+    for name in ("khalil", "lmi", "empirical", "eps"):
+        colour, marker, label = EPS_MARKS[name]
+        value = eps if name == "eps" else eps_star.get(name)
+        y = heights[name]
+        if value is None:
+            if name == "empirical" and runs:  # every run stayed inside: the bracket is open
+                marked(ax.annotate("", (hi, 0.0), (max(grid), 0.0),
+                                   arrowprops={"arrowstyle": "-|>", "color": colour, "lw": 1.6}), name)
+                ax.text(max(grid), y, f"{label} > {max(grid):.3g} s", color=colour, fontsize=8, ha="center")
+            continue
+        x = value if value > 0 else lo
+        marked(ax.plot([x], [0.0], marker, ms=8, color=colour, clip_on=False, zorder=4)[0], name)
+        ax.plot([x, x], [0.0, y - 0.08], color=colour, lw=0.8, clip_on=False)
+        text = f"{label} = {_value_text(value)}" + (" (none certified)" if value == 0 else "")
+        ax.text(x, y, text, color=colour, fontsize=8, ha="left" if value == 0 else "center", va="bottom")
+    fig.subplots_adjust(left=0.04, right=0.96, top=0.97, bottom=0.3)
+    return fig
+
+
 # --------------------------------------------------------------------------- scenario
 
 
 def reference_figure(result):
-    """The reference pose q^d(t) and the disturbances sigma_q, sigma_beta of a run."""
+    """The reference pose q^d(t) and the disturbances sigma_q, sigma_beta of a run.
+
+    Curves that coincide (x^d, y^d and alpha^d of the paper's manoeuvre do, in their own
+    units) are told apart by line style and width, so every one stays visible.
+    """
     t, s = result.t, result.series
     terms = result.scenario.disturbance.as_array()
     sigma = np.array([disturbance_derivatives(ti, terms, 0)[0] for ti in t]).reshape(-1, 4)
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(6.4, 4.2), sharex=True)
-    for name, label in (("x_d", "$x^d$ [m]"), ("y_d", "$y^d$ [m]"), ("alpha_d", r"$\alpha^d$ [rad]")):
-        top.plot(t, s[name], lw=1.1, label=label)
-    top.set_ylabel("reference")
-    top.legend(loc="upper right", fontsize=7)
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(6.4, 4.4), sharex=True)
+    styles = (("-", 2.6), ("--", 1.6), (":", 1.6))
+    for (name, label), (ls, lw) in zip((("x_d", "$x^d$ [m]"), ("y_d", "$y^d$ [m]"),
+                                        ("alpha_d", r"$\alpha^d$ [rad]")), styles):
+        colour = CHANNEL_COLOURS[name[:-2]]
+        top.plot(t, s[name], ls=ls, lw=lw, color=colour, label=label)
+    top.set_ylabel("reference $q^d$")
+    top.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, borderaxespad=0)
     labels = (r"$\sigma_x$ [m/s$^2$]", r"$\sigma_y$ [m/s$^2$]",
               r"$\sigma_\alpha$ [rad/s$^2$]", r"$\sigma_\beta$ [rad/s$^2$]")
-    for j, label in enumerate(labels):
-        bottom.plot(t, sigma[:, j], lw=0.9, label=label)
+    for j, (label, channel) in enumerate(zip(labels, CHANNEL_COLOURS)):
+        bottom.plot(t, sigma[:, j], lw=1.0, color=CHANNEL_COLOURS[channel], label=label)
+    if not np.any(sigma):
+        bottom.text(0.5, 0.5, "no disturbance in this scenario", transform=bottom.transAxes,
+                    ha="center", va="center", fontsize=8)
     bottom.set_ylabel("disturbance")
     bottom.set_xlabel("t [s]")
-    bottom.legend(loc="upper right", fontsize=7, ncol=4)
-    fig.tight_layout()
+    bottom.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, borderaxespad=0)
+    fig.subplots_adjust(left=0.11, right=0.76, top=0.97, bottom=0.11, hspace=0.1)
     return fig
-
-
-# --------------------------------------------------------------------------- model
-
-
-def _measure(fig, text: str, fontsize: float):
-    """Width, ascent and descent [px] of a mathtext string in ``fig``."""
-    artist = fig.text(0, 0, text, fontsize=fontsize, va="baseline")
-    bbox = artist.get_window_extent(fig.canvas.get_renderer())
-    artist.remove()
-    return bbox.width, bbox.y1, -bbox.y0
-
-
-def math_figure(lhs: str, rows, *, fontsize: float = 10.0, brackets: bool = True,
-                align: str = "center"):
-    """An equation ``lhs = [rows]`` laid out on a grid, each cell set in mathtext.
-
-    Parameters
-    ----------
-    lhs : str
-        Mathtext left of the matrix, e.g. ``r"$M(\\alpha) =$"``; empty for none.
-    rows : list of list of str
-        Mathtext cells, one inner list per row (a column vector has one cell per row).
-    brackets : bool, optional
-        Draw square brackets around the grid (a matrix); False for a list of equations.
-    align : {"center", "left"}
-        Horizontal alignment in a column.
-    """
-    fig = plt.figure(figsize=(1, 1))
-    pad, gap = 6.0, 18.0
-    sizes = [[_measure(fig, cell, fontsize) for cell in row] for row in rows]
-    widths = [max(sizes[i][j][0] for i in range(len(rows))) for j in range(len(rows[0]))]
-    ascent = max(s[1] for row in sizes for s in row)
-    descent = max(s[2] for row in sizes for s in row)
-    row_h = (ascent + descent) * 1.35
-    lhs_w = _measure(fig, lhs, fontsize)[0] + gap / 2 if lhs else 0.0
-    bracket = 8.0 if brackets else 0.0
-    grid_w = sum(widths) + gap * (len(widths) - 1)
-    W = pad + lhs_w + 2 * bracket + grid_w + pad + (4.0 if brackets else 0.0)
-    H = 2 * pad + row_h * len(rows)
-    fig.set_size_inches(W / fig.dpi, H / fig.dpi)
-    mid = H / 2
-
-    def place(x, y, text, ha):
-        fig.text(x / W, y / H, text, fontsize=fontsize, ha=ha, va="baseline")
-
-    if lhs:
-        place(pad, mid - (ascent - descent) / 2, lhs, "left")
-    x0 = pad + lhs_w + bracket + 2.0
-    for i, row in enumerate(rows):
-        baseline = H - pad - row_h * i - (row_h - ascent - descent) / 2 - ascent
-        x = x0
-        for cell, w in zip(row, widths):
-            place(x + w / 2 if align == "center" else x, baseline, cell, align)
-            x += w + gap
-    if brackets:
-        top, bottom = H - pad, pad
-        for edge, sign in ((x0 - 2.0, 1), (x0 + grid_w + 2.0, -1)):
-            xs = np.array([edge + sign * bracket * 0.6, edge, edge, edge + sign * bracket * 0.6])
-            fig.add_artist(Line2D(xs / W, np.array([top, top, bottom, bottom]) / H, color="k", lw=1.0))
-    return fig
-
-
-def model_figures() -> dict[str, object]:
-    """M, C, G and tau of paper §II (with analysis.md §1's geometry) and the flat map.
-
-    Returns ``{"M": fig, "C": fig, "G": fig, "tau": fig, "flat": fig}``.
-    """
-    c, s = r"c_\alpha", r"s_\alpha"
-    M = [["$m$", "$0$", f"$-a\\,{c}$"], ["$0$", "$m$", f"$-a\\,{s}$"],
-         [f"$-a\\,{c}$", f"$-a\\,{s}$", "$J$"]]
-    C = [["$0$", "$0$", f"$a\\,\\dot\\alpha\\,{s}$"], ["$0$", "$0$", f"$-a\\,\\dot\\alpha\\,{c}$"],
-         ["$0$", "$0$", "$0$"]]
-    G = [["$0$"], ["$m\\,g$"], [f"$-a\\,g\\,{s}$"]]
-    tau = [[f"$u_3\\,{c} - u_1 \\sin\\beta$"], [f"$u_3\\,{s} + u_1 \\cos\\beta$"],
-           [r"$u_1\,L\,\sin(\beta - \alpha)$"]]
-    flat = [
-        [r"$\tau^d = M(\alpha^d)\,\ddot q^d + C(\alpha^d, \dot\alpha^d)\,\dot q^d + G(\alpha^d)$"],
-        [r"$u_3^d = \tau^d_1 \cos\alpha^d + \tau^d_2 \sin\alpha^d + \tau^d_3 / L$"],
-        [r"$u_1^d = \sqrt{(u_3^d \cos\alpha^d - \tau^d_1)^2 + (\tau^d_2 - u_3^d \sin\alpha^d)^2}$"],
-        [r"$\beta^d = \mathrm{atan2}(u_3^d \cos\alpha^d - \tau^d_1,\ \tau^d_2 - u_3^d \sin\alpha^d)$"],
-        [r"$u_2^d = I_Q\,\ddot\beta^d$"],
-    ]
-    return {
-        "M": math_figure(r"$M(\alpha) =$", M),
-        "C": math_figure(r"$C(\alpha, \dot\alpha) =$", C),
-        "G": math_figure(r"$G(\alpha) =$", G),
-        "tau": math_figure(r"$\tau(u_1, u_3, \beta, \alpha) =$", tau),
-        "flat": math_figure("", flat, brackets=False, align="left"),
-    }
 
 
 # --------------------------------------------------------------------------- runs
@@ -178,9 +179,9 @@ def lyapunov_figure(results, c_e: float, c_beta: float):
         ax.set_yscale("log")
         ax.set_ylim(*_log_limits(np.concatenate(list(ratios.values()))))
         ax.set_ylabel(label)
-        ax.legend(loc="lower right", fontsize=7)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, borderaxespad=0)
     axes[-1].set_xlabel("t [s]")
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.11, right=0.78, top=0.97, bottom=0.1, hspace=0.1)
     return fig
 
 
@@ -202,75 +203,107 @@ def eps_sweep_figure(sweep, fit, eps_star: dict, eps: float):
         None for a run that diverged).
     fit : dict or None
         ``{"slope", "intercept", "eps": [...]}`` of the least-squares line through
-        ``log err_x`` against ``log eps``, drawn over the eps it was fitted on.
+        ``log err_x`` against ``log eps``, drawn thin and under the data over the eps it
+        was fitted on.
     eps_star : dict
-        ``khalil``, ``lmi``, ``empirical`` [s] (None when not available), drawn as
-        vertical lines.
+        ``khalil``, ``lmi``, ``empirical`` [s]: each drawn (see :func:`marked`) when it is a
+        number, a 0 as a labelled marker on the left edge of the axis.
     eps : float
         The scenario's eps [s], marked too.
     """
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
     ok = [r for r in sweep if r["ok"]]
-    for channel, colour in zip(CHANNELS, _CHANNEL_COLOURS):
-        ax.plot([r["eps"] for r in ok], [r["errors"][channel] for r in ok], "o-", ms=4, lw=1.0,
-                color=colour, label=f"max |{channel} error| after settle")
+    units = {"x": "m", "y": "m", "alpha": "rad", "beta": "rad"}
+    symbols = {"x": "$x_P$", "y": "$y_P$", "alpha": r"$\alpha$", "beta": r"$\beta$"}
+    markers = {"x": "o", "y": "s", "alpha": "^", "beta": "D"}
+    for channel, colour in CHANNEL_COLOURS.items():
+        ax.plot([r["eps"] for r in ok], [r["errors"][channel] for r in ok], marker=markers[channel],
+                ms=4.5, lw=1.0, color=colour, zorder=3,
+                label=f"max |{symbols[channel]} error| [{units[channel]}]")
     for r in sweep:
         if not r["ok"]:
-            ax.axvline(r["eps"], color="k", lw=0.8, alpha=0.4)
+            ax.axvline(r["eps"], color="0.5", lw=0.8, ls="-.")
             ax.annotate("diverged", (r["eps"], 0.5), xycoords=("data", "axes fraction"),
                         rotation=90, fontsize=7, ha="right", va="center")
     if fit is not None:
         xs = np.array([min(fit["eps"]), max(fit["eps"])])
-        ax.plot(xs, np.exp(fit["intercept"]) * xs ** fit["slope"], "k--", lw=1.2,
-                label=f"fit on x: slope {fit['slope']:.3f}")
-    for key, (colour, label) in _EPS_STAR_STYLE.items():
-        value = eps_star.get(key)
-        if value:
-            ax.axvline(value, color=colour, lw=1.4, label=f"eps* {label} = {value:.4g} s")
-    ax.axvline(eps, color="0.3", lw=1.0, ls=":", label=f"scenario eps = {eps:.4g} s")
+        ax.plot(xs, np.exp(fit["intercept"]) * xs ** fit["slope"], color="0.3", ls="--",
+                lw=0.9, zorder=2, label=f"least-squares fit on $x_P$: slope {fit['slope']:.3f}")
+    values = [r["eps"] for r in sweep] + [eps]
+    lo = min(values) / 2.0
     ax.set_xscale("log")
     ax.set_yscale("log")
-    ax.set_xlabel("eps [s]")
-    ax.set_ylabel("post-settle max error [m or rad]")
-    ax.legend(loc="best", fontsize=7)
-    fig.tight_layout()
+    ax.set_xlim(lo, max(values) * 2.0)
+    for k, name in enumerate(("khalil", "lmi", "empirical")):
+        value = eps_star.get(name)
+        colour, marker, label = EPS_MARKS[name]
+        if value is None:
+            continue
+        if value > 0:
+            marked(ax.axvline(value, color=colour, lw=1.4, label=f"{label} = {value:.3g} s"), name)
+        else:
+            marked(ax.plot([0.0], [0.06 + 0.07 * k], marker, ms=8, color=colour, clip_on=False, zorder=5,
+                           transform=ax.transAxes, label=f"{label} = 0 (none certified; on the axis)")[0], name)
+    colour, _, label = EPS_MARKS["eps"]
+    marked(ax.axvline(eps, color=colour, lw=1.0, ls=":", label=f"{label} = {eps:.3g} s"), "eps")
+    ax.set_xlabel(r"$\varepsilon$ [s]")
+    ax.set_ylabel("max error after the settle time")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), fontsize=7, ncol=2)
+    fig.subplots_adjust(left=0.12, right=0.97, top=0.97, bottom=0.34)
     return fig
 
 
 def poles_figure(scenario, eps_values):
-    """Observer poles ``p_i / eps`` in the complex plane, with the slow poles of A_e, A_beta.
+    """Observer poles ``p_i / eps`` against the poles of A_e and A_beta.
 
-    The scenario's eps is drawn large; the other ``eps_values`` small and labelled, to show
-    how the observer moves away from the plant's time scale as eps shrinks.
+    When every pole is real (the default), they are drawn on the real axis, as magnitudes
+    on a log scale with one row per set, which is what the complex plane would show with an
+    empty imaginary axis; otherwise in the complex plane.
     """
     poles = np.asarray(scenario.observer.poles, dtype=complex)
     eps0 = scenario.observer.eps
-    fig, ax = plt.subplots(figsize=(6.4, 3.6))
-    shown = [poles / eps0]
-    for e in sorted(set(eps_values) - {eps0}):
+    eps_all = sorted(set(eps_values) | {eps0})
+    loops = ((r"$A_e$ (platform loop)", np.linalg.eigvals(scenario.gains.platform_matrix()), PALETTE[1]),
+             (r"$A_\beta$ (carrier loop)", np.linalg.eigvals(scenario.gains.carrier_matrix()), PALETTE[4]))
+    every = np.concatenate([poles / e for e in eps_all] + [eig for _, eig, _ in loops])
+    if np.all(np.abs(every.imag) <= 1e-9 * np.abs(every).max()):
+        return _real_poles(poles.real, eps0, eps_all, loops)
+    fig, ax = plt.subplots(figsize=(6.4, 3.8))
+    for e in eps_all:
         p = poles / e
-        shown.append(p)
-        ax.plot(p.real, p.imag, "o", ms=3, color="0.6", mfc="none")
-        ax.annotate(f"{e:g} s", (p.real.min(), p.imag.max()), textcoords="offset points",
-                    xytext=(0, 6), fontsize=6, ha="center", va="bottom", rotation=90, color="0.4")
-    p = shown[0]
-    ax.plot(p.real, p.imag, "o", ms=8, color="C0",
-            label=f"observer, eps = {eps0:g} s (x3 per channel, 4 channels)")
-    for A, marker, label in ((scenario.gains.platform_matrix(), "s", "A_e (platform loop)"),
-                             (scenario.gains.carrier_matrix(), "D", "A_beta (carrier loop)")):
-        eig = np.linalg.eigvals(A)
-        shown.append(eig)
-        ax.plot(eig.real, eig.imag, marker, ms=7, mfc="none", label=label)
-    allp = np.concatenate(shown)
+        big = e == eps0
+        ax.plot(p.real, p.imag, "o", ms=8 if big else 3, color=PALETTE[0] if big else "0.6",
+                mfc=None if big else "none", label=rf"observer, $\varepsilon$ = {e:g} s" if big else None)
+    for label, eig, colour in loops:
+        ax.plot(eig.real, eig.imag, "s", ms=7, mfc="none", color=colour, label=label)
     ax.axvline(0.0, color="k", lw=0.8)
     ax.set_xscale("symlog", linthresh=1.0)
     ax.set_yscale("symlog", linthresh=1.0)
-    ax.set_xlim(3.0 * allp.real.min(), 1.0)
-    span = max(10.0, 3.0 * float(np.abs(allp.imag).max()))
-    ax.set_ylim(-span, span)
     ax.set_xlabel("Re [1/s]")
     ax.set_ylabel("Im [1/s]")
     ax.legend(loc="lower left", fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def _real_poles(normalized, eps0, eps_all, loops):
+    rows = [(rf"observer, $\varepsilon$ = {e:g} s", -normalized / e, PALETTE[0] if e == eps0 else "0.55",
+             e == eps0) for e in eps_all]
+    rows += [(label, -eig.real, colour, True) for label, eig, colour in loops]
+    fig, ax = plt.subplots(figsize=(6.4, 0.9 + 0.27 * len(rows)))
+    for k, (label, mags, colour, strong) in enumerate(rows):
+        values, counts = np.unique(np.round(mags, 9), return_counts=True)
+        ax.plot(values, [k] * len(values), "o" if k < len(eps_all) else "s", color=colour,
+                ms=7 if strong else 4, mfc=colour if strong else "none")
+        for v, n in zip(values, counts):
+            if n > 1 and strong:
+                ax.annotate(f"×{n}", (v, k), textcoords="offset points", xytext=(7, -3), fontsize=7)
+    ax.set_yticks(range(len(rows)))
+    ax.set_yticklabels([label for label, *_ in rows], fontsize=7)
+    ax.set_ylim(-0.7, len(rows) - 0.3)
+    ax.invert_yaxis()
+    ax.set_xscale("log")
+    ax.set_xlabel("|pole| = −Re(pole) [1/s] (every pole is real and negative)")
     fig.tight_layout()
     return fig
 
@@ -279,36 +312,49 @@ def sketch_figure(result, instants):
     """The system at a few instants: carrier, rod, platform and both thrusts.
 
     Thrust arrows have length ``L u / (m g)`` (a thrust equal to the total weight is one rod
-    length); the dashed curve is the desired platform path.
+    length); the dashed curve is the desired platform path. The limits contain every arrow.
     """
     s = result.series
     plant = result.scenario.plant
     L, weight = plant.L, plant.m * plant.g
-    fig, axes = plt.subplots(1, len(instants), figsize=(1.6 * len(instants) + 0.4, 3.2),
+    fig, axes = plt.subplots(1, len(instants), figsize=(1.5 * len(instants) + 0.5, 3.6),
                              sharex=True, sharey=True)
+    xs, ys = [np.asarray(s["x_d"]), ], [np.asarray(s["y_d"])]
+    carrier, platform = PALETTE[0], PALETTE[1]
     for ax, t in zip(np.atleast_1d(axes), instants):
         i = min(int(np.searchsorted(result.t, t)), result.t.size - 1)
         xp, yp, al, be = (float(s[k][i]) for k in ("x", "y", "alpha", "beta"))
         xq, yq = xp - L * np.sin(al), yp + L * np.cos(al)
-        ax.plot(s["x_d"], s["y_d"], "--", color="0.7", lw=0.8)
+        ax.plot(s["x_d"], s["y_d"], "--", color="0.65", lw=0.8)
         ax.plot([xp, xq], [yp, yq], color="0.3", lw=1.5)
-        _bar(ax, xq, yq, be, 0.30 * L, "C0")
-        _bar(ax, xp, yp, al, 0.15 * L, "C3")
-        for (x0, y0, angle, u, colour) in ((xq, yq, be + np.pi / 2, s["u1"][i], "C0"),
-                                           (xp, yp, al, s["u3"][i], "C3")):
+        _bar(ax, xq, yq, be, 0.30 * L, carrier)
+        _bar(ax, xp, yp, al, 0.15 * L, platform)
+        for (x0, y0, angle, u, colour) in ((xq, yq, be + np.pi / 2, s["u1"][i], carrier),
+                                           (xp, yp, al, s["u3"][i], platform)):
             n = L * float(u) / weight
-            ax.annotate("", (x0 + n * np.cos(angle), y0 + n * np.sin(angle)), (x0, y0),
-                        arrowprops={"arrowstyle": "-|>", "color": colour, "lw": 1.0})
+            tip = (x0 + n * np.cos(angle), y0 + n * np.sin(angle))
+            ax.add_patch(FancyArrowPatch((x0, y0), tip, arrowstyle="-|>", mutation_scale=11,
+                                         color=colour, lw=1.6, zorder=4))
+            xs.append(np.array([x0, tip[0]]))
+            ys.append(np.array([y0, tip[1]]))
         ax.set_title(f"t = {result.t[i]:.3g} s", fontsize=8)
-        ax.set_aspect("equal")
         ax.set_xlabel("x [m]")
-    np.atleast_1d(axes)[0].set_ylabel("y [m]")
-    handles = [Line2D([], [], color="C0", lw=3, label="carrier (thrust u1)"),
-               Line2D([], [], color="C3", lw=3, label="platform (thrust u3)"),
+        xs.append(np.array([xq, xp]))
+        ys.append(np.array([yq, yp]))
+    allx, ally = np.concatenate(xs), np.concatenate(ys)
+    pad = 0.25 * L
+    first = np.atleast_1d(axes)[0]
+    first.set_xlim(allx.min() - pad, allx.max() + pad)
+    first.set_ylim(ally.min() - pad, ally.max() + pad)
+    for ax in np.atleast_1d(axes):
+        ax.set_aspect("equal", adjustable="box")
+    first.set_ylabel("y [m]")
+    handles = [Line2D([], [], color=carrier, lw=3, label="carrier, thrust $u_1$ (arrow)"),
+               Line2D([], [], color=platform, lw=3, label="platform, thrust $u_3$ (arrow)"),
                Line2D([], [], color="0.3", lw=1.5, label="rod"),
-               Line2D([], [], color="0.7", ls="--", label="desired platform path")]
-    fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=7)
-    fig.tight_layout(rect=(0, 0.08, 1, 1))
+               Line2D([], [], color="0.65", ls="--", label="desired platform path")]
+    fig.legend(handles=handles, loc="lower center", ncol=2, fontsize=7)
+    fig.tight_layout(rect=(0, 0.13, 1, 1))
     return fig
 
 
