@@ -69,6 +69,17 @@ def save_figure(fig, stem) -> list[Path]:
     return paths
 
 
+#: The most points a curve of a run is drawn with (the figures stay small and quick to print).
+MAX_POINTS = 2000
+
+
+def decimated(result):
+    """``(t, series)`` of a run at every k-th sample, so that a curve has at most
+    :data:`MAX_POINTS` points."""
+    every = slice(None, None, max(1, -(-result.t.size // MAX_POINTS)))
+    return result.t[every], {name: v[every] for name, v in result.series.items()}
+
+
 def tracking_figure(result, *, title: str | None = None):
     """The paper's Fig. 2: x, y, alpha and beta, desired against actual, each with its error.
 
@@ -77,7 +88,7 @@ def tracking_figure(result, *, title: str | None = None):
     compared with the command the controller used. ``title=""`` draws no title (the report
     puts it in the caption).
     """
-    s, t = result.series, result.t
+    t, s = decimated(result)
     fig, axes = plt.subplots(8, 1, figsize=(6.4, 9.0), sharex=True,
                              gridspec_kw={"height_ratios": [2.2, 1] * 4, "hspace": 0.12})
     desired = {"x": ("x_d", "$x^d$"), "y": ("y_d", "$y^d$"), "alpha": ("alpha_d", r"$\alpha^d$"),
@@ -116,7 +127,7 @@ def estimation_figure(result, *, title: str | None = None, decades: float = 7.0)
     The lower limit sits ``decades`` below the largest error of the panel, so the instants
     where an error crosses zero show as dips rather than stretching the axis to 1e-16.
     """
-    s, t = result.series, result.t
+    t, s = decimated(result)
     fig, axes = plt.subplots(3, 1, figsize=(6.4, 6.4), sharex=True)
     for ax, (group, units, names) in zip(axes, ESTIMATION_GROUPS):
         top = 0.0

@@ -14,12 +14,13 @@ import re
 import shutil
 import subprocess
 from html.parser import HTMLParser
+from pathlib import Path
 
 import pytest
 from markupsafe import escape
 
 from lrctl.exceptions import ConfigError
-from lrctl.report import build
+from lrctl.report import build, presentation
 from lrctl.scenario import dumps
 
 from conftest import run_lrctl
@@ -28,12 +29,18 @@ slow = pytest.mark.slow
 
 NAME = "paper <script>alert(1)</script>"
 GRID = [0.005, 0.01, 0.02]
-SECTIONS = ("summary", "scenario", "model", "certificate", "figures", "errata", "reproducibility")
-FIGURES = ("fig-reference", "math-M", "math-C", "math-G", "math-tau", "math-flat",
-           "fig-tracking-ehgo", "fig-tracking-nominal", "fig-estimation", "fig-lyapunov",
-           "fig-eps-sweep", "fig-poles", "fig-sketch")
+CERTIFIABLE_GRID = [0.001, 0.002, 0.004]
+KINDS = ("default", "certifiable")
+SECTIONS = ("summary", "contents", "scenario", "model", "certificate", "figures", "errata",
+            "reproducibility")
+FIGURES = ("fig-bracket", "fig-reference", "fig-tracking-ehgo", "fig-tracking-nominal",
+           "fig-estimation", "fig-lyapunov", "fig-eps-sweep", "fig-poles", "fig-sketch")
 VOID = {"meta", "br", "col", "img", "hr", "link", "input", "source", "wbr"}
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+CERTIFIABLE = Path(__file__).resolve().parents[1] / "analysis" / "certifiable.toml"
+#: ASCII spellings of math that must never reach the reader (the issue's list and kin).
+ASCII_MATH = ("eps^", "beta~", "^c", "_hat", "-hat", "Omega_", "eps_bar", "A^T", "^-1", "^2",
+              "<=", ">=", "lambda_", "sqrt(", "x~", "pi/2")
 
 
 class Outline(HTMLParser):
@@ -77,32 +84,63 @@ class Outline(HTMLParser):
 
 
 @pytest.fixture(scope="session")
-def scenario_file(tmp_path_factory, default_sc):
-    sc = default_sc.replace(**{"name": NAME, "certificate.eps_grid": GRID})
-    path = tmp_path_factory.mktemp("report-scenario") / "scenario.toml"
-    path.write_text(dumps(sc), encoding="utf-8")
-    return path
+def scenario_files(tmp_path_factory, default_sc):
+    """The default scenario (reduced eps grid, a name with markup in it) and certifiable.toml
+    (reduced grid), as files."""
+    from lrctl.scenario import load
+
+    folder = tmp_path_factory.mktemp("report-scenario")
+    scenarios = {
+        "default": default_sc.replace(**{"name": NAME, "certificate.eps_grid": GRID}),
+        "certifiable": load(CERTIFIABLE).replace(**{"certificate.eps_grid": CERTIFIABLE_GRID}),
+    }
+    paths = {}
+    for kind, sc in scenarios.items():
+        paths[kind] = folder / f"{kind}.toml"
+        paths[kind].write_text(dumps(sc), encoding="utf-8")
+    return paths
+
+
+@pytest.fixture(scope="session", params=KINDS)
+def kind(request):
+    return request.param
 
 
 @pytest.fixture(scope="session")
-def report(tmp_path_factory, scenario_file):
+def scenario_file(scenario_files, kind):
+    return scenario_files[kind]
+
+
+_REPORTS = {}
+
+
+@pytest.fixture(scope="session")
+def report(tmp_path_factory, scenario_file, kind):
     """``lrctl report SCENARIO --out DIR`` (html and pdf, --empirical by default)."""
-    out = tmp_path_factory.mktemp("report")
-    proc = run_lrctl("report", scenario_file, "--out", out, timeout=600)
-    assert proc.returncode == 0, proc.stderr
-    html = sorted(out.glob("*.html"))
-    pdf = sorted(out.glob("*.pdf"))
-    assert len(html) == 1 and len(pdf) == 1, list(out.iterdir())
-    assert f"wrote {html[0]}" in proc.stdout and f"wrote {pdf[0]}" in proc.stdout
-    return {"html": html[0], "pdf": pdf[0], "text": html[0].read_text(encoding="utf-8")}
+    if kind not in _REPORTS:
+        out = tmp_path_factory.mktemp(f"report-{kind}")
+        proc = run_lrctl("report", scenario_file, "--out", out, timeout=600)
+        assert proc.returncode == 0, proc.stderr
+        html = sorted(out.glob("*.html"))
+        pdf = sorted(out.glob("*.pdf"))
+        assert len(html) == 1 and len(pdf) == 1, list(out.iterdir())
+        assert f"wrote {html[0]}" in proc.stdout and f"wrote {pdf[0]}" in proc.stdout
+        _REPORTS[kind] = {"html": html[0], "pdf": pdf[0], "kind": kind, "stderr": proc.stderr,
+                          "text": html[0].read_text(encoding="utf-8")}
+    return _REPORTS[kind]
+
+
+_VERIFY = {}
 
 
 @pytest.fixture(scope="session")
-def verify_doc(scenario_file):
+def verify_doc(scenario_file, kind):
     """What `lrctl verify --empirical --json` prints for the same scenario."""
-    proc = run_lrctl("verify", scenario_file, "--empirical", "--json", timeout=600)
-    assert proc.returncode in (0, 1), proc.stderr
-    return json.loads(proc.stdout)
+    if kind not in _VERIFY:
+        proc = run_lrctl("verify", scenario_file, "--empirical", "--json", timeout=600)
+        assert proc.returncode in (0, 1), proc.stderr
+        _VERIFY[kind] = json.loads(proc.stdout)
+    return _VERIFY[kind]
 
 
 @pytest.fixture(scope="session")
@@ -163,9 +201,26 @@ def test_references_no_external_resource_and_has_no_script(report, outline):
 def test_a_scenario_name_with_markup_comes_out_escaped(report):
     text = report["text"]
     assert "<script" not in text.lower()
-    assert "paper &lt;script&gt;alert(1)&lt;/script&gt;" in text
-    # The file name is made safe too.
-    assert report["html"].name == "paper_script_alert_1_script.html"
+    if report["kind"] == "default":
+        assert "paper &lt;script&gt;alert(1)&lt;/script&gt;" in text
+        # The file name is made safe too.
+        assert report["html"].name == "paper_script_alert_1_script.html"
+
+
+@slow
+def test_numbered_sections_figures_and_tables_with_a_linked_contents(report, outline):
+    text = report["text"]
+    for number, (key, title) in enumerate(build.SECTIONS, start=1):
+        assert f'<h2 id="{key}-title">{number}. {escape(title)}</h2>' in text
+        assert f'<a href="#{key}-title">{number}. {escape(title)}</a>' in text
+    numbers = [int(n) for n in re.findall(r"<strong>Figure (\d+)\.</strong>", text)]
+    assert numbers == list(range(1, len(FIGURES) + 1))
+    tables = [int(n) for n in re.findall(r"<strong>Table (\d+)\.</strong>", text)]
+    assert tables == list(range(1, len(tables) + 1)) and len(tables) >= 10
+    # Every internal link points at an id of the document.
+    targets = {v[1:] for k, v in outline.attributes if k == "href" and v.startswith("#")}
+    ids = set(outline.ids) | set(re.findall(r'\bid="([^"]+)"', text))
+    assert targets <= ids, targets - ids
 
 
 @slow
@@ -184,9 +239,32 @@ def test_shows_the_numbers_verify_prints(report, verify_doc):
         assert f"<code>{json.dumps(verify_doc[key])}</code>" in text, key
     for key, value in verify_doc["eps_star"].items():
         assert f"<code>{json.dumps(value)}</code>" in text, key
-    for check in verify_doc["checks"]:
-        assert str(escape(check["name"])) in text
-    assert text.count('class="pass"') + text.count('class="fail"') >= len(verify_doc["checks"])
+    views = presentation.present_checks(verify_doc)
+    for view in views:
+        row = re.search(rf'<tr id="check-{view.number}">(.*?)</tr>', text, re.S).group(1)
+        assert str(view.title) in row and view.value in row and view.threshold in row
+        assert row.endswith(f'<td class="{"pass" if view.passed else "fail"}">'
+                            f'{"pass" if view.passed else "fail"}</td>')
+
+
+@slow
+def test_counts_agree_with_verify(report, verify_doc):
+    """The summary, the certificate section and `lrctl verify --empirical` count the same."""
+    passed = sum(c["passed"] for c in verify_doc["checks"])
+    total = len(verify_doc["checks"])
+    text = report["text"]
+    assert text.count(f"{passed} of {total} checks passed") == 2
+    assert len(re.findall(r'<tr id="check-\d+">', text)) == total
+    assert ("Certified for the paper’s comparison system" in text) == verify_doc["passed"]
+
+
+@slow
+def test_every_check_has_a_human_title_in_the_presentation_map(verify_doc):
+    """A check lrctl.stability adds or renames must get a title, a relation and a unit here."""
+    unknown = [c["name"] for c in verify_doc["checks"] if presentation.check_style(c["name"]) is None]
+    assert unknown == []
+    for caveat in verify_doc["caveats"]:
+        assert presentation.caveat_title(caveat["name"]) != presentation.typeset(caveat["name"])
 
 
 @slow
@@ -197,12 +275,49 @@ def test_the_empirical_bracket_and_the_sweep_are_in_it(report, verify_doc):
     for run in verify_doc["empirical"]["runs"]:
         assert build.fmt(run["eps"], "s") in text
     if verify_doc["eps_star"]["empirical"] is not None:
-        assert f"empirical ε* (simulation): {build.fmt(verify_doc['eps_star']['empirical'], 's')}" in text
-    assert "least-squares fit on the x error" in text
+        assert f"simulated ε* (empirical)</span><span class=\"value\">{build.fmt(verify_doc['eps_star']['empirical'], 's')}" in text
+    assert "least-squares fit on the x<sub>P</sub> error" in text
 
 
 @slow
-def test_pdf_has_pages_and_the_values_verify_prints(pdf_text, verify_doc):
+def test_captions_name_only_marks_their_figures_draw(report):
+    """Every mark a caption names (the eps* values at least) is an artist of its figure,
+    drawn with the SVG id <figure>-mark-<name>, even when its value is 0."""
+    named = 0
+    for key, body in re.findall(r'<figure id="([^"]+)">(.*?)</figure>', report["text"], re.S):
+        svg, _, caption = body.partition("<figcaption>")
+        for mark in re.findall(r'data-mark="([^"]+)"', caption):
+            named += 1
+            assert f'id="{key}-mark-{mark}"' in svg, (key, mark)
+    assert named >= 7  # khalil, lmi, eps in the bracket and the sweep, and empirical
+
+
+@slow
+def test_every_leaf_has_the_source_its_scenario_declares(report, scenario_file, kind):
+    import dataclasses
+
+    from lrctl.scenario import default_scenario, field_table, load
+
+    defaults = {path: value for path, value, *_ in field_table(default_scenario())}
+    rows = dict(re.findall(r'<tr data-path="([^"]+)" data-source="(\w+)"', report["text"]))
+    leaves = list(field_table(load(scenario_file)))
+    assert set(rows) == {str(escape(path)) for path, *_ in leaves}
+    for path, value, _, _, toolbox in leaves:
+        declared = "toolbox" if toolbox else "paper"
+        expected = declared if defaults.get(path, dataclasses.MISSING) == value else "scenario"
+        assert rows[str(escape(path))] == expected, path
+    if kind == "default":
+        for path, source in rows.items():
+            paper = path.startswith(("reference.", "disturbance.")) or path == "simulation.initial_state.q1"
+            assert (source == "paper") == paper, path
+        assert any(p.startswith("reference.segments[1].") for p in rows)
+        assert any(p.startswith("disturbance.beta[0].") for p in rows)
+
+
+@slow
+def test_pdf_has_pages_bookmarks_and_the_values_verify_prints(report, pdf_text, verify_doc):
+    from pypdf import PdfReader
+
     pages, text = pdf_text
     assert pages >= 5
     flat = re.sub(r"\s+", "", text)
@@ -213,6 +328,34 @@ def test_pdf_has_pages_and_the_values_verify_prints(pdf_text, verify_doc):
         if value is not None:
             assert re.sub(r"\s+", "", build.fmt(value)) in flat, key
 
+    def titles(outline):
+        for item in outline:
+            yield from titles(item) if isinstance(item, list) else [item.title]
+
+    marks = list(titles(PdfReader(report["pdf"]).outline))
+    for number, (_, title) in enumerate(build.SECTIONS, start=1):
+        assert f"{number}. {title}" in marks
+
+
+@slow
+def test_pdf_text_has_no_ascii_math(pdf_text):
+    _, text = pdf_text
+    found = {token: text[max(0, i - 40): i + 40] for token in ASCII_MATH if (i := text.find(token)) >= 0}
+    assert found == {}
+
+
+@slow
+def test_pdf_breaks_no_word_in_the_middle(report, outline, pdf_text):
+    """Every word of the PDF's text is a word of the HTML: a word split across lines (an
+    identifier wrapped mid-name, "Assumpti" + "on") would be two words the HTML lacks."""
+    _, text = pdf_text
+    words = re.compile(r"[A-Za-z]{4,}")
+    # Text split at every tag, and joined across inline tags (u<sub>1</sub> reads "u1").
+    html_words = set(words.findall(" ".join(outline.text))) | set(words.findall("".join(outline.text)))
+    html_words |= {"stability", "report", "page"}
+    broken = sorted(set(words.findall(text)) - html_words)
+    assert broken == []
+
 
 @slow
 def test_reproducibility_lists_versions_hash_and_command(report, scenario_file):
@@ -222,25 +365,74 @@ def test_reproducibility_lists_versions_hash_and_command(report, scenario_file):
     assert load(scenario_file).digest() in text
     for name in ("lrctl", "numpy", "scipy", "cvxpy", "clarabel", "scs"):
         assert f"<td>{name}</td>" in text
-    assert f"lrctl report {scenario_file}" in text
+    assert f"lrctl report {scenario_file}".replace("/", "/<wbr>") in text
+
+
+def _chromium(page, tmp_path, *args, width=1200, height=1600):
+    """Headless Chromium on ``page`` (a file) with ``args``; its stdout."""
+    profile = tmp_path / f"profile-{page.stem}"
+    proc = subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+                           "--no-first-run", "--disable-background-networking",
+                           "--disable-component-update", "--disable-sync", f"--user-data-dir={profile}",
+                           f"--window-size={width},{height}", *args, page.resolve().as_uri()],
+                          capture_output=True, text=True, timeout=120, check=False)
+    return proc.stdout
+
+
+#: Shown alone, each of these must render as something: the summary, a figure, the checks.
+SHOTS = {"summary": ("section", "summary"), "figure": ("figure", "fig-tracking-ehgo"),
+         "checks": ("table", "checks")}
+#: A probe the test adds to a copy of the report (the report itself has no script): it
+#: lists every element whose right edge passes the viewport's.
+OVERFLOW_PROBE = """<script>
+window.addEventListener("load", function () {
+  var width = document.documentElement.clientWidth, wide = [];
+  document.querySelectorAll("body *").forEach(function (el) {
+    var box = el.getBoundingClientRect();
+    if (box.width > 0 && box.right > width + 1 && !el.closest("svg"))
+      wide.push(el.tagName + "#" + el.id + " right=" + Math.round(box.right));
+  });
+  var out = document.createElement("pre");
+  out.id = "overflow-probe";
+  out.textContent = JSON.stringify({width: width, scroll: document.documentElement.scrollWidth, wide: wide});
+  document.body.appendChild(out);
+});
+</script></body>"""
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="Chromium is not installed")
 @slow
-def test_headless_chromium_screenshot_is_not_blank(report, tmp_path):
+@pytest.mark.parametrize("part", SHOTS)
+def test_headless_chromium_shows_each_part(report, tmp_path, part):
+    """A screenshot of the summary, a figure and the certificate table, each alone on a
+    page with the report's own stylesheet: not blank."""
     from PIL import Image
 
-    png = tmp_path / "shot.png"
-    subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
-                    "--no-first-run", "--disable-background-networking", "--disable-component-update",
-                    "--disable-sync", f"--user-data-dir={tmp_path / 'profile'}", f"--screenshot={png}",
-                    "--window-size=1200,1600", report["html"].resolve().as_uri()],
-                   capture_output=True, timeout=120, check=False)
+    tag, ident = SHOTS[part]
+    text = report["text"]
+    fragment = re.search(rf'<{tag} id="{ident}"[^>]*>.*?</{tag}>', text, re.S).group(0)
+    page = tmp_path / f"{part}.html"
+    page.write_text(text.partition("<body>")[0] + f"<body>{fragment}</body></html>", encoding="utf-8")
+    png = tmp_path / f"{part}.png"
+    _chromium(page, tmp_path, f"--screenshot={png}", height=1200)
     assert png.exists(), "chromium wrote no screenshot"
     image = Image.open(png).convert("L")
     histogram = image.histogram()
     dark = sum(histogram[:200]) / (image.width * image.height)
-    assert len([n for n in histogram if n]) > 10 and dark > 0.01
+    assert len([n for n in histogram if n]) > 10 and dark > 0.01, (part, dark)
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="Chromium is not installed")
+@slow
+@pytest.mark.parametrize("width", [1200, 800])
+def test_headless_chromium_has_no_horizontal_overflow(report, tmp_path, width):
+    page = tmp_path / "probe.html"
+    page.write_text(report["text"].replace("</body>", OVERFLOW_PROBE, 1), encoding="utf-8")
+    dom = _chromium(page, tmp_path, "--dump-dom", width=width)
+    probe = re.search(r'<pre id="overflow-probe">(.*?)</pre>', dom, re.S)
+    assert probe, "the probe did not run"
+    result = json.loads(probe.group(1).replace("&quot;", '"'))
+    assert result["scroll"] <= result["width"] and result["wide"] == [], result
 
 
 # --------------------------------------------------------------------------- rendering
@@ -324,8 +516,9 @@ def test_an_existing_report_survives_a_failed_render(short_data, tmp_path, monke
 
 @pytest.mark.parametrize("value, unit, text", [
     (2861.102588643905, "", "2861"), (0.0002524038372630935, "", "0.0002524"),
-    (2.997e5, "1/s²", "2.997×10⁵ 1/s²"), (8.147e-13, "1/s", "8.147×10⁻¹³ 1/s"),
-    (None, "s", "n/a"), (0.01, "s", "0.01 s"), (True, "", "yes"), (-2.0, "-", "-2"),
+    (2.997e5, "1/s^2", "2.997×10⁵ s⁻²"), (8.147e-13, "1/s", "8.147×10⁻¹³ s⁻¹"),
+    (None, "s", "n/a"), (0.01, "s", "0.01 s"), (True, "", "yes"), (-2.0, "-", "−2"),
+    (0.03, "kg m^2", "0.03 kg·m²"), (1.0, "m/s^2, m/s^2, rad/s^2", "1 m/s², m/s², rad/s²"),
 ])
 def test_fmt(value, unit, text):
     assert build.fmt(value, unit) == text
@@ -350,4 +543,29 @@ def test_disturbance_formula(default_sc):
     assert build.disturbance_formula(default_sc.disturbance.x) == "sin(2 t)"
     sc = default_sc.replace(**{"disturbance.beta": [
         {"amplitude": 0.5, "omega": 4.0, "phase": -1.0, "offset": 0.2}]})
-    assert build.disturbance_formula(sc.disturbance.beta) == "0.5 sin(4 t - 1) + 0.2"
+    assert build.disturbance_formula(sc.disturbance.beta) == "0.5 sin(4 t − 1) + 0.2"
+
+
+@pytest.mark.parametrize("ascii_text, html", [
+    ("beta~1", "β̃<sub>1</sub>"), ("eps^-1", "ε<sup>−1</sup>"), ("Omega_e", "Ω<sub>e</sub>"),
+    ("beta^c''", "β<sup>c</sup>″"), ("beta^c-hat", "β̂<sup>c</sup>"), ("e_beta-hat", "ê<sub>β</sub>"),
+    ("P A + A^T P = -I", "P A + Aᵀ P = −I"), ("eps_bar", "ε̄"), ("x~2 (beta~2_beta)", "x̃<sub>2</sub> (β̃<sub>2,β</sub>)"),
+    ("sup u1^c <= 3", "sup u<sub>1</sub><sup>c</sup> ≤ 3"), ("c_e = 5.33463e+09", "c<sub>e</sub> = 5.335×10⁹"),
+    ("sqrt(1+L^2)/lambda_min(M)", "√(1+L<sup>2</sup>)/λ<sub>min</sub>(M)"), ("a < b & c", "a &lt; b &amp; c"),
+])
+def test_typeset(ascii_text, html):
+    assert str(presentation.typeset(ascii_text)) == html
+
+
+def test_typeset_leaves_no_ascii_math_in_the_certificates_own_words(default_sc):
+    """Every string of a real certificate document, typeset, is free of the ASCII tokens."""
+    from lrctl.stability.certificate import verify
+
+    doc = verify(default_sc.replace(**{"simulation.t_final": 2.0})).to_json()
+    strings = [c[k] for c in doc["checks"] for k in ("name", "note", "method")]
+    strings += [c["detail"] for c in doc["caveats"]]
+    strings += [t["formula"] for t in doc["comparison_system"]["terms"]]
+    strings += [t["reason"] for t in doc["comparison_system"]["excluded"]]
+    for text in strings:
+        html = str(presentation.typeset(text))
+        assert not [t for t in ASCII_MATH if t.replace("<", "&lt;").replace(">", "&gt;") in html], text

@@ -130,7 +130,7 @@ def gather(scenario: Scenario, *, empirical: bool = True, command_line: str = ""
 
 
 def work_units(scenario: Scenario, empirical: bool) -> int:
-    """How many times :func:`gather` ticks (the length of the progress bar)."""
+    """How many times :func:`gather` ticks (the computing part of the progress bar)."""
     return 3 + (len(scenario.certificate.eps_grid) if empirical else 0)
 
 
@@ -166,6 +166,14 @@ def scenario_value(value) -> str:
     if isinstance(value, (tuple, list)):
         return "(" + ", ".join(scenario_value(v) for v in value) + ")"
     return fmt(value, digits=6)
+
+
+def breakable(text: str):
+    """``text`` escaped, with a line-break opportunity after every ``/`` (a long path in a
+    command line wraps between folders, never inside a name)."""
+    from markupsafe import Markup, escape
+
+    return Markup(str(escape(text)).replace("/", "/<wbr>"))
 
 
 def exact(value) -> str:
@@ -213,6 +221,7 @@ def _environment():
     env.filters["fmt"] = fmt
     env.filters["typeset"] = typeset
     env.filters["unit"] = si_unit
+    env.filters["breakable"] = breakable
     env.filters["exact"] = exact
     env.filters["scenario_value"] = scenario_value
     return env
@@ -336,7 +345,7 @@ def disturbance_formula(terms) -> str:
     parts = []
     for s in terms:
         amplitude = "" if s.amplitude == 1.0 else f"{s.amplitude:g} "
-        phase = f" {'+' if s.phase >= 0 else '-'} {abs(s.phase):g}" if s.phase else ""
+        phase = f" {'+' if s.phase >= 0 else '−'} {abs(s.phase):g}" if s.phase else ""
         parts.append(f"{amplitude}sin({s.omega:g} t{phase})")
         if s.offset:
             parts.append(f"{s.offset:g}")
@@ -425,22 +434,28 @@ def build_report(scenario: Scenario, out_dir: Path, *, formats=FORMATS, empirica
         The PDF was asked for and WeasyPrint cannot load; the HTML has been written.
     """
     progress = progress or _no_progress
-    with progress(work_units(scenario, empirical), f"report {scenario.name}") as bar:
+    length = work_units(scenario, empirical) + 1 + ("pdf" in formats)
+    with progress(length, f"report {scenario.name}") as bar:
         data = gather(scenario, empirical=empirical, command_line=command_line,
                       tick=lambda: bar.update(1))
-    return write_report(data, out_dir, formats=formats, log=log)
+        return write_report(data, out_dir, formats=formats, log=log, tick=lambda: bar.update(1))
 
 
 def write_report(data: ReportData, out_dir: Path, *, formats=FORMATS,
-                 log: Callable[[str], None] | None = None) -> list[Path]:
+                 log: Callable[[str], None] | None = None,
+                 tick: Callable[[], None] | None = None) -> list[Path]:
     """Render ``data`` and write the requested files; return the paths written.
 
     Everything is rendered in memory first and only then written, each file atomically,
     so an existing report is replaced only by a complete new one. When WeasyPrint cannot
-    load, the HTML is written anyway and :class:`ConfigError` says so.
+    load, the HTML is written anyway and :class:`ConfigError` says so. ``tick()`` is called
+    after the HTML (with its figures) is rendered and after the PDF is printed, the two
+    slow steps of writing.
     """
     log = log or (lambda message: None)
+    tick = tick or (lambda: None)
     html = render_html(data)
+    tick()
     stem = Path(out_dir) / report_stem(data.scenario.name)
     pdf, pdf_error = None, None
     if "pdf" in formats:
@@ -449,8 +464,8 @@ def write_report(data: ReportData, out_dir: Path, *, formats=FORMATS,
         except (ImportError, OSError) as exc:
             pdf_error = " ".join(str(exc).split()) or type(exc).__name__
         else:
-            log("printing the PDF with WeasyPrint")
             pdf = render_pdf(html, weasyprint)
+            tick()
     written = []
     if "html" in formats or pdf_error:
         written.append(atomic_write_text(stem.parent / f"{stem.name}.html", html))

@@ -21,7 +21,7 @@ import numpy as np
 from matplotlib.lines import Line2D
 from matplotlib.patches import FancyArrowPatch
 
-from ..plots import CHANNEL_COLOURS, PALETTE, figure_svg, plt
+from ..plots import CHANNEL_COLOURS, PALETTE, decimated, figure_svg, plt
 from ..reference import disturbance_derivatives
 
 _METADATA = re.compile(r"\s*<metadata>.*?</metadata>", re.DOTALL)
@@ -103,19 +103,20 @@ def bracket_figure(eps_star: dict, eps: float, grid, runs=None):
                 label="simulated: leaves Ω")
         ax.text(lo * 1.05, -0.45, "grid runs", fontsize=7, va="center", color="0.35")
     heights = {"khalil": 1.25, "lmi": 0.85, "empirical": 1.25, "eps": 0.85}
+    zeros = [name for name in ("khalil", "lmi") if eps_star.get(name) == 0]
     for name in ("khalil", "lmi", "empirical", "eps"):
         colour, marker, label = EPS_MARKS[name]
         value = eps if name == "eps" else eps_star.get(name)
         y = heights[name]
         if value is None:
             if name == "empirical" and runs:  # every run stayed inside: the bracket is open
-                marked(ax.annotate("", (hi, 0.0), (max(grid), 0.0),
-                                   arrowprops={"arrowstyle": "-|>", "color": colour, "lw": 1.6}), name)
+                marked(ax.add_patch(FancyArrowPatch((max(grid), 0.0), (hi, 0.0), arrowstyle="-|>",
+                                                    mutation_scale=14, color=colour, lw=1.8)), name)
                 ax.text(max(grid), y, f"{label} > {max(grid):.3g} s", color=colour, fontsize=8, ha="center")
             continue
-        x = value if value > 0 else lo
-        marked(ax.plot([x], [0.0], marker, ms=8, color=colour, clip_on=False, zorder=4)[0], name)
-        ax.plot([x, x], [0.0, y - 0.08], color=colour, lw=0.8, clip_on=False)
+        x, y0 = (value, 0.0) if value > 0 else (lo, 0.3 * zeros.index(name))
+        marked(ax.plot([x], [y0], marker, ms=8, color=colour, clip_on=False, zorder=4)[0], name)
+        ax.plot([x, x], [y0, y - 0.08], color=colour, lw=0.8, clip_on=False)
         text = f"{label} = {_value_text(value)}" + (" (none certified)" if value == 0 else "")
         ax.text(x, y, text, color=colour, fontsize=8, ha="left" if value == 0 else "center", va="bottom")
     fig.subplots_adjust(left=0.04, right=0.96, top=0.97, bottom=0.3)
@@ -131,7 +132,7 @@ def reference_figure(result):
     Curves that coincide (x^d, y^d and alpha^d of the paper's manoeuvre do, in their own
     units) are told apart by line style and width, so every one stays visible.
     """
-    t, s = result.t, result.series
+    t, s = decimated(result)
     terms = result.scenario.disturbance.as_array()
     sigma = np.array([disturbance_derivatives(ti, terms, 0)[0] for ti in t]).reshape(-1, 4)
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(6.4, 4.4), sharex=True)
@@ -172,9 +173,10 @@ def lyapunov_figure(results, c_e: float, c_beta: float):
     fig, axes = plt.subplots(2, 1, figsize=(6.4, 4.6), sharex=True)
     for ax, key, level, label in ((axes[0], "V_e", c_e, r"$V_e / c_e$"),
                                   (axes[1], "V_beta", c_beta, r"$V_\beta / c_\beta$")):
-        ratios = {name: result.series[key] / level for name, result in results.items()}
+        runs = {name: decimated(result) for name, result in results.items()}
+        ratios = {name: series[key] / level for name, (_, series) in runs.items()}
         for k, (name, ratio) in enumerate(ratios.items()):
-            ax.plot(results[name].t, ratio, lw=1.0, ls="-" if k == 0 else "--", label=name)
+            ax.plot(runs[name][0], ratio, lw=1.0, ls="-" if k == 0 else "--", label=name)
         ax.axhline(1.0, color="k", lw=1.0, ls=":", label=r"boundary of $\Omega$")
         ax.set_yscale("log")
         ax.set_ylim(*_log_limits(np.concatenate(list(ratios.values()))))
@@ -225,8 +227,8 @@ def eps_sweep_figure(sweep, fit, eps_star: dict, eps: float):
             ax.axvline(r["eps"], color="0.5", lw=0.8, ls="-.")
             ax.annotate("diverged", (r["eps"], 0.5), xycoords=("data", "axes fraction"),
                         rotation=90, fontsize=7, ha="right", va="center")
-    if fit is not None:
-        xs = np.array([min(fit["eps"]), max(fit["eps"])])
+    if fit is not None:  # fitted on the small-eps runs, drawn over the whole grid
+        xs = np.array([min(r["eps"] for r in sweep), max(r["eps"] for r in sweep)])
         ax.plot(xs, np.exp(fit["intercept"]) * xs ** fit["slope"], color="0.3", ls="--",
                 lw=0.9, zorder=2, label=f"least-squares fit on $x_P$: slope {fit['slope']:.3f}")
     values = [r["eps"] for r in sweep] + [eps]

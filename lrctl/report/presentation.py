@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import re
+import unicodedata
 from dataclasses import dataclass
 
 from markupsafe import Markup, escape
@@ -40,7 +41,7 @@ _TOKEN = re.compile(
     r"(?P<primes>'{1,3})?(?P<star>\*)?(?![\w])")
 _NUMBER = re.compile(r"(?<![\w.])(\d+(?:\.\d+)?)e([+-]?\d+)(?![\w.])")
 _OPERATORS = ((r"<=", "≤"), (r">=", "≥"), (r"->", "→"), (r"(?<=\s)~(?=\s)", "∼"), (r" - ", " − "),
-              (r"(?<=[\s(=\[,])-(?=[\w(|])", "−"))
+              (r"(?<=[\s(=\[,])-(?=[\w(|]|$)", "−"))
 
 
 def _symbol(m: re.Match) -> str:
@@ -50,19 +51,24 @@ def _symbol(m: re.Match) -> str:
         return "√"
     if undecorated and base not in GREEK:
         return str(escape(base))
-    text = GREEK.get(base, base)
-    if m["tilde"]:
-        text += _TILDE
-    if m["hat"] or m["hat2"]:
-        text += _BAR if m["hat"] == "_bar" else _HAT
-    if m["num"]:
-        sub_parts.append(m["num"])
-    for part in re.findall(_SUB, m["subs"] or ""):
-        inner = part[1:]
-        sub_parts.append(_typeset_text(inner) if inner.startswith("(") else GREEK.get(inner, inner))
-    html = str(escape(text))
-    if sub_parts:
-        html += f"<sub>{','.join(sub_parts)}</sub>"
+    words = [p[1:] for p in re.findall(_SUB, m["subs"] or "")] + [base]
+    if base not in GREEK and any(len(w) >= 4 and w.isalpha() and w not in GREEK for w in words):
+        # An identifier (a label such as command_jerk_e), not a symbol: as code.
+        html = f"<code>{escape(base + (m['num'] or '') + (m['subs'] or ''))}</code>"
+    else:
+        text = GREEK.get(base, base)
+        if m["tilde"]:
+            text += _TILDE
+        if m["hat"] or m["hat2"]:
+            text += _BAR if m["hat"] == "_bar" else _HAT
+        if m["num"]:
+            sub_parts.append(m["num"])
+        for part in re.findall(_SUB, m["subs"] or ""):
+            inner = part[1:]
+            sub_parts.append(_typeset_text(inner) if inner.startswith("(") else GREEK.get(inner, inner))
+        html = str(escape(unicodedata.normalize("NFC", text)))
+        if sub_parts:
+            html += f"<sub>{','.join(sub_parts)}</sub>"
     if m["sup"]:
         sup = m["sup"][1:]
         html += "ᵀ" if sup == "T" else f"<sup>{sup.replace('-', '−')}</sup>"
@@ -209,7 +215,7 @@ CHECKS = (
 SATURATED = {
     "e1": ("ê<sub>1</sub>", "m, rad"), "e2": ("ê<sub>2</sub>", "m/s, rad/s"),
     "sigma_q": ("σ̂<sub>q</sub>", "m/s^2, rad/s^2"), "beta1": ("the estimate of β̃<sub>1</sub>", "rad"),
-    "beta2": ("the estimate of β̃<sub>2</sub>", "rad/s"), "varsigma_beta": ("ς̂<sub>β</sub>", "rad/s^2"),
+    "beta2": ("the estimate of β̃<sub>2</sub>", "rad/s"), "varsigma_beta": ("the estimate of ς<sub>β</sub>", "rad/s^2"),
 }
 _NEGATION = {"<": "is not below", "≤": "exceeds", ">": "is not above", "=": "differs from"}
 _DOMAIN_NOTE = re.compile(r"\s*\[domain: [^\]]*\]\s*$")
@@ -261,12 +267,15 @@ def _present(number: int, check: dict, cert: dict) -> CheckView:
         unit = SATURATED[groups["x"]][1]
     note = check.get("note", "")
     one_shot = bool(_DOMAIN_NOTE.search(note))
+    reason = _reason(style, check, cert, unit)
+    # A failed check with a cause of its own needs no note: the note says the same in ASCII.
+    specific = not check["passed"] and found is not None and not isinstance(reason, _Generic)
     return CheckView(
         number=number, name=check["name"], title=title, statement=statement,
         reference=typeset(check["reference"]), value=fmt(check["value"], unit),
         threshold=fmt(check["threshold"], unit), passed=check["passed"],
-        method=typeset(check["method"]), reason=_reason(style, check, cert, unit),
-        note=typeset(_DOMAIN_NOTE.sub("", note)), one_shot_domain=one_shot)
+        method=typeset(check["method"]), reason=reason,
+        note=Markup("") if specific else typeset(_DOMAIN_NOTE.sub("", note)), one_shot_domain=one_shot)
 
 
 def _group_symbol(key: str, value: str) -> str:
@@ -311,7 +320,11 @@ def _reason(style: CheckStyle, check: dict, cert: dict, unit: str) -> Markup:
             reason = re.sub(r"^not certified( for any eps_bar)?: ", "", lmi.get("reason", ""))
             return Markup("no ε is certified: ") + typeset(reason)
         return Markup(f"ε = {escape(v)} exceeds the certified ε*<sub>LMI</sub> = {escape(t)}")
-    return Markup(f"{escape(v)} {_NEGATION.get(style.relation, 'fails against')} {escape(t)}")
+    return _Generic(f"{escape(v)} {_NEGATION.get(style.relation, 'fails against')} {escape(t)}")
+
+
+class _Generic(Markup):
+    """A reason made from the value and threshold alone (the check's note then follows)."""
 
 
 # --------------------------------------------------------------------------- caveats
