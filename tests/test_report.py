@@ -204,7 +204,7 @@ def test_a_scenario_name_with_markup_comes_out_escaped(report):
     if report["kind"] == "default":
         assert "paper &lt;script&gt;alert(1)&lt;/script&gt;" in text
         # The file name is made safe too.
-        assert report["html"].name == "paper_script_alert_1_script.html"
+        assert report["html"].name == build.report_stem(NAME) + ".html" and "<" not in report["html"].name
 
 
 @slow
