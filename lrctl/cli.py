@@ -7,6 +7,7 @@ are one line, without a traceback.
 
 from __future__ import annotations
 
+import contextlib
 import re
 import sys
 
@@ -153,7 +154,8 @@ def simulate(scenario, mode, eps, t_final, settle, out_dir, fmt, no_plots, timeo
     try:
         _log(f"simulating {escape(repr(sc.name))}: mode {sc.simulation.mode}, eps = {sc.observer.eps:g} s, "
              f"t_final = {sc.simulation.t_final:g} s")
-        result = lrctl.simulate(sc, mode=sc.simulation.mode)
+        with _run_progress() as progress:
+            result = lrctl.simulate(sc, mode=sc.simulation.mode, progress=progress)
         doc = summary(result)
         if result.ok:
             write_run(out, result, doc, fmt=fmt, plots=not no_plots)
@@ -169,6 +171,26 @@ def simulate(scenario, mode, eps, t_final, settle, out_dir, fmt, no_plots, timeo
     if doc["status"] != "ok":
         _log(f"lrctl: {doc['status']}: {escape(doc['message'])}")
         raise SystemExit(EXIT_FAIL)
+
+
+@contextlib.contextmanager
+def _run_progress():
+    """``progress(t, t_final)`` for the integrator: a bar on stderr when it is a terminal
+    (a long run shows how far it got), nothing otherwise."""
+    if not sys.stderr.isatty():
+        yield None
+        return
+    steps = 1000
+    with progress_bar(steps, "simulate") as bar:
+        done = [0]
+
+        def progress(t, t_final):
+            n = min(steps, int(steps * t / t_final))
+            if n > done[0]:
+                bar.update(n - done[0])
+                done[0] = n
+
+        yield progress
 
 
 def _print_simulation(doc) -> None:

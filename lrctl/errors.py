@@ -168,7 +168,7 @@ def run_guarded(main, args, *, prog: str = "lrctl") -> int:
     debug = debug or os.environ.get("LRCTL_DEBUG", "") not in ("", "0")
     sink = _OneLineWarnings()
     with warnings.catch_warnings():
-        warnings.simplefilter("default")
+        warnings.simplefilter("always", RuntimeWarning)
         warnings.showwarning = sink
         try:
             result = main(args)
