@@ -243,12 +243,28 @@ def test_progress_is_reported_with_the_time_reached(method):
     assert {t_end for _, t_end in seen} == {50.0}
 
 
+def _codes(module, prefix: str, ok: str) -> list[int]:
+    """Every ``PREFIX_*`` constant of ``module`` but the OK one and the text table: a new
+    code is found without anyone listing it here."""
+    return [v for k, v in vars(module).items()
+            if k.startswith(prefix) and k not in (ok, prefix + "TEXT") and isinstance(v, int)]
+
+
 def test_every_integrator_status_is_negative_and_has_a_message():
     """Positive codes belong to models: the integrator's own are negative, and each is explained."""
-    codes = [I.STATUS_NONFINITE, I.STATUS_STEP_UNDERFLOW, I.STATUS_TOO_MANY_STEPS, I.STATUS_BUDGET]
-    assert len(set(codes)) == len(codes) and all(c < 0 for c in codes)
+    codes = _codes(I, "STATUS_", "STATUS_OK")
+    assert len(codes) >= 4 and len(set(codes)) == len(codes) and all(c < 0 for c in codes)
     assert set(I.STATUS_TEXT) == {I.STATUS_OK, *codes}
     assert all(len(I.STATUS_TEXT[c]) > 10 for c in codes)
+
+
+def test_every_domain_code_of_the_closed_loops_is_positive_and_has_a_message():
+    from lrctl import closed_loop
+
+    codes = _codes(closed_loop, "DOMAIN_", "DOMAIN_OK")
+    assert len(codes) >= 2 and len(set(codes)) == len(codes) and all(c > 0 for c in codes)
+    assert set(closed_loop.DOMAIN_TEXT) == set(codes)
+    assert all(len(closed_loop.DOMAIN_TEXT[c]) > 10 for c in codes)
 
 
 # --------------------------------------------------------------------------- tableaus
