@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """Benchmark: lrctl's compiled closed loop against the same loop in python-control.
 
-On the default ehgo scenario (analysis.md §6, eps = 0.01, 10 s):
+On the default ehgo scenario (docs/theory.md §8, eps = 0.01, 10 s):
 
 * lrctl: ``Simulation.simulate_s`` of :func:`lrctl.simulation.simulate`, the wall time
   of the compiled Radau IIA integration alone (numba compilation is excluded by a

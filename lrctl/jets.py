@@ -112,9 +112,3 @@ _UFUNCS = {
     np.true_divide: lambda a, b: a / b,
     np.negative: lambda a: -a,
 }
-
-
-def jets(values, first, second=None) -> list[Jet]:
-    """Jets of a vector signal from arrays of values and derivatives."""
-    second = np.zeros(len(values)) if second is None else second
-    return [Jet(v, d, dd) for v, d, dd in zip(values, first, second)]

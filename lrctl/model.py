@@ -1,4 +1,4 @@
-"""Plant model of paper §II (with the geometry of analysis.md §1).
+"""Plant model of paper §II (with the geometry of docs/theory.md §1).
 
 Generalized coordinates ``q1 = (x_P, y_P, alpha)`` and ``beta``. The carrier sits at
 ``x_Q = x_P - L sin(alpha)``, ``y_Q = y_P + L cos(alpha)``; its thrust ``u1`` acts along
@@ -148,7 +148,7 @@ def total_energy(state, p) -> float:
 
 
 def lambda_min_mass(p) -> float:
-    """Smallest eigenvalue of M, which does not depend on alpha (analysis.md §1).
+    """Smallest eigenvalue of M, which does not depend on alpha (docs/theory.md §1).
 
     ``lambda_min(M) = (m + J)/2 - sqrt(((m - J)/2)^2 + a^2)``.
     """

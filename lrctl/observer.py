@@ -1,4 +1,4 @@
-"""Extended high-gain observer (EHGO), paper eq. (9), with the errata of analysis.md §3.
+"""Extended high-gain observer (EHGO), paper eq. (9), with the errata of docs/theory.md §4.
 
 One channel of the observer estimates a chain ``(x1, x2, sigma)`` with
 ``x1' = x2``, ``x2' = (known part) + sigma`` and ``sigma' = unknown``. The platform has three
@@ -14,7 +14,6 @@ from .exceptions import ConfigError
 
 #: The chain matrix A2 of one channel (printed 2x3 in the paper; it is 3x3).
 CHAIN_A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]])
-CHAIN_B = np.array([[0.0], [1.0], [0.0]])
 CHAIN_C = np.array([[1.0, 0.0, 0.0]])
 
 

@@ -7,8 +7,17 @@ errors (with the closest valid key suggested), and no missing key is ever filled
 are SI and documented per field in the ``metadata`` of each field (``unit`` and ``doc``),
 which is also what the report prints.
 
-The default scenario of analysis.md §6 ships inside the package (``lrctl/data/paper.toml``)
-and as ``analysis/paper.toml``; :func:`default_scenario` loads it.
+The default scenario (docs/theory.md, "The default scenario") ships inside the package
+(``lrctl/data/paper.toml``) and as ``analysis/paper.toml``; :func:`default_scenario` loads
+it. Change fields in code with :meth:`Scenario.with_` (or :meth:`Scenario.replace` with
+dotted paths): the copy is built by the same code as a loaded file.
+
+Examples
+--------
+>>> from lrctl.scenario import default_scenario, dumps, loads
+>>> sc = default_scenario()
+>>> loads(dumps(sc)) == sc
+True
 """
 
 from __future__ import annotations
@@ -588,7 +597,32 @@ def _optional(tp):
 
 @dataclass(frozen=True, kw_only=True)
 class Scenario:
-    """A whole scenario: one section per concern."""
+    """A whole scenario: one section per concern.
+
+    Frozen: change fields with :meth:`with_` or :meth:`replace`, which validate the copy as
+    the loader does. Load one with :func:`load` (``lrctl.load_scenario``) or
+    :func:`default_scenario`; write one with :func:`dumps`.
+
+    Attributes
+    ----------
+    name, description : str
+    plant : Plant
+    gains : Gains
+    observer : Observer
+    reference : Reference
+    disturbance : Disturbance
+    simulation : Simulation
+    certificate : Certificate
+
+    Examples
+    --------
+    >>> import lrctl
+    >>> sc = lrctl.default_scenario()
+    >>> sc.name, sc.plant.m_Q, sc.gains.k1, sc.observer.poles
+    ('paper', 1.5, 4.0, (-1.0, -1.0, -1.0))
+    >>> len(sc.digest())  # SHA-256 of the canonical TOML text
+    64
+    """
 
     name: str = field(metadata=_spec("-", "scenario name (used for output file names)"))
     description: str = field(metadata=_spec("-", "one-paragraph description"))
@@ -862,12 +896,34 @@ def loads(text: str, *, source: str = "<string>") -> Scenario:
 
 
 def load(path) -> Scenario:
-    """Load a scenario file (at most :data:`MAX_FILE_BYTES` bytes, UTF-8, an optional BOM).
+    """Load a scenario file (``lrctl.load_scenario``): at most :data:`MAX_FILE_BYTES` bytes,
+    UTF-8, an optional BOM.
+
+    Parameters
+    ----------
+    path : str or path-like
+        A TOML file with every table and key of a scenario (``lrctl scenario show`` prints
+        a complete one); nothing missing is filled in.
+
+    Returns
+    -------
+    Scenario
 
     Raises
     ------
     ConfigError
-        The file is unreadable, too large or malformed, or a field is invalid.
+        The file is unreadable, too large or malformed, or a field is invalid; the message
+        names the dotted field, the value and what is allowed.
+
+    Examples
+    --------
+    >>> import lrctl
+    >>> lrctl.load_scenario("analysis/certifiable.toml").observer.eps
+    0.002
+    >>> lrctl.load_scenario("no-such-file.toml")
+    Traceback (most recent call last):
+    ...
+    lrctl.exceptions.ConfigError: no-such-file.toml: cannot read scenario file: No such file or directory
     """
     path = Path(path)
     where = escape(str(path))
@@ -886,12 +942,28 @@ def load(path) -> Scenario:
 
 
 def default_text() -> str:
-    """The TOML text of the embedded default scenario (analysis.md §6)."""
+    """The TOML text of the embedded default scenario, with its comments."""
     return resources.files("lrctl").joinpath("data/paper.toml").read_text(encoding="utf-8")
 
 
 def default_scenario() -> Scenario:
-    """The embedded default scenario of analysis.md §6."""
+    """The embedded default scenario (``lrctl/data/paper.toml``, also ``analysis/paper.toml``).
+
+    The paper gives no physical numbers; the plant, gains, observer and certificate
+    settings are the toolbox's choice, the reference and disturbances the paper's (§V).
+    docs/theory.md says where each number comes from.
+
+    Returns
+    -------
+    Scenario
+
+    Examples
+    --------
+    >>> import lrctl
+    >>> sc = lrctl.default_scenario()
+    >>> sc.observer.eps, sc.simulation.t_final, sc.certificate.delta
+    (0.01, 10.0, 0.1)
+    """
     return loads(default_text(), source="<embedded paper.toml>")
 
 

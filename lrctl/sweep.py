@@ -274,10 +274,34 @@ def sweep(spec, *, out=None, workers: int = 1, scheduler: str | None = None,
     info : dict, optional
         Filled with what the ``--json`` summary reports (paths, counts, timing).
 
+    Returns
+    -------
+    pandas.DataFrame
+        One row per run: its grid point and draw, the value of every axis, the scenario's
+        SHA-256 and the run's summary (status, tracking errors, integrator counts).
+
     Raises
     ------
     ConfigError
         A bad study, ``workers < 1`` or an unreachable scheduler (before any run).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> import lrctl
+    >>> from lrctl.study import loads
+    >>> study = loads('''
+    ... name = "two_eps"
+    ... base = "default"
+    ... verify = false
+    ... [grid]
+    ... "observer.eps" = [0.01, 0.02]
+    ... "simulation.t_final" = [2.0]
+    ... ''')
+    >>> with tempfile.TemporaryDirectory() as out:
+    ...     table = lrctl.sweep(study, out=out)
+    >>> list(table["observer.eps"]), list(table["status"])
+    ([0.01, 0.02], ['ok', 'ok'])
     """
     study = spec if isinstance(spec, Study) else load_study(spec)
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:

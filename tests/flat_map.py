@@ -1,4 +1,11 @@
-"""Flatness inverse map (paper §II-B): from q^d and its derivatives to beta^d and the inputs.
+"""Flatness inverse map (paper §II-B), a test oracle: from q^d and its derivatives to
+beta^d and the inputs.
+
+It lives with the tests, not in the library: the library never needs beta^d or u^d
+apart from the control law, which at zero error and zero disturbance *is* this map
+(the controller and the certificate's domain sampler evaluate (6) directly). The tests use
+it to check that (6) inverts the paper's model (against the independent M, C, G of
+``paper_formulas.py``) and that feeding u^d open loop flies q^d.
 
 The required generalized force is ``tau^d = M q_ddot^d + C q_dot^d + G``; the allocation (6)
 with ``tau^c := tau^d`` gives ``u1^d``, ``u3^d`` and ``beta^d``; then ``u2^d = I_Q
@@ -12,9 +19,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .control import allocate, commanded_force
-from .jets import Jet
-from .reference import ReferenceTrajectory
+from lrctl.control import allocate, commanded_force
+from lrctl.jets import Jet
+from lrctl.reference import ReferenceTrajectory
 
 
 def flat_inputs(reference: ReferenceTrajectory, p, t) -> dict[str, np.ndarray]:

@@ -211,3 +211,14 @@ def test_cli_report_errors_name_the_options(tmp_path):
     proc = run_lrctl("report", "--out", blocker / "sub")
     assert proc.returncode == 2 and proc.stderr.startswith("lrctl: error: --out: ")
     assert proc.stderr.count("\n") == 1
+
+
+def test_every_subpackage_is_installed():
+    """``pip install .`` must ship every package under lrctl/ (the console script imports
+    the installed copy, not the source tree)."""
+    import setuptools
+
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    found = set(setuptools.find_packages(where=str(ROOT), **config["packages"]["find"]))
+    on_disk = {".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "lrctl").rglob("__init__.py")}
+    assert on_disk == found

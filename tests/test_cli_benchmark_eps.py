@@ -19,7 +19,7 @@ def test_json_has_the_three_estimates_in_order(capsys):
     assert doc["schema_version"] == 1
     assert doc["khalil"] <= doc["lmi"] <= doc["exact"]
     assert doc["lmi"] >= doc["exact"] / 5
-    # The exact value is where the 5x5 closed loop first loses Hurwitz-ness (analysis.md §5).
+    # The exact value is where the 5x5 closed loop first loses Hurwitz-ness (docs/theory.md §7).
     assert abs(doc["exact"] - 0.619) < 0.01
 
 

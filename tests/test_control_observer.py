@@ -91,7 +91,7 @@ def test_state_feedback_linearizes_the_platform_exactly():
 # --------------------------------------------------------------------------- observer gains
 
 POLE_SETS = [
-    ((-1.0, -1.0, -1.0), (3.0, 3.0, 1.0)),          # analysis.md §3: rho = (3, 3, 1)
+    ((-1.0, -1.0, -1.0), (3.0, 3.0, 1.0)),          # docs/theory.md §3: rho = (3, 3, 1)
     ((-1.0, -2.0, -3.0), (6.0, 11.0, 6.0)),
     ((-2.0, -2.0, -0.5), (4.5, 6.0, 2.0)),
     ((-1 + 1j, -1 - 1j, -2.0), (4.0, 6.0, 4.0)),    # (s^2 + 2 s + 2)(s + 2)
@@ -167,7 +167,7 @@ def _consistent_state(sc, t, rng, *, beta_at_command):
 def test_ehgo_with_exact_estimates_predicts_the_true_error_derivatives(default_sc, force):
     """When the estimates equal the true (e1, e2, sigma_q), (8) says e1' = e2 and
     e2' = f + M^-1 tau + sigma_q - qdd^d: the observer must predict exactly the true
-    derivatives. This is the erratum of analysis.md §3 (the -qdd^d that (9) drops). With
+    derivatives. This is erratum 1 of docs/theory.md §4 (the -qdd^d that (9) drops). With
     the commanded force, this holds when beta = beta^c (then tau = tau^c)."""
     sc = default_sc.replace(**{"observer.platform_force": force})
     rng = np.random.default_rng(21)

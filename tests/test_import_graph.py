@@ -31,7 +31,7 @@ LAYERS = [
     ("base", ["lrctl.exceptions", "lrctl.errors"]),
     ("scenario", ["lrctl.scenario"]),
     ("model/reference", ["lrctl.model", "lrctl.reference", "lrctl.jets"]),
-    ("control/observer", ["lrctl.control", "lrctl.observer", "lrctl.flatness"]),
+    ("control/observer", ["lrctl.control", "lrctl.observer"]),
     ("closed loop", ["lrctl.closed_loop", "lrctl.sampled"]),
     # output: the simulation's results (errors, summary, files); plots: its figures.
     ("integrator/simulation", ["lrctl.tableau", "lrctl.integrator", "lrctl.simulation", "lrctl.output", "lrctl.plots"]),

@@ -287,7 +287,7 @@ def test_hover_equilibrium(samples):
     for p, *_ in [(np.array([1.5, 0.3, 1.0, 0.03, 0.01, 9.81]),)] + samples[:10]:
         beta, u1_, u2_, u3_ = hover_inputs(p)
         assert (beta, u2_, u3_) == (0.0, 0.0, 0.0)
-        assert np.isclose(u1_, (p[0] + p[1]) * p[5])  # analysis.md §1: u1 = m g
+        assert np.isclose(u1_, (p[0] + p[1]) * p[5])  # docs/theory.md §1: u1 = m g
         state = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, beta, 0.0])
         np.testing.assert_allclose(forward_dynamics(state, (u1_, u2_, u3_), p), 0.0, atol=1e-12)
         # and it is not an equilibrium with a different thrust

@@ -1,4 +1,4 @@
-"""Constants of one EHGO channel: the analysis.md §5 table and the H-infinity norm."""
+"""Constants of one EHGO channel: the docs/theory.md §5 table and the H-infinity norm."""
 
 import dataclasses
 
@@ -10,7 +10,7 @@ from lrctl.observer import observer_coefficients
 from lrctl.stability.observer_constants import (PERTURBATION_B, _gain, hamiltonian_bound_holds,
                                                 hinf_norm, observer_constants)
 
-# analysis.md §5: rho, lambda_min(P), lambda_max(P), ||P B||, ||(sI - A0)^-1 B||_inf
+# docs/theory.md §5: rho, lambda_min(P), lambda_max(P), ||P B||, ||(sI - A0)^-1 B||_inf
 TABLE = [
     ((3, 3, 1), 0.1966, 4.3372, 4.1533, 4.3589),
     ((6, 6, 2), 0.0910, 3.9335, 3.7975, 4.2720),

@@ -11,10 +11,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import sympy as sp
+from flat_map import flat_inputs
 from paper_formulas import coriolis_gravity, mass_matrix
 from scipy.integrate import solve_ivp
 
-from lrctl.flatness import flat_inputs
 from lrctl.model import forward_dynamics, generalized_force
 from lrctl.reference import ReferenceTrajectory, rest_to_rest_coefficients
 

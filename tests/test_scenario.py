@@ -104,7 +104,7 @@ def test_scenario_show_of_a_file_loads_back_equal(default_sc, tmp_path):
 
 
 def test_default_scenario_is_analysis_section_6(default_sc):
-    """Known answer: the numbers of analysis.md §6 (and the paper's §V reference)."""
+    """Known answer: the numbers of docs/theory.md §8 (and the paper's §V reference)."""
     sc = default_sc
     p = sc.plant
     assert (p.m_Q, p.m_P, p.L, p.I_Q, p.I_P, p.g) == (1.5, 0.3, 1.0, 0.03, 0.01, 9.81)

@@ -58,7 +58,7 @@ def test_ellipsoid_extent_is_the_supremum(P_e, sampler):
 
 def test_reference_points_reproduce_the_flat_attitude(scenario, sampler):
     """At e = 0 and sigma = 0 the command (6) is the flatness map: beta^c = beta^d."""
-    from lrctl.flatness import flat_inputs
+    from flat_map import flat_inputs
     from lrctl.reference import ReferenceTrajectory
 
     s = sampler(0.0, 0.1)

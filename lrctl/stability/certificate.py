@@ -172,6 +172,17 @@ class Certificate:
         :attr:`passed` does not depend on them).
     timings : dict
         Wall time of each stage [s].
+
+    Examples
+    --------
+    >>> import lrctl
+    >>> cert = lrctl.verify(lrctl.load_scenario("analysis/certifiable.toml"))
+    >>> cert.passed, len(cert.checks), cert.failed
+    (True, 23, ())
+    >>> print(f"{cert.eps_star.khalil:.2g} <= {cert.eps_star.lmi:.2g}")
+    0.00011 <= 0.0024
+    >>> cert.to_json()["schema_version"]
+    1
     """
 
     scenario: Scenario
@@ -300,6 +311,19 @@ def verify(scenario: Scenario, *, delta: float | None = None, eps: float | None 
     ------
     ConfigError
         For an invalid ``delta`` or ``eps``.
+
+    Examples
+    --------
+    The default scenario fails, and says why (docs/theory.md explains each finding):
+
+    >>> import lrctl
+    >>> cert = lrctl.verify(lrctl.default_scenario())
+    >>> cert.passed
+    False
+    >>> cert.failed[0].name, cert.failed[0].reference
+    ('fixed point of ell and c_e converges', 'eq. (16)')
+    >>> print(f"delta_max = {cert.omega.delta_max.value:.2g} rad")
+    delta_max = 0.00074 rad
     """
     sc = _validated(scenario, delta, eps)
     delta, eps = sc.certificate.delta, sc.observer.eps

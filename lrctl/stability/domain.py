@@ -355,7 +355,7 @@ def lipschitz_from_thrust(u1_sup: float, scenario: Scenario, *, direction: bool 
         A bound on ``sup u1^c`` over the domain [N].
     scenario : Scenario
     direction : bool, optional
-        False (default): the bound of analysis.md §4, ``u1 sqrt(1 + L^2) / lambda_min(M)``.
+        False (default): the norm bound of docs/theory.md §5, ``u1 sqrt(1 + L^2) / lambda_min(M)``.
         True: the exact supremum over alpha and beta of the derivative's norm per unit
         thrust. ``M(alpha) = T M(0) T^T`` with ``T = diag(R(alpha), 1)`` and the direction
         is ``T (-cos g, -sin g, L cos g)``, ``g = beta - alpha``, so the factor is

@@ -129,7 +129,7 @@ def fixed_point(scenario: Scenario, P_e: LyapunovSolution, delta: float, *,
         When given (it must be built on the same ``P_e``), each iterate also records the
         sampled sup of u1^c and the sampled Lipschitz estimate on its Omega_e.
     direction : bool, optional
-        Iterate the direction-exact Lipschitz bound instead of analysis.md's.
+        Iterate the direction-exact Lipschitz bound instead of the norm bound.
     rtol : float, optional
         Converged when ``|c_out - c_in| <= rtol * c_out``.
     max_iterations : int, optional

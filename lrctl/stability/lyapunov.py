@@ -1,4 +1,4 @@
-"""Lyapunov matrices ``P`` with ``P A + A^T P <= -I`` (paper (11), (12); analysis.md §4).
+"""Lyapunov matrices ``P`` with ``P A + A^T P <= -I`` (paper (11), (12); docs/theory.md §5).
 
 Two constructions return the same :class:`LyapunovSolution`, so every downstream constant
 can be computed from either:

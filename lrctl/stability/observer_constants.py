@@ -1,4 +1,4 @@
-"""Constants of one EHGO channel (paper Lemma 2; analysis.md §5).
+"""Constants of one EHGO channel (paper Lemma 2; docs/theory.md §5).
 
 One channel's scaled estimation error ``eta = ((x1 - x1^)/eps^2, (x2 - x2^)/eps, sigma - sigma^)``
 obeys ``eps eta' = A0 eta + eps B w`` with ``A0`` from :func:`lrctl.observer.fast_matrix`

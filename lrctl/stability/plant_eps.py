@@ -1,6 +1,6 @@
 """eps* of Theorem 1 for the real plant: its comparison system and what it leaves out.
 
-The comparison system (analysis.md §5) is built for :mod:`lrctl.stability.singular` and
+The comparison system (docs/theory.md §6) is built for :mod:`lrctl.stability.singular` and
 goes through the same :func:`~lrctl.stability.singular.khalil_eps_star` and
 :func:`~lrctl.stability.singular.lmi_eps_star` as the validation case, in their *bounded*
 mode: the bounds below hold on Omega = Omega_e x Omega_beta only, and the disturbance

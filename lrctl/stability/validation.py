@@ -1,4 +1,4 @@
-"""The linear validation case of analysis.md §5: a known exact eps*.
+"""The linear validation case of docs/theory.md §7: a known exact eps*.
 
 Double integrator ``x'' = u + sigma`` with the model error ``sigma = theta1 x + theta2 x'``,
 control ``u = -k1 x1^ - k2 x2^ - sigma^`` and a third-order EHGO with gains
@@ -139,7 +139,7 @@ def comparison_system(k, theta, rho, *, split: str = "components") -> SingularSy
         ``"components"``: ``c^T eta`` as three terms ``|c_i eta_i| <= c_i(eps_bar) |eta_i|``
         (slow, and times ``theta2`` in the fast equation) and ``a^T x`` exactly
         (``|a^T x| <= |a^T x|``, selector ``a^T``). ``"norm"``: the plain norm bounds
-        ``|c^T eta| <= |c(eps_bar)| |eta|`` and ``|a^T x| <= |a| |x|`` (analysis.md's
+        ``|c^T eta| <= |c(eps_bar)| |eta|`` and ``|a^T x| <= |a| |x|`` (the
         "plain norm-bound S-procedure").
     """
     if split not in _SPLITS:
