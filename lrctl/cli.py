@@ -317,7 +317,11 @@ def benchmark_eps(k1, k2, theta1, theta2, poles, as_json):
 @eps_option
 @click.option("--empirical/--no-empirical", default=True, show_default=True,
               help="Include the simulated eps bracket and the eps sweep.")
-def report(scenario, out_dir, formats, eps, empirical):
+@click.option("--study", type=click.Path(dir_okay=False), default=None, metavar="SPEC",
+              help="Add a section on this study (lrctl sweep SPEC), run or resumed from --study-out.")
+@click.option("--study-out", type=click.Path(file_okay=False), default="sweep-out", show_default=True,
+              help="Folder of the study's table and index (as lrctl sweep --out).")
+def report(scenario, out_dir, formats, eps, empirical, study, study_out):
     """Write the stability report of SCENARIO: one self-contained HTML file and the same
     report printed to PDF.
 
@@ -328,7 +332,8 @@ def report(scenario, out_dir, formats, eps, empirical):
     wanted = [f.strip() for f in formats.split(",") if f.strip()]
     try:
         written = lrctl.report(sc, out=out_dir, formats=wanted, empirical=empirical, progress=progress_bar,
-                               command_line="lrctl " + " ".join(sys.argv[1:]), log=_log)
+                               command_line="lrctl " + " ".join(sys.argv[1:]), log=_log,
+                               study=study, study_out=study_out)
     except ConfigError as err:
         raise _blame(err, {"out": "--out", "formats": "--format"}) from None
     for path in written:

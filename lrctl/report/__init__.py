@@ -16,7 +16,7 @@ __all__ = ["report"]
 
 
 def report(scenario, out="reports", formats=None, *, empirical: bool = True,
-           progress=None, log=None, command_line: str = "") -> list[Path]:
+           progress=None, log=None, command_line: str = "", study=None, study_out="sweep-out") -> list[Path]:
     """Write the stability report of ``scenario``: one self-contained HTML file and the same
     report printed to PDF.
 
@@ -39,6 +39,12 @@ def report(scenario, out="reports", formats=None, *, empirical: bool = True,
         Receives one-line progress messages.
     command_line : str, optional
         Printed in the reproducibility section.
+    study : str or path-like, optional
+        A study file (``lrctl sweep``): its sweep is run, or resumed from ``study_out``, and
+        shown in a section of its own (the eps trade-off, the error across the draws, the
+        probability of leaving Omega).
+    study_out : str or path-like, default ``"sweep-out"``
+        The folder of the study's table and index, as for ``lrctl sweep --out``.
 
     Returns
     -------
@@ -73,7 +79,7 @@ def report(scenario, out="reports", formats=None, *, empirical: bool = True,
     if not wanted or any(f not in FORMATS for f in wanted):
         raise ConfigError("formats", f"{wanted!r} is not allowed; allowed: a non-empty list of {', '.join(FORMATS)}")
     return build_report(scenario, writable_folder(out, "out"), formats=wanted, empirical=empirical,
-                        progress=progress, command_line=command_line, log=log)
+                        progress=progress, command_line=command_line, log=log, study=study, study_out=study_out)
 
 
 class _CallableModule(types.ModuleType):

@@ -36,6 +36,10 @@ from ..exceptions import ConfigError
 from ..output import atomic_write_bytes, atomic_write_text, tracking_errors
 from ..scenario import Scenario, dumps, field_table
 from ..simulation import Simulation, simulate
+from .study import FIGURE_IDS as STUDY_FIGURES
+from .study import StudyData, gather_study
+from .study import context as study_context
+from .study import figures as study_figures
 from .presentation import caveat_title, fmt, present_checks, si_unit, typeset
 
 FORMATS = ("html", "pdf")
@@ -52,7 +56,8 @@ DISTURBANCE_CHANNELS = (("x", "σ<sub>x</sub>", "m/s^2"), ("y", "σ<sub>y</sub>"
                         ("alpha", "σ<sub>α</sub>", "rad/s^2"), ("beta", "σ<sub>β</sub>", "rad/s^2"))
 #: The figures in the order they appear, numbered from 1.
 FIGURE_ORDER = ("fig-bracket", "fig-reference", "fig-tracking-ehgo", "fig-tracking-nominal",
-                "fig-estimation", "fig-lyapunov", "fig-eps-sweep", "fig-poles", "fig-sketch")
+                "fig-estimation", "fig-lyapunov", "fig-eps-sweep", "fig-poles", "fig-sketch",
+                *STUDY_FIGURES)
 #: Numbered sections: (id, title), for the headings and the table of contents.
 SECTIONS = (("summary", "Summary"), ("scenario", "Scenario"), ("model", "Model"),
             ("certificate", "Certificate"), ("figures", "Figures"),
@@ -68,6 +73,7 @@ PARAMETER_GROUPS = (
     ("Disturbances", ("disturbance.",)),
     ("Simulation", ("simulation.",)),
     ("Certificate", ("certificate.",)),
+    ("The loop as built", ("implementation.", "measurement.", "actuators.")),
 )
 #: What the report calls each source of a value.
 SOURCES = {"paper": "paper (§V)", "toolbox": "toolbox's choice", "scenario": "this scenario"}
@@ -92,6 +98,8 @@ class ReportData:
     fit : dict or None
         Least-squares slope of ``log`` post-settle max |x error| against ``log eps``.
     command_line : str
+    study : StudyData or None
+        The sweep of ``--study SPEC``, shown in its own section.
     """
 
     scenario: Scenario
@@ -101,6 +109,7 @@ class ReportData:
     sweep: list | None
     fit: dict | None
     command_line: str
+    study: StudyData | None = None  # lrctl report --study SPEC (lrctl/report/study.py)
 
 
 # --------------------------------------------------------------------------- gathering
@@ -250,6 +259,8 @@ def figures(data: ReportData) -> dict:
     }
     if data.sweep is not None:
         drawn["fig-eps-sweep"] = fg.eps_sweep_figure(data.sweep, data.fit, cert["eps_star"], sc.observer.eps)
+    if data.study is not None:
+        drawn.update(study_figures(data.study, cert))
     # Our own SVG, from matplotlib: the only markup the template does not escape.
     return {key: Markup(fg.inline_svg(fig, key)) for key, fig in drawn.items()}
 
@@ -310,7 +321,9 @@ def render_html(data: ReportData, *, generated: str | None = None) -> str:
         "caveats": [{"title": caveat_title(c["name"]), "reference": typeset(c["reference"]),
                      "detail": typeset(c["detail"])} for c in cert["caveats"]],
         "sources": SOURCES,
-        "sections": {key: (i, title) for i, (key, title) in enumerate(SECTIONS, start=1)},
+        "sections": {key: (i, title) for i, (key, title)
+                     in enumerate(SECTIONS + ((("study", "Study"),) if data.study else ()), start=1)},
+        "study": study_context(data.study, cert) if data.study else None,
         "figno": figure_numbers(drawn),
         "exact_values": [(key, _lookup(cert, key)) for key in EXACT_KEYS],
         "groups": parameter_groups(sc),
@@ -409,8 +422,8 @@ def _no_progress(length: int, label: str):
 
 
 def build_report(scenario: Scenario, out_dir: Path, *, formats=FORMATS, empirical: bool = True,
-                 progress=None, command_line: str = "", log: Callable[[str], None] | None = None
-                 ) -> list[Path]:
+                 progress=None, command_line: str = "", log: Callable[[str], None] | None = None,
+                 study=None, study_out="sweep-out") -> list[Path]:
     """Compute, render and write ``out_dir/<name>.html`` and ``.pdf``; return the paths.
 
     Parameters
@@ -427,6 +440,9 @@ def build_report(scenario: Scenario, out_dir: Path, *, formats=FORMATS, empirica
         Printed in the reproducibility section.
     log : callable, optional
         Receives one-line messages for stderr.
+    study, study_out : optional
+        A study file and the folder of its table: the sweep is run (or resumed) and shown
+        in a section of its own (:mod:`lrctl.report.study`).
 
     Raises
     ------
@@ -434,10 +450,12 @@ def build_report(scenario: Scenario, out_dir: Path, *, formats=FORMATS, empirica
         The PDF was asked for and WeasyPrint cannot load; the HTML has been written.
     """
     progress = progress or _no_progress
+    studied = gather_study(study, study_out, log=log) if study is not None else None
     length = work_units(scenario, empirical) + 1 + ("pdf" in formats)
     with progress(length, f"report {scenario.name}") as bar:
         data = gather(scenario, empirical=empirical, command_line=command_line,
                       tick=lambda: bar.update(1))
+        data = dataclasses.replace(data, study=studied)
         return write_report(data, out_dir, formats=formats, log=log, tick=lambda: bar.update(1))
 
 
