@@ -69,9 +69,12 @@ PARAMETER_GROUPS = (
     ("Plant", ("plant.",)),
     ("Controller gains", ("gains.",)),
     ("Observer", ("observer.",)),
+    ("Observer: saturation levels of the estimates", ("observer.saturation.",)),
     ("Reference trajectory", ("reference.",)),
     ("Disturbances", ("disturbance.",)),
     ("Simulation", ("simulation.",)),
+    ("Simulation: initial state", ("simulation.initial_state.",)),
+    ("Simulation: initial estimate", ("simulation.initial_estimate.",)),
     ("Certificate", ("certificate.",)),
     ("The loop as built", ("implementation.", "measurement.", "actuators.")),
 )
@@ -285,8 +288,9 @@ def parameter_groups(sc: Scenario) -> list[dict]:
     for path, value, unit, doc, toolbox in field_table(sc):
         declared = "toolbox" if toolbox else "paper"
         source = declared if path in defaults and defaults[path] == value else "scenario"
-        group = next(g for g in groups if any(path == p or path.startswith(p) for p in g["prefixes"]))
-        prefix = next(p for p in group["prefixes"] if path.startswith(p))
+        # The group of the longest prefix: observer.saturation.e1 is a saturation level.
+        prefix, group = max(((p, g) for g in groups for p in g["prefixes"]
+                             if path == p or path.startswith(p)), key=lambda pg: len(pg[0]))
         group["rows"].append({"path": path, "leaf": path[len(prefix):] if prefix.endswith(".") else path,
                               "value": value, "unit": _leaf_unit(path, unit), "doc": doc,
                               "declared": declared, "source": source})

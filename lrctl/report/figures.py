@@ -102,7 +102,7 @@ def bracket_figure(eps_star: dict, eps: float, grid, runs=None):
         ax.plot(outside, [-0.45] * len(outside), "o", ms=4, mfc="white", color="0.35",
                 label="simulated: leaves Ω")
         ax.text(lo * 1.05, -0.45, "grid runs", fontsize=7, va="center", color="0.35")
-    heights = {"khalil": 1.25, "lmi": 0.85, "empirical": 1.25, "eps": 0.85}
+    heights = {"khalil": 1.3, "lmi": 0.95, "empirical": 1.3, "eps": 0.6}
     zeros = [name for name in ("khalil", "lmi") if eps_star.get(name) == 0]
     for name in ("khalil", "lmi", "empirical", "eps"):
         colour, marker, label = EPS_MARKS[name]
