@@ -103,15 +103,16 @@ def _verdict(sc, result) -> dict:
     except LrctlError as err:  # e.g. every SDP solver failed: a result of this run
         return {"verify_passed": None, "verify_message": str(err), "eps_star_khalil": math.nan,
                 "eps_star_lmi": math.nan, "c_e": math.nan, "c_beta": math.nan, "left_omega": None}
+    c_e, c_beta = cert.omega.c_e, cert.omega.c_beta
     V_e, V_b = result.series["V_e"], result.series["V_beta"]
-    inside = result.ok and bool(((V_e <= cert.c_e) & (V_b <= cert.c_beta)).all())
+    inside = result.ok and bool(((V_e <= c_e) & (V_b <= c_beta)).all())
     failed = [c.name for c in cert.failed]
     return {
         "verify_passed": cert.passed,
         "verify_message": "every check passed" if not failed else "failed: " + "; ".join(failed),
-        "eps_star_khalil": _num(cert.plant.khalil.eps_star),
-        "eps_star_lmi": _num(cert.plant.lmi.eps_star),
-        "c_e": float(cert.c_e), "c_beta": float(cert.c_beta),
+        "eps_star_khalil": _num(cert.eps_star.khalil),
+        "eps_star_lmi": _num(cert.eps_star.lmi),
+        "c_e": float(c_e), "c_beta": float(c_beta),
         "left_omega": not inside,
     }
 

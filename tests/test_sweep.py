@@ -265,3 +265,34 @@ def test_dask_is_imported_only_when_asked_for():
     code = ("import sys, lrctl.sweep, lrctl.cli; from lrctl.study import loads; "
             "assert 'distributed' not in sys.modules and 'dask' not in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_a_rate_below_the_loop_bandwidth_names_the_grid_value(folder):
+    base = folder / "sampled.toml"
+    base.write_text((folder / "base.toml").read_text() + "\n[implementation]\nrate_hz = 1000.0\n")
+    text = ('name = "fs"\nbase = "sampled.toml"\nverify = false\n'
+            '[grid]\n"implementation.rate_hz" = [500.0, 2.0]\n')
+    with pytest.raises(ConfigError) as info:
+        study(folder, text).runs()
+    assert info.value.field == "grid.implementation.rate_hz[1] (implementation.rate_hz)"
+    assert "twice the loop bandwidth" in str(info.value)
+
+
+def test_an_unreachable_scheduler_in_the_study_names_its_table(folder, tmp_path):
+    text = SPEC + '\n[dask]\nscheduler = "tcp://127.0.0.1:9"\n'
+    with pytest.raises(ConfigError) as info:
+        sweep(study(folder, text), out=tmp_path)
+    assert info.value.field == "dask.scheduler" and "unreachable" in str(info.value)
+
+
+def test_the_certificate_verdict_where_asked(folder, tmp_path):
+    """verify = true: each row carries the verdict and whether the run left its Omega."""
+    text = ('name = "cert"\nbase = "base.toml"\nverify = true\n'
+            '[grid]\n"observer.eps" = [0.01]\n')
+    df = sweep(study(folder, text), out=tmp_path)
+    row = df.iloc[0]
+    # The default parameters do not certify (the README's verify table): no eps* > 0.
+    assert row["verify_passed"] is False or row["verify_passed"] == False  # noqa: E712 (numpy bool)
+    assert row["eps_star_lmi"] == 0 and row["verify_message"].startswith("failed: ")
+    outside = row["V_e_max"] > row["c_e"] or row["V_beta_max"] > row["c_beta"]
+    assert bool(row["left_omega"]) == outside
