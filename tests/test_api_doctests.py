@@ -18,7 +18,7 @@ import lrctl
 ROOT = Path(__file__).resolve().parents[1]
 
 #: The modules that hold the public names, and the package itself.
-PUBLIC_MODULES = ["lrctl", "lrctl.exceptions", "lrctl.scenario", "lrctl.simulation",
+PUBLIC_MODULES = ["lrctl", "lrctl.exceptions", "lrctl.scenario", "lrctl.sections", "lrctl.simulation",
                   "lrctl.stability.certificate", "lrctl.report", "lrctl.sweep"]
 
 FLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
