@@ -17,8 +17,6 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 THEORY = ROOT / "docs" / "theory.md"
 
-#: Generated from the code by ``lrctl report`` (its template is checked like any file).
-GENERATED = ("reports/",)
 FORBIDDEN = ("analysis.md", "../shared", "/work/shared")
 
 
@@ -29,7 +27,7 @@ def _tracked_files() -> list[Path]:
     except (OSError, subprocess.CalledProcessError):
         names = [str(p.relative_to(ROOT)) for p in ROOT.rglob("*")
                  if p.is_file() and not any(part.startswith(".") for part in p.relative_to(ROOT).parts)]
-    return [ROOT / n for n in names if not n.startswith(GENERATED) and (ROOT / n).is_file()]
+    return [ROOT / n for n in names if (ROOT / n).is_file()]
 
 
 def test_nothing_points_outside_the_repository():
@@ -157,3 +155,71 @@ def test_ci_runs_the_readme_test_command_verbatim():
     lines = [ln.strip() for ln in ci.splitlines() if ln.strip() and not ln.strip().startswith("#")]
     assert lines[-1] == _quick_start_commands()[1]
     assert ci.startswith("#!/usr/bin/env bash")  # `.` (source) needs a POSIX shell; bash it is
+
+
+# --------------------------------------------------------------------------- the numbers
+
+_SUPERSCRIPT = str.maketrans("⁻⁰¹²³⁴⁵⁶⁷⁸⁹", "-0123456789")
+
+#: Numbers docs/theory.md quotes, and where the stored regression documents
+#: (tests/data/regression_*.json, the output of `verify --json` / `simulate --json`) hold
+#: them. When a change moves a number on purpose and the documents are regenerated, this
+#: test says which sentence of the theory page to update.
+QUOTED = [
+    ("c_β̃ | 2.52·10⁻⁴", "verify_paper", "c_beta"),
+    ("ℓ, first iterate (e = 0) | 219", "verify_paper", "lipschitz_e_beta.first_iterate"),
+    ("c_e, first iterate | 2.86·10³", "verify_paper", "fixed_point.history.0.c_e_out"),
+    ("c_e = 5.3·10⁹ after two iterations", "verify_paper", "fixed_point.history.1.c_e_out"),
+    ("δ_max | 7.4·10⁻⁴ rad", "verify_paper", "delta_max"),
+    ("analytic / sampled | 3.0·10⁵", "verify_paper", "lipschitz_e_beta.analytic"),
+    ("/ 1.95·10⁴", "verify_paper", "lipschitz_e_beta.sampled"),
+    ("0 < d < 8.6·10⁻¹²", "verify_paper", "lemma1.d_range.1"),
+    ("rate 8·10⁻¹³", "verify_paper", "lemma1.rate"),
+    ("V_β̃(0) = 1.8·10⁻⁴", "verify_paper", "initial_levels.V_beta"),
+    ("c_e = 7.4·10⁵", "verify_paper", "sharpened.c_e"),
+    ("δ_max = 2.4·10⁻⁴", "verify_paper", "sharpened.delta_max"),
+    ("| {0.1404", "verify_paper", "lyapunov.P_e.lambda_min"),
+    ("{0.1404, 1.1409}", "verify_paper", "lyapunov.P_e.lambda_max"),
+    ("its δ_max = 8.2·10⁻⁴", "verify_certifiable", "delta_max"),
+    ("c_e = 0.0164", "verify_certifiable", "c_e"),
+    ("ℓ = 210", "verify_certifiable", "lipschitz_e_beta.analytic"),
+    ("against 12.8 sampled", "verify_certifiable", "lipschitz_e_beta.sampled"),
+    ("Khalil 1.1·10⁻⁴", "verify_certifiable", "eps_star.khalil"),
+    ("LMI 2.4·10⁻³", "verify_certifiable", "eps_star.lmi"),
+    ("max |x − x^d| = 0.0082 m", "simulate_paper", "errors.x.max_after_settle"),
+]
+
+
+def _quoted_number(snippet: str) -> tuple[float, int]:
+    """The last number of ``snippet`` (``2.52·10⁻⁴`` or ``0.0164``) and its significant digits."""
+    text = snippet.translate(_SUPERSCRIPT)
+    match = list(re.finditer(r"(\d+(?:\.\d+)?)(?:·10(-?\d+))?", text))[-1]
+    mantissa, exponent = match.group(1), match.group(2)
+    digits = len(mantissa.replace(".", "").lstrip("0"))
+    return float(mantissa) * 10.0 ** int(exponent or 0), max(digits, 1)
+
+
+def _lookup(doc, path: str):
+    for key in path.split("."):
+        doc = doc[int(key)] if isinstance(doc, list) else doc[key]
+    return doc
+
+
+@pytest.mark.parametrize(("snippet", "document", "path"), QUOTED, ids=[q[0] for q in QUOTED])
+def test_quoted_numbers_match_the_stored_documents(theory, snippet, document, path):
+    import json
+    import math
+
+    assert snippet in theory, f"docs/theory.md no longer says {snippet!r}"
+    stored = _lookup(json.loads((ROOT / "tests" / "data" / f"regression_{document}.json").read_text()), path)
+    quoted, digits = _quoted_number(snippet)
+    rounded = float(f"{stored:.{digits}g}")
+    assert math.isclose(quoted, rounded, rel_tol=1e-9), (
+        f"docs/theory.md quotes {snippet!r}, the stored {document} document has {path} = {stored!r}")
+
+
+def test_quoted_number_parser():
+    assert _quoted_number("c_β̃ | 2.52·10⁻⁴") == (2.52e-4, 3)
+    assert _quoted_number("ℓ = 210") == (210.0, 3)
+    assert _quoted_number("max = 0.0082 m") == (0.0082, 2)
+    assert _quoted_number("rate 8·10⁻¹³") == (8e-13, 1)

@@ -15,7 +15,8 @@ explains why::
 
     python3 tests/test_regression_json.py --write
 
-and review ``git diff tests/data``.
+and review ``git diff tests/data``; ``tests/test_api_docs.py`` then names the numbers of
+docs/theory.md that must follow.
 """
 
 from __future__ import annotations
