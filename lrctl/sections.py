@@ -470,7 +470,9 @@ class Certificate:
 # --------------------------------------------------------------------------- the loop as built (issue 13)
 # Optional tables: absent from a file means "off" and the attribute is None; `dumps` omits
 # them, so a scenario without them keeps its text, its digest and its numbers. A table that
-# is present is loaded as strictly as any other (every key required).
+# is present is loaded as strictly as any other (every key required). They describe the
+# output-feedback loop as built (mode "ehgo"); the "state" and "nominal" modes are the
+# idealized references that read the true states continuously, and do not use them.
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -565,9 +567,6 @@ def check_loop_as_built(sc) -> None:
     if sc.implementation is None:
         return
     rate = sc.implementation.rate_hz
-    if sc.simulation.mode != "ehgo":
-        raise ConfigError("implementation", f"is only for simulation.mode = 'ehgo' (got {sc.simulation.mode!r}): "
-                                            "the other modes read true states")
     nyquist = 2 * loop_bandwidth_hz(sc.gains)
     if rate < nyquist:
         raise ConfigError("implementation.rate_hz", f"{rate!r} is below twice the loop bandwidth "

@@ -10,9 +10,10 @@ the compiled Dormand-Prince below :data:`RADAU_MIN_EPS` (:func:`ehgo_integrator`
 ``state`` and ``nominal`` (no observer, not stiff, a Python right-hand side on jets) by
 Dormand-Prince as plain Python.
 
-With an ``[implementation]`` table the loop is the sampled-data one of
+With an ``[implementation]`` table the ``ehgo`` loop is the sampled-data one of
 :mod:`lrctl.sampled` instead (controller and observer at ``rate_hz``, ``integrator =
-"sampled"``), logged the same way.
+"sampled"``), logged the same way; ``state`` and ``nominal`` stay the continuous
+references on true states.
 
 A run that leaves the domain stops at once and is returned with ``status = "diverged"``
 and the reason; one that exhausts its wall-clock budget with ``status = "budget"``. Their
@@ -264,8 +265,8 @@ def simulate(scenario: Scenario, *, mode: str | None = None, eps: float | None =
     (True, True)
     """
     sc = _overridden(scenario, mode, eps, t_final, rtol, atol)
-    if sc.implementation is not None:
-        return _simulate_sampled(sc)
+    if sc.implementation is not None and sc.simulation.mode == "ehgo":
+        return _simulate_sampled(sc)  # state and nominal stay the continuous references
     mode = sc.simulation.mode
     sim = sc.simulation
     max_wall_s = sim.max_wall_s if max_wall_s is None else max_wall_s

@@ -193,16 +193,22 @@ def test_wide_limits_change_nothing(default_sc, rates):
     ({"measurement": {"std": [0.0] * 4, "bias": [0.0] * 4, "delay": 0.0}}, "measurement.seed", "missing key"),
     ({"actuators": {**LIMITS, "thrust_max": [5.0, 5.0, 3.0, 3.0]}}, "actuators.thrust_max", "cannot hold the system up"),
     ({"actuators": {**LIMITS, "thrust_min": [13.0, 0.0, -3.0, -3.0]}}, "actuators.thrust_max", "thrust_max > thrust_min"),
-    ({"simulation": "state"}, "implementation", "only for simulation.mode = 'ehgo'"),
 ])
 def test_bad_tables_name_the_field(default_sc, changes, field, words):
     data = to_dict(default_sc)
     data["implementation"] = {"rate_hz": 1000.0}
     for key, value in changes.items():
-        if key == "simulation":
-            data["simulation"]["mode"] = value
-        else:
-            data[key] = value
+        data[key] = value
     with pytest.raises(ConfigError) as info:
         from_dict(data)
     assert info.value.field == field and words in str(info.value)
+
+
+def test_the_reference_modes_stay_continuous(default_sc):
+    """state and nominal read true states: the tables of the loop as built do not apply."""
+    sc = built(default_sc, measurement=NOISE, actuators=LIMITS, **{"simulation.t_final": 2.0})
+    plain = default_sc.replace(**{"simulation.t_final": 2.0})
+    for mode in ("nominal", "state"):
+        a, b = simulate(sc, mode=mode), simulate(plain, mode=mode)
+        assert a.integrator == "dopri5" and a.saturated_s is None
+        np.testing.assert_array_equal(a.states, b.states)
