@@ -1,0 +1,241 @@
+#!/usr/bin/env python
+"""Study: three carrier observer designs in the same closed loop, in numbers.
+
+The platform half of the loop is lrctl's own compiled output feedback
+(:func:`lrctl.closed_loop.ehgo_closed_loop`: EHGO (9) on q1, law (10a)-(10c), saturation,
+applied force); only the carrier channel differs:
+
+``paper``
+    (9)/(10c)-(10d) as lrctl simulates it: an EHGO driven by ``beta - beta^c-hat`` that
+    estimates ``(beta~1, beta~2, varsigma_beta = sigma_beta - beta^c'')``, and
+    ``u2 = I_Q (-k3 beta~1^ - k4 beta~2^ - varsigma^)``. The platform estimation error enters
+    through ``nu = beta^c - beta^c-hat``: ``eps eta_beta' = A0 eta_beta - (rho/eps^2) nu + ...``.
+``beta``
+    An EHGO on beta itself, measured by beta: states ``(beta^, beta_dot^, sigma_beta^)``,
+    whose lumped term is the genuine, slow ``sigma_beta``; ``beta~`` is formed from the
+    estimates afterwards, ``beta~1^ = beta^ - beta^c-hat``, ``beta~2^ = beta_dot^ - beta^c-hat'``,
+    and ``u2 = I_Q (beta^c-hat'' - k3 beta~1^ - k4 beta~2^ - sigma_beta^)``, with
+    ``beta^c-hat', beta^c-hat''`` differentiated exactly (Taylor jets) along the estimated
+    model: measured q1 and beta, estimated platform rate and carrier rate, ``sigma_q^`` held
+    constant (``lrctl.closed_loop.StateFeedback`` on the estimates).
+``filter``
+    A command filter on beta^c-hat: ``beta_f'' = w^2 (beta^c-hat - beta_f) - 2 w beta_f'``
+    (critically damped, bandwidth ``w`` well below 1/eps); the carrier EHGO of the paper's
+    structure is driven by ``beta - beta_f`` and estimates ``sigma_beta - beta_f''`` (slow: the
+    filter's bandwidth), so ``nu`` reaches it only through the filter.
+
+Cases: the default scenario, and a hover (reference held at the origin, no disturbance)
+started with the platform disturbance estimate off by sigma~_q(0) = (0.5, 0.5, 0), where
+the paper's design peaks. For each design and eps: tracking errors (max after the settle
+time), the peak of each carrier estimate, the peak of u2, and the peak of
+``nu = beta^c - beta^c-hat`` (beta^c the state-feedback command at the true state). The
+``paper`` rows are checked against ``lrctl.simulate`` (same loop, lrctl's integrator).
+
+Then the scaling argument for the paper's design: in the scaled carrier error
+``eps eta_beta' = A0 eta_beta - (rho/eps^2) nu + eps B w``, nu is Lipschitz in the platform
+errors, ``|nu| <= L_nu |tau^c-hat - tau^c|``, ``|tau^c-hat - tau^c| <= lambda_max(M) |eta_3| + ...``,
+with ``L_nu = sup |d beta^c / d tau| = max(1, 1/L) / inf u1^c`` (the allocation: beta^c is the
+angle of the thrust vector ``Pi(alpha) tau``); so the coupling's gain relative to A0 is
+``|rho| L_nu lambda_max(M) / (eps^2 ||A0||)``, printed at each eps with inf u1^c proven by
+``lrctl.intervals``.
+
+Usage: ``python benchmarks/carrier_designs.py [--eps 0.01,0.005] [--omega 20]``.
+Exit 0 when every run finished and the ``paper`` rows match lrctl.simulate.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from lrctl.closed_loop import StateFeedback, ehgo_args, ehgo_closed_loop, initial_state
+from lrctl.control import carrier_torque
+from lrctl.intervals import CommandSpace, ProofDomain, maximize, centred, thrust
+from lrctl.observer import fast_matrix, observer_coefficients
+from lrctl.reference import ReferenceTrajectory, disturbance_derivatives
+from lrctl.scenario import default_scenario
+from lrctl.simulation import lyapunov_weights, simulate
+
+DESIGNS = ("paper", "beta", "filter")
+SETTLE = 1.0
+
+
+class EstimatedModel(StateFeedback):
+    """The state-feedback command and its derivatives along the *estimated* model:
+    ``sigma_q`` replaced by its current estimate, held constant."""
+
+    def __init__(self, scenario):
+        super().__init__(scenario, disturbance_known=True)
+        self.sigma_hat = np.zeros(3)
+
+    def signals(self, t):
+        qd, _ = super().signals(t)
+        sig = np.zeros((3, 4))
+        sig[0, :3] = self.sigma_hat
+        return qd, sig
+
+
+class Loop:
+    """One design's closed loop: plant (8), platform observer (9), carrier (3), filter (2)."""
+
+    def __init__(self, scenario, design: str, omega: float):
+        self.sc, self.design, self.omega = scenario, design, omega
+        self.args = ehgo_args(scenario)
+        self.p = self.args.p
+        self.k = self.args.k
+        self.rho = self.args.rho
+        self.eps = self.args.eps
+        self.sat = self.args.sat
+        self.terms = self.args.terms
+        self.model = EstimatedModel(scenario)
+        self.ref = ReferenceTrajectory(scenario.reference)
+        self._dx = np.zeros(20)
+
+    def x0(self):
+        x = np.zeros(22)
+        x[:20] = initial_state(self.sc, "ehgo")
+        if self.design == "beta":  # (beta^, beta_dot^) start at the measured values
+            x[17], x[18], x[19] = x[6], x[7], 0.0
+        return x
+
+    def clip(self, v, i):
+        return min(max(v, -self.sat[i]), self.sat[i])
+
+    def __call__(self, t, x):
+        dx = np.zeros_like(x)
+        u1, _, u3, beta_c_hat = ehgo_closed_loop(t, x[:20], self.args, self._dx)
+        dx[:17] = self._dx[:17]
+        sig_beta = disturbance_derivatives(t, self.terms, 0)[0, 3]
+        g1, g2, g3 = self.rho / np.array([self.eps, self.eps**2, self.eps**3])
+        I_Q, (k3, k4) = self.p[3], self.k[2:]
+        if self.design == "paper":
+            u2 = carrier_torque(self.clip(x[17], 9), self.clip(x[18], 10), self.clip(x[19], 11), k3, k4, I_Q)
+            y = (x[6] - beta_c_hat) - x[17]
+        elif self.design == "beta":
+            bc, bc_d, bc_dd = self.command(t, x)
+            b1 = self.clip(x[17] - bc, 9)
+            b2 = self.clip(x[18] - bc_d, 10)
+            u2 = I_Q * (bc_dd - k3 * b1 - k4 * b2 - self.clip(x[19], 11))
+            y = x[6] - x[17]
+        else:  # filter
+            f, f_d = x[20], x[21]
+            f_dd = self.omega**2 * (beta_c_hat - f) - 2.0 * self.omega * f_d
+            dx[20], dx[21] = f_d, f_dd
+            u2 = carrier_torque(self.clip(x[17], 9), self.clip(x[18], 10), self.clip(x[19], 11), k3, k4, I_Q)
+            y = (x[6] - f) - x[17]
+        dx[7] = u2 / I_Q + sig_beta
+        dx[17] = x[18] + g1 * y
+        dx[18] = u2 / I_Q + x[19] + g2 * y
+        dx[19] = g3 * y
+        self.last = (u1, u2, u3, beta_c_hat)
+        return dx
+
+    def command(self, t, x):
+        """``beta^c-hat`` and its first two derivatives along the estimated model."""
+        qd = self.ref(t)
+        q2_hat = np.array([self.clip(x[11 + j], 3 + j) for j in range(3)]) + qd[1]
+        self.model.sigma_hat = np.array([self.clip(x[14 + j], 6 + j) for j in range(3)])
+        X = np.concatenate([x[0:3], q2_hat, [x[6], x[18]]])
+        _, _, bc, bc_d, bc_dd = self.model.carrier_command(t, X)
+        return bc, bc_d, bc_dd
+
+
+def run(scenario, design, omega, t_final):
+    loop = Loop(scenario, design, omega)
+    t_out = np.arange(0.0, t_final + 1e-12, 0.002)
+    start = time.perf_counter()
+    sol = solve_ivp(loop, (0.0, t_final), loop.x0(), method="LSODA", t_eval=t_out,
+                    rtol=1e-7, atol=1e-9, max_step=0.01)
+    wall = time.perf_counter() - start
+    if not sol.success:
+        return {"design": design, "ok": False, "message": sol.message, "wall_s": wall}
+    X = sol.y
+    qd = loop.ref(sol.t)
+    truth = StateFeedback(scenario, disturbance_known=True)
+    u = np.array([(loop(ti, X[:, i]), loop.last)[1] for i, ti in enumerate(sol.t)])
+    _, _, bc_true, _, _ = truth.carrier_command(sol.t, X[:8])
+    after = sol.t >= min(SETTLE, t_final / 2)
+    err = np.abs(X[0:3].T - qd[:, 0, :])
+    return {
+        "design": design, "ok": True, "wall_s": wall, "t": sol.t, "X": X, "u": u,
+        "err_after": err[after].max(axis=0), "err_all": err.max(axis=0),
+        "u2_peak": float(np.max(np.abs(u[:, 1]))),
+        "est_peak": np.max(np.abs(X[17:20]), axis=1),
+        "nu_peak": float(np.max(np.abs(bc_true - u[:, 3]))),
+        "beta_err_after": float(np.max(np.abs(X[6] - bc_true)[after])),
+    }
+
+
+def hover(scenario):
+    """The reference held at the origin, no disturbance, sigma_q^(0) off by (0.5, 0.5, 0)."""
+    none = []
+    return scenario.with_(
+        reference={"segments": [{"target": [0.0, 0.0, 0.0], "duration": 5.0}]},
+        disturbance={"x": none, "y": none, "alpha": none, "beta": none},
+        simulation={"initial_estimate": {"sigma_q": [-0.5, -0.5, 0.0]}})
+
+
+def coupling_ratio(scenario, eps, u1_inf):
+    """``|rho| L_nu lambda_max(M) / (eps^2 ||A0||)``: the coupling of nu into the carrier
+    observer's scaled error against its own A0 (see the module docstring)."""
+    from lrctl.model import mass_terms
+
+    m, a, J = mass_terms(scenario.plant.as_array())
+    lam_M = float(np.linalg.eigvalsh(np.array([[m, -a], [-a, J]]))[-1])
+    rho = observer_coefficients(scenario.observer.poles)
+    L_nu = max(1.0, 1.0 / scenario.plant.L) / u1_inf
+    return float(np.linalg.norm(rho) * L_nu * lam_M / (eps**2 * np.linalg.norm(fast_matrix(rho), 2)))
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--eps", default="0.01,0.005", help="comma-separated eps values [s]")
+    parser.add_argument("--omega", type=float, default=20.0, help="command filter bandwidth [rad/s]")
+    parser.add_argument("--t-final", type=float, default=10.0)
+    args = parser.parse_args()
+    eps_values = [float(e) for e in args.eps.split(",")]
+    base = default_scenario()
+    ok = True
+
+    # inf u1^c on the reference (e = 0), proven: the scale of the coupling's Lipschitz constant.
+    P_e, _ = lyapunov_weights(base.gains)
+    space = CommandSpace(base, ProofDomain(P_e, 0.0, base.certificate.delta))
+    u1_inf = -maximize(lambda x: centred(lambda y: -thrust(space, y), x), space.lo, space.hi,
+                       collapsible=space.collapsible, scale=space.scale(), rtol=1e-3).upper
+
+    header = (f"{'case':7s} {'eps':>7s} {'design':7s} {'max|x-xd|':>10s} {'max|y-yd|':>10s} "
+              f"{'max|a-ad|':>10s} {'max|b-bc|':>10s} {'peak u2':>9s} {'peak est1':>10s} "
+              f"{'peak est2':>10s} {'peak est3':>10s} {'peak nu':>8s} {'wall s':>7s}")
+    for case, make in (("default", lambda s: s), ("hover", hover)):
+        print(f"\n{case}: errors are max after t = {SETTLE} s; est = the carrier observer's 3 states"
+              f" (paper, filter: beta~1^, beta~2^, varsigma^; beta: beta^, beta_dot^, sigma_beta^)")
+        print(header)
+        for eps in eps_values:
+            sc = make(base).with_(eps=eps, t_final=args.t_final)
+            for design in DESIGNS:
+                r = run(sc, design, args.omega, args.t_final)
+                if not r["ok"]:
+                    print(f"{case:7s} {eps:7.4g} {design:7s} FAILED: {r['message']}")
+                    ok = False
+                    continue
+                e, est = r["err_after"], r["est_peak"]
+                print(f"{case:7s} {eps:7.4g} {design:7s} {e[0]:10.3e} {e[1]:10.3e} {e[2]:10.3e} "
+                      f"{r['beta_err_after']:10.3e} {r['u2_peak']:9.3g} {est[0]:10.3g} {est[1]:10.3g} "
+                      f"{est[2]:10.3g} {r['nu_peak']:8.3g} {r['wall_s']:7.1f}")
+                if design == "paper":
+                    ref = simulate(sc, mode="ehgo")
+                    gap = float(np.max(np.abs(np.interp(r["t"], ref.t, ref.series["x"]) - r["X"][0])))
+                    ok &= gap < 1e-4
+                    print(f"{'':7s} {'':7s} (lrctl.simulate, same loop: max |x - x_lrctl| = {gap:.1e})")
+    print(f"\nscaling of the paper's coupling (inf u1^c on e = 0 proven by lrctl.intervals: {u1_inf:.4g} N):")
+    for eps in sorted(set(eps_values + [0.02, 0.01, 0.005, 0.0025])):
+        print(f"  eps = {eps:<7g} |rho| L_nu lambda_max(M) / (eps^2 ||A0||) = {coupling_ratio(base, eps, u1_inf):10.4g}")
+    print("PASS" if ok else "FAIL")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
