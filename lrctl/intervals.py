@@ -915,11 +915,12 @@ class Bounds:
         ell of (14), ``sup |d e_beta / d beta|`` over the domain and ``|beta~1| <= delta``
         [m/s^2/rad].
     attitude_gain : Bound
-        K_c of the attitude allocation [1/kg-ish: (m/s^2) per N].
+        K_c of the attitude allocation: (m/s^2, m/s^2, rad/s^2) of e_beta per unit of force
+        error.
     scenario_sha256 : str
     domain : dict
     seconds : float
-        Wall time of the computation (0 when read from the cache... the time it took then).
+        Wall time of the computation (for a cached result: the time it took then).
     cached : bool
     """
 
@@ -1043,16 +1044,19 @@ def cache_dir() -> Path:
     return Path(base) / "lrctl"
 
 
-def _cache_key(scenario: Scenario, domain: ProofDomain, max_evaluations: int, rtol: float) -> str:
+def _cache_key(scenario: Scenario, domain: ProofDomain, max_evaluations: int, rtol: float,
+               samples) -> str:
     # The module's own source is part of the key: a change of method invalidates the cache.
     code = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()
+    drawn = None if samples is None else [samples.n, samples.seed, samples.c_e, samples.delta]
     doc = {"scenario": scenario.digest(), "domain": domain.key(), "budget": max_evaluations,
-           "rtol": rtol, "code": code}
+           "rtol": rtol, "samples": drawn, "code": code}
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
 
 
 def proven_bounds(scenario: Scenario, domain: ProofDomain, *, cache: bool = True,
-                  max_evaluations: int = MAX_EVALUATIONS, rtol: float = RTOL) -> Bounds:
+                  max_evaluations: int = MAX_EVALUATIONS, rtol: float = RTOL,
+                  samples=None) -> Bounds:
     """The domain's constants of the proof, proven, with the sampled values beside them.
 
     Parameters
@@ -1070,15 +1074,20 @@ def proven_bounds(scenario: Scenario, domain: ProofDomain, *, cache: bool = True
         reached).
     rtol : float, optional
         Relative gap at which a branch and bound stops.
+    samples : lrctl.stability.domain.DomainSamples, optional
+        The points whose sampled values go beside the proven ones (``verify`` passes its
+        own); default, the scenario's sampler on ``domain``.
     """
+    opts = dict(max_evaluations=max_evaluations, rtol=rtol, samples=samples)
     if not cache:
-        return compute_bounds(scenario, domain, max_evaluations=max_evaluations, rtol=rtol)
-    path = cache_dir() / "proven-bounds" / f"{_cache_key(scenario, domain, max_evaluations, rtol)}.json"
+        return compute_bounds(scenario, domain, **opts)
+    key = _cache_key(scenario, domain, max_evaluations, rtol, samples)
+    path = cache_dir() / "proven-bounds" / f"{key}.json"
     try:
         return Bounds.from_json(json.loads(path.read_text()))
     except (OSError, ValueError, KeyError, TypeError):
         pass
-    result = compute_bounds(scenario, domain, max_evaluations=max_evaluations, rtol=rtol)
+    result = compute_bounds(scenario, domain, **opts)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.NamedTemporaryFile("w", dir=path.parent, suffix=".tmp", delete=False) as fh:
