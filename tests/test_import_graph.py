@@ -35,7 +35,8 @@ LAYERS = [
     ("closed loop", ["lrctl.closed_loop", "lrctl.sampled"]),
     # output: the simulation's results (errors, summary, files); plots: its figures.
     ("integrator/simulation", ["lrctl.tableau", "lrctl.integrator", "lrctl.simulation", "lrctl.output", "lrctl.plots"]),
-    ("stability", ["lrctl.stability", "lrctl.empirical"]),
+    # intervals: the proven constants of the domain (beside the sampled ones of stability.domain)
+    ("stability", ["lrctl.stability", "lrctl.empirical", "lrctl.intervals"]),
     # studies run simulate and verify over many scenarios
     ("study", ["lrctl.study", "lrctl.sweep"]),
     ("report", ["lrctl.report"]),
