@@ -1,0 +1,55 @@
+"""The carrier observer study (benchmarks/carrier_designs.py): its harness and its claims.
+
+The study's ``paper`` loop must be lrctl's own (same trajectory as ``lrctl.simulate``); the
+paper's carrier estimate must peak like 1/eps^2 from an initial platform estimation error
+while the two alternatives do not; the coupling ratio must scale like 1/eps^2.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lrctl.scenario import default_scenario
+from lrctl.simulation import simulate
+
+PATH = Path(__file__).resolve().parents[1] / "benchmarks" / "carrier_designs.py"
+
+
+@pytest.fixture(scope="module")
+def study():
+    spec = importlib.util.spec_from_file_location("carrier_designs", PATH)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_paper_design_is_lrctls_loop(study):
+    sc = default_scenario().with_(t_final=1.5)
+    r = study.run(sc, "paper", 20.0, 1.5)
+    ref = simulate(sc, mode="ehgo")
+    for j, name in enumerate(("x", "y", "alpha", "x_dot", "y_dot", "alpha_dot", "beta", "beta_dot")):
+        assert np.max(np.abs(np.interp(r["t"], ref.t, ref.series[name]) - r["X"][j])) < 1e-6, name
+
+
+def test_only_the_papers_carrier_estimate_peaks_like_one_over_eps_squared(study):
+    base = study.hover(default_scenario())
+    peaks = {}
+    for design in study.DESIGNS:
+        peaks[design] = [study.run(base.with_(eps=eps, t_final=0.5, settle_time=0.25), design, 20.0, 0.5)["est_peak"][2]
+                         for eps in (0.01, 0.005)]
+    paper = peaks["paper"][1] / peaks["paper"][0]
+    assert 3.0 < paper < 5.0  # 1/eps^2 would be 4
+    assert peaks["filter"][1] / peaks["filter"][0] < 1.5
+    assert peaks["beta"][1] < 1e-6 < peaks["paper"][0]  # sigma_beta = 0 in the hover: nothing to estimate
+    assert peaks["filter"][1] < 0.1 * peaks["paper"][1]
+
+
+def test_coupling_ratio_scales_like_one_over_eps_squared(study):
+    sc = default_scenario()
+    a, b = study.coupling_ratio(sc, 0.01, 12.5), study.coupling_ratio(sc, 0.005, 12.5)
+    assert a > 0 and np.isclose(b / a, 4.0)
+    assert np.isclose(study.coupling_ratio(sc, 0.01, 25.0), a / 2)
