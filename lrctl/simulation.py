@@ -287,10 +287,11 @@ def simulate(scenario: Scenario, *, mode: str | None = None, eps: float | None =
     signals = _signals(sc, mode, t, x, args)
     if sol.status == integrator.STATUS_OK:
         verdict, message = "ok", f"reached t = {sol.t_stop:.6g} s"
-    elif sol.status == integrator.STATUS_BUDGET:
+    elif sol.status in (integrator.STATUS_BUDGET, integrator.STATUS_TOO_MANY_STEPS):
+        # Both budgets, of wall-clock time and of steps, end a run that did not finish.
+        limit = f"{max_wall_s:g} s" if sol.status == integrator.STATUS_BUDGET else f"{MAX_STEPS} step attempts"
         verdict = "budget"
-        message = (f"stopped at t = {sol.t_stop:.6g} s: {integrator.STATUS_TEXT[sol.status]} "
-                   f"({max_wall_s:g} s)")
+        message = f"stopped at t = {sol.t_stop:.6g} s: {integrator.STATUS_TEXT[sol.status]} ({limit})"
     else:
         why = DOMAIN_TEXT[sol.status] if sol.status > 0 else integrator.STATUS_TEXT[sol.status]
         verdict, message = "diverged", f"diverged at t = {sol.t_stop:.6g} s: {why}"

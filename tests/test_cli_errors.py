@@ -234,3 +234,13 @@ def test_the_readme_lists_every_status_and_every_exit_code():
         assert f"| `{status}` |" in section, status
     for code in (EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_BUG):
         assert re.search(rf"\| \*\*{code}\*\* \|", section), code
+
+
+def test_the_step_budget_also_ends_a_run_as_budget(monkeypatch, default_sc):
+    """Both budgets, wall-clock and steps, give status "budget" (not "diverged")."""
+    import lrctl.simulation as simulation
+
+    monkeypatch.setattr(simulation, "MAX_STEPS", 50)
+    run = simulation.simulate(default_sc, t_final=2.0)
+    assert run.status == "budget" and not run.ok and run.errors is None
+    assert "step budget" in run.message and "50 step attempts" in run.message
