@@ -11,6 +11,7 @@ next run; concurrent runs into one folder serialize on a lock file.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import dataclasses
 import errno
@@ -27,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import show
 from .exceptions import ConfigError
 
 SCHEMA_VERSION = 1
@@ -57,8 +59,6 @@ def atomic_write_text(path, text: str) -> Path:
 
 
 def _folder_error(option: str, path, reason: str):
-    from .errors import show
-
     return ConfigError(option, f"{show(str(path))} {reason}")
 
 
@@ -153,6 +153,19 @@ class OutputFolder:
         except OSError as err:
             raise _folder_error(option, path, f"is not in a writable folder: {err.strerror or err}") from None
         os.chmod(self.staging, 0o777 & ~_UMASK)
+        # Clean up after killed runs now, whether or not this one gets to commit.
+        with self._locked():
+            self._clean_leftovers()
+
+    @contextlib.contextmanager
+    def _locked(self):
+        """Hold the lock file beside ``D`` (blocking: commits are short)."""
+        with open(self.lock_path, "a") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            try:
+                yield
+            finally:
+                fcntl.flock(lock, fcntl.LOCK_UN)
 
     def _check_foreign(self) -> None:
         if not self.target.is_dir():
@@ -162,7 +175,7 @@ class OutputFolder:
             if entry.name in RUN_FILES or (temp and temp.group("name") in RUN_FILES):
                 continue
             raise _folder_error(self.option, self.target,
-                                f"holds {entry.name!r}, which lrctl did not write; allowed: a new or empty folder, "
+                                f"holds {show(entry.name)}, which lrctl did not write; allowed: a new or empty folder, "
                                 "or the output folder of an earlier run (it is replaced as a whole)")
 
     def final(self, name: str) -> Path:
@@ -178,8 +191,8 @@ class OutputFolder:
             rest = entry.name[len(self._prefix):]
             if rest.startswith("stage-"):
                 pid = rest.split("-")[1]
-                if pid.isdigit() and _pid_alive(int(pid)) and int(pid) != os.getpid():
-                    continue  # another run is still writing its set
+                if pid.isdigit() and _pid_alive(int(pid)):
+                    continue  # a run (maybe another thread of this process) is writing its set
                 shutil.rmtree(entry.path, ignore_errors=True)
             elif rest.startswith("old-"):
                 if not self.target.exists():
@@ -189,22 +202,18 @@ class OutputFolder:
 
     def commit(self) -> Path:
         """Swap the staging folder in as ``D``; return ``D``."""
-        with open(self.lock_path, "a") as lock:
-            fcntl.flock(lock, fcntl.LOCK_EX)
-            try:
-                self._clean_leftovers()
-                self._check_foreign()
-                if not self.target.exists():
-                    os.rename(self.staging, self.target)
-                elif _exchange(self.staging, self.target):
-                    shutil.rmtree(self.staging)  # now the old set
-                else:
-                    old = self.target.parent / f"{self._prefix}old-{os.getpid()}"
-                    os.rename(self.target, old)
-                    os.rename(self.staging, self.target)
-                    shutil.rmtree(old)
-            finally:
-                fcntl.flock(lock, fcntl.LOCK_UN)
+        with self._locked():
+            self._clean_leftovers()
+            self._check_foreign()
+            if not self.target.exists():
+                os.rename(self.staging, self.target)
+            elif _exchange(self.staging, self.target):
+                shutil.rmtree(self.staging)  # now the old set
+            else:
+                old = self.target.parent / f"{self._prefix}old-{os.getpid()}"
+                os.rename(self.target, old)
+                os.rename(self.staging, self.target)
+                shutil.rmtree(old)
         return self.target
 
     def abort(self) -> None:

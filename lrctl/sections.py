@@ -38,7 +38,7 @@ PLATFORM_FORCES = ("applied", "commanded")
 MASS_RANGE = (1e-3, 1e3)
 INERTIA_RANGE = (1e-6, 1e3)
 GAIN_RANGE = (1e-6, 1e6)
-EPS_RANGE = (1e-5, 1.0)
+EPS_RANGE = (1e-5, 10.0)
 #: Disturbance amplitudes and offsets [m/s^2 or rad/s^2]; the default's are 1.
 DISTURBANCE_LIMIT = 1e4
 SATURATION_RANGE = (1e-6, 1e6)

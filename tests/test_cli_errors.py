@@ -172,10 +172,9 @@ def test_a_run_over_its_wall_clock_budget_is_status_budget(tmp_path):
 
 
 def test_a_finished_run_that_does_not_track_is_written_and_exits_1(tmp_path):
-    """Issue 12 item 15: --eps 10 gave a 30 m error with status ok. (eps = 10 is now outside
-    the tested range; eps = 0.5 still finishes and misses the 0.1 m tolerance.)"""
+    """Issue 12 item 15: --eps 10 gave a 30 m error with status ok."""
     out = tmp_path / "o"
-    proc = run_lrctl("simulate", "--eps", "0.5", "--t-final", "3", "--settle", "1", "--no-plots", "--json",
+    proc = run_lrctl("simulate", "--eps", "10", "--t-final", "3", "--settle", "1", "--no-plots", "--json",
                      "--out", out)
     assert proc.returncode == 1, proc.stderr
     doc = json.loads(proc.stdout)

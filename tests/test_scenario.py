@@ -467,7 +467,7 @@ def test_zero_derivatives_below_4_is_rejected(shown_text, r):
 @pytest.mark.parametrize("key, value, expected", [
     ("seed", "-1", "0..4294967295"), ("seed", str(2**32), "0..4294967295"),
     ("samples", str(10**12), "100..1000000"), ("samples", "99", "100..1000000"),
-    ("eps_grid", "[" + ", ".join(["0.01"] * 65) + "]", "1 to 64"), ("eps_grid", "[1e-9]", "1e-05 <= eps <= 1"),
+    ("eps_grid", "[" + ", ".join(["0.01"] * 65) + "]", "1 to 64"), ("eps_grid", "[1e-9]", "1e-05 <= eps <= 10 s"),
 ])
 def test_certificate_bounds(shown_text, key, value, expected):
     """Issue 12 item 4: a negative seed gave a ValueError traceback, samples = 1e12 a
@@ -485,7 +485,7 @@ OUT_OF_RANGE = [
     ("gains", "k4", "2e13", "gains.k4", "1e-06 <= |k4| <= 1e+06 1/s"),
     ("gains", "k2", "4e9", "gains.k2", "|k2| <= 1e+06"),
     ("observer", "poles", "[-1e200, -1e200, -1e200]", "observer.poles", "0.01 <= |poles| <= 100 1/s"),
-    ("observer", "eps", "1e-10", "observer.eps", "1e-05 <= |eps| <= 1 s"),
+    ("observer", "eps", "1e-10", "observer.eps", "1e-05 <= |eps| <= 10 s"),
     ("disturbance", "alpha", "[{ amplitude = 0.0, omega = 1.0, phase = 0.0, offset = 1e11 }]",
      "disturbance.alpha[0].offset", "|offset| <= 10000"),
     ("disturbance", "x", "[{ amplitude = 1e12, omega = 2.0, phase = 0.0, offset = 0.0 }]",
@@ -511,7 +511,7 @@ RANGE_EDGES = [
     {"plant.m_Q": 1e3, "plant.m_P": 1e3}, {"plant.m_Q": 1e-3, "plant.m_P": 1e-3},
     {"plant.I_Q": 1e3, "plant.I_P": 1e3}, {"plant.I_Q": 1e-6, "plant.I_P": 1e-6},
     {"plant.L": 1e2}, {"plant.L": 1e-2}, {"plant.g": 1e2}, {"plant.g": 0.1},
-    {"observer.eps": 1e-5}, {"observer.eps": 1.0},
+    {"observer.eps": 1e-5}, {"observer.eps": 10.0},
     {"observer.poles": [-100.0, -100.0, -100.0]}, {"observer.poles": [-0.01, -0.01, -0.01]},
 ]
 
