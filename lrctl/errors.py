@@ -108,6 +108,9 @@ def handle(exc: BaseException, *, debug: bool, prog: str = "lrctl") -> int:
         return exc.exit_code
     if isinstance(exc, SystemExit):
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else EXIT_FAIL)
+    if isinstance(exc, getattr(click.exceptions, "NoArgsIsHelpError", ())):
+        click.echo(exc.ctx.get_help(), err=True)  # a bare group: its help, as click does
+        return EXIT_USAGE
     if isinstance(exc, click.UsageError):
         where = exc.ctx.command_path if exc.ctx is not None else prog
         hint = f" (see '{where} --help')" if exc.ctx is not None else ""

@@ -70,6 +70,14 @@ def test_usage_errors_are_one_line_under_clirunner():
     assert result.stderr.count("\n") == 1 and "--format" in result.stderr
 
 
+def test_a_bare_group_prints_its_help(capsys):
+    """Without a command, click prints the group's help (exit 2); it is not squeezed into
+    an error line."""
+    for args in ([], ["scenario"]):
+        code, _, err = run(capsys, *args)
+        assert code == 2 and err.startswith("Usage: lrctl") and "Commands:" in err and "error:" not in err
+
+
 def test_help_and_version_still_exit_0(capsys):
     assert run(capsys, "--help")[0] == 0
     code, out, _ = run(capsys, "--version")
