@@ -8,7 +8,11 @@ same scenarios through :func:`lrctl.simulation.simulate` one after another in th
 (on the first 100 runs, scaled to 1000). The script prints the sweep's wall time, the
 ratio to the target and to the peer, and exits 1 when over the target.
 
-Usage: ``python benchmarks/sweep_mc.py [--runs N]`` (default 1000).
+With ``--sampled`` the base is ``analysis/studies/paper_1khz.toml`` (the default scenario
+flown at 1 kHz with 1 mm / 1 mrad of sensor noise) and every draw also gets a fresh noise
+seed: the issue's plant +-20 %, disturbance phases and noise seeds.
+
+Usage: ``python benchmarks/sweep_mc.py [--runs N] [--sampled]`` (default 1000 runs).
 """
 
 from __future__ import annotations
@@ -25,12 +29,13 @@ PEER_RUNS = 100
 
 STUDY = """\
 name = "mc"
-base = "default"
+base = "{base}"
 verify = false
 
 [monte_carlo]
 draws = {runs}
 seed = 2026
+{seeds}
 [monte_carlo.relative]
 "plant.m_Q" = 0.2
 "plant.m_P" = 0.2
@@ -48,14 +53,19 @@ seed = 2026
 def main() -> int:
     parser = argparse.ArgumentParser()
     parser.add_argument("--runs", type=int, default=1000)
-    runs = parser.parse_args().runs
+    parser.add_argument("--sampled", action="store_true", help="1 kHz with sensor noise, noise seeds drawn")
+    args = parser.parse_args()
+    runs = args.runs
     from lrctl.simulation import simulate
     from lrctl.study import loads
 
+    base = Path(__file__).resolve().parent.parent / "analysis" / "studies" / "paper_1khz.toml"
+    fields = {"base": base.as_posix() if args.sampled else "default",
+              "seeds": 'seeds = ["measurement.seed"]' if args.sampled else ""}
     with tempfile.TemporaryDirectory() as tmp:
         spec = Path(tmp) / "mc.toml"
-        spec.write_text(STUDY.format(runs=runs))
-        simulate(loads(STUDY.format(runs=1)).runs()[0].scenario)  # warms numba's cache
+        spec.write_text(STUDY.format(runs=runs, **fields))
+        simulate(loads(STUDY.format(runs=1, **fields)).runs()[0].scenario)  # warms numba's cache
         start = time.perf_counter()
         proc = subprocess.run([sys.executable, "-m", "lrctl.cli", "sweep", str(spec), "--out", tmp,
                                "--workers", "2", "--json"], capture_output=True, text=True)
@@ -63,13 +73,14 @@ def main() -> int:
         if proc.returncode != 0:
             print(proc.stderr, file=sys.stderr)
             return 1
-        study = loads(STUDY.format(runs=runs))
+        study = loads(STUDY.format(runs=runs, **fields))
         scenarios = [r.scenario for r in study.runs()[:PEER_RUNS]]
         start = time.perf_counter()
         for sc in scenarios:
             simulate(sc)
         peer_s = (time.perf_counter() - start) * runs / len(scenarios)
-    print(f"lrctl sweep, {runs} runs, --workers 2: {sweep_s:.1f} s (end to end, interpreter start included)")
+    print(f"lrctl sweep, {runs} runs of {fields['base']}, --workers 2: {sweep_s:.1f} s "
+          "(end to end, interpreter start included)")
     print(f"peer: sequential simulate() loop in one process, {peer_s:.1f} s for {runs} runs "
           f"(measured on {len(scenarios)})")
     print(f"sweep / target ({TARGET_S:.0f} s): {sweep_s / TARGET_S:.3f}")
