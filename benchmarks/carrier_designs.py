@@ -37,7 +37,9 @@ errors, ``|nu| <= L_nu |tau^c-hat - tau^c|``, ``|tau^c-hat - tau^c| <= lambda_ma
 with ``L_nu = sup |d beta^c / d tau| = max(1, 1/L) / inf u1^c`` (the allocation: beta^c is the
 angle of the thrust vector ``Pi(alpha) tau``); so the coupling's gain relative to A0 is
 ``|rho| L_nu lambda_max(M) / (eps^2 ||A0||)``, printed at each eps with inf u1^c proven by
-``lrctl.intervals``.
+``lrctl.intervals``. Last, the largest eps at which the loop linearized at the hover
+equilibrium is still Hurwitz, per design (the one-way cascade platform observer -> carrier
+observer does not move the spectrum; the filter's own dynamics do).
 
 Usage: ``python benchmarks/carrier_designs.py [--eps 0.01,0.005] [--omega 20]``.
 Exit 0 when every run finished and the ``paper`` rows match lrctl.simulate.
@@ -190,6 +192,38 @@ def coupling_ratio(scenario, eps, u1_inf):
     return float(np.linalg.norm(rho) * L_nu * lam_M / (eps**2 * np.linalg.norm(fast_matrix(rho), 2)))
 
 
+def hover_spectrum(scenario, design, omega, eps) -> float:
+    """Largest real part of the eigenvalues of the loop linearized at the hover equilibrium
+    (central differences of the right-hand side; ``scenario`` must be :func:`hover`-like)."""
+    loop = Loop(scenario.with_(eps=eps), design, omega)
+    n = 22 if design == "filter" else 20
+    x, h = np.zeros(22), 1e-7
+    J = np.zeros((n, n))
+    for i in range(n):
+        d = np.zeros(22)
+        d[i] = h
+        J[:, i] = ((loop(1e3, x + d) - loop(1e3, x - d)) / (2.0 * h))[:n]
+    return float(np.max(np.linalg.eigvals(J).real))
+
+
+def hover_threshold(scenario, design, omega, grid=(0.01, 0.02, 0.05, 0.1, 0.2, 0.4, 0.8)):
+    """Largest eps (bisected) below which the linearization at hover is Hurwitz; None if not
+    at ``grid[0]``, ``grid[-1]`` if at every point of the grid."""
+    lo = None
+    for eps in grid:
+        if hover_spectrum(scenario, design, omega, eps) < 0:
+            lo = eps
+            continue
+        if lo is None:
+            return None
+        hi = eps
+        for _ in range(25):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if hover_spectrum(scenario, design, omega, mid) < 0 else (lo, mid)
+        return lo
+    return lo
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--eps", default="0.01,0.005", help="comma-separated eps values [s]")
@@ -233,6 +267,12 @@ def main() -> int:
     print(f"\nscaling of the paper's coupling (inf u1^c on e = 0 proven by lrctl.intervals: {u1_inf:.4g} N):")
     for eps in sorted(set(eps_values + [0.02, 0.01, 0.005, 0.0025])):
         print(f"  eps = {eps:<7g} |rho| L_nu lambda_max(M) / (eps^2 ||A0||) = {coupling_ratio(base, eps, u1_inf):10.4g}")
+    print(f"\nlinearization at the hover equilibrium (default plant and gains): Hurwitz for eps below")
+    for design in DESIGNS:
+        grid = (0.01, 0.02, 0.05, 0.1, 0.2, 0.4, 0.8)
+        eps = hover_threshold(hover(base), design, args.omega, grid)
+        text = "not even at 0.01" if eps is None else (f">= {eps:g} (the whole grid)" if eps == grid[-1] else f"{eps:.4g}")
+        print(f"  {design:7s} {text}")
     print("PASS" if ok else "FAIL")
     return 0 if ok else 1
 
