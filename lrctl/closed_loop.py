@@ -48,6 +48,9 @@ ESTIMATE_STATES = (
     "sigma_x_hat", "sigma_y_hat", "sigma_alpha_hat", "beta1_hat", "beta2_hat", "varsigma_beta_hat",
 )
 BETA_INDEX = PLANT_STATES.index("beta")
+#: Level k of each estimate in its chain (1 position-like, 2 velocity-like, 3 disturbance-
+#: like): during transients the estimates of level k grow like eps^(1-k).
+ESTIMATE_LEVELS = (1, 1, 1, 2, 2, 2, 3, 3, 3, 1, 2, 3)
 FORCE_APPLIED = 0
 FORCE_COMMANDED = 1
 
@@ -78,6 +81,22 @@ def initial_state(scenario: Scenario, mode: str) -> np.ndarray:
     if mode != "ehgo":
         return plant
     return np.concatenate([plant, scenario.simulation.initial_estimate.as_array()])
+
+
+def absolute_tolerances(scenario: Scenario, mode: str) -> np.ndarray:
+    """Per-state absolute tolerances: ``simulation.atol`` for the plant states and
+    ``atol / eps^(k-1)`` for the estimates of level k (:data:`ESTIMATE_LEVELS`).
+
+    That is the observer's own scale (the one its analysis uses: the scaled errors
+    ``(x_k - x_k^) / eps^(3-k)`` are O(1)); one absolute tolerance for all states would make
+    the error test chase the disturbance estimates, which are 1/eps^2 larger in transients.
+    """
+    atol = scenario.simulation.atol
+    plant = np.full(len(PLANT_STATES), atol)
+    if mode != "ehgo":
+        return plant
+    eps = scenario.observer.eps
+    return np.concatenate([plant, [atol / eps ** (k - 1) for k in ESTIMATE_LEVELS]])
 
 
 # --------------------------------------------------------------------------- ehgo

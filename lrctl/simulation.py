@@ -5,10 +5,11 @@ The loops themselves (vector fields, state layout, argument packing) are in
 solver, integrates, and logs the signals a reader needs (references, controls, Lyapunov
 functions, estimation errors) at the output samples.
 
-``ehgo`` (20 states, stiff for small eps) is integrated by the compiled Radau IIA, or by
-the compiled Dormand-Prince below :data:`RADAU_MIN_EPS` (:func:`ehgo_integrator`);
-``state`` and ``nominal`` (no observer, not stiff, a Python right-hand side on jets) by
-Dormand-Prince as plain Python.
+``ehgo`` (20 states, stiff for small eps) is integrated by the compiled Radau IIA with
+per-state absolute tolerances in the observer's scale
+(:func:`lrctl.closed_loop.absolute_tolerances`); ``state`` and ``nominal`` (no observer,
+not stiff, a Python right-hand side on jets) by Dormand-Prince as plain Python
+(:func:`solver_for`).
 
 With an ``[implementation]`` table the ``ehgo`` loop is the sampled-data one of
 :mod:`lrctl.sampled` instead (controller and observer at ``rate_hz``, ``integrator =
@@ -28,24 +29,22 @@ import numpy as np
 from numba import njit
 
 from . import integrator
+from .dopri5 import dopri5
+from .radau5 import radau5
 from .closed_loop import (BETA_INDEX, DOMAIN_TEXT, ESTIMATE_STATES, PLANT_STATES, EhgoArgs,  # noqa: F401
-                          StateFeedback, ehgo_args, ehgo_closed_loop, ehgo_rhs, initial_state)
+                          StateFeedback, absolute_tolerances, ehgo_args, ehgo_closed_loop, ehgo_rhs,
+                          initial_state)
 from .reference import ReferenceTrajectory
 from .sampled import simulate_sampled
 from .scenario import Scenario
 from .tableau import DOPRI5, RADAU5
 
 __all__ = ["Simulation", "TrackingError", "simulate", "output_times", "initial_state", "StateFeedback",
-           "ERROR_CHANNELS", "ehgo_integrator"]
+           "ERROR_CHANNELS", "solver_for"]
 
 #: Largest integrator step [s]; the reference and disturbances vary on a ~0.1 s scale.
 MAX_STEP = 0.05
 MAX_STEPS = 20_000_000
-#: Smallest eps the EHGO loop is integrated with Radau at (see :func:`ehgo_integrator`).
-#: Measured on the default scenario at its tolerances (10 s; seconds of integration,
-#: Radau / DOPRI5): eps = 1e-3: 0.30 / 0.59; 7e-4: 1.3 / 0.99; 5e-4: 4.6 / 1.6;
-#: 3e-4: 31 / 3.8; 1e-4: the step budget / 28.
-RADAU_MIN_EPS = 8e-4
 #: The tracking-error channels: (signal, its desired value). beta's is the command the
 #: controller used.
 ERROR_CHANNELS = {"x": ("x", "x_d"), "y": ("y", "y_d"), "alpha": ("alpha", "alpha_d"), "beta": ("beta", "beta_c")}
@@ -55,26 +54,18 @@ integrator.register_model(EhgoArgs, ehgo_rhs)
 
 @njit(cache=True)
 def _ehgo_radau5(args, x0, t_out, rtol, atol, max_step, max_steps, tableau, deadline, report):
-    """:func:`lrctl.integrator.radau5` compiled for the EHGO loop."""
-    return integrator.radau5(args, x0, t_out, rtol, atol, max_step, max_steps, tableau, deadline, report)
+    """:func:`lrctl.radau5.radau5` compiled for the EHGO loop."""
+    return radau5(args, x0, t_out, rtol, atol, max_step, max_steps, tableau, deadline, report)
 
 
-@njit(cache=True)
-def _ehgo_dopri5(args, x0, t_out, rtol, atol, max_step, max_steps, tableau, deadline, report):
-    """:func:`lrctl.integrator.dopri5` compiled for the EHGO loop (eps < RADAU_MIN_EPS)."""
-    return integrator.dopri5(args, x0, t_out, rtol, atol, max_step, max_steps, tableau, deadline, report)
-
-
-def ehgo_integrator(eps: float):
-    """``(name, compiled solver, tableau)`` for the EHGO loop at observer parameter ``eps``.
-
-    Radau from :data:`RADAU_MIN_EPS` up, Dormand-Prince below, where the explicit method is
-    faster (measured): there Radau rejects a large share of its steps and re-evaluates its
-    Jacobian every few steps.
-    """
-    if eps >= RADAU_MIN_EPS:
+def solver_for(mode: str):
+    """``(name, solver, tableau)`` of a mode: the compiled Radau IIA for ``ehgo``, and
+    Dormand-Prince as plain Python for the state-feedback modes (no observer, not stiff,
+    a Python right-hand side on jets, which an implicit method would have to
+    differentiate by 8 more evaluations a Jacobian)."""
+    if mode == "ehgo":
         return "radau5", _ehgo_radau5, RADAU5
-    return "dopri5", _ehgo_dopri5, DOPRI5
+    return "dopri5", dopri5, DOPRI5
 
 
 @dataclass(frozen=True)
@@ -272,13 +263,10 @@ def simulate(scenario: Scenario, *, mode: str | None = None, eps: float | None =
     max_wall_s = sim.max_wall_s if max_wall_s is None else max_wall_s
     t_out = output_times(sc)
     x0 = initial_state(sc, mode)
-    if mode == "ehgo":
-        args = ehgo_args(sc)
-        method, solver, tableau = ehgo_integrator(sc.observer.eps)
-    else:
-        args = StateFeedback(sc, disturbance_known=(mode == "state"))
-        method, solver, tableau = "dopri5", integrator.dopri5, DOPRI5
-    sol = integrator.integrate(solver, args, x0, t_out, rtol=sim.rtol, atol=sim.atol, max_step=MAX_STEP,
+    args = ehgo_args(sc) if mode == "ehgo" else StateFeedback(sc, disturbance_known=(mode == "state"))
+    method, solver, tableau = solver_for(mode)
+    sol = integrator.integrate(solver, args, x0, t_out, rtol=sim.rtol, atol=absolute_tolerances(sc, mode),
+                               max_step=MAX_STEP,
                                max_steps=MAX_STEPS, tableau=tableau, max_wall_s=max_wall_s, progress=progress)
     n_ok = int(np.searchsorted(t_out, sol.t_stop, side="right"))
     if sol.status != integrator.STATUS_OK:

@@ -18,7 +18,7 @@ import pytest
 
 from lrctl.scenario import dumps
 from lrctl.reference import ReferenceTrajectory
-from lrctl.simulation import ehgo_integrator
+from lrctl.simulation import solver_for
 
 from conftest import run_lrctl
 
@@ -63,7 +63,7 @@ def _assert_shape(doc):
     assert isinstance(doc["message"], str) and doc["message"]
     assert isinstance(doc["eps"], float) and isinstance(doc["settle_time"], float)
     assert set(doc["timing"]) == {"simulate_s"}
-    expected = ehgo_integrator(doc["eps"])[0] if doc["mode"] == "ehgo" else "dopri5"
+    expected = solver_for(doc["mode"])[0]
     assert doc["integrator"]["method"] == expected
     assert doc["integrator"]["rhs_evaluations"] >= doc["integrator"]["accepted_steps"] >= 0
     assert isinstance(doc["timing"]["simulate_s"], float) and doc["timing"]["simulate_s"] > 0

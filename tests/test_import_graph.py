@@ -34,7 +34,8 @@ LAYERS = [
     ("control/observer", ["lrctl.control", "lrctl.observer"]),
     ("closed loop", ["lrctl.closed_loop", "lrctl.sampled"]),
     # output: the simulation's results (errors, summary, files); plots: its figures.
-    ("integrator/simulation", ["lrctl.tableau", "lrctl.integrator", "lrctl.simulation", "lrctl.output", "lrctl.plots"]),
+    ("integrator/simulation", ["lrctl.tableau", "lrctl.integrator", "lrctl.dopri5", "lrctl.radau5", "lrctl.simulation",
+                               "lrctl.output", "lrctl.plots"]),
     # intervals: the proven constants of the domain (beside the sampled ones of stability.domain)
     ("stability", ["lrctl.stability", "lrctl.empirical", "lrctl.intervals"]),
     # studies run simulate and verify over many scenarios

@@ -11,12 +11,14 @@ from numba import njit
 from numba.core.errors import TypingError
 from scipy.integrate import solve_ivp
 
+from lrctl import dopri5 as D
 from lrctl import integrator as I
+from lrctl import radau5 as R
 from lrctl import tableau as TB
 
 METHODS = {
-    "radau5": (I.radau5, TB.RADAU5),
-    "dopri5": (I.dopri5, TB.DOPRI5),
+    "radau5": (R.radau5, TB.RADAU5),
+    "dopri5": (D.dopri5, TB.DOPRI5),
 }
 #: A domain code of the test models (the integrator passes positive codes through).
 OUTSIDE = 7
@@ -354,7 +356,7 @@ def _growth_rhs(t, x, args, dx):
 
 I.register_model(Decay, _decay_rhs)
 I.register_model(Growth, _growth_rhs)
-_compiled_dopri5 = njit(I.dopri5)
+_compiled_dopri5 = njit(D.dopri5)
 
 
 def _compiled(args, t_end=1.0):
@@ -393,8 +395,8 @@ def test_lu_solve_matches_numpy_with_pivoting(dtype):
     A[0, 0] = 0.0  # needs a row exchange
     b = rng.standard_normal(7).astype(dtype)
     lu, piv, x = A.copy(), np.empty(7, dtype=np.int64), b.copy()
-    I._lu_factor(lu, piv)
-    I._lu_solve(lu, piv, x)
+    R._lu_factor(lu, piv)
+    R._lu_solve(lu, piv, x)
     np.testing.assert_allclose(A @ x, b, atol=1e-12)
     np.testing.assert_allclose(x, np.linalg.solve(A, b), rtol=1e-10)
 
@@ -412,12 +414,12 @@ def test_a_failed_newton_iteration_leaves_the_guess_for_the_retry():
         lu_r = MU[0] / h * np.eye(n) - J
         lu_c = complex(MU[1], MU[2]) / h * np.eye(n) - J.astype(complex)
         piv_r, piv_c = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
-        I._lu_factor(lu_r, piv_r)
-        I._lu_factor(lu_c, piv_c)
+        R._lu_factor(lu_r, piv_r)
+        R._lu_factor(lu_c, piv_c)
         Z = np.empty((3, n))
         work = (np.empty((3, n)), np.empty((3, n)), np.empty(n), np.empty(n), np.empty(n, dtype=complex))
         scale = 1e-10 + 1e-8 * np.abs(x)
-        converged, *_ = I.radau5_newton(loop, 0.0, x, h, Z0, Z, scale, 1e-3, lu_r, piv_r, lu_c, piv_c,
+        converged, *_ = R.radau5_newton(loop, 0.0, x, h, Z0, Z, scale, 1e-3, 1.0, lu_r, piv_r, lu_c, piv_c,
                                         TB.RADAU5.arrays(), *work)
         return converged, Z
 
@@ -429,3 +431,113 @@ def test_a_failed_newton_iteration_leaves_the_guess_for_the_retry():
     assert converged
     # x(h) of x' = lam x^3 is (1 - 2 lam h)^(-1/2); one Radau step of order 5 meets it closely.
     assert Z[2, 1] + 1.0 == pytest.approx((1 - 2 * lam * 1e-5) ** -0.5, rel=1e-6)
+
+
+# --------------------------------------------------------------------------- Newton's tests
+
+
+def _newton_on(J_true, J_stale, x, h, Z0, *, faccon=1.0, fnewt=1e-3, scale=None):
+    """radau5_newton on x' = J_true x with the LU factors of a stale J_stale."""
+    n = x.size
+    tab = TB.RADAU5.arrays()
+    lu_r, lu_c = np.empty((n, n)), np.empty((n, n), dtype=complex)
+    piv_r, piv_c = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+    R._factor_newton_matrices(J_stale, h, TB.RADAU5.mu, lu_r, piv_r, lu_c, piv_c)
+    Z = np.empty((3, n))
+    work = (np.empty((3, n)), np.empty((3, n)), np.empty(n), np.empty(n), np.empty(n, dtype=complex))
+    scale = np.ones(n) if scale is None else scale
+    loop = Loop(lambda t, y: J_true @ y)
+    out = R.radau5_newton(loop, 0.0, x, h, Z0, Z, scale, fnewt, faccon, lu_r, piv_r, lu_c, piv_c, tab, *work)
+    return out, Z, loop.calls
+
+
+def _collocation(J, x, h):
+    """The Radau IIA stage increments of x' = J x by one dense solve (stage-major)."""
+    n = x.size
+    K = np.kron(TB.RADAU5.a, J)
+    return np.linalg.solve(np.eye(3 * n) - h * K, h * K @ np.tile(x, 3)).reshape(3, n)
+
+
+def _nilpotent_case(c):
+    """x' = J x with J = [[-1/eps, 0], [k, -1/eps]] and a stale Jacobian without k.
+
+    The iteration matrix M = h L^-1 (A (x) (J - J_stale)) maps component 0 to component 1
+    and kills component 1: M^2 = 0, spectral radius 0, yet |M| ~ h k. A guess error of the
+    form u (x) e0 + (B u) (x) e1 gives increments u (x) e0, then (B u) (x) e1 (grown by about
+    |B|), then 0: the growth-then-collapse of a non-normal iteration."""
+    eps, h = 1e-3, 1e-3
+    k = c / h
+    J = np.array([[-1 / eps, 0.0], [k, -1 / eps]])
+    J_stale = np.diag([-1 / eps, -1 / eps])
+    x = np.array([1.0, 0.5])
+    A = TB.RADAU5.a
+    B = h * k * np.linalg.solve(np.eye(3) + (h / eps) * A, A)
+    u = np.array([1e-4, -2e-4, 3e-4])
+    exact = _collocation(J, x, h)
+    Z0 = exact.copy()
+    Z0[:, 0] += u
+    Z0[:, 1] += B @ u
+    return J, J_stale, x, h, Z0, exact
+
+
+def test_newton_accepts_one_transient_growth_of_a_non_normal_iteration():
+    J, J_stale, x, h, Z0, exact = _nilpotent_case(c=30.0)
+    # The increments an independent simplified Newton takes (in the transformed
+    # coordinates radau5_newton measures): they grow (by 6), then vanish; plain RADAU5 and
+    # scipy stop at a ratio >= 0.99 or >= 1.
+    n, TI = 2, np.kron(TB.RADAU5.ti, np.eye(2))
+    L = np.eye(6) - h * np.kron(TB.RADAU5.a, J_stale)
+    Z, norms = Z0.ravel().copy(), []
+    for _ in range(3):
+        G = Z - h * np.kron(TB.RADAU5.a, J) @ (np.tile(x, 3) + Z)
+        dZ = np.linalg.solve(L, -G)
+        norms.append(np.sqrt(np.mean((TI @ dZ) ** 2)))
+        Z += dZ
+    assert norms[1] / norms[0] > 3 and norms[2] < 1e-8 * norms[1], norms
+    (converged, iterations, theta, faccon, _, evals), Z, calls = _newton_on(J, J_stale, x, h, Z0, fnewt=1e-6)
+    assert converged and iterations == 3 and evals == calls == 9
+    np.testing.assert_allclose(Z, exact, rtol=1e-9, atol=1e-12)
+
+
+def test_newton_declares_divergence_when_growth_persists_or_is_huge():
+    # Growth beyond NEWTON_FIRST_RATIO_MAX at the second iteration is divergence at once.
+    J, J_stale, x, h, Z0, _ = _nilpotent_case(c=3e4)
+    (converged, iterations, _, _, factor, _), _, _ = _newton_on(J, J_stale, x, h, Z0, fnewt=1e-6)
+    assert not converged and iterations == 2 and factor == 0.5
+    # A truly divergent iteration (spectral radius 2: the stale Jacobian has the wrong sign).
+    lam = -1e4
+    J, J_stale = np.array([[lam]]), np.array([[-3 * lam]])
+    (converged, iterations, theta, _, factor, _), _, _ = _newton_on(J, J_stale, np.ones(1), 1e-2, np.zeros((3, 1)),
+                                                                    fnewt=1e-9)
+    assert not converged and iterations <= 3 and factor <= 0.5 and theta >= 0.99
+
+
+def test_newton_predicts_slow_convergence_and_shortens_the_step_by_radau5s_factor():
+    """A stale Jacobian 0.5 times as stiff contracts slowly (theta about 0.6): the predicted
+    norm after the remaining iterations misses a tight fnewt by far, so the step is given up
+    before the last iteration, shortened by 0.8 q^(-1/(4 + k_max - 1 - k)) with q = min(20, predicted / fnewt)."""
+    lam = -1e4
+    (converged, iterations, theta, faccon, factor, _), _, _ = _newton_on(
+        np.array([[lam]]), np.array([[0.5 * lam]]), np.ones(1), 1e-3, np.zeros((3, 1)), fnewt=1e-12)
+    assert not converged and iterations < R.NEWTON_MAXITER
+    assert 0.1 < theta < 0.99 and faccon == pytest.approx(theta / (1 - theta))
+    k = iterations
+    assert factor == pytest.approx(0.8 * 20.0 ** (-1 / (4 + R.NEWTON_MAXITER - 1 - k)))
+
+
+def test_newton_carries_the_contraction_across_steps():
+    """With the exact Jacobian of a linear problem one iteration solves the collocation
+    system; whether that is known after the first iteration depends on the contraction
+    carried from the last step (faccon^0.8): small, converged at once; the cautious
+    start value 1, one more iteration to see the increment vanish."""
+    lam = -50.0
+    J = np.array([[lam]])
+    x, h = np.ones(1), 0.01
+    exact = _collocation(J, x, h)
+    (converged, iterations, *_), Z, _ = _newton_on(J, J, x, h, np.zeros((3, 1)), faccon=1e-6, fnewt=1e-2,
+                                                   scale=np.full(1, 1e-3))
+    assert converged and iterations == 1
+    np.testing.assert_allclose(Z, exact, rtol=1e-12)
+    (converged, iterations, *_), _, _ = _newton_on(J, J, x, h, np.zeros((3, 1)), faccon=1.0, fnewt=1e-2,
+                                                   scale=np.full(1, 1e-3))
+    assert converged and iterations == 2

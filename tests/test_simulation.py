@@ -218,55 +218,73 @@ def test_divergence_time_agrees_with_scipy(diverged):
 # --------------------------------------------------------------------------- integrator vs scipy
 
 
+def _deviation_within(run, sol, *, plant, estimates):
+    """Plant states within ``plant`` (absolute), estimates within ``estimates`` of their peaks."""
+    X = np.column_stack([run.states, run.estimates])
+    dev = np.abs(sol.y.T - X).max(axis=0)
+    peak = np.maximum(np.abs(X).max(axis=0), 1e-12)
+    assert dev[:8].max() <= plant, dict(zip(PLANT_STATES, dev[:8]))
+    assert np.all(dev[8:] <= estimates * peak[8:]), dict(zip(ESTIMATE_STATES, dev[8:] / peak[8:]))
+
+
 def test_dense_output_equals_a_tight_scipy_solution(ehgo_default):
     """lrctl's Radau dense output on the 0.002 s grid against scipy DOP853 at
-    rtol 1e-10, atol 1e-12 of the same compiled right-hand side, called from Python."""
+    rtol 1e-10, atol 1e-12 of the same compiled right-hand side, called from Python. The
+    estimates' tolerances are in the observer's scale (atol / eps^(k-1)): measured 1.5e-4
+    of its peak on beta~2^, below 1e-4 on the others; the plant 2e-7."""
     sc = ehgo_default.scenario
-    rhs = _scipy_rhs(sc)
-    sol = solve_ivp(rhs, (0.0, sc.simulation.t_final), initial_state(sc, "ehgo"),
+    sol = solve_ivp(_scipy_rhs(sc), (0.0, sc.simulation.t_final), initial_state(sc, "ehgo"),
                     method="DOP853", rtol=1e-10, atol=1e-12, t_eval=ehgo_default.t)
     assert sol.success
-    X = np.column_stack([ehgo_default.series[n] for n in (*PLANT_STATES, *ESTIMATE_STATES)])
-    dev = np.abs(sol.y.T - X)
-    assert dev.max() <= 1e-4, dev.max(axis=0)
-    assert dev[:, :8].max() <= 1e-6, dev[:, :8].max(axis=0)
+    _deviation_within(ehgo_default, sol, plant=1e-5, estimates=1e-3)
 
 
-def test_small_eps_is_integrated_by_dormand_prince_and_agrees_with_scipy(default_sc):
-    """Below RADAU_MIN_EPS the EHGO loop runs on the compiled Dormand-Prince (faster there,
-    see ehgo_integrator); its samples against a tight scipy solution of the same loop."""
-    from lrctl.simulation import RADAU_MIN_EPS
-
-    sc = default_sc.replace(**{"observer.eps": 0.5 * RADAU_MIN_EPS, "simulation.t_final": 0.3,
-                               "simulation.settle_time": 0.1})
+def test_small_eps_agrees_with_scipy(default_sc):
+    """eps = 3e-4 over the first 0.3 s (the observer's transient) against a tight scipy
+    solution of the same loop. The estimates of level 3 have atol / eps^2 = 0.33 here (the
+    observer's scale, :func:`lrctl.closed_loop.absolute_tolerances`), so they are held to
+    1e-3 of their peaks (measured 4e-4 on varsigma_beta^, below 2e-5 on the others); the
+    plant to 1e-5 (measured 6e-6 on beta_dot)."""
+    sc = default_sc.replace(**{"observer.eps": 3e-4, "simulation.t_final": 0.3, "simulation.settle_time": 0.1})
     run = simulate(sc, mode="ehgo")
-    assert run.ok and run.integrator == "dopri5"
-    assert simulate(default_sc.replace(**{"observer.eps": RADAU_MIN_EPS, "simulation.t_final": 0.3,
-                                          "simulation.settle_time": 0.1})).integrator == "radau5"
+    assert run.ok and run.integrator == "radau5"
     sol = solve_ivp(_scipy_rhs(sc), (0.0, 0.3), initial_state(sc, "ehgo"), method="DOP853",
                     rtol=1e-10, atol=1e-12, t_eval=run.t)
     assert sol.success
-    X = np.column_stack([run.series[n] for n in (*PLANT_STATES, *ESTIMATE_STATES)])
-    dev = np.abs(sol.y.T - X)
-    # varsigma_beta^ peaks at about 40 here: hold each state to 1e-4 of max(1, its peak).
-    bound = 1e-4 * np.maximum(1.0, np.abs(X).max(axis=0))
-    assert np.all(dev.max(axis=0) <= bound), dev.max(axis=0) / bound
-    assert dev[:, :8].max() <= 1e-6, dev[:, :8].max(axis=0)
+    _deviation_within(run, sol, plant=1e-5, estimates=1e-3)
 
 
-def test_ehgo_steps_follow_scipy_radau(ehgo_default):
-    """The compiled integrator is a port of scipy's Radau: at the same tolerances and
-    largest step it takes the same number of steps (within 5 %; the first step and the
-    Jacobian's differences are chosen differently) on the same right-hand side."""
+def test_ehgo_steps_no_more_than_scipys_radau_at_the_same_tolerances(default_sc):
+    """scipy's Radau on the same right-hand side, per-state tolerances and largest step, at
+    eps = 1e-3 over 3 s: lrctl's port (RADAU5's Newton tests, see lrctl.radau5) takes no more
+    steps and far fewer LU factorizations (measured 432 / 323 against 469 / 786), and lands
+    on the same trajectory."""
+    from lrctl.closed_loop import absolute_tolerances
     from lrctl.simulation import MAX_STEP
 
-    sc = ehgo_default.scenario
-    rhs = _scipy_rhs(sc)
-    sol = solve_ivp(rhs, (0.0, sc.simulation.t_final), initial_state(sc, "ehgo"), method="Radau",
-                    rtol=sc.simulation.rtol, atol=sc.simulation.atol, max_step=MAX_STEP)
-    assert sol.success
-    ours = ehgo_default.counts["accepted_steps"]
-    assert abs(ours - (sol.t.size - 1)) <= 0.05 * (sol.t.size - 1), (ours, sol.t.size - 1)
+    sc = default_sc.replace(**{"observer.eps": 1e-3, "simulation.t_final": 3.0, "simulation.settle_time": 0.5})
+    run = simulate(sc)
+    options = dict(method="Radau", rtol=sc.simulation.rtol, atol=absolute_tolerances(sc, "ehgo"), max_step=MAX_STEP)
+    steps = solve_ivp(_scipy_rhs(sc), (0.0, 3.0), initial_state(sc, "ehgo"), **options)
+    assert steps.success
+    assert run.counts["accepted_steps"] <= steps.t.size - 1, (run.counts, steps.t.size - 1)
+    assert run.counts["lu_factorizations"] < 0.75 * steps.nlu, (run.counts, steps.nlu)
+    sol = solve_ivp(_scipy_rhs(sc), (0.0, 3.0), initial_state(sc, "ehgo"), t_eval=run.t, **options)
+    _deviation_within(run, sol, plant=1e-4, estimates=1e-2)
+
+
+def test_absolute_tolerances_follow_the_observer_levels(default_sc):
+    """atol for the plant, atol / eps^(k-1) for the estimates of level k, named by their
+    chain position (e1 and beta~1: 1, e2 and beta~2: 2, sigma and varsigma: 3)."""
+    from lrctl.closed_loop import absolute_tolerances
+
+    sc = default_sc.replace(**{"observer.eps": 2e-3, "simulation.atol": 1e-8})
+    atol = absolute_tolerances(sc, "ehgo")
+    level = {"e1": 1, "beta1": 1, "e2": 2, "beta2": 2, "sigma": 3, "varsigma": 3}
+    expected = [1e-8] * 8 + [1e-8 / 2e-3 ** (level[next(p for p in level if n.startswith(p + "_"))] - 1)
+                             for n in ESTIMATE_STATES]
+    np.testing.assert_allclose(atol, expected, rtol=1e-15)
+    assert np.array_equal(absolute_tolerances(sc, "state"), np.full(8, 1e-8))
 
 
 # --------------------------------------------------------------------------- output files
@@ -379,7 +397,7 @@ def test_plot_returns_the_figures(ehgo_default):
     import matplotlib.pyplot as plt
 
     fig = ehgo_default.plot()
-    assert len(fig.axes) == 4
+    assert len(fig.axes) >= 4  # x, y, alpha, beta (with their error panels)
     plt.close(fig)
     fig = ehgo_default.plot("estimation")
     assert len(fig.axes) >= 1
