@@ -18,6 +18,7 @@ Usage: ``python benchmarks/sweep_mc.py [--runs N] [--sampled]`` (default 1000 ru
 from __future__ import annotations
 
 import argparse
+import resource
 import subprocess
 import sys
 import tempfile
@@ -50,6 +51,11 @@ seed = 2026
 """
 
 
+def _children_cpu() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
 def main() -> int:
     parser = argparse.ArgumentParser()
     parser.add_argument("--runs", type=int, default=1000)
@@ -66,10 +72,10 @@ def main() -> int:
         spec = Path(tmp) / "mc.toml"
         spec.write_text(STUDY.format(runs=runs, **fields))
         simulate(loads(STUDY.format(runs=1, **fields)).runs()[0].scenario)  # warms numba's cache
-        start = time.perf_counter()
+        start, cpu0 = time.perf_counter(), _children_cpu()
         proc = subprocess.run([sys.executable, "-m", "lrctl.cli", "sweep", str(spec), "--out", tmp,
                                "--workers", "2", "--json"], capture_output=True, text=True)
-        sweep_s = time.perf_counter() - start
+        sweep_s, sweep_cpu = time.perf_counter() - start, _children_cpu() - cpu0
         if proc.returncode != 0:
             print(proc.stderr, file=sys.stderr)
             return 1
@@ -81,6 +87,9 @@ def main() -> int:
         peer_s = (time.perf_counter() - start) * runs / len(scenarios)
     print(f"lrctl sweep, {runs} runs of {fields['base']}, --workers 2: {sweep_s:.1f} s "
           "(end to end, interpreter start included)")
+    # CPU seconds do not depend on what else runs on the machine; wall time does.
+    print(f"  CPU time of the sweep and its workers: {sweep_cpu:.1f} s "
+          f"(on 2 idle cores the wall time would be about {sweep_cpu / 2:.0f} s)")
     print(f"peer: sequential simulate() loop in one process, {peer_s:.1f} s for {runs} runs "
           f"(measured on {len(scenarios)})")
     print(f"sweep / target ({TARGET_S:.0f} s): {sweep_s / TARGET_S:.3f}")
