@@ -12,6 +12,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -296,3 +297,19 @@ def test_the_certificate_verdict_where_asked(folder, tmp_path):
     assert row["eps_star_lmi"] == 0 and row["verify_message"].startswith("failed: ")
     outside = row["V_e_max"] > row["c_e"] or row["V_beta_max"] > row["c_beta"]
     assert bool(row["left_omega"]) == outside
+
+
+def test_noise_seeds_and_list_axes(folder):
+    """seeds = [...] gives every draw its own integer seed; a list field is one grid axis."""
+    base = Path(__file__).resolve().parent.parent / "analysis" / "studies" / "paper_1khz.toml"
+    text = (f'name = "seeds"\nbase = "{base.as_posix()}"\nverify = false\n'
+            '[grid]\n"measurement.std" = [[0.0, 0.0, 0.0, 0.0], [0.001, 0.001, 0.001, 0.001]]\n'
+            '[monte_carlo]\ndraws = 3\nseed = 5\nseeds = ["measurement.seed"]\n')
+    runs = study(folder, text).runs()
+    seeds = [r.scenario.measurement.seed for r in runs]
+    assert len(runs) == 6 and len(set(seeds[:3])) == 3 and seeds[:3] == seeds[3:]
+    assert all(isinstance(s, int) and 0 <= s < 2**63 for s in seeds)
+    assert [r.scenario.measurement.std for r in runs[::3]] == [(0.0,) * 4, (0.001,) * 4]
+    assert runs[3].values["measurement.std"] == "[0.001, 0.001, 0.001, 0.001]"
+    with pytest.raises(ConfigError, match="not an integer seed"):
+        study(folder, text.replace('seeds = ["measurement.seed"]', 'seeds = ["observer.eps"]'))

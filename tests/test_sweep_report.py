@@ -92,3 +92,12 @@ def test_report_has_the_study_section(folder, tmp_path):
 
     for value in med:
         assert fmt(value, "m") in body
+
+
+def test_each_runs_own_omega_when_verified(folder):
+    """With verify = true the table's left_omega is used as is (a run not finished counts)."""
+    data = synthetic(folder)
+    table = data.table.assign(left_omega=[False, False, True, None, False, False])
+    left, levels = left_omega(StudyData(study=data.study, table=table, path=""), CERT)
+    np.testing.assert_array_equal(left, [False, False, True, True, False, True])
+    assert levels == "each run's own c_e and c_beta"
