@@ -267,7 +267,7 @@ def main() -> int:
     print(f"\nscaling of the paper's coupling (inf u1^c on e = 0 proven by lrctl.intervals: {u1_inf:.4g} N):")
     for eps in sorted(set(eps_values + [0.02, 0.01, 0.005, 0.0025])):
         print(f"  eps = {eps:<7g} |rho| L_nu lambda_max(M) / (eps^2 ||A0||) = {coupling_ratio(base, eps, u1_inf):10.4g}")
-    print(f"\nlinearization at the hover equilibrium (default plant and gains): Hurwitz for eps below")
+    print("\nlinearization at the hover equilibrium (default plant and gains): Hurwitz for eps below")
     for design in DESIGNS:
         grid = (0.01, 0.02, 0.05, 0.1, 0.2, 0.4, 0.8)
         eps = hover_threshold(hover(base), design, args.omega, grid)

@@ -41,7 +41,8 @@ import json
 import math
 import os
 import tempfile
-from dataclasses import asdict, dataclass, field
+import time
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Callable, Sequence
 
@@ -987,8 +988,7 @@ def compute_bounds(scenario: Scenario, domain: ProofDomain, *,
     ``samples``: the :class:`lrctl.stability.domain.DomainSamples` whose sampled values go
     beside the proven ones; default, the scenario's own sampler on ``domain``.
     """
-    import time
-
+    # Imported here: lrctl.stability's certificate is meant to import this module.
     from .stability.domain import DomainSampler, evaluate_domain
     from .stability.plant_eps import attitude_allocation_gain
 
