@@ -38,10 +38,14 @@ hypotheses
 plant_eps
     The comparison system of the real plant (norm bounds with their formulas, the
     non-vanishing disturbance-derivative inputs, Omega and the initial condition in scaled
-    coordinates), what it leaves out, and the empirical eps bracket by simulation.
+    coordinates) and what it leaves out. (The empirical eps* by simulation is
+    :mod:`lrctl.empirical`.)
 certificate
-    ``lrctl verify``: every constant of the proof, a check for each hypothesis, the caveats
-    that no check can express, the JSON document and the text table.
+    ``lrctl verify`` and its typed result :class:`~lrctl.stability.certificate.Certificate`:
+    every constant of the proof, a check for each hypothesis, the caveats that no check can
+    express.
+document
+    The certificate's ``--json`` document: one systematic mapping of its typed parts.
 
 Importing this package does not import cvxpy; the modules that solve LMIs import it
 inside the functions that need it.
