@@ -1,32 +1,38 @@
 """The empirical eps*: simulate the EHGO loop over eps and report when it leaves Omega.
 
 This is the simulation side of ``lrctl verify --empirical`` and of the report's eps sweep:
-one ehgo run per eps, each held to the levels of Omega (``V_e <= c_e`` and
-``V_beta <= c_beta`` at every output sample, with the ``V_e`` and ``V_beta`` the simulator
-logs). It sits above the simulator and below the stability layer, which only passes the
-levels in, so the certificate never reaches into the simulator's internals.
+one ehgo run per eps, each held to Omega (``e^T P_e e <= c_e`` and ``V_beta <= c_beta`` at
+every output sample, ``P_e`` and the levels those of the certificate). It sits above the
+simulator and below the stability layer, which only passes Omega in, so the certificate
+never reaches into the simulator's internals.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
 
 from .output import tracking_errors
+from .reference import ReferenceTrajectory
 from .scenario import Scenario
 from .simulation import simulate
+from .bisection import log_bisect
 
-__all__ = ["EmpiricalBracket", "EmpiricalRun", "empirical_eps", "run_at"]
+__all__ = ["EmpiricalBracket", "EmpiricalRun", "empirical_eps", "omega_e_level", "run_at"]
+
+#: Relative width of the bracket the bisection of the exit stops at.
+BISECTION_RTOL = 0.02
 
 
 @dataclass(frozen=True)
 class EmpiricalRun:
     """One ehgo simulation of the sweep.
 
-    ``inside`` means: status "ok", ``V_e <= c_e`` and ``V_beta <= c_beta`` at every output
-    sample. ``t_exit`` is the first time it failed (None when inside). ``errors`` holds the
+    ``inside`` means: status "ok", ``e^T P_e e <= c_e`` and ``V_beta <= c_beta`` at every
+    output sample (``V_e_max`` is the max of ``e^T P_e e``). ``t_exit`` is the first time it failed (None when inside). ``errors`` holds the
     post-settle max tracking error per channel (``lrctl.output.tracking_errors``), None
     for a diverged run; the report's eps sweep is drawn from it.
     """
@@ -43,18 +49,25 @@ class EmpiricalRun:
 
 @dataclass(frozen=True)
 class EmpiricalBracket:
-    """The empirical eps* on ``certificate.eps_grid``.
+    """The empirical eps*: the exit from Omega, bracketed on the grid and then bisected.
 
     Attributes
     ----------
     eps_star : float or None
-        Smallest grid eps whose run diverged or left Omega (None: every run stayed inside,
-        so the empirical eps* lies above the grid).
+        The smallest eps found whose run diverged or left Omega, after the bisection (the
+        true exit lies in ``[largest_inside, eps_star]``, to ``rtol``, if the set of eps
+        that stay inside is an interval). None: every grid run stayed inside, so the
+        empirical eps* lies above the grid.
     largest_inside : float or None
-        Largest grid eps whose run stayed inside (None: none did).
+        The largest eps found whose run stayed inside below ``eps_star`` (None: none did).
+    grid_eps_star : float or None
+        The smallest grid eps that left Omega (the value before the bisection).
     runs : tuple of EmpiricalRun
+        The grid runs, ascending, then the bisection's runs in the order they were made.
     c_e, c_beta : float
         The levels of Omega the runs were held to.
+    rtol : float
+        The relative width the bisection stopped at.
     """
 
     eps_star: float | None
@@ -62,39 +75,67 @@ class EmpiricalBracket:
     runs: tuple
     c_e: float
     c_beta: float
+    grid_eps_star: float | None = None
+    rtol: float = BISECTION_RTOL
 
 
-def empirical_eps(scenario: Scenario, *, c_e: float, c_beta: float,
+def empirical_eps(scenario: Scenario, *, P_e, c_e: float, c_beta: float,
+                  rtol: float = BISECTION_RTOL,
                   progress: Callable[[int, int, EmpiricalRun], None] | None = None) -> EmpiricalBracket:
-    """Sweep ``certificate.eps_grid`` (ascending) with ehgo simulations.
+    """The smallest eps at which the ehgo loop leaves Omega: a grid, then a bisection.
+
+    ``certificate.eps_grid`` (ascending) brackets the exit between the last grid eps whose
+    run stayed inside and the first that left; :func:`~lrctl.bisection.log_bisect`
+    then narrows the bracket to ``rtol``. Every grid eps is run (the report draws the sweep).
 
     Parameters
     ----------
     scenario : Scenario
+    P_e : ndarray (6, 6)
+        The matrix of ``Omega_e = {e^T P_e e <= c_e}`` (the certificate's).
     c_e, c_beta : float
-        Omega's levels, for ``V_e`` and ``V_beta`` as logged by the simulator (weighted by
-        the Lyapunov equation's P_e and P_beta).
+        Omega's levels; ``V_beta`` is the one the simulator logs (Lyapunov ``P_beta``).
+    rtol : float, optional
+        Relative width of the final bracket.
     progress : callable, optional
-        ``progress(i, n, run)`` after the i-th of n runs (1-based).
+        ``progress(i, n, run)`` after the i-th of n runs (1-based; n grows by the
+        bisection's expected number of runs once the grid has found an exit).
     """
-    grid = sorted(scenario.certificate.eps_grid)
+    grid = sorted(float(e) for e in scenario.certificate.eps_grid)
     runs = []
-    for i, eps in enumerate(grid, start=1):
-        run = run_at(scenario, float(eps), c_e=c_e, c_beta=c_beta)
-        runs.append(run)
+    steps = math.ceil(math.log2(math.log(2.0) / math.log1p(rtol))) if len(grid) else 0
+    total = [len(grid)]
+
+    def run(eps):
+        r = run_at(scenario, eps, P_e=P_e, c_e=c_e, c_beta=c_beta)
+        runs.append(r)
         if progress is not None:
-            progress(i, len(grid), run)
-    failed = [r.eps for r in runs if not r.inside]
+            progress(len(runs), max(total[0], len(runs)), r)
+        return r
+
+    for eps in grid:
+        run(eps)
+    outside = [r.eps for r in runs if not r.inside]
     inside = [r.eps for r in runs if r.inside]
-    return EmpiricalBracket(eps_star=min(failed) if failed else None,
-                            largest_inside=max(inside) if inside else None,
-                            runs=tuple(runs), c_e=float(c_e), c_beta=float(c_beta))
+    first_out = min(outside) if outside else None
+    if first_out is None:
+        return EmpiricalBracket(None, max(inside) if inside else None, tuple(runs), float(c_e),
+                                float(c_beta), None, rtol)
+    lo = max((e for e in inside if e < first_out), default=None)
+    if lo is None:
+        return EmpiricalBracket(first_out, None, tuple(runs), float(c_e), float(c_beta),
+                                first_out, rtol)
+    total[0] = len(runs) + steps
+    bracket = log_bisect(lambda e: run(e).inside, lo, first_out, rtol=rtol)
+    return EmpiricalBracket(bracket.hi, bracket.lo, tuple(runs), float(c_e), float(c_beta),
+                            first_out, rtol)
 
 
-def run_at(scenario: Scenario, eps: float, *, c_e: float, c_beta: float) -> EmpiricalRun:
-    """One ehgo run at ``eps``, held to Omega's levels ``c_e`` and ``c_beta``."""
+def run_at(scenario: Scenario, eps: float, *, P_e, c_e: float, c_beta: float) -> EmpiricalRun:
+    """One ehgo run at ``eps``, held to ``Omega = {e^T P_e e <= c_e} x {V_beta <= c_beta}``."""
     result = simulate(scenario.replace(**{"observer.eps": float(eps)}), mode="ehgo")
-    V_e, V_b = result.series["V_e"], result.series["V_beta"]
+    V_e = omega_e_level(result, P_e)
+    V_b = result.series["V_beta"]
     bad = ~((V_e <= c_e) & (V_b <= c_beta))  # NaN counts as outside
     inside = result.ok and not bool(np.any(bad))
     if inside:
@@ -113,7 +154,16 @@ def run_at(scenario: Scenario, eps: float, *, c_e: float, c_beta: float) -> Empi
                         {ch: e["max_after_settle"] for ch, e in errors.items()})
 
 
+def omega_e_level(result, P_e) -> np.ndarray:
+    """``e(t)^T P_e e(t)`` along a simulation, ``e = (q1 - q^d, q1_dot - q_dot^d)``."""
+    qd = ReferenceTrajectory(result.scenario.reference)(result.t)
+    s = result.series
+    q = np.stack([s["x"], s["y"], s["alpha"]], axis=1)
+    qdot = np.stack([s["x_dot"], s["y_dot"], s["alpha_dot"]], axis=1)
+    e = np.concatenate([q - qd[:, 0, :], qdot - qd[:, 1, :]], axis=1)
+    return np.einsum("ni,ij,nj->n", e, np.asarray(P_e, dtype=float), e)
+
+
 def _finite_max(x: np.ndarray) -> float | None:
     x = x[np.isfinite(x)]
     return float(np.max(x)) if x.size else None
-

@@ -14,8 +14,11 @@ observer_constants
     ``(sI - A0)^{-1} B`` and the observer poles.
 matrices
     The shape, finiteness and Hurwitz check that names the matrix, shared by every module.
-bisection
-    The one log-scale bisection behind every eps* and delta_max.
+construction
+    One construction of Omega and everything computed on it (the paper's or the tight one).
+tight
+    The tight constants: Boyd's invariant ellipsoid, the peak-to-peak bound, the tight
+    ``c_beta``.
 singular
     (a package) The generic ``eps*`` engine for a singularly perturbed comparison system with
     norm-bounded couplings: Khalil's composite-Lyapunov bound and an LMI certificate that
@@ -31,7 +34,8 @@ domain
     sampled ``sup |beta^c''|`` and the ``beta^c'''`` bounds (reference part and sector gains)
     from the simulator's jets, and the derived saturation levels.
 invariant
-    ``c_beta``, ``c_e`` of (16), the fixed point of ell and Omega_e, and ``delta_max``.
+    ``c_beta``, ``c_e`` of (16) or its tight rule, the fixed point of ell and Omega_e, and
+    ``delta_max``.
 hypotheses
     The hypotheses as :class:`~lrctl.stability.hypotheses.Check` verdicts: Hurwitz
     matrices, Assumption 2, ``u1^c > 0``, inactive saturation, Lemma 1's composite V.

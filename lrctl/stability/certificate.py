@@ -4,19 +4,19 @@
 
 1. ``P_e``, ``P_beta`` from ``P A + A^T P = -I`` (and their LMI-sharpened versions, whose
    constants are reported side by side), and the observer channel's constants.
-2. ``c_beta = lambda_min(P_beta) delta^2``; the fixed point of ``ell`` and ``c_e`` (16), and
-   ``delta_max``. When the fixed point diverges there is no self-consistent Omega_e; the
-   checks below are then evaluated on the paper's one-shot construction (``ell`` on the
-   domain with ``e = 0``, ``c_e`` from (16)), and say so.
-3. The domain's sampled quantities: ``sup/inf u1^c``, ``sup |beta^c|`` (Assumption 2), the
-   sampled Lipschitz estimate of e_beta, ``sup |beta^c''|`` and the derived saturation
-   levels, and the ``beta^c'''`` bounds of the carrier channel's extended state.
-4. Lemma 1's ``d`` range and rate.
-5. eps* of the plant's comparison system (Khalil, LMI) in the bounded sense of
-   :mod:`lrctl.stability.singular`: for every eps in ``(0, eps*]`` the trajectory from the
-   scenario's initial state and estimate stays in Omega despite the non-vanishing
-   disturbance derivatives, which is what Theorem 1 needs. With ``empirical=True`` also the
-   simulated bracket on ``certificate.eps_grid`` (:mod:`lrctl.empirical`).
+2. Two constructions of Omega (:mod:`lrctl.stability.construction`): the paper's ((16),
+   ``lambda_min(P_beta) delta^2``, ell of (14)) and the tight one (Boyd's invariant
+   ellipsoid, ``delta^2 / (P_beta^-1)_11``, the direction-exact ell). On each: the fixed
+   point of ell and c_e and ``delta_max`` (when the fixed point diverges there is no
+   self-consistent Omega_e; the one-shot construction is then used, and the checks say so),
+   the domain's sampled quantities (``sup/inf u1^c``, ``sup |beta^c|``, the sampled
+   Lipschitz estimate, ``sup |beta^c''|``, the saturation levels, the ``beta^c'''``
+   bounds), Lemma 1's ``d`` range and rate, and eps* of the plant's comparison system
+   (Khalil, LMI) in the bounded sense of :mod:`lrctl.stability.singular`.
+3. The checks, on the tight construction (the certificate); the paper's numbers are kept
+   beside it (:attr:`Certificate.paper`).
+4. With ``empirical=True`` the empirical eps* by simulation (:mod:`lrctl.empirical`), held
+   to the certified Omega.
 
 Every verdict is a :class:`~lrctl.stability.hypotheses.Check`; :attr:`Certificate.passed`
 is their conjunction. What no check can express -- the couplings of the implemented loop
@@ -37,17 +37,19 @@ from typing import Callable
 from ..empirical import EmpiricalBracket, empirical_eps
 from ..observer import observer_coefficients
 from ..scenario import Scenario
+from .construction import (Construction, DomainFacts, Factor, Omega, domain_level, factors,
+                           paper_construction, tight_construction)
 from .document import document
-from .domain import (DomainEvaluation, DomainSampler, ThrustBound, beta_c_ddot_sup,
-                     carrier_jerk, evaluate_domain, lipschitz_from_thrust, saturation_bounds)
-from .hypotheses import Lemma1, lemma1, proof_checks
-from .invariant import DeltaMax, FixedPoint, c_beta as c_beta_level, delta_max, fixed_point
+from .domain import DomainEvaluation, DomainSampler, lipschitz_from_thrust
+from .hypotheses import Lemma1, proof_checks
+from .invariant import (DeltaMax, FixedPoint, c_beta as c_beta_level, delta_max, fixed_point,
+                        paper_rule)
 from .lyapunov import LyapunovSolution, lyapunov_solution, sharpened_lyapunov
 from .observer_constants import ObserverConstants, observer_constants
-from .plant_eps import PlantEpsStar, initial_errors, plant_eps_star
+from .plant_eps import PlantEpsStar
 
-__all__ = ["Caveat", "Certificate", "DomainFacts", "EpsStar", "LyapunovConstants", "Omega",
-           "Sharpened", "verify"]
+__all__ = ["Caveat", "Certificate", "Construction", "DomainFacts", "EpsStar", "Factor",
+           "LyapunovConstants", "Omega", "Sharpened", "verify"]
 
 
 @dataclass(frozen=True)
@@ -74,73 +76,6 @@ class LyapunovConstants:
 
 
 @dataclass(frozen=True)
-class Omega:
-    """The invariant set Omega = Omega_e x Omega_beta and how it was built.
-
-    Attributes
-    ----------
-    delta : float
-        The bound on ``|beta~1|`` that ``Omega_beta`` guarantees [rad].
-    c_e, c_beta : float
-        The levels of ``Omega_e = {e^T P_e e <= c_e}`` and ``Omega_beta``.
-    domain_source : str
-        ``"fixed point"`` or the one-shot construction when the fixed point diverged.
-    fixed_point : FixedPoint
-    delta_max, delta_max_direction : DeltaMax
-        With the proof's Lipschitz bound and with the direction-exact one
-        (:func:`~lrctl.stability.domain.lipschitz_from_thrust`).
-    u1_bound : float
-        Analytic bound on ``sup u1^c`` on the domain.
-    lipschitz, lipschitz_direction : float
-        The analytic ell of (14) on the domain, and the direction-exact one.
-    """
-
-    delta: float
-    c_e: float
-    c_beta: float
-    domain_source: str
-    fixed_point: FixedPoint
-    delta_max: DeltaMax
-    delta_max_direction: DeltaMax
-    u1_bound: float
-    lipschitz: float
-    lipschitz_direction: float
-
-    def lipschitz_summary(self, evaluation: DomainEvaluation, scenario: Scenario) -> dict:
-        """Every estimate of ell side by side (the ``lipschitz_e_beta`` block of the JSON)."""
-        return {
-            "analytic": self.lipschitz, "sampled": evaluation.lipschitz,
-            "direction_exact": self.lipschitz_direction,
-            "first_iterate": self.fixed_point.first.lipschitz,
-            "formula_with_sampled_u1": lipschitz_from_thrust(evaluation.u1_sup, scenario),
-            "formula": "sup u1 sqrt(1 + rod_length^2) / lambda_min(M), sup u1 from the analytic "
-                       "bound, on the domain with c_e (first_iterate: on e = 0)",
-        }
-
-
-@dataclass(frozen=True)
-class DomainFacts:
-    """What was sampled or derived on the domain Omega.
-
-    Attributes
-    ----------
-    evaluation : DomainEvaluation
-    beta_c_ddot : float
-        Sampled ``sup |beta^c''|``.
-    beta_c_ddot_points : int
-    saturation : tuple of SaturationBound
-    initial_levels : (float, float)
-        ``V_e(0)``, ``V_beta(0)``.
-    """
-
-    evaluation: DomainEvaluation
-    beta_c_ddot: float
-    beta_c_ddot_points: int
-    saturation: tuple
-    initial_levels: tuple
-
-
-@dataclass(frozen=True)
 class EpsStar:
     """The eps* bracket: Khalil <= LMI (certified) <= empirical (None when not run)."""
 
@@ -153,20 +88,23 @@ class EpsStar:
 class Certificate:
     """Everything :func:`verify` computed, grouped by concept.
 
+    The certificate is the tight construction: :attr:`omega`, :attr:`domain`,
+    :attr:`lemma1`, :attr:`plant` and :attr:`eps_star` are its; :attr:`paper` is the paper's
+    construction with the same fields, for comparison.
+
     Attributes
     ----------
     scenario : Scenario
         The scenario with the ``delta``/``eps`` overrides applied.
     eps : float
     lyapunov : LyapunovConstants
-    omega : Omega
-    domain : DomainFacts
-    lemma1 : Lemma1
-    plant : PlantEpsStar
-        The comparison system and its Khalil and LMI eps*.
+    tight, paper : Construction
     empirical : EmpiricalBracket or None
     sharpened : Sharpened
+        The paper's construction with the LMI-sharpened Lyapunov matrices.
     checks : tuple of Check
+    factors : tuple of Factor
+        The constants side by side, paper beside tight, with where each gain comes from.
     caveats : tuple of Caveat
         What the certificate does not cover (findings about the proof, not checks:
         :attr:`passed` does not depend on them).
@@ -188,13 +126,12 @@ class Certificate:
     scenario: Scenario
     eps: float
     lyapunov: LyapunovConstants
-    omega: Omega
-    domain: DomainFacts
-    lemma1: Lemma1
-    plant: PlantEpsStar
+    tight: Construction
+    paper: Construction
     empirical: EmpiricalBracket | None
     sharpened: Sharpened
     checks: tuple
+    factors: tuple = ()
     caveats: tuple = ()
     timings: dict = field(default_factory=dict)
 
@@ -210,11 +147,27 @@ class Certificate:
 
     @property
     def delta(self) -> float:
-        return self.omega.delta
+        return self.tight.omega.delta
+
+    @property
+    def omega(self) -> Omega:
+        return self.tight.omega
+
+    @property
+    def domain(self) -> DomainFacts:
+        return self.tight.domain
+
+    @property
+    def lemma1(self) -> Lemma1:
+        return self.tight.lemma1
+
+    @property
+    def plant(self) -> PlantEpsStar:
+        return self.tight.plant
 
     @property
     def eps_star(self) -> EpsStar:
-        """Khalil's and the LMI's certified eps*, and the empirical one."""
+        """Khalil's and the LMI's certified eps* (tight construction), and the empirical one."""
         return EpsStar(self.plant.khalil.eps_star, self.plant.lmi.eps_star,
                        self.empirical.eps_star if self.empirical else None)
 
@@ -274,17 +227,6 @@ def _validated(scenario: Scenario, delta, eps) -> Scenario:
     return scenario.replace(**changes) if changes else scenario
 
 
-def initial_levels(scenario: Scenario, P_e: LyapunovSolution, P_beta: LyapunovSolution):
-    """``(V_e(0), V_beta(0))`` of the scenario's initial state.
-
-    ``beta~(0) = (beta(0) - beta^c(0), beta_dot(0) - beta^c'(0))`` with ``beta^c'`` exact
-    along the state-feedback vector field (:func:`lrctl.stability.plant_eps.initial_errors`).
-    """
-    errors = initial_errors(scenario)
-    e0, b0 = errors.e0, errors.beta_tilde0
-    return float(e0 @ P_e.P @ e0), float(b0 @ P_beta.P @ b0)
-
-
 def verify(scenario: Scenario, *, delta: float | None = None, eps: float | None = None,
            empirical: bool = False,
            progress: Callable | None = None) -> Certificate:
@@ -298,7 +240,8 @@ def verify(scenario: Scenario, *, delta: float | None = None, eps: float | None 
     eps : float, optional
         Overrides ``observer.eps``; ``eps > 0``.
     empirical : bool, optional
-        Also sweep ``certificate.eps_grid`` in simulation (slow: one ehgo run per eps).
+        Also find the empirical eps* in simulation (slow: one ehgo run per grid eps, then a
+        bisection of the exit from Omega).
     progress : callable, optional
         ``progress(i, n, run)`` after each run of the sweep.
 
@@ -339,37 +282,19 @@ def verify(scenario: Scenario, *, delta: float | None = None, eps: float | None 
     A_e, A_beta = sc.gains.platform_matrix(), sc.gains.carrier_matrix()
     P_e = lyapunov_solution(A_e, name="A_e")
     P_beta = lyapunov_solution(A_beta, name="A_beta")
-    rho = observer_coefficients(sc.observer.poles)
-    obs = observer_constants(rho, eps=eps)
+    obs = observer_constants(observer_coefficients(sc.observer.poles), eps=eps)
     lap("lyapunov_and_observer")
 
-    sampler = DomainSampler(sc, P_e.P)
-    grid = sampler.grid
-    cb = c_beta_level(P_beta, delta)
-    fp = fixed_point(sc, P_e, delta, grid=grid, sampler=sampler)
-    dmax = delta_max(sc, P_e, grid=grid)
-    dmax_dir = delta_max(sc, P_e, grid=grid, direction=True)
-    c_e, u1_bound, source = _domain_level(sc, fp, P_e, grid)
-    lap("invariant_set")
-
-    samples = sampler(c_e, delta)
-    ev = evaluate_domain(samples, sc)
-    ell = lipschitz_from_thrust(u1_bound, sc)
-    ell_direction = lipschitz_from_thrust(u1_bound, sc, direction=True)
-    bcdd, bcdd_n = beta_c_ddot_sup(sc, samples, P_beta.P, cb)
-    sat = saturation_bounds(sc, P_e.P, c_e, P_beta.P, cb, bcdd, f"sampled ({bcdd_n} points, jets)")
-    lem = lemma1(P_e, P_beta, ell)
-    levels = initial_levels(sc, P_e, P_beta)
-    jerk = carrier_jerk(sc, samples, P_e.P, c_e, P_beta.P, cb)
-    lap("domain")
-
-    plant = plant_eps_star(sc, P_e, c_e, ell, samples, P_beta=P_beta, c_beta=cb, jerk=jerk)
-    lap("eps_star")
+    grid = DomainSampler(sc, P_e.P).grid
+    tight = tight_construction(sc, P_e, P_beta, grid)
+    lap("tight")
+    paper = paper_construction(sc, P_e, P_beta, grid)
+    lap("paper")
 
     sharp_e = sharpened_lyapunov(A_e, name="A_e")
     sharp_b = sharpened_lyapunov(A_beta, name="A_beta")
     sharp_fp = fixed_point(sc, sharp_e, delta, grid=grid)
-    sharp_c_e, sharp_u1, _ = _domain_level(sc, sharp_fp, sharp_e, grid)
+    sharp_c_e, sharp_u1, _ = domain_level(sc, sharp_fp, paper_rule(sharp_e), grid)
     sharp = Sharpened(P_e=sharp_e, P_beta=sharp_b, c_beta=c_beta_level(sharp_b, delta),
                       c_e=sharp_c_e, lipschitz=lipschitz_from_thrust(sharp_u1, sc),
                       fixed_point=sharp_fp, delta_max=delta_max(sc, sharp_e, grid=grid))
@@ -377,34 +302,16 @@ def verify(scenario: Scenario, *, delta: float | None = None, eps: float | None 
 
     bracket = None
     if empirical:
-        bracket = empirical_eps(sc, c_e=c_e, c_beta=cb, progress=progress)
+        om = tight.omega
+        bracket = empirical_eps(sc, P_e=om.rule.P, c_e=om.c_e, c_beta=om.c_beta,
+                                progress=progress)
         lap("empirical")
 
-    checks = proof_checks(sc, delta=delta, eps=eps, P_e=P_e, P_beta=P_beta, obs=obs, fp=fp,
-                          dmax=dmax, source=source, ev=ev, u1_bound=u1_bound, ell=ell,
-                          sat=sat, lem=lem, levels=levels, c_e=c_e, c_beta=cb, plant=plant,
+    checks = proof_checks(sc, eps=eps, P_e=P_e, P_beta=P_beta, obs=obs, cons=tight,
                           bracket=bracket)
-    omega = Omega(delta=delta, c_e=c_e, c_beta=cb, domain_source=source, fixed_point=fp,
-                  delta_max=dmax, delta_max_direction=dmax_dir, u1_bound=u1_bound,
-                  lipschitz=ell, lipschitz_direction=ell_direction)
     return Certificate(
-        scenario=sc, eps=eps, lyapunov=LyapunovConstants(P_e, P_beta, obs), omega=omega,
-        domain=DomainFacts(ev, bcdd, bcdd_n, sat, levels), lemma1=lem, plant=plant,
-        empirical=bracket, sharpened=sharp, checks=tuple(checks),
-        caveats=caveats(plant, ev, bcdd_n), timings=timings)
-
-
-def _domain_level(sc: Scenario, fp: FixedPoint, P_e: LyapunovSolution, grid):
-    """``(c_e, u1 bound on its domain, source)`` of the domain the checks are evaluated on.
-
-    The fixed point when it converged; otherwise the paper's one-shot construction
-    (``c_e`` of (16) with ell on ``e = 0``). Every constant computed on it is a bound over
-    that domain, ell included: when the fixed point diverged, ell on the domain exceeds the
-    ell that (16) built it from, which is what "not self-consistent" means.
-    """
-    if fp.converged:
-        c_e, source = fp.c_e, "fixed point"
-    else:
-        c_e = fp.first.c_e_out
-        source = "first iterate (fixed point diverged; Omega_e is not self-consistent)"
-    return c_e, ThrustBound(sc, P_e.P, grid)(c_e), source
+        scenario=sc, eps=eps, lyapunov=LyapunovConstants(P_e, P_beta, obs), tight=tight,
+        paper=paper, empirical=bracket, sharpened=sharp, checks=tuple(checks),
+        factors=factors(sc, P_e, P_beta, tight, paper),
+        caveats=caveats(tight.plant, tight.domain.evaluation, tight.domain.beta_c_ddot_points),
+        timings=timings)

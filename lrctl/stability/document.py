@@ -5,8 +5,8 @@ fields (:func:`to_plain`, recursively), except where a :class:`View` in :data:`V
 which fields a type leaves out (internal matrices, the terms a report does not need),
 renames, converts or adds (properties and derived numbers such as eigenvalues). Arrays become
 lists and tuples lists; :func:`lrctl.output.json_clean` then replaces a NaN or inf by null,
-and each such place is listed in ``messages``. Schema version 1: the keys below are the
-document's contract.
+and each such place is listed in ``messages``. The keys of :func:`document` are the
+document's contract (:data:`SCHEMA_VERSION`).
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from typing import Callable
 import numpy as np
 
 from ..output import json_clean
-from .domain import DomainEvaluation, SaturationBound
+from .domain import SaturationBound
 from .hypotheses import Lemma1
 from .invariant import DeltaMax, FixedPoint
 from .lyapunov import LyapunovSolution
@@ -28,7 +28,10 @@ from .singular import ConstantBound, DomainFactor, KhalilBound, LMICertificate, 
 
 __all__ = ["SCHEMA_VERSION", "VIEWS", "View", "document", "to_plain"]
 
-SCHEMA_VERSION = 1
+#: 2: the top-level constants are the tight construction's, the paper's moved under
+#: ``paper`` (same keys); ``P_e`` is the matrix of Omega_e; ``construction``, ``factors``,
+#: ``omega_e_formula``, ``c_beta_formula`` and ``lipschitz_e_beta.paper_formula`` are new.
+SCHEMA_VERSION = 2
 
 
 def _complex(z) -> list:
@@ -121,49 +124,63 @@ def _nonfinite(doc, path: str = ""):
         yield f"{path}: {doc!r} is not representable in JSON; written as null"
 
 
-def document(cert) -> dict:
-    """The JSON document (schema :data:`SCHEMA_VERSION`) of a certificate, as plain data.
-
-    The summary keys come first (what a script reads), then the details, each the plain
-    form of one typed part of the certificate.
-    """
-    omega, dom, plant = cert.omega, cert.domain, cert.plant
-    ev: DomainEvaluation = dom.evaluation
-    doc = {
-        "schema_version": SCHEMA_VERSION,
-        "scenario": {"name": cert.scenario.name, "digest": cert.scenario.digest()},
-        "P_e": cert.lyapunov.P_e.P, "P_beta": cert.lyapunov.P_beta.P,
-        "c_e": omega.c_e, "c_beta": omega.c_beta,
+def construction_document(cons, scenario) -> dict:
+    """The keys one construction fills (the top level for the tight one, ``paper`` for the
+    paper's): the same keys for both."""
+    omega, dom, plant = cons.omega, cons.domain, cons.plant
+    ev = dom.evaluation
+    return {
+        "P_e": omega.rule.P, "omega_e_formula": omega.rule.formula,
+        "c_e": omega.c_e, "c_beta": omega.c_beta, "c_beta_formula": omega.c_beta_formula,
         "domain_source": omega.domain_source,
-        "lipschitz_e_beta": omega.lipschitz_summary(ev, cert.scenario),
+        "lipschitz_e_beta": omega.lipschitz_summary(ev, scenario),
         "fixed_point_converged": omega.fixed_point.converged,
         "delta": omega.delta, "delta_max": omega.delta_max.value,
-        "d_range": cert.lemma1.d_range,
-        "eps": cert.eps,
-        "eps_star": cert.eps_star,
-        "checks": cert.checks,
-        "passed": cert.passed,
-        "caveats": cert.caveats,
-        "lyapunov": {"P_e": cert.lyapunov.P_e, "P_beta": cert.lyapunov.P_beta},
-        "observer": cert.lyapunov.observer,
+        "d_range": cons.lemma1.d_range,
+        "eps_star": {"khalil": plant.khalil.eps_star, "lmi": plant.lmi.eps_star},
         "fixed_point": omega.fixed_point,
         "delta_max_detail": omega.delta_max,
         "delta_max_direction_exact": omega.delta_max_direction,
-        "domain": {"samples": ev.n, "seed": cert.scenario.certificate.seed, "c_e": omega.c_e,
+        "domain": {"samples": ev.n, "seed": scenario.certificate.seed, "c_e": omega.c_e,
                    "delta": omega.delta, "u1_sup_sampled": ev.u1_sup,
                    "u1_sup_bound": omega.u1_bound, "u1_inf_sampled": ev.u1_inf,
                    "beta_c_sup_sampled": ev.beta_c_sup, "beta_c_ddot_sup_sampled": dom.beta_c_ddot,
                    "beta_c_ddot_points": dom.beta_c_ddot_points},
         "saturation": dom.saturation,
-        "lemma1": cert.lemma1,
+        "lemma1": cons.lemma1,
         "initial_levels": {"V_e": dom.initial_levels[0], "V_beta": dom.initial_levels[1]},
         "comparison_system": _comparison_system(plant),
         "khalil": plant.khalil,
         "lmi": plant.lmi,
+    }
+
+
+def document(cert) -> dict:
+    """The JSON document (schema :data:`SCHEMA_VERSION`) of a certificate, as plain data.
+
+    The top level is the certificate (the tight construction), with the summary keys a
+    script reads first; ``paper`` holds the paper's construction under the same keys;
+    ``factors`` the side-by-side factors of :func:`lrctl.stability.tight.factors`.
+    """
+    doc = {"schema_version": SCHEMA_VERSION,
+           "scenario": {"name": cert.scenario.name, "digest": cert.scenario.digest()},
+           "construction": cert.tight.name}
+    doc.update(construction_document(cert.tight, cert.scenario))
+    doc.update({
+        "P_beta": cert.lyapunov.P_beta.P,
+        "eps": cert.eps,
+        "eps_star": cert.eps_star,
+        "checks": cert.checks,
+        "passed": cert.passed,
+        "caveats": cert.caveats,
+        "factors": cert.factors,
+        "paper": construction_document(cert.paper, cert.scenario),
+        "lyapunov": {"P_e": cert.lyapunov.P_e, "P_beta": cert.lyapunov.P_beta},
+        "observer": cert.lyapunov.observer,
         "empirical": cert.empirical,
         "sharpened": dict(to_plain(cert.sharpened), delta_max=cert.sharpened.delta_max.value),
         "timings": cert.timings,
-    }
+    })
     plain = to_plain(doc)
     messages = list(_nonfinite(plain))
     clean = json_clean(plain)

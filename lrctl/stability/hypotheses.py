@@ -166,13 +166,18 @@ def _lmi_method(plant) -> str:
     return f"LMI ({plant.lmi.solver})" if plant.lmi.solver else "LMI (no certificate)"
 
 
-def proof_checks(sc, *, delta, eps, P_e, P_beta, obs, fp, dmax, source, ev, u1_bound, ell, sat,
-                 lem, levels, c_e, c_beta, plant, bracket) -> list[Check]:
-    """Every check of ``lrctl verify``, in the order of the proof.
+def proof_checks(sc, *, eps, P_e, P_beta, obs, cons, bracket) -> list[Check]:
+    """Every check of ``lrctl verify`` on one construction (``cons``, a
+    :class:`~lrctl.stability.construction.Construction`), in the order of the proof.
 
     When the fixed point diverged, the checks evaluated on the one-shot domain say so in
     their note (``[domain: ...]``).
     """
+    om, dom, plant, lem = cons.omega, cons.domain, cons.plant, cons.lemma1
+    delta, fp, dmax, source = om.delta, om.fixed_point, om.delta_max, om.domain_source
+    ev, u1_bound, ell, sat, levels = dom.evaluation, om.u1_bound, om.lipschitz, dom.saturation, \
+        dom.initial_levels
+    c_e, c_beta = om.c_e, om.c_beta
     on = "" if fp.converged else f" [domain: {source}]"
     checks = [
         hurwitz_check(sc.gains.platform_matrix(), name="A_e", reference="eq. (7a)"),
@@ -186,20 +191,22 @@ def proof_checks(sc, *, delta, eps, P_e, P_beta, obs, fp, dmax, source, ev, u1_b
                             "max |P A + A^T P + I| of both solvers"))
     checks += [
         Check("fixed point of ell and c_e converges", "eq. (16)", fp.c_e, C_E_CAP, fp.converged,
-              "analytic (iterated)", f"{fp.status}; {fp.message}"),
+              "analytic (iterated)", f"{fp.status}; {fp.message} [{om.rule.formula}]"),
         Check("delta <= delta_max", "eq. (16)", delta, dmax.value, delta <= dmax.value,
               "analytic (bisection)", dmax.message),
         Check("sampled sup u1^c <= analytic bound", "eq. (6)", ev.u1_sup, u1_bound,
               ev.u1_sup <= u1_bound, ev.method, "the analytic bound must contain every sample" + on),
         Check("sampled ell <= analytic ell", "eq. (14)", ev.lipschitz, ell, ev.lipschitz <= ell,
               ev.method, "difference quotients of e_beta in beta~1 against "
-              "sup u1 sqrt(1+L^2)/lambda_min(M)" + on),
+              + ("the direction-exact bound" if om.direction else "sup u1 sqrt(1+L^2)/lambda_min(M)")
+              + on),
         _annotated(assumption_2(ev, delta), on),
         _annotated(thrust_positive(ev), on),
         Check("initial e in Omega_e", "Theorem 1", levels[0], c_e, levels[0] < c_e,
-              "analytic", "V_e(0) < c_e (the interior of Omega)" + on),
+              "analytic", "e(0)^T P e(0) < c_e, P of Omega_e (the interior of Omega)" + on),
         Check("initial beta~ in Omega_beta", "Theorem 1", levels[1], c_beta, levels[1] < c_beta,
-              "analytic (jets for beta^c')", "V_beta(0) < c_beta (the interior of Omega)"),
+              "analytic (jets for beta^c')",
+              f"V_beta(0) < c_beta = {om.c_beta_formula} (the interior of Omega)"),
     ]
     checks += [_annotated(c, on) for c in saturation_checks(sat)]
     checks.append(lemma1_check(lem))

@@ -10,6 +10,11 @@
 - ``c_e = lambda_max(P_e) (2 lambda_max(P_e) ell delta)^2``, (16), the smallest level the
   paper's argument allows.
 
+The tight construction (:mod:`lrctl.stability.tight`) keeps the argument and changes the
+rule: Omega_e is Boyd's invariant ellipsoid ``{e^T Q^-1 e <= (ell delta)^2}`` for the
+peak-bounded input e_beta, and ell is the direction-exact bound. An :class:`OmegaERule`
+holds either rule; :func:`fixed_point` and :func:`delta_max` iterate whichever they get.
+
 (16) is circular: ``ell`` is a supremum over Omega_e, and Omega_e's level is (16) of
 ``ell``. :func:`fixed_point` iterates ``c_e -> ell(c_e) -> (16)`` from ``c_e = 0`` (the
 domain with ``e = 0``). The map is nondecreasing in ``c_e``, so from 0 the iterates
@@ -25,10 +30,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..scenario import Scenario
 from .domain import (DomainSampler, ReferenceGrid, ThrustBound, evaluate_domain,
                      lipschitz_from_thrust)
-from .bisection import log_bisect
+from ..bisection import log_bisect
 from .lyapunov import LyapunovSolution
 
 #: Relative change of c_e between iterates below which the fixed point has converged.
@@ -43,6 +50,38 @@ DIVERGED_CAP = "diverged: c_e exceeded the cap"
 DIVERGED_ITERATIONS = "diverged: no convergence within the iteration limit"
 
 
+@dataclass(frozen=True)
+class OmegaERule:
+    """How Omega_e is built from ell: ``{e^T P e <= gain (ell delta)^2}``.
+
+    Attributes
+    ----------
+    name : str
+        ``"paper"`` or ``"tight"``.
+    P : ndarray (6, 6)
+        The shape of the ellipsoid.
+    gain : float
+        ``c_e = gain (ell delta)^2``: ``4 lambda_max(P_e)^3`` for (16) with the Lyapunov
+        ``P_e``; 1 for Boyd's ellipsoid with ``P = Q^-1`` of a unit input.
+    formula : str
+    """
+
+    name: str
+    P: np.ndarray
+    gain: float
+    formula: str
+
+    def level(self, lipschitz: float, delta: float) -> float:
+        return float(self.gain * (lipschitz * delta) ** 2)
+
+
+def paper_rule(P_e: LyapunovSolution) -> OmegaERule:
+    """(16) with the Lyapunov ``P_e``."""
+    lam = P_e.lambda_max
+    return OmegaERule("paper", P_e.P, 4.0 * lam**3,
+                      "c_e = lambda_max(P_e) (2 lambda_max(P_e) ell delta)^2, eq. (16)")
+
+
 def c_beta(P_beta: LyapunovSolution, delta: float) -> float:
     """``c_beta = lambda_min(P_beta) delta^2``: Omega_beta then lies in ``|beta~| <= delta``."""
     return float(P_beta.lambda_min * delta**2)
@@ -50,8 +89,7 @@ def c_beta(P_beta: LyapunovSolution, delta: float) -> float:
 
 def c_e_required(P_e: LyapunovSolution, lipschitz: float, delta: float) -> float:
     """(16): ``c_e = lambda_max(P_e) (2 lambda_max(P_e) lipschitz delta)^2``."""
-    lam = P_e.lambda_max
-    return float(lam * (2.0 * lam * lipschitz * delta) ** 2)
+    return paper_rule(P_e).level(lipschitz, delta)
 
 
 @dataclass(frozen=True)
@@ -111,7 +149,11 @@ class FixedPoint:
         return len(self.history)
 
 
-def fixed_point(scenario: Scenario, P_e: LyapunovSolution, delta: float, *,
+def _rule(omega_e) -> OmegaERule:
+    return omega_e if isinstance(omega_e, OmegaERule) else paper_rule(omega_e)
+
+
+def fixed_point(scenario: Scenario, omega_e: LyapunovSolution | OmegaERule, delta: float, *,
                 grid: ReferenceGrid, sampler: DomainSampler | None = None,
                 direction: bool = False, rtol: float = FIXED_POINT_RTOL,
                 max_iterations: int = MAX_ITERATIONS, cap: float = C_E_CAP) -> FixedPoint:
@@ -120,13 +162,13 @@ def fixed_point(scenario: Scenario, P_e: LyapunovSolution, delta: float, *,
     Parameters
     ----------
     scenario : Scenario
-    P_e : LyapunovSolution
-        The matrix of Omega_e; ``lambda_max`` enters (16).
+    omega_e : LyapunovSolution or OmegaERule
+        The rule for Omega_e; a Lyapunov ``P_e`` stands for (16) with it.
     delta : float
     grid : ReferenceGrid
         The time grid the analytic bound on u1 is evaluated on.
     sampler : DomainSampler, optional
-        When given (it must be built on the same ``P_e``), each iterate also records the
+        When given (it must be built on the rule's ``P``), each iterate also records the
         sampled sup of u1^c and the sampled Lipschitz estimate on its Omega_e.
     direction : bool, optional
         Iterate the direction-exact Lipschitz bound instead of the norm bound.
@@ -140,14 +182,15 @@ def fixed_point(scenario: Scenario, P_e: LyapunovSolution, delta: float, *,
     -------
     FixedPoint
     """
-    bound = ThrustBound(scenario, P_e.P, grid)
+    rule = _rule(omega_e)
+    bound = ThrustBound(scenario, rule.P, grid)
     history = []
     c_in = 0.0
     status = DIVERGED_ITERATIONS
     for k in range(1, max_iterations + 1):
         u1 = bound(c_in)
         lipschitz = lipschitz_from_thrust(u1, scenario, direction=direction)
-        c_out = c_e_required(P_e, lipschitz, delta)
+        c_out = rule.level(lipschitz, delta)
         sampled = {}
         if sampler is not None:
             ev = evaluate_domain(sampler(c_in, delta), scenario)
@@ -161,6 +204,17 @@ def fixed_point(scenario: Scenario, P_e: LyapunovSolution, delta: float, *,
             break
         c_in = c_out
     last = history[-1]
+    if status == CONVERGED:
+        # The last iterate built c_out from ell on c_in < c_out; ell on c_out itself may be
+        # a hair larger. A level slightly above is checked to be self-consistent (ell on
+        # it builds a level below it), which is what invariance needs.
+        c_safe = last.c_e_out * (1.0 + 10.0 * rtol)
+        ell_safe = lipschitz_from_thrust(bound(c_safe), scenario, direction=direction)
+        if rule.level(ell_safe, delta) <= c_safe:
+            last = FixedPointStep(len(history) + 1, c_safe, bound(c_safe), ell_safe, c_safe)
+            history.append(last)
+        else:
+            status = DIVERGED_ITERATIONS
     if status == CONVERGED:
         message = (f"converged after {len(history)} iterations: c_e = {last.c_e_out:.6g}, "
                    f"ell = {last.lipschitz:.6g}")
@@ -210,14 +264,15 @@ class DeltaMax:
     message: str
 
 
-def delta_max(scenario: Scenario, P_e: LyapunovSolution, *, grid: ReferenceGrid,
+def delta_max(scenario: Scenario, omega_e: LyapunovSolution | OmegaERule, *,
+              grid: ReferenceGrid,
               direction: bool = False, rtol: float = 1e-3,
               lo: float = 1e-9, hi: float = math.pi / 2 * (1.0 - 1e-9)) -> DeltaMax:
     """Bisection (geometric) on delta in ``[lo, hi]`` for the convergence of :func:`fixed_point`.
 
     Parameters
     ----------
-    scenario, P_e, grid, direction
+    scenario, omega_e, grid, direction
         As for :func:`fixed_point`.
     rtol : float, optional
         Stop when ``diverged_at / value <= 1 + rtol``.
@@ -227,7 +282,7 @@ def delta_max(scenario: Scenario, P_e: LyapunovSolution, *, grid: ReferenceGrid,
     history = []
 
     def probe(delta):
-        fp = fixed_point(scenario, P_e, delta, grid=grid, direction=direction)
+        fp = fixed_point(scenario, omega_e, delta, grid=grid, direction=direction)
         history.append(DeltaStep(float(delta), fp.converged, fp.iterations, fp.c_e))
         return fp.converged
 

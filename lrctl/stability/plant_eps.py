@@ -109,7 +109,7 @@ from ..scenario import CHANNELS, Scenario
 from ..simulation import StateFeedback, initial_state
 from .domain import (CarrierJerk, DomainSamples, attitude_coupling, carrier_jerk,
                      ellipsoid_extent, sigma_bounds)
-from .lyapunov import LyapunovSolution
+from .lyapunov import lyapunov_solution
 from .singular import (ConstantBound, DomainFactor, InitialCondition, KhalilBound,
                        LMICertificate, NormBound, SingularSystem, khalil_eps_star, lmi_eps_star)
 
@@ -176,7 +176,7 @@ class PlantBounds:
     force_error_max: float
 
 
-def plant_bounds(scenario: Scenario, P_e: LyapunovSolution, c_e: float, lipschitz: float,
+def plant_bounds(scenario: Scenario, P_e: np.ndarray, c_e: float, lipschitz: float,
                  samples: DomainSamples) -> PlantBounds:
     """Evaluate the constants of the comparison system on the domain ``(P_e, c_e)``."""
     p = scenario.plant.as_array()
@@ -187,8 +187,8 @@ def plant_bounds(scenario: Scenario, P_e: LyapunovSolution, c_e: float, lipschit
     lam_M = float(np.linalg.eigvalsh(np.array([[m, -a], [-a, J]]))[-1])
     alpha_dot_d = float(np.max(np.abs(samples.q_d[:, 1, 2]))) if samples.n else 0.0
     eye = np.eye(6)
-    E1 = ellipsoid_extent(P_e.P, c_e, eye[:3])
-    E2 = ellipsoid_extent(P_e.P, c_e, eye[3:])
+    E1 = ellipsoid_extent(P_e, c_e, eye[:3])
+    E2 = ellipsoid_extent(P_e, c_e, eye[3:])
     rate_hat = sat.e2 + alpha_dot_d
     rate_true = alpha_dot_d + float(E2[2])
     sigma = sigma_bounds(scenario)
@@ -227,9 +227,14 @@ def attitude_allocation_gain(samples: DomainSamples, scenario: Scenario,
     return float(np.max(np.linalg.norm(diff, axis=1) / size)), samples.n
 
 
-def slow_weight(P_e: LyapunovSolution, lipschitz: float) -> float:
-    """``s`` with ``2 ||P_e E_e2|| s ell = 1/2`` (Khalil's alpha1 = 1/2), see the module doc."""
-    return float(1.0 / (4.0 * np.linalg.norm(P_e.P[:, 3:6], 2) * lipschitz))
+def slow_weight(scenario: Scenario, lipschitz: float) -> float:
+    """``s`` with ``2 ||P_e E_e2|| s ell = 1/2`` (Khalil's alpha1 = 1/2), see the module doc.
+
+    ``P_e`` is the Lyapunov solution of ``A_e`` (Khalil's ``P_x`` is built from it), whatever
+    matrix shapes Omega_e.
+    """
+    P_e = lyapunov_solution(scenario.gains.platform_matrix(), name="A_e").P
+    return float(1.0 / (4.0 * np.linalg.norm(P_e[:, 3:6], 2) * lipschitz))
 
 
 def constant_inputs(scenario: Scenario, command_jerk: float,
@@ -255,8 +260,8 @@ def constant_inputs(scenario: Scenario, command_jerk: float,
     return tuple(out)
 
 
-def command_jerk_terms(jerk: CarrierJerk, P_e: LyapunovSolution, c_e: float,
-                       P_beta: LyapunovSolution, c_beta: float, weight: float) -> tuple:
+def command_jerk_terms(jerk: CarrierJerk, P_e: np.ndarray, c_e: float,
+                       P_beta: np.ndarray, c_beta: float, weight: float) -> tuple:
     """The sector bounds of :class:`~lrctl.stability.domain.CarrierJerk` as fast terms on x.
 
     ``|Delta_e| <= sector_e |zeta_e|`` and ``|Delta_beta| <= sector_beta |zeta_beta|`` with
@@ -271,9 +276,9 @@ def command_jerk_terms(jerk: CarrierJerk, P_e: LyapunovSolution, c_e: float,
         return (V * np.sqrt(w)) @ V.T
 
     S_e = np.zeros((6, N_SLOW))
-    S_e[:, :6] = root(P_e.P) / (weight * np.sqrt(c_e))
+    S_e[:, :6] = root(P_e) / (weight * np.sqrt(c_e))
     S_b = np.zeros((2, N_SLOW))
-    S_b[:, 6:] = root(P_beta.P) / np.sqrt(c_beta)
+    S_b[:, 6:] = root(P_beta) / np.sqrt(c_beta)
     row = _rows(N_FAST, [eta_index(3, 2)])
     how = f"sampled ratio over {jerk.points} points of the domain, central differences of the jets"
     return (
@@ -286,15 +291,15 @@ def command_jerk_terms(jerk: CarrierJerk, P_e: LyapunovSolution, c_e: float,
     )
 
 
-def domain_factors(P_e: LyapunovSolution, c_e: float, P_beta: LyapunovSolution, c_beta: float,
+def domain_factors(P_e: np.ndarray, c_e: float, P_beta: np.ndarray, c_beta: float,
                    weight: float) -> tuple[DomainFactor, ...]:
     """Omega_e x Omega_beta in the slow coordinates ``x = (weight e, beta~)``."""
     S_e = np.zeros((6, N_SLOW))
     S_e[:, :6] = np.eye(6) / weight
     S_b = np.zeros((2, N_SLOW))
     S_b[:, 6:] = np.eye(2)
-    return (DomainFactor("Omega_e", S_e, P_e.P, c_e),
-            DomainFactor("Omega_beta", S_b, P_beta.P, c_beta))
+    return (DomainFactor("Omega_e", S_e, P_e, c_e),
+            DomainFactor("Omega_beta", S_b, P_beta, c_beta))
 
 
 #: Names of the extended-state components per channel, in eta order.
@@ -527,8 +532,8 @@ class PlantEpsStar:
     system: SingularSystem | None = None
 
 
-def plant_eps_star(scenario: Scenario, P_e: LyapunovSolution, c_e: float, lipschitz: float,
-                   samples: DomainSamples, *, P_beta: LyapunovSolution, c_beta: float,
+def plant_eps_star(scenario: Scenario, P_e: np.ndarray, c_e: float, lipschitz: float,
+                   samples: DomainSamples, *, P_beta: np.ndarray, c_beta: float,
                    jerk: CarrierJerk | None = None, eps_hi: float = EPS_HI,
                    tol: float = LMI_TOL) -> PlantEpsStar:
     """Build the comparison system on the domain and run both eps* engines on it.
@@ -543,9 +548,9 @@ def plant_eps_star(scenario: Scenario, P_e: LyapunovSolution, c_e: float, lipsch
         :func:`~lrctl.stability.domain.carrier_jerk` on ``samples`` (computed if None).
     """
     bounds = plant_bounds(scenario, P_e, c_e, lipschitz, samples)
-    weight = slow_weight(P_e, lipschitz)
+    weight = slow_weight(scenario, lipschitz)
     if jerk is None:
-        jerk = carrier_jerk(scenario, samples, P_e.P, c_e, P_beta.P, c_beta)
+        jerk = carrier_jerk(scenario, samples, P_e, c_e, P_beta, c_beta)
     inputs = constant_inputs(scenario, jerk.reference, f"sampled, {jerk.points} points")
     domain = domain_factors(P_e, c_e, P_beta, c_beta, weight)
     errors = initial_errors(scenario)

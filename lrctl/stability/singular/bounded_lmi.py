@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from ...exceptions import SolverError
-from ..bisection import log_bisect
+from ...bisection import log_bisect
 from ..lmi import LMIOutcome, check_negative_definite, check_positive_definite, solve_lmi
 from ..lyapunov import lyapunov_solution
 from ..matrices import symmetric

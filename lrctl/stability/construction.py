@@ -1,0 +1,310 @@
+"""One construction of Omega and everything computed on it: the paper's or the tight one.
+
+:func:`build` runs, for a rule of Omega_e (:class:`~lrctl.stability.invariant.OmegaERule`),
+a level rule for Omega_beta and a Lipschitz bound, the chain of the proof: the fixed point
+of ell and c_e, delta_max, the domain's sampled quantities and saturation levels, Lemma 1,
+and eps* of the comparison system on that domain. ``lrctl verify`` builds two:
+
+- ``paper``: (16) with the Lyapunov ``P_e``, ``c_beta = lambda_min(P_beta) delta^2`` and
+  ell of (14) (``sup u1 sqrt(1 + L^2) / lambda_min(M)``);
+- ``tight`` (:mod:`lrctl.stability.tight`): Boyd's invariant ellipsoid for Omega_e,
+  ``c_beta = delta^2 / (P_beta^-1)_11`` and the direction-exact ell.
+
+Both are sound; the tight one is the certificate, the paper's is reported beside it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..scenario import Scenario
+from .domain import (DomainEvaluation, DomainSampler, ReferenceGrid, ThrustBound,
+                     beta_c_ddot_sup, carrier_jerk, evaluate_domain, lipschitz_from_thrust,
+                     saturation_bounds)
+from .hypotheses import Lemma1, lemma1
+from .invariant import (DeltaMax, FixedPoint, OmegaERule, c_beta as c_beta_paper, delta_max,
+                        fixed_point, paper_rule)
+from .lyapunov import LyapunovSolution
+from .plant_eps import PlantEpsStar, initial_errors, plant_eps_star
+from .tight import (Ellipsoid, c_beta_tight, invariant_ellipsoid, peak_to_peak,
+                    platform_input_matrix)
+
+__all__ = ["Construction", "DomainFacts", "Factor", "Omega", "build", "domain_level", "factors",
+           "paper_construction", "tight_construction"]
+
+#: The Lipschitz formulas, by whether the bound is direction-exact.
+LIPSCHITZ_FORMULA = {
+    False: "sup u1 sqrt(1 + rod_length^2) / lambda_min(M) (eq. 14)",
+    True: "sup u1 sqrt(lambda_max(B^T M(0)^-2 B)), B the thrust direction (direction-exact)",
+}
+
+
+@dataclass(frozen=True)
+class Omega:
+    """The invariant set Omega = Omega_e x Omega_beta and how it was built.
+
+    Attributes
+    ----------
+    delta : float
+        The bound on ``|beta~1|`` that ``Omega_beta`` guarantees [rad].
+    rule : OmegaERule
+        ``Omega_e = {e^T rule.P e <= c_e}``, ``c_e = rule.gain (ell delta)^2``.
+    c_e, c_beta : float
+        The levels of ``Omega_e`` and ``Omega_beta = {beta~^T P_beta beta~ <= c_beta}``.
+    c_beta_formula : str
+    domain_source : str
+        ``"fixed point"`` or the one-shot construction when the fixed point diverged.
+    fixed_point : FixedPoint
+    delta_max : DeltaMax
+    delta_max_direction : DeltaMax
+        With the direction-exact ell (the same object as ``delta_max`` when the construction
+        already uses it).
+    u1_bound : float
+        Analytic bound on ``sup u1^c`` on the domain.
+    direction : bool
+        ell is direction-exact.
+    lipschitz : float
+        ell on the domain (the construction's bound).
+    lipschitz_paper, lipschitz_direction : float
+        Both formulas on the same domain.
+    ellipsoid : Ellipsoid or None
+        Boyd's ellipsoid behind a tight Omega_e.
+    """
+
+    delta: float
+    rule: OmegaERule
+    c_e: float
+    c_beta: float
+    c_beta_formula: str
+    domain_source: str
+    fixed_point: FixedPoint
+    delta_max: DeltaMax
+    delta_max_direction: DeltaMax
+    u1_bound: float
+    direction: bool
+    lipschitz: float
+    lipschitz_paper: float
+    lipschitz_direction: float
+    ellipsoid: Ellipsoid | None = None
+
+    def lipschitz_summary(self, evaluation: DomainEvaluation, scenario: Scenario) -> dict:
+        """Every estimate of ell side by side (the ``lipschitz_e_beta`` block of the JSON)."""
+        return {
+            "analytic": self.lipschitz, "sampled": evaluation.lipschitz,
+            "direction_exact": self.lipschitz_direction,
+            "paper_formula": self.lipschitz_paper,
+            "first_iterate": self.fixed_point.first.lipschitz,
+            "formula_with_sampled_u1": lipschitz_from_thrust(evaluation.u1_sup, scenario,
+                                                             direction=self.direction),
+            "formula": LIPSCHITZ_FORMULA[self.direction] + ", sup u1 from the analytic bound "
+                       "on the domain (first_iterate: on e = 0)",
+        }
+
+
+@dataclass(frozen=True)
+class DomainFacts:
+    """What was sampled or derived on the domain Omega.
+
+    Attributes
+    ----------
+    evaluation : DomainEvaluation
+    beta_c_ddot : float
+        Sampled ``sup |beta^c''|``.
+    beta_c_ddot_points : int
+    saturation : tuple of SaturationBound
+    initial_levels : (float, float)
+        ``e(0)^T P e(0)`` (P of Omega_e) and ``V_beta(0)``.
+    """
+
+    evaluation: DomainEvaluation
+    beta_c_ddot: float
+    beta_c_ddot_points: int
+    saturation: tuple
+    initial_levels: tuple
+
+
+@dataclass(frozen=True)
+class Construction:
+    """Omega, the domain facts, Lemma 1 and eps* of one construction."""
+
+    name: str
+    omega: Omega
+    domain: DomainFacts
+    lemma1: Lemma1
+    plant: PlantEpsStar
+
+
+def domain_level(sc: Scenario, fp: FixedPoint, rule: OmegaERule, grid: ReferenceGrid):
+    """``(c_e, u1 bound on its domain, source)`` of the domain the checks are evaluated on.
+
+    The fixed point when it converged; otherwise the one-shot construction (the rule's
+    ``c_e`` with ell on ``e = 0``). Every constant computed on it is a bound over that
+    domain, ell included: when the fixed point diverged, ell on the domain exceeds the ell
+    that the rule built it from, which is what "not self-consistent" means.
+    """
+    if fp.converged:
+        c_e, source = fp.c_e, "fixed point"
+    else:
+        c_e = fp.first.c_e_out
+        source = "first iterate (fixed point diverged; Omega_e is not self-consistent)"
+    return c_e, ThrustBound(sc, rule.P, grid)(c_e), source
+
+
+def build(sc: Scenario, name: str, *, rule: OmegaERule, c_beta: float, c_beta_formula: str,
+          direction: bool, P_e: LyapunovSolution, P_beta: LyapunovSolution,
+          grid: ReferenceGrid, ellipsoid: Ellipsoid | None = None) -> Construction:
+    """The chain of the proof on one construction (see the module docstring)."""
+    delta = sc.certificate.delta
+    sampler = DomainSampler(sc, rule.P)
+    fp = fixed_point(sc, rule, delta, grid=grid, sampler=sampler, direction=direction)
+    dmax = delta_max(sc, rule, grid=grid, direction=direction)
+    dmax_dir = dmax if direction else delta_max(sc, rule, grid=grid, direction=True)
+    c_e, u1_bound, source = domain_level(sc, fp, rule, grid)
+    samples = sampler(c_e, delta)
+    ev = evaluate_domain(samples, sc)
+    ell_paper = lipschitz_from_thrust(u1_bound, sc)
+    ell_direction = lipschitz_from_thrust(u1_bound, sc, direction=True)
+    ell = ell_direction if direction else ell_paper
+    bcdd, bcdd_n = beta_c_ddot_sup(sc, samples, P_beta.P, c_beta)
+    sat = saturation_bounds(sc, rule.P, c_e, P_beta.P, c_beta, bcdd,
+                            f"sampled ({bcdd_n} points, jets)")
+    errors = initial_errors(sc)
+    levels = (float(errors.e0 @ rule.P @ errors.e0),
+              float(errors.beta_tilde0 @ P_beta.P @ errors.beta_tilde0))
+    jerk = carrier_jerk(sc, samples, rule.P, c_e, P_beta.P, c_beta)
+    plant = plant_eps_star(sc, rule.P, c_e, ell, samples, P_beta=P_beta.P, c_beta=c_beta,
+                           jerk=jerk)
+    omega = Omega(delta=delta, rule=rule, c_e=c_e, c_beta=c_beta, c_beta_formula=c_beta_formula,
+                  domain_source=source, fixed_point=fp, delta_max=dmax,
+                  delta_max_direction=dmax_dir, u1_bound=u1_bound, direction=direction,
+                  lipschitz=ell, lipschitz_paper=ell_paper, lipschitz_direction=ell_direction,
+                  ellipsoid=ellipsoid)
+    return Construction(name, omega, DomainFacts(ev, bcdd, bcdd_n, sat, levels),
+                        lemma1(P_e, P_beta, ell), plant)
+
+
+def paper_construction(sc: Scenario, P_e: LyapunovSolution, P_beta: LyapunovSolution,
+                       grid: ReferenceGrid) -> Construction:
+    """The paper's: (16), ``lambda_min(P_beta) delta^2`` and ell of (14)."""
+    return build(sc, "paper", rule=paper_rule(P_e), direction=False, P_e=P_e, P_beta=P_beta,
+                 c_beta=c_beta_paper(P_beta, sc.certificate.delta),
+                 c_beta_formula="lambda_min(P_beta) delta^2", grid=grid)
+
+
+def tight_rule(sc: Scenario, grid: ReferenceGrid, lipschitz: float) -> tuple[OmegaERule, Ellipsoid]:
+    """Boyd's ellipsoid for ``e' = A_e e + B_e e_beta``, its rate chosen to minimize the
+    analytic bound on ``sup u1^c`` at the level ``(lipschitz delta)^2``."""
+    delta = sc.certificate.delta
+    level = (lipschitz * delta) ** 2
+
+    def thrust(Q):
+        return ThrustBound(sc, np.linalg.inv(Q), grid)(level)
+
+    ell = invariant_ellipsoid(sc.gains.platform_matrix(), platform_input_matrix(), thrust)
+    P = ell.P
+    return OmegaERule("tight", 0.5 * (P + P.T), 1.0,
+                      "c_e = (ell delta)^2 for Omega_e = {e^T Q^-1 e <= c_e}, Q Boyd's invariant "
+                      f"ellipsoid of a unit peak input (rate a = {ell.rate:.4g})"), ell
+
+
+def tight_construction(sc: Scenario, P_e: LyapunovSolution, P_beta: LyapunovSolution,
+                       grid: ReferenceGrid) -> Construction:
+    """The tight one: Boyd's Omega_e, ``delta^2 / (P_beta^-1)_11``, direction-exact ell.
+
+    The ellipsoid's rate is chosen for the first iterate's ell (e = 0) and chosen again for
+    the fixed point's ell when that converges (the shape that is best at the level it is
+    used at); the second choice is kept only if its fixed point converges too.
+    """
+    delta = sc.certificate.delta
+    c_beta = c_beta_tight(P_beta.P, delta)
+    ell0 = lipschitz_from_thrust(ThrustBound(sc, P_e.P, grid)(0.0), sc, direction=True)
+    rule, ellipsoid = tight_rule(sc, grid, ell0)
+    fp = fixed_point(sc, rule, delta, grid=grid, direction=True)
+    if fp.converged:
+        again, again_ellipsoid = tight_rule(sc, grid, fp.lipschitz)
+        if fixed_point(sc, again, delta, grid=grid, direction=True).converged:
+            rule, ellipsoid = again, again_ellipsoid
+    return build(sc, "tight", rule=rule, direction=True, P_e=P_e, P_beta=P_beta,
+                 c_beta=c_beta, c_beta_formula="delta^2 / (P_beta^-1)_11", grid=grid,
+                 ellipsoid=ellipsoid)
+
+
+@dataclass(frozen=True)
+class Factor:
+    """One constant of the proof, paper's construction beside the tight one.
+
+    Attributes
+    ----------
+    name : str
+    paper, tight : float or None
+    improvement : float or None
+        How many times the tight value is better (``paper / tight`` for a bound,
+        ``tight / paper`` for a level or a certified range); None when undefined.
+    why : str
+        Where the difference comes from.
+    """
+
+    name: str
+    paper: float | None
+    tight: float | None
+    improvement: float | None
+    why: str
+
+
+def _better(paper, tight, *, larger_is_better: bool):
+    num, den = (tight, paper) if larger_is_better else (paper, tight)
+    return float(num / den) if num is not None and den else None
+
+
+def factors(sc: Scenario, P_e: LyapunovSolution, P_beta: LyapunovSolution,
+            tight: Construction, paper: Construction) -> tuple:
+    """The side-by-side table of ``lrctl verify`` and the README (see :class:`Factor`)."""
+    delta = sc.certificate.delta
+    one = lipschitz_from_thrust(1.0, sc), lipschitz_from_thrust(1.0, sc, direction=True)
+    A_e, B_e = sc.gains.platform_matrix(), platform_input_matrix()
+    K = np.zeros((3, 6))
+    for j in range(3):
+        K[j, j], K[j, j + 3] = sc.gains.k1, sc.gains.k2
+    lam = P_e.lambda_max
+    Pinv = np.linalg.inv(P_e.P)
+    paper_ext = float(np.sqrt(4.0 * lam**3 * np.max(np.einsum("ij,jk,ik->i", K, Pinv, K))))
+    Q = tight.omega.ellipsoid.Q
+    boyd_ext = float(np.sqrt(np.max(np.einsum("ij,jk,ik->i", K, Q, K))))
+    l1_ext = float(np.max(peak_to_peak(A_e, B_e, K)))
+    norm_pb = float(np.linalg.norm(P_e.P @ B_e, 2))
+    c_b = paper.omega.c_beta, tight.omega.c_beta
+    rows = [
+        Factor("ell per unit thrust [1/kg]", one[0], one[1], _better(*one, larger_is_better=False),
+               "sqrt(1 + L^2)/lambda_min(M) bounds dM^-1 tau/d beta in every direction; the thrust "
+               "moves e_beta along B only: sqrt(lambda_max(B^T M^-2 B))"),
+        Factor("ell on e = 0 (first iterate) [m/s^2/rad]", paper.omega.fixed_point.first.lipschitz,
+               tight.omega.fixed_point.first.lipschitz,
+               _better(paper.omega.fixed_point.first.lipschitz,
+                       tight.omega.fixed_point.first.lipschitz, larger_is_better=False),
+               "the same sup u1 on e = 0 times the factor above"),
+        Factor("Omega_e: sup |k1 e1 + k2 e2| per unit coupling ell delta", paper_ext, boyd_ext,
+               _better(paper_ext, boyd_ext, larger_is_better=False),
+               "(16) bounds V_e' with lambda_max(P_e) |e| |e_beta| and a ball; Boyd's ellipsoid is "
+               "the invariant set of the linear e-system with a peak-bounded input"),
+        Factor("  same, peak-to-peak (L1) bound (reported, not used)", paper_ext, l1_ext,
+               _better(paper_ext, l1_ext, larger_is_better=False),
+               "int |K e^{A_e t} B_e| dt: exact per output from e(0) = 0, but a box, not an "
+               "ellipsoid the proof can use as Omega_e"),
+        Factor("  ||P_e B_e|| instead of lambda_max(P_e) in (13)", lam, norm_pb,
+               _better(lam, norm_pb, larger_is_better=False),
+               "e_beta enters e2' only; the factor enters (16) squared, with lambda_max(P_e) "
+               "outside"),
+        Factor("c_beta [-]", c_b[0], c_b[1], _better(*c_b, larger_is_better=True),
+               "lambda_min(P_beta) delta^2 keeps |beta~| <= delta; the coupling needs |beta~1| <= "
+               "delta only: delta^2/(P_beta^-1)_11"),
+        Factor("delta_max [rad]", paper.omega.delta_max.value, tight.omega.delta_max.value,
+               _better(paper.omega.delta_max.value, tight.omega.delta_max.value,
+                       larger_is_better=True),
+               "the largest delta whose fixed point of ell and c_e converges"),
+        Factor("eps* (LMI) [s]", paper.plant.lmi.eps_star, tight.plant.lmi.eps_star,
+               _better(paper.plant.lmi.eps_star, tight.plant.lmi.eps_star, larger_is_better=True),
+               f"the bounded LMI on each construction's Omega at delta = {delta:g}"),
+    ]
+    return tuple(rows)
