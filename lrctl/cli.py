@@ -208,7 +208,7 @@ def _print_simulation(doc) -> None:
 @click.option("--delta", type=float, default=None, metavar="D",
               help="Bound on |beta~1| [rad] guaranteed by Omega_beta, overriding certificate.delta.")
 @eps_option
-@click.option("--empirical", is_flag=True, help="Also bracket eps* by simulation over certificate.eps_grid (slow).")
+@click.option("--empirical", is_flag=True, help="Also find eps* by simulation: certificate.eps_grid, then a bisection of the exit from Omega (slow).")
 @json_option
 def verify(scenario, delta, eps, empirical, as_json):
     """Compute every constant of the paper's stability proof for SCENARIO and check every

@@ -25,6 +25,8 @@ __all__ = ["EmpiricalBracket", "EmpiricalRun", "empirical_eps", "omega_e_level",
 
 #: Relative width of the bracket the bisection of the exit stops at.
 BISECTION_RTOL = 0.02
+#: When every grid run stays inside, eps is doubled up to this value [s] to find an exit.
+EPS_MAX = 2.0
 
 
 @dataclass(frozen=True)
@@ -56,12 +58,12 @@ class EmpiricalBracket:
     eps_star : float or None
         The smallest eps found whose run diverged or left Omega, after the bisection (the
         true exit lies in ``[largest_inside, eps_star]``, to ``rtol``, if the set of eps
-        that stay inside is an interval). None: every grid run stayed inside, so the
-        empirical eps* lies above the grid.
+        that stay inside is an interval). None: every run stayed inside up to
+        :data:`EPS_MAX`.
     largest_inside : float or None
         The largest eps found whose run stayed inside below ``eps_star`` (None: none did).
     grid_eps_star : float or None
-        The smallest grid eps that left Omega (the value before the bisection).
+        The smallest grid (or doubled) eps that left Omega (the value before the bisection).
     runs : tuple of EmpiricalRun
         The grid runs, ascending, then the bisection's runs in the order they were made.
     c_e, c_beta : float
@@ -86,7 +88,9 @@ def empirical_eps(scenario: Scenario, *, P_e, c_e: float, c_beta: float,
 
     ``certificate.eps_grid`` (ascending) brackets the exit between the last grid eps whose
     run stayed inside and the first that left; :func:`~lrctl.bisection.log_bisect`
-    then narrows the bracket to ``rtol``. Every grid eps is run (the report draws the sweep).
+    then narrows the bracket to ``rtol``. Every grid eps is run (the report draws the sweep);
+    when all of them stay inside, eps is doubled past the grid (up to :data:`EPS_MAX`) until
+    one leaves.
 
     Parameters
     ----------
@@ -114,6 +118,12 @@ def empirical_eps(scenario: Scenario, *, P_e, c_e: float, c_beta: float,
         return r
 
     for eps in grid:
+        run(eps)
+    eps = grid[-1] if grid else None
+    # Every grid run inside: the exit lies above the grid. Double until a run leaves Omega.
+    while eps is not None and all(r.inside for r in runs) and eps * 2.0 <= EPS_MAX:
+        eps *= 2.0
+        total[0] += 1
         run(eps)
     outside = [r.eps for r in runs if not r.inside]
     inside = [r.eps for r in runs if r.inside]

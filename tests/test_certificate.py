@@ -11,6 +11,7 @@ from scipy.linalg import solve_continuous_lyapunov
 
 from lrctl.exceptions import ConfigError
 from lrctl.scenario import default_scenario, load
+from lrctl.empirical import omega_e_level
 from lrctl.simulation import simulate
 from lrctl.stability import certificate as C, plant_eps as PE
 from lrctl.stability.hypotheses import Check
@@ -54,7 +55,14 @@ def _strict(doc):
 def test_json_schema_without_nan(result):
     doc = _strict(result.to_json())
     assert REQUIRED <= set(doc)
-    assert doc["schema_version"] == 1
+    assert doc["schema_version"] == 2 and doc["construction"] == "tight"
+    # The paper's construction under "paper", with the same keys as the top level has.
+    for key in ("P_e", "c_e", "c_beta", "lipschitz_e_beta", "fixed_point_converged",
+                "delta_max", "d_range", "fixed_point", "khalil", "lmi", "saturation"):
+        assert key in doc["paper"], key
+    assert set(doc["paper"]["eps_star"]) == {"khalil", "lmi"}
+    assert all(set(f) == {"name", "paper", "tight", "improvement", "why"}
+               for f in doc["factors"])
     assert np.array(doc["P_e"]).shape == (6, 6) and np.array(doc["P_beta"]).shape == (2, 2)
     assert set(doc["lipschitz_e_beta"]) >= {"analytic", "sampled"}
     assert set(doc["eps_star"]) == {"khalil", "lmi", "empirical"}
@@ -87,38 +95,67 @@ def test_nonfinite_numbers_become_null_with_a_message(result):
     assert check.value is None and "inf" in check.note
 
 
-def test_levels_against_their_definitions(result, scenario):
+def test_paper_levels_against_their_definitions(result, scenario):
     delta = scenario.certificate.delta
     P_b = solve_continuous_lyapunov(scenario.gains.carrier_matrix().T, -np.eye(2))
     P_e = solve_continuous_lyapunov(scenario.gains.platform_matrix().T, -np.eye(6))
     lam_b, lam_e = np.linalg.eigvalsh(P_b), np.linalg.eigvalsh(P_e)
-    omega = result.omega
+    omega = result.paper.omega
     assert omega.c_beta == pytest.approx(lam_b[0] * delta**2, rel=1e-9)
     # The default fixed point diverges, so Omega_e is the paper's one-shot construction.
     assert not omega.fixed_point.converged
     assert omega.domain_source.startswith("first iterate")
-    ell0 = result.to_json()["lipschitz_e_beta"]["first_iterate"]
+    ell0 = omega.fixed_point.first.lipschitz
     assert omega.c_e == pytest.approx(lam_e[-1] * (2 * lam_e[-1] * ell0 * delta) ** 2, rel=1e-9)
-    lo, hi = result.lemma1.d_range
+    lo, hi = result.paper.lemma1.d_range
     assert lo == 0.0 and hi == pytest.approx(1 / (lam_e[-1] * omega.lipschitz) ** 2, rel=1e-9)
 
 
+def test_tight_levels_against_their_definitions(result, scenario):
+    delta = scenario.certificate.delta
+    P_b = solve_continuous_lyapunov(scenario.gains.carrier_matrix().T, -np.eye(2))
+    omega = result.omega
+    assert omega.c_beta == pytest.approx(delta**2 / np.linalg.inv(P_b)[0, 0], rel=1e-9)
+    # Boyd's inequality A Q + Q A^T + a Q + B B^T / a <= 0 (here = 0) for the ellipsoid.
+    A, ell = scenario.gains.platform_matrix(), omega.ellipsoid
+    B = np.vstack([np.zeros((3, 3)), np.eye(3)])
+    R = A @ ell.Q + ell.Q @ A.T + ell.rate * ell.Q + B @ B.T / ell.rate
+    assert np.max(np.linalg.eigvalsh(R)) <= 1e-9 * np.max(np.abs(ell.Q))
+    assert omega.fixed_point.converged and omega.c_e == pytest.approx(
+        (omega.fixed_point.lipschitz * delta) ** 2, rel=1e-9)
+    assert omega.lipschitz == pytest.approx(omega.lipschitz_direction)
+    assert omega.lipschitz < omega.lipschitz_paper
+
+
 def test_levels_do_what_they_are_for(result, scenario):
-    """Sampled, not restated: Omega_beta keeps |beta~| <= delta, and on the boundary of
-    Omega_e the worst case of (13), -|e|^2 + 2 |P_e e| ell delta, is <= 0 (for ell of the
-    first iterate, which built c_e)."""
+    """Sampled, not restated. Paper: Omega_beta keeps |beta~| <= delta, and on the boundary
+    of Omega_e the worst case of (13), -|e|^2 + 2 |P_e e| ell delta, is <= 0. Tight:
+    Omega_beta keeps |beta~1| <= delta, and on the boundary of Omega_e the worst derivative
+    2 e^T P (A e + B w), |w| <= ell delta, is <= 0 (the ellipsoid is invariant)."""
     rng = np.random.default_rng(0)
-    delta, omega = scenario.certificate.delta, result.omega
+    delta = scenario.certificate.delta
+
+    def boundary(P, c, n):
+        z = rng.standard_normal((4000, n))
+        return z / np.sqrt(np.einsum("ij,jk,ik->i", z, P, z))[:, None] * np.sqrt(c)
+
     P_b = result.lyapunov.P_beta.P
-    z = rng.standard_normal((2000, 2))
-    b = z / np.sqrt(np.einsum("ij,jk,ik->i", z, P_b, z))[:, None] * np.sqrt(omega.c_beta)
-    assert np.max(np.linalg.norm(b, axis=1)) <= delta * (1 + 1e-9)
+    paper, tight = result.paper.omega, result.omega
+    assert np.max(np.linalg.norm(boundary(P_b, paper.c_beta, 2), axis=1)) <= delta * (1 + 1e-9)
+    b = boundary(P_b, tight.c_beta, 2)
+    assert np.max(np.abs(b[:, 0])) <= delta * (1 + 1e-9)
+    assert np.max(np.abs(b[:, 0])) >= 0.99 * delta            # and the level is the largest
     P_e = result.lyapunov.P_e.P
-    ell0 = omega.fixed_point.first.lipschitz
-    z = rng.standard_normal((2000, 6))
-    e = z / np.sqrt(np.einsum("ij,jk,ik->i", z, P_e, z))[:, None] * np.sqrt(omega.c_e)
+    ell0 = paper.fixed_point.first.lipschitz
+    e = boundary(P_e, paper.c_e, 6)
     worst = -np.sum(e * e, axis=1) + 2 * np.linalg.norm(e @ P_e, axis=1) * ell0 * delta
-    assert np.max(worst) <= 1e-9 * omega.c_e
+    assert np.max(worst) <= 1e-9 * paper.c_e
+    A, P = scenario.gains.platform_matrix(), tight.rule.P
+    e = boundary(P, tight.c_e, 6)
+    Pe = e @ P
+    worst = 2 * np.einsum("ij,ij->i", Pe, e @ A.T) + 2 * np.linalg.norm(Pe[:, 3:], axis=1) \
+        * tight.fixed_point.lipschitz * delta
+    assert np.max(worst) <= 1e-9 * tight.c_e
 
 
 def test_sampled_estimates_below_the_analytic_bounds(result):
@@ -183,19 +220,17 @@ def test_invalid_overrides(scenario, kw):
         C.verify(scenario, **kw)
 
 
-def test_ehgo_run_started_inside_omega_stays_inside(result, scenario):
-    """delta = 0.1 (the default): the smallest round delta whose Omega_beta contains the
-    default initial state (V_beta(0) = 1.8e-4 needs delta >= 0.085), at eps = 0.01.
-
-    The fixed point diverges at this delta, so c_e is the one-shot (16); the run is held to
-    it and to c_beta = lambda_min(P_beta) delta^2.
-    """
+def test_runs_at_the_certified_eps_stay_inside_the_certified_omega(result, scenario):
+    """Soundness on the default: at the certified eps* and at eps*/2 the ehgo loop stays in
+    the certified Omega (e^T P e <= c_e, V_beta <= c_beta) for the whole run."""
     assert _check(result, "initial e in Omega_e").passed
     assert _check(result, "initial beta~ in Omega_beta").passed
-    run = simulate(scenario, mode="ehgo")
-    assert run.ok
-    assert np.max(run.series["V_e"]) <= result.omega.c_e
-    assert np.max(run.series["V_beta"]) <= result.omega.c_beta
+    assert result.eps_star.lmi > 0.0
+    for eps in (result.eps_star.lmi, 0.5 * result.eps_star.lmi):
+        run = simulate(scenario.replace(**{"observer.eps": eps}), mode="ehgo")
+        assert run.ok
+        assert np.max(omega_e_level(run, result.omega.rule.P)) <= result.omega.c_e
+        assert np.max(run.series["V_beta"]) <= result.omega.c_beta
 
 
 def test_sharpened_constants_side_by_side(result):
@@ -209,13 +244,15 @@ def test_sharpened_constants_side_by_side(result):
 
 @pytest.mark.slow
 def test_empirical_order_check(certifiable):
-    """certifiable.toml leaves Omega at eps = 0.16 and not at 0.08 (the exit lies near 0.11):
-    the empirical value is then above the LMI's, and the order check says so."""
-    sc = certifiable.scenario.replace(**{"certificate.eps_grid": [0.08, 0.16]})
+    """certifiable.toml stays in its certified Omega at eps = 0.32 and leaves it at 0.64: the
+    exit is bisected between them, lies above the LMI's eps*, and the order check says so."""
+    sc = certifiable.scenario.replace(**{"certificate.eps_grid": [0.32, 0.64]})
     r = C.verify(sc, empirical=True)
     emp = r.empirical
-    assert [run.eps for run in emp.runs] == [0.08, 0.16] and emp.eps_star == 0.16
+    assert [run.eps for run in emp.runs][:2] == [0.32, 0.64] and emp.grid_eps_star == 0.64
+    assert 0.32 <= emp.largest_inside < emp.eps_star <= 0.64
+    assert emp.eps_star / emp.largest_inside <= 1 + 1.01 * emp.rtol
     doc = _strict(r.to_json())
-    assert doc["eps_star"]["empirical"] == 0.16
+    assert doc["eps_star"]["empirical"] == emp.eps_star
     check = _check(r, "eps* order: LMI <= empirical")
-    assert check.passed and check.value == r.eps_star.lmi < 0.16
+    assert check.passed and check.value == r.eps_star.lmi < emp.eps_star

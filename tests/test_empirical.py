@@ -5,7 +5,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lrctl.empirical import empirical_eps
+from lrctl.empirical import empirical_eps, omega_e_level
+from lrctl.reference import ReferenceTrajectory
 from lrctl.scenario import load
 from lrctl.simulation import simulate
 from lrctl.stability.certificate import verify
@@ -14,24 +15,36 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.slow
-def test_empirical_bracket_and_progress():
-    """certifiable.toml at eps = 0.16 leaves Omega and at 0.04, 0.08 stays inside it (the
-    exit lies near 0.11). Each run's verdict is re-derived from the simulator's own logged
-    V_e and V_beta."""
+def test_exit_from_omega_is_bisected():
+    """certifiable.toml, held to its certified Omega, stays inside at eps = 0.16 and 0.32 and
+    leaves it at 0.64. Each grid run's verdict is re-derived from an independent simulation
+    (e computed here from the states and the reference); the bisection then brackets the
+    exit to rtol, every probe's verdict consistent with the bracket."""
     sc = load(ROOT / "analysis" / "certifiable.toml").replace(
-        **{"certificate.eps_grid": [0.16, 0.04, 0.08]})
+        **{"certificate.eps_grid": [0.64, 0.16, 0.32]})
     omega = verify(sc).omega
-    c_e, c_beta = omega.c_e, omega.c_beta
+    P, c_e, c_beta = omega.rule.P, omega.c_e, omega.c_beta
     calls = []
-    bracket = empirical_eps(sc, c_e=c_e, c_beta=c_beta,
-                            progress=lambda i, n, run: calls.append((i, n, run.eps)))
-    assert calls == [(1, 3, 0.04), (2, 3, 0.08), (3, 3, 0.16)]  # ascending
+    bracket = empirical_eps(sc, P_e=P, c_e=c_e, c_beta=c_beta,
+                            progress=lambda i, n, run: calls.append((i, run.eps)))
+    assert [eps for _, eps in calls[:3]] == [0.16, 0.32, 0.64]      # the grid, ascending
+    assert [i for i, _ in calls] == list(range(1, len(calls) + 1))
     runs = {r.eps: r for r in bracket.runs}
-    for eps, run in runs.items():
+    for eps in (0.16, 0.32, 0.64):
         sim = simulate(sc.replace(**{"observer.eps": eps}), mode="ehgo")
-        inside = sim.ok and bool(np.all(sim.series["V_e"] <= c_e)
-                                 and np.all(sim.series["V_beta"] <= c_beta))
-        assert run.inside == inside
-    assert runs[0.04].inside and runs[0.08].inside and not runs[0.16].inside
-    assert bracket.eps_star == 0.16 and bracket.largest_inside == 0.08
-    assert runs[0.16].t_exit is not None and runs[0.16].t_exit > 0.0
+        qd = ReferenceTrajectory(sc.reference)(sim.t)
+        s = sim.series
+        e = np.stack([s["x"] - qd[:, 0, 0], s["y"] - qd[:, 0, 1], s["alpha"] - qd[:, 0, 2],
+                      s["x_dot"] - qd[:, 1, 0], s["y_dot"] - qd[:, 1, 1],
+                      s["alpha_dot"] - qd[:, 1, 2]], axis=1)
+        V_e = np.einsum("ni,ij,nj->n", e, P, e)
+        assert np.allclose(V_e, omega_e_level(sim, P))
+        inside = sim.ok and bool(np.all(V_e <= c_e) and np.all(s["V_beta"] <= c_beta))
+        assert runs[eps].inside == inside
+    assert runs[0.16].inside and runs[0.32].inside and not runs[0.64].inside
+    assert bracket.grid_eps_star == 0.64
+    assert 0.32 <= bracket.largest_inside < bracket.eps_star <= 0.64
+    assert bracket.eps_star / bracket.largest_inside <= 1 + 1.01 * bracket.rtol
+    for r in bracket.runs:
+        assert r.inside == (r.eps <= bracket.largest_inside)
+    assert runs[bracket.eps_star].t_exit is not None

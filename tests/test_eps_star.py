@@ -352,13 +352,41 @@ def test_bounded_certificate_holds_along_the_worst_input(bounded_pair):
         assert worst <= bound * (1 + 1e-6)
 
 
-def test_peaking_initial_error_is_never_certified():
+@pytest.fixture(scope="module")
+def peaking_pair():
     system = _bounded(1.0, eta0=(np.zeros(3), np.array([0.0, 0.1, 0.0])))
+    return system, khalil_eps_star(system, eps_hi=10.0), lmi_eps_star(system, eps_hi=10.0)
+
+
+def test_peaking_from_x2_is_covered_by_the_impulse_bound(peaking_pair):
+    """x~2(0) = 0.1: eta(0) ~ 1/eps, but the impulse bound (Remark 1) certifies an interval.
+    Independent check: the exact linear loop, from that state, with the input w at 0 and
+    at +-b0, stays in the ball |x| <= 1 at eps* and eps*/2, and x^T P_x x stays below the
+    certificate's bound (sqrt(max(V(0), ultimate)) + kick)^2 on the whole run."""
+    system, khalil, cert = peaking_pair
     assert system.initial.peaking == ("eta[1] ~ eps^-1",)
-    khalil = khalil_eps_star(system, eps_hi=10.0)
-    cert = lmi_eps_star(system, eps_hi=10.0)
-    assert not khalil.feasible and "peaks" in khalil.message
-    assert not cert.feasible and "peaks" in cert.reason and cert.history == ()
+    assert not khalil.feasible and "peaks" in khalil.message   # Khalil has no impulse bound
+    assert cert.feasible and cert.impulse_kick > 0.0
+    bound = (math.sqrt(max(cert.initial_level, cert.ultimate_level)) + cert.impulse_kick) ** 2
+    assert bound < cert.level
+    for eps in (cert.eps_star, 0.5 * cert.eps_star):
+        M = scaled_closed_loop_matrix(K, THETA, RHO, eps)
+        for w in (0.0, 1.0, -1.0):
+            A = np.zeros((6, 6))
+            A[:5, :5] = M
+            A[4, 5] = 1.0                    # eta3' += w (the eps of eps eta' cancels)
+            z0 = np.concatenate([X0, [0.0, 0.1 / eps, 0.0, w]])
+            for t in np.linspace(0.0, 12.0, 1200):
+                z = scipy.linalg.expm(A * t) @ z0
+                assert z[:2] @ z[:2] <= 1.0
+                assert z[:2] @ cert.P_x @ z[:2] <= bound * (1 + 1e-9)
+
+
+def test_peaking_from_x1_is_not_certified():
+    """x~1(0) != 0 injects an L1 amount that grows like 1/eps: no impulse bound."""
+    system = _bounded(1.0, eta0=(np.zeros(3), np.zeros(3), np.array([0.01, 0.0, 0.0])))
+    assert system.initial.impulse(np.eye(3), system.A_f, 0.1) == math.inf
+    assert not lmi_eps_star(system, eps_hi=10.0).feasible
 
 
 def test_initial_state_outside_every_level_set_is_not_certified():

@@ -79,8 +79,9 @@ def test_error_dynamics_match_the_simulator(scenario):
 
 def test_terms_are_labelled_and_nondecreasing(scenario, setup):
     P_e, fp, samples = setup
-    bounds = PE.plant_bounds(scenario, P_e, fp.c_e, fp.lipschitz, samples)
-    system = PE.comparison_system(scenario, bounds, weight=PE.slow_weight(P_e, fp.lipschitz))
+    bounds = PE.plant_bounds(scenario, P_e.P, fp.c_e, fp.lipschitz, samples)
+    system = PE.comparison_system(scenario, bounds,
+                                  weight=PE.slow_weight(scenario, fp.lipschitz))
     small, large = system.terms_at(0.01), system.terms_at(0.1)
     assert [t.label for t in small] == [t.label for t in large]
     for a, b in zip(small, large):
@@ -143,7 +144,7 @@ def test_domain_factors_describe_omega(scenario, setup):
     P_e, fp, samples = setup
     P_beta = lyapunov_solution(scenario.gains.carrier_matrix(), name="A_beta")
     w = 0.01
-    f_e, f_b = PE.domain_factors(P_e, fp.c_e, P_beta, 1e-6, w)
+    f_e, f_b = PE.domain_factors(P_e.P, fp.c_e, P_beta.P, 1e-6, w)
     rng = np.random.default_rng(1)
     for _ in range(20):
         e, b = rng.normal(size=6), rng.normal(size=2)
@@ -152,16 +153,18 @@ def test_domain_factors_describe_omega(scenario, setup):
         assert x @ f_b.matrix @ x == pytest.approx(b @ P_beta.P @ b / 1e-6, rel=1e-9)
 
 
-def test_peaking_default_certifies_nothing_and_says_why(scenario, setup):
-    """The default scenario peaks (see above): both engines certify nothing and say why."""
+def test_peaking_default_is_covered_by_the_lmi_only(scenario, setup):
+    """The default scenario peaks (x~2 of the carrier channel): Khalil's bound has no
+    impulse term and certifies nothing, saying why; the LMI covers the peaking with the
+    impulse bound of Remark 1."""
     P_e, fp, samples = setup
     P_beta = lyapunov_solution(scenario.gains.carrier_matrix(), name="A_beta")
-    res = PE.plant_eps_star(scenario, P_e, fp.c_e, fp.lipschitz, samples, P_beta=P_beta,
-                            c_beta=I.c_beta(P_beta, 1e-4))
+    res = PE.plant_eps_star(scenario, P_e.P, fp.c_e, fp.lipschitz, samples, P_beta=P_beta.P,
+                            c_beta=I.c_beta(P_beta, 1e-4), eps_hi=1e-3)
     assert res.khalil.alpha1 == pytest.approx(0.5) and res.khalil.bounded and res.lmi.bounded
     assert res.khalil.beta2 > 0.0  # the beta^c''' sector terms couple x into eta
-    assert not res.khalil.feasible and not res.lmi.feasible
-    assert "peak" in res.khalil.message and "peak" in res.lmi.reason
+    assert res.initial.peaking == ("x~2 (beta~2_beta) ~ eps^-1",)
+    assert not res.khalil.feasible and "peak" in res.khalil.message
     labels = {t.label for t in res.terms}
     assert {"command_jerk_e", "command_jerk_beta"} <= labels
 

@@ -74,10 +74,11 @@ def test_default_scenario_fails_and_names_its_failed_checks(capsys):
     lines = out.splitlines()
     start = next(i for i, line in enumerate(lines) if line.startswith("failed ("))
     named = {line[len("  - "):] for line in lines[start + 1:] if line.startswith("  - ")}
-    expected = {"fixed point of ell and c_e converges", "delta <= delta_max",
-                "sup |beta^c| < pi/2 - delta", "initial estimation error does not peak",
-                "eps <= certified eps* (LMI)"}
-    assert expected <= named
+    # On the tight construction the fixed point converges, delta <= delta_max, Assumption 2
+    # holds and the peaking is covered; what remains is the e1 saturation level (0.5 < the
+    # extent of Omega_e) and the configured eps = 0.01 above the certified eps*.
+    expected = {"saturation e1 inactive on the domain", "eps <= certified eps* (LMI)"}
+    assert named == expected
     for name in named:
         assert any(line.startswith(name) and line.rstrip().endswith("FAIL")
                    for line in out.splitlines())
@@ -103,7 +104,8 @@ def test_breaking_assumption_2_fails_that_check(tmp_path, capsys):
 
 @pytest.mark.parametrize("name, grid", [("paper", [0.01, 0.02]), ("certifiable", [0.08, 0.16])])
 def test_eps_star_order_on_both_scenarios(name, grid):
-    """certified (Khalil) <= LMI <= empirical, the empirical bracket on a reduced grid."""
+    """certified (Khalil) <= LMI <= empirical, the empirical exit bisected from a reduced grid
+    (doubled past it when every grid run stays inside)."""
     base = default_scenario() if name == "paper" else load(CERTIFIABLE)
     result = verify(base.replace(**{"certificate.eps_grid": grid}), empirical=True)
     khalil, lmi = result.plant.khalil.eps_star, result.plant.lmi.eps_star

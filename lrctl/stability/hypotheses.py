@@ -212,13 +212,23 @@ def proof_checks(sc, *, eps, P_e, P_beta, obs, cons, bracket) -> list[Check]:
     checks.append(lemma1_check(lem))
 
     peaking = plant.initial.peaking
+    kick = plant.lmi.impulse_kick
+    covered = not peaking or (plant.lmi.feasible and kick is not None)
+    if not peaking:
+        note = "x~1 and x~2 exact at t = 0 in every channel, so eta(0) does not depend on eps"
+    elif covered:
+        note = ("eta(0) grows like 1/eps in " + ", ".join(peaking) + ", but what the "
+                "homogeneous fast solution injects through the couplings has an L1 norm bounded "
+                f"uniformly in eps (Remark 1); the LMI level includes its kick {kick:.4g} on "
+                "sqrt(V). No saturation level is needed for it beyond the domain-containment "
+                "levels checked above")
+    else:
+        note = ("eta(0) grows like 1/eps^k in " + ", ".join(peaking) + " and the impulse bound "
+                "does not certify it (an error in x~1 gives an L1 injection that grows like "
+                "1/eps; the paper's saturation argument of Remark 1 is not implemented)")
     checks.append(Check(
-        "initial estimation error does not peak", "Theorem 1 / Remark 1", float(len(peaking)),
-        0.0, not peaking, "analytic (jets for beta^c, beta^c', beta^c'')",
-        ("x~1 and x~2 exact at t = 0 in every channel, so eta(0) does not depend on eps"
-         if not peaking else "eta(0) grows like 1/eps^k in " + ", ".join(peaking)
-         + ": V(0) is unbounded on (0, eps_bar] and no level set of V can hold it (the "
-         "paper's Remark 1 argument with saturation is not implemented)")))
+        "initial estimation error covered", "Theorem 1 / Remark 1", float(len(peaking)), 0.0,
+        covered, "analytic (jets for beta^c, beta^c', beta^c''; impulse L1 bound)", note))
     k, l = plant.khalil.eps_star, plant.lmi.eps_star
     checks.append(Check(
         "eps* order: Khalil <= LMI", "Theorem 1", k, l, k <= l * (1.0 + LMI_TOL), _lmi_method(plant),
@@ -227,7 +237,8 @@ def proof_checks(sc, *, eps, P_e, P_beta, obs, cons, bracket) -> list[Check]:
     if bracket is not None and bracket.eps_star is not None:
         checks.append(Check(
             "eps* order: LMI <= empirical", "Theorem 1", l, bracket.eps_star, l <= bracket.eps_star,
-            "simulation", "empirical: smallest grid eps whose run diverged or left Omega"))
+            "simulation", "empirical: the exit from Omega (or divergence), bisected to "
+            f"{bracket.rtol:g} between the grid points around it"))
     checks.append(Check(
         "eps <= certified eps* (LMI)", "Theorem 1", eps, l, plant.lmi.feasible and eps <= l,
         _lmi_method(plant), plant.lmi.reason))

@@ -212,12 +212,11 @@ def fixed_point(scenario: Scenario, omega_e: LyapunovSolution | OmegaERule, delt
         ell_safe = lipschitz_from_thrust(bound(c_safe), scenario, direction=direction)
         if rule.level(ell_safe, delta) <= c_safe:
             last = FixedPointStep(len(history) + 1, c_safe, bound(c_safe), ell_safe, c_safe)
-            history.append(last)
         else:
             status = DIVERGED_ITERATIONS
     if status == CONVERGED:
         message = (f"converged after {len(history)} iterations: c_e = {last.c_e_out:.6g}, "
-                   f"ell = {last.lipschitz:.6g}")
+                   f"ell = {last.lipschitz:.6g} (ell on that level builds a level below it)")
     elif status == DIVERGED_CAP:
         message = (f"diverged: c_e = {last.c_e_out:.6g} exceeded the cap {cap:.3g} after "
                    f"{len(history)} iterations (no invariant Omega_e for delta = {delta:.6g})")

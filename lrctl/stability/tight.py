@@ -36,7 +36,8 @@ import scipy.linalg
 
 from .matrices import check_matrix
 
-__all__ = ["Ellipsoid", "c_beta_tight", "invariant_ellipsoid", "peak_to_peak",
+__all__ = ["Ellipsoid", "c_beta_tight", "impulse_response", "invariant_ellipsoid",
+           "l1_of_response", "peak_to_peak",
            "platform_input_matrix", "rate_grid_minimum"]
 
 #: Points of the log grid over a rate before the golden-section refinement.
@@ -155,25 +156,36 @@ def invariant_ellipsoid(A, B, objective) -> Ellipsoid:
     return Ellipsoid(Q=Q, rate=a, objective=value, residual=residual)
 
 
-def peak_to_peak(A, B, C, *, horizon: float | None = None, points: int = 4001) -> np.ndarray:
-    """``int_0^inf |C_i e^{A t} B| dt`` per row ``C_i``: ``sup |C_i e(t)|`` for ``|w| <= 1``
-    from ``e(0) = 0`` (the L1 norm of the impulse response, row by row).
-
-    The integral is taken by the trapezoidal rule on ``points`` samples of
-    ``[0, horizon]`` (default: 40 time constants of the slowest mode); the tail beyond it is
-    estimated from the decay of the last sample and added (negligible at 40 time constants).
-    """
+def impulse_response(A, B, *, points: int = 4001) -> tuple[np.ndarray, np.ndarray]:
+    """``(t, X)`` with ``X[k] = e^{A t_k} B`` on ``points`` samples of 40 time constants of
+    the slowest mode of ``A`` (the horizon of :func:`peak_to_peak`)."""
     A = check_matrix(A, "A", hurwitz=True)
-    B, C = np.asarray(B, dtype=float), np.atleast_2d(np.asarray(C, dtype=float))
+    B = np.asarray(B, dtype=float)
+    B = B.reshape(-1, 1) if B.ndim == 1 else B
     slowest = float(np.min(-np.linalg.eigvals(A).real))
-    horizon = 40.0 / slowest if horizon is None else horizon
-    t = np.linspace(0.0, horizon, points)
+    t = np.linspace(0.0, 40.0 / slowest, points)
     step = scipy.linalg.expm(A * (t[1] - t[0]))
-    Phi = np.eye(A.shape[0])
-    norms = np.zeros((C.shape[0], points))
-    for k in range(points):
-        norms[:, k] = np.linalg.norm(C @ Phi @ B, axis=1)
-        Phi = step @ Phi
-    # The tail past the horizon (40 time constants) is below round-off for the gains lrctl
-    # meets; it is estimated as the last sample over the slowest rate, not bounded.
-    return scipy.integrate.trapezoid(norms, t, axis=1) + norms[:, -1] / slowest
+    X = np.empty((points, *B.shape))
+    X[0] = B
+    for k in range(1, points):
+        X[k] = step @ X[k - 1]
+    return t, X
+
+
+def l1_of_response(t: np.ndarray, X: np.ndarray, C, *, per_row: bool) -> np.ndarray:
+    """``int |C X(t)|`` over the samples (trapezoidal), per row of ``C`` or as a whole; the
+    tail past the horizon (40 time constants) is below round-off for the systems lrctl
+    meets and is estimated from the last sample, not bounded."""
+    Y = np.einsum("ij,kjl->kil", np.atleast_2d(np.asarray(C, dtype=float)), X)
+    norms = np.linalg.norm(Y, axis=(1, 2) if not per_row else 2)
+    norms = norms[:, None] if not per_row else norms
+    rate = 40.0 / t[-1]
+    return scipy.integrate.trapezoid(norms, t, axis=0) + norms[-1] / rate
+
+
+def peak_to_peak(A, B, C, *, points: int = 4001) -> np.ndarray:
+    """``int_0^inf |C_i e^{A t} B| dt`` per row ``C_i``: ``sup |C_i e(t)|`` for ``|w| <= 1``
+    from ``e(0) = 0`` (the L1 norm of the impulse response, row by row), by the trapezoidal
+    rule on :func:`impulse_response`."""
+    t, X = impulse_response(A, B, points=points)
+    return l1_of_response(t, X, C, per_row=True)

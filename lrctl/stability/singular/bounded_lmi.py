@@ -3,7 +3,7 @@ the rate alpha (see :mod:`lrctl.stability.singular` for the inequalities).
 
 :class:`RateSearch` searches ``log alpha`` at one candidate eps (each rate solved once);
 :class:`BoundedSearch` runs the search over eps: Khalil's certificate first, then an
-expansion by factors of 4 and a bisection.
+expansion by factors of :data:`EXPANSION` and a bisection.
 """
 
 from __future__ import annotations
@@ -33,8 +33,15 @@ LEVEL_MARGIN = 1e-6
 
 #: The search over log(alpha) spans this many decades below alpha_max.
 ALPHA_DECADES = 7.0
-#: Golden-section steps of the search over log(alpha) (about a factor 1.3 in alpha at the end).
-ALPHA_STEPS = 10
+#: Factor of the expansion of the certified eps before the bisection.
+EXPANSION = 16.0
+#: The global search over log(alpha): grid points over the ALPHA_DECADES, then golden steps
+#: between the neighbours of the best one.
+RATE_GRID_POINTS = 8
+RATE_REFINE_STEPS = 6
+#: The refinement runs only when the best grid point has rho below this (a rate between
+#: two grid points is unlikely to gain more; skipping only lowers eps*, never certifies).
+RATE_REFINE_BELOW = 2.0
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 
 
@@ -139,7 +146,8 @@ class _BoundedFamily:
     diagonal.
     """
 
-    def __init__(self, system: SingularSystem, terms, margin: float, level_margin: float):
+    def __init__(self, system: SingularSystem, terms, margin: float, level_margin: float,
+                 impulse: bool = False):
         import cvxpy as cp
 
         n, N = system.n, system.N
@@ -193,7 +201,9 @@ class _BoundedFamily:
             M = M + coupling + coupling.T - self.sigmas[k] * place(np.eye(m), idx, idx)
             start += m
         M = 0.5 * (M + M.T)
-        x0, eta0 = system.initial.x0, system.initial.eta0[0]
+        # With the impulse split (Remark 1) zeta(0) = 0: the fast state starts at the origin.
+        x0 = system.initial.x0
+        eta0 = np.zeros(N) if impulse else system.initial.eta0[0]
         # rho = max(V(0), gamma_w / alpha) relative to the level 1 that P >= H puts inside
         # Omega; certified when rho < 1. Minimizing it (rather than asking rho <= 1) tells
         # the search over alpha how far each candidate is.
@@ -244,13 +254,42 @@ def _bounded_key(terms) -> tuple:
     return structure_key(terms), tuple(t.gain > 0.0 for t in terms)
 
 
-def _verify_bounded(system, terms, P_x, P_f, taus, sigmas, alpha, eps, margin):
+def impulse_gains(system: SingularSystem, terms, eps: float) -> tuple:
+    """``m_i = k_i sup_{eps' <= eps} int |S_i eta_h| dt`` per term (0 for a term on x): the
+    L1 size of what the homogeneous fast solution injects through each coupling
+    (:meth:`~.problem.InitialCondition.impulse`)."""
+    return tuple(t.gain * system.initial.impulse(t.selector, system.A_f, eps)
+                 if t.acts_on == "eta" and t.gain > 0.0 else 0.0 for t in terms)
+
+
+def _kick(terms, P_x, P_f, impulse) -> float:
+    """``sum_i ||P^{1/2} G_i|| m_i`` (``P = P_x`` for a slow term, ``P_f`` for a fast one)."""
+    total = 0.0
+    for t, m in zip(terms, impulse):
+        if m == 0.0:
+            continue
+        P = P_x if t.enters == "slow" else P_f
+        G = t.input_matrix
+        total += math.sqrt(max(float(np.linalg.eigvalsh(G.T @ P @ G)[-1]), 0.0)) * m
+    return total
+
+
+def _verify_bounded(system, terms, P_x, P_f, taus, sigmas, alpha, eps, margin, impulse=None):
     """Re-check a bounded-mode answer with numpy; returns (ok, note, summary dict).
 
     In the z coordinates the LMI was posed in: ``P_x``, ``P_f / eps`` positive definite,
     ``P_f A_f + A_f^T P_f < 0`` (``M1 <= 0``), the ``M`` of :func:`derivative_form` (in the
     physical variables) scaled as in :func:`_recheck_scale` below ``-margin/2``, and
     ``max(V(0), gamma_w / alpha) < c_max`` with ``c_max`` from the eigenvalues of ``P_x``.
+
+    With ``impulse`` (the :func:`impulse_gains`, Remark 1) the fast state is split as
+    ``eta = zeta + eta_h``: ``eta_h`` the homogeneous solution from ``eta(0)``, ``zeta(0) = 0``.
+    The certificate holds for ``(x, zeta)`` with the couplings through ``eta_h`` as extra
+    inputs, so ``V' <= -alpha V + gamma_w + 2 sqrt(V) sum_i ||P^1/2 G_i|| |phi_i^h|`` and,
+    with ``W = sqrt(V)``, ``W' <= sum_i ||P^1/2 G_i|| |phi_i^h|`` wherever
+    ``W >= sqrt(gamma_w/alpha)``. Hence ``W(t) <= max(W(0), sqrt(gamma_w/alpha)) + kick``,
+    ``kick = sum_i ||P^1/2 G_i|| m_i``, and the level to fit below ``c_max`` is the square of
+    that, with ``V(0) = x0^T P_x x0``.
     """
     half = 0.5 * margin
     ok_x, min_x = check_positive_definite(P_x, half)
@@ -265,17 +304,25 @@ def _verify_bounded(system, terms, P_x, P_f, taus, sigmas, alpha, eps, margin):
     if not (ok_x and ok_f):
         return False, f"re-check failed: lambda_min(P_x)={min_x:.3g}, lambda_min(P_f/eps)={min_f:.3g}", summary
     c_max, ratios = level_in_domain(system.domain, P_x)
-    V0 = float(system.initial.x0 @ P_x @ system.initial.x0) + system.initial.fast_level(P_f)
+    V0 = float(system.initial.x0 @ P_x @ system.initial.x0)
     gamma_w = sum(s * c.bound**2 for s, c in zip(sigmas, system.constant_inputs))
     ultimate = gamma_w / alpha
-    summary.update(c_max=c_max, ratios=ratios, V0=V0, ultimate=ultimate)
-    ok_level = max(V0, ultimate) < c_max
+    if impulse is None:
+        V0 += system.initial.fast_level(P_f)
+        kick, level = None, max(V0, ultimate)
+    else:
+        kick = _kick(terms, P_x, P_f, impulse)
+        level = (math.sqrt(max(V0, ultimate)) + kick) ** 2
+    summary.update(c_max=c_max, ratios=ratios, V0=V0, ultimate=ultimate, kick=kick, level=level)
+    ok_level = level < c_max
     if ok_fast and ok_mult and ok_M and ok_level:
-        return True, (f"verified (alpha = {alpha:.4g}: V(0) = {V0:.4g}, ultimate {ultimate:.4g} "
-                      f"< c_max = {c_max:.4g})"), summary
+        extra = "" if kick is None else f", impulse kick {kick:.4g} (level {level:.4g})"
+        return True, (f"verified (alpha = {alpha:.4g}: V(0) = {V0:.4g}, ultimate {ultimate:.4g}"
+                      f"{extra} < c_max = {c_max:.4g})"), summary
     return False, (f"re-check failed (margin/2 = {half:.3g}): lambda_max(M)={max_M:.3g}, "
                    f"lambda_max(P_f A_f + A_f^T P_f)/eps={max_fast:.3g}, multipliers >= 0: "
-                   f"{ok_mult}, V(0)={V0:.4g}, ultimate={ultimate:.4g}, c_max={c_max:.4g}"), summary
+                   f"{ok_mult}, V(0)={V0:.4g}, ultimate={ultimate:.4g}, kick={kick}, "
+                   f"c_max={c_max:.4g}"), summary
 
 
 
@@ -311,21 +358,41 @@ class RateSearch:
         """True at the first of ``starts`` with ``rho < 1``."""
         return any(self.rho(s) < 1.0 for s in starts)
 
-    def golden(self) -> bool:
-        """A golden-section search for the minimum of ``rho`` on ``[lo, hi]``, stopped at the
-        first ``rho < 1``.
+    def global_(self, points: int = RATE_GRID_POINTS, refine: int = RATE_REFINE_STEPS) -> bool:
+        """A global search: a log grid of ``points`` rates over ``[lo, hi]``, then
+        golden-section steps between the grid neighbours of the best grid point; stopped at
+        the first ``rho < 1``.
 
-        ``rho`` is infinite where the LMI is infeasible, which happens for every alpha above
-        a critical rate (``M`` grows with alpha for fixed ``P``), so an infinite value moves
-        the bracket left.
+        The grid is scanned downwards. The semidefinite part of the LMI only gets harder as
+        alpha grows (``alpha P`` is added to ``M``), so the feasible rates are an interval
+        ``(0, alpha_crit)``: the scan passes the infeasible top, then follows ``rho`` down
+        while it decreases and stops when it grows again (the level ``gamma_w / alpha``
+        only grows as alpha shrinks). ``rho`` need not be unimodal over all rates, which is
+        why the scan covers the whole feasible range before the refinement, unlike a local
+        search from one feasible rate.
         """
-        a, b = self.lo, self.hi
+        grid = np.linspace(self.lo, self.hi, points)[::-1]
+        values = []
+        for g in grid:
+            values.append(self.rho(g))
+            if values[-1] < 1.0:
+                return True
+            finite = [v for v in values if math.isfinite(v)]
+            if len(finite) >= 2 and finite[-1] > finite[-2]:
+                break
+        finite = [i for i, v in enumerate(values) if math.isfinite(v)]
+        if not finite:
+            return False
+        best = min(finite, key=lambda i: values[i])
+        if not values[best] < RATE_REFINE_BELOW:
+            return False
+        a, b = grid[min(best + 1, points - 1)], grid[max(best - 1, 0)]
         c, d = b - _GOLDEN * (b - a), a + _GOLDEN * (b - a)
         fc, fd = self.rho(c), self.rho(d)
-        for _ in range(ALPHA_STEPS):
+        for _ in range(refine):
             if min(fc, fd) < 1.0:
                 return True
-            if fc <= fd:          # also when fd is infinite: the minimum is left of d
+            if fc <= fd:
                 b, d, fd = d, c, fc
                 c = b - _GOLDEN * (b - a)
                 fc = self.rho(c)
@@ -334,35 +401,6 @@ class RateSearch:
                 d = a + _GOLDEN * (b - a)
                 fd = self.rho(d)
         return min(fc, fd) < 1.0
-
-    def local(self, center: float | None) -> bool:
-        """A local search around ``center``: ``center +- log 2``, then the vertex of the
-        parabola through the three values of ``log rho`` (when it is a minimum and within
-        ``+- log 8``). Stops at the first ``rho < 1``; gives up early when ``rho`` at the
-        center is above 2 (a different rate is then unlikely to help enough). Without a
-        center it is :meth:`golden`."""
-        if center is None:
-            return self.golden()
-        rho = self.rho
-        f0 = rho(center)
-        if f0 < 1.0:
-            return True
-        if not f0 <= 2.0:
-            return False
-        h = math.log(2.0)
-        fm, fp = rho(center - h), rho(center + h)
-        if min(fm, fp) < 1.0:
-            return True
-        if not (math.isfinite(fm) and math.isfinite(fp)):
-            step = -2.0 * h if not math.isfinite(fp) else 2.0 * h
-            return rho(center + step) < 1.0 if math.isfinite(fm) or math.isfinite(fp) else False
-        ym, y0, yp = math.log(fm), math.log(f0), math.log(fp)
-        curvature = ym - 2.0 * y0 + yp
-        if curvature <= 0.0:
-            return rho(center + (2.0 * h if yp < ym else -2.0 * h)) < 1.0
-        vertex = center + 0.5 * h * (ym - yp) / curvature
-        vertex = min(max(vertex, center - 3.0 * h), center + 3.0 * h)
-        return rho(vertex) < 1.0
 
     def best(self):
         """``(log_alpha, rho, record)`` of the smallest ``rho`` tried."""
@@ -381,12 +419,13 @@ class BoundedSearch:
        construction. Otherwise the LMI is solved at ``eps_K`` (Khalil's rate, then a
        golden-section search), and without a Khalil certificate at ``eps_lo``; if that
        fails, nothing is certified.
-    2. From the largest certified eps the bracket is expanded by factors of 4, then bisected
+    2. From the largest certified eps the bracket is expanded by factors of :data:`EXPANSION`,
+       then bisected
        (geometrically) to ``tol``.
-    3. At each candidate eps only a local search over alpha is run
-       (:meth:`RateSearch.local`) around the last certified rate. Missing a better alpha
-       only lowers eps* (every candidate is a feasible point, re-checked by eigenvalues); it
-       never certifies wrongly.
+    3. At each candidate eps the last certified rate is tried first, then the global search
+       over alpha (:meth:`RateSearch.global_`: a grid, then a refinement). Missing a better
+       alpha only lowers eps* (every candidate is a feasible point, re-checked by
+       eigenvalues); it never certifies wrongly.
     """
 
     def __init__(self, system: SingularSystem, *, eps_hi: float, tol: float, eps_lo: float,
@@ -399,6 +438,14 @@ class BoundedSearch:
         self.best = None
         self.log_alpha = None
         self.solves = 0
+        #: ``(eps, log alpha)`` the solver found infeasible (also "infeasible_inaccurate":
+        #: a pruning can only lower eps*, never certify). The semidefinite part only gets harder
+        #: as eps grows (larger gains, ``alpha eps Q`` in the fast block) and as alpha grows
+        #: (``alpha P``), so every rate at or above one of these is skipped at every eps at
+        #: or above it: a pruning that saves solves and can only lower eps*.
+        self.infeasible: list = []
+        #: An initial estimation error that peaks is covered by the impulse bound (Remark 1).
+        self.impulse = bool(system.initial.peaking)
         R = _preconditioner(system)
         self.zsys = _in_coordinates(system, R)
         self.R_inv = np.linalg.inv(R)
@@ -421,21 +468,26 @@ class BoundedSearch:
         zsys, margin = self.zsys, self.margin
         terms = zsys.terms_at(eps)
         if self.family is None or self.family.key != _bounded_key(terms):
-            self.family = _BoundedFamily(zsys, terms, margin, LEVEL_MARGIN)
+            self.family = _BoundedFamily(zsys, terms, margin, LEVEL_MARGIN, self.impulse)
         family = self.family
+        impulse = impulse_gains(zsys, terms, eps) if self.impulse else None
 
         def solve(log_alpha):
+            if any(e <= eps and la <= log_alpha for e, la in self.infeasible):
+                return math.inf, ("skipped", "", None)
             alpha = math.exp(log_alpha)
             family.set(zsys, terms, eps, alpha)
             outcome = _solve_fast(family.problem, margin)
             self.solves += 1
+            if outcome.status in ("infeasible", "infeasible_inaccurate"):
+                self.infeasible.append((eps, log_alpha))
             value, record = math.inf, (outcome.status, outcome.solver, None)
             if outcome.feasible:
                 P_z, P_f, taus, sigmas = family.point(zsys, terms)
                 ok, _, summary = _verify_bounded(zsys, terms, P_z, P_f, taus, sigmas, alpha, eps,
-                                                 margin)
+                                                 margin, impulse)
                 if summary.get("c_max"):
-                    value = max(summary["V0"], summary["ultimate"]) / summary["c_max"]
+                    value = summary["level"] / summary["c_max"]
                 if ok:
                     record = (outcome.status, outcome.solver,
                               dict(eps=eps, solver=outcome.solver,
@@ -448,11 +500,11 @@ class BoundedSearch:
 
         return RateSearch(solve, self.log_lo, self.log_hi)
 
-    def attempt(self, eps: float, starts, full: bool) -> bool:
-        """Is ``eps`` certified? ``starts`` first, then a golden (``full``) or local search."""
+    def attempt(self, eps: float, starts, full: bool = True) -> bool:
+        """Is ``eps`` certified? ``starts`` first, then the global search over alpha
+        (:meth:`RateSearch.global_`); ``full=False`` only for Khalil's warm point."""
         search = self.rates(eps)
-        found = search.any_certifies(starts) or (
-            search.golden() if full else search.local(self.log_alpha))
+        found = search.any_certifies(starts) or (full and search.global_())
         best_log, value, (status, solver, point) = search.best()
         certified = found and point is not None and value < 1.0
         if certified:
@@ -497,22 +549,15 @@ class BoundedSearch:
         return out
 
     def run(self) -> LMICertificate:
-        system, history = self.system, self.history
+        history = self.history
         eps_hi, eps_lo, tol = self.eps_hi, self.eps_lo, self.tol
-        peaking = system.initial.peaking
-        if peaking:
-            return self.failed("not certified for any eps_bar: the initial estimation error peaks ("
-                               + ", ".join(peaking) + "), so V(0) is unbounded on (0, eps_bar]; "
-                               "the level-set argument cannot cover it (no LMI was solved)")
         khalil = self.khalil
         lo = hi = None
         if khalil.feasible and self.embed(khalil.eps_star):
             lo = khalil.eps_star
-        elif khalil.feasible and self.attempt(khalil.eps_star, self.warm(khalil.eps_star), False):
+        elif khalil.feasible and self.attempt(khalil.eps_star, self.warm(khalil.eps_star)):
             lo = khalil.eps_star
-        elif khalil.feasible and self.attempt(khalil.eps_star, (), full=True):
-            lo = khalil.eps_star
-        elif self.attempt(eps_lo, self.warm(eps_lo), full=True):
+        elif self.attempt(eps_lo, self.warm(eps_lo)):
             lo = eps_lo
         if lo is None:
             return self.failed(
@@ -521,10 +566,10 @@ class BoundedSearch:
                 f"({history[-1].note if history else 'no candidate'})")
         eps = lo
         while len(history) < self.max_steps:
-            nxt = min(4.0 * eps, eps_hi)
+            nxt = min(EXPANSION * eps, eps_hi)
             if nxt <= eps:
                 break
-            if self.attempt(nxt, self.warm(nxt), full=False):
+            if self.attempt(nxt, self.warm(nxt)):
                 lo = eps = nxt
                 if nxt >= eps_hi:
                     break
@@ -534,7 +579,7 @@ class BoundedSearch:
         capped = hi is None and lo >= eps_hi
         converged = True
         if hi is not None:
-            bracket = log_bisect(lambda e: self.attempt(e, self.warm(e), full=False), lo, hi,
+            bracket = log_bisect(lambda e: self.attempt(e, self.warm(e)), lo, hi,
                                  rtol=tol, max_steps=self.max_steps - len(history))
             lo, hi, converged = bracket.lo, bracket.hi, bracket.converged
         return self._certificate(capped, hi, lo, converged)
@@ -561,4 +606,4 @@ class BoundedSearch:
             input_multipliers=tuple((c.label, float(v)) for c, v in
                                     zip(system.constant_inputs, best["sigmas"])),
             level=s["c_max"], domain_ratios=tuple(zip(labels, s["ratios"])),
-            initial_level=s["V0"], ultimate_level=s["ultimate"])
+            initial_level=s["V0"], ultimate_level=s["ultimate"], impulse_kick=s["kick"])

@@ -66,6 +66,10 @@ class LMICertificate:
     initial_level, ultimate_level : float or None
         ``V(0)`` (sup over the interval) and ``gamma_w / alpha``; certified when both are
         below ``level``.
+    impulse_kick : float or None
+        With an initial estimation error that peaks (Remark 1): the bound on the growth of
+        ``sqrt(V)`` caused by the homogeneous fast solution; certified when
+        ``(sqrt(max(V(0), gamma_w/alpha)) + impulse_kick)^2`` is below ``level``.
     """
 
     eps_star: float
@@ -89,6 +93,7 @@ class LMICertificate:
     domain_ratios: tuple = ()
     initial_level: float | None = None
     ultimate_level: float | None = None
+    impulse_kick: float | None = None
 
     def __post_init__(self):
         if not self.eps_star >= 0.0 or self.feasible != (self.eps_star > 0.0):

@@ -11,6 +11,7 @@ import numpy as np
 
 from ...exceptions import ConfigError
 from ..matrices import check_matrix, frozen_matrix
+from ..tight import impulse_response, l1_of_response
 
 _ENTERS = ("slow", "fast")
 _ACTS_ON = ("x", "eta")
@@ -180,6 +181,7 @@ class InitialCondition:
         object.__setattr__(self, "x0", x0)
         object.__setattr__(self, "eta0", parts)
         object.__setattr__(self, "labels", tuple(self.labels))
+        object.__setattr__(self, "_responses", {})
 
     @property
     def peaking(self) -> tuple[str, ...]:
@@ -190,6 +192,30 @@ class InitialCondition:
                 name = self.labels[i] if self.labels else f"eta[{i}]"
                 out.append(f"{name} ~ eps^-{k}")
         return tuple(out)
+
+    def impulse(self, selector: np.ndarray, A_f: np.ndarray, eps_bar: float) -> float:
+        """A bound on ``int_0^inf |S eta_h(t)| dt`` for every eps in ``(0, eps_bar]``, where
+        ``eta_h(t) = e^{A_f t / eps} eta(0)`` is the homogeneous fast solution (Remark 1).
+
+        With ``s = t / eps`` the integral is ``int |S e^{A_f s} eps eta0(eps)| ds`` and
+        ``eps eta0(eps) = sum_k eps^{1-k} eta0[k]``: at most
+        ``eps_bar L(eta0[0]) + L(eta0[1])``, ``L(v) = int |S e^{A_f s} v| ds``, uniformly in
+        eps; infinite when a part with ``k >= 2`` (an error in x~1) reaches ``S``.
+        """
+        total = 0.0
+        for k, v in enumerate(self.eta0):
+            if not np.any(v):
+                continue
+            key = (A_f.tobytes(), k)
+            if key not in self._responses:   # one response per (A_f, eta0[k]), any selector
+                self._responses[key] = impulse_response(A_f, v)
+            L = float(l1_of_response(*self._responses[key], selector, per_row=False)[0])
+            if L == 0.0:
+                continue
+            if k >= 2:
+                return math.inf
+            total += (eps_bar if k == 0 else 1.0) * L
+        return total
 
     def fast_level(self, P_f: np.ndarray) -> float:
         """``sup over eps > 0 of eta0(eps)^T P_f eta0(eps)``: infinite when anything peaks,

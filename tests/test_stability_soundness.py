@@ -1,0 +1,70 @@
+"""Soundness of the certificate on perturbed scenarios (hypothesis).
+
+A tighter eps* that is not sound is worse than the old one, so every draw is checked
+against the simulator, independently of the certificate's own arithmetic:
+khalil <= lmi, and the ehgo loop at the certified eps* and at eps*/2 stays inside the
+certified Omega (``e^T P e <= c_e``, ``V_beta <= c_beta``) for the whole run.
+
+Each draw costs a full ``verify`` and two simulations, so the number of examples is small
+by default; set ``LRCTL_SOUNDNESS_EXAMPLES`` for more.
+"""
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from lrctl.empirical import omega_e_level
+from lrctl.scenario import load
+from lrctl.simulation import simulate
+from lrctl.stability.certificate import verify
+from lrctl.stability.plant_eps import LMI_TOL
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = int(os.environ.get("LRCTL_SOUNDNESS_EXAMPLES", "3"))
+BASE = load(ROOT / "analysis" / "certifiable.toml")
+
+
+def _held(result, eps):
+    run = simulate(result.scenario.replace(**{"observer.eps": float(eps)}), mode="ehgo")
+    assert run.ok, run.message
+    V_e = omega_e_level(run, result.omega.rule.P)
+    assert np.max(V_e) <= result.omega.c_e, (eps, np.max(V_e), result.omega.c_e)
+    assert np.max(run.series["V_beta"]) <= result.omega.c_beta
+
+
+def _sound(result):
+    es = result.eps_star
+    assert es.khalil <= es.lmi * (1 + LMI_TOL)
+    if es.lmi > 0.0:
+        for eps in (es.lmi, 0.5 * es.lmi):
+            _held(result, eps)
+
+
+scale = st.floats(0.7, 1.3)
+
+
+@pytest.mark.slow
+@settings(max_examples=EXAMPLES, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(m_Q=scale, m_P=scale, L=scale, I_Q=scale, I_P=scale, k12=scale, k34=scale,
+       pole=st.floats(0.7, 1.3), amplitude=st.floats(0.0, 0.05))
+def test_perturbed_certifiable_is_sound(m_Q, m_P, L, I_Q, I_P, k12, k34, pole, amplitude):
+    p, g = BASE.plant, BASE.gains
+    sigma = [{"amplitude": amplitude, "omega": 1.0, "phase": 0.0, "offset": 0.0}]
+    sc = BASE.replace(**{
+        "plant.m_Q": p.m_Q * m_Q, "plant.m_P": p.m_P * m_P, "plant.L": p.L * L,
+        "plant.I_Q": p.I_Q * I_Q, "plant.I_P": p.I_P * I_P,
+        "gains.k1": g.k1 * k12, "gains.k2": g.k2 * k12, "gains.k3": g.k3 * k34,
+        "gains.k4": g.k4 * k34, "observer.poles": [-pole, -pole, -pole],
+        "disturbance.y": sigma})
+    _sound(verify(sc))
+
+
+@pytest.mark.slow
+def test_certifiable_is_sound():
+    """(analysis/paper.toml, the default, is checked the same way in test_certificate.py.)"""
+    _sound(verify(BASE))
