@@ -19,7 +19,7 @@ from .output import tracking_errors
 from .reference import ReferenceTrajectory
 from .scenario import Scenario
 from .simulation import simulate
-from .bisection import log_bisect
+from .stability.bisection import log_bisect
 
 __all__ = ["EmpiricalBracket", "EmpiricalRun", "empirical_eps", "omega_e_level", "run_at"]
 

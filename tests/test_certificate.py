@@ -121,8 +121,9 @@ def test_tight_levels_against_their_definitions(result, scenario):
     B = np.vstack([np.zeros((3, 3)), np.eye(3)])
     R = A @ ell.Q + ell.Q @ A.T + ell.rate * ell.Q + B @ B.T / ell.rate
     assert np.max(np.linalg.eigvalsh(R)) <= 1e-9 * np.max(np.abs(ell.Q))
-    assert omega.fixed_point.converged and omega.c_e == pytest.approx(
-        (omega.fixed_point.lipschitz * delta) ** 2, rel=1e-9)
+    # Self-consistent: ell on Omega_e builds a level (ell delta)^2 at most c_e (just below).
+    level = (omega.fixed_point.lipschitz * delta) ** 2
+    assert omega.fixed_point.converged and level <= omega.c_e <= level * (1 + 1e-4)
     assert omega.lipschitz == pytest.approx(omega.lipschitz_direction)
     assert omega.lipschitz < omega.lipschitz_paper
 

@@ -27,12 +27,16 @@ from .hypotheses import Lemma1, lemma1
 from .invariant import (DeltaMax, FixedPoint, OmegaERule, c_beta as c_beta_paper, delta_max,
                         fixed_point, paper_rule)
 from .lyapunov import LyapunovSolution
-from .plant_eps import PlantEpsStar, initial_errors, plant_eps_star
+from .plant_eps import LMI_TOL, PlantEpsStar, initial_errors, plant_eps_star
 from .tight import (Ellipsoid, c_beta_tight, invariant_ellipsoid, peak_to_peak,
                     platform_input_matrix)
 
 __all__ = ["Construction", "DomainFacts", "Factor", "Omega", "build", "domain_level", "factors",
            "paper_construction", "tight_construction"]
+
+#: Relative width of the LMI bisection for the paper's construction, which is reported for
+#: comparison only (the certificate's uses LMI_TOL): a coarser bracket halves its solves.
+PAPER_TOL = 0.05
 
 #: The Lipschitz formulas, by whether the bound is direction-exact.
 LIPSCHITZ_FORMULA = {
@@ -154,8 +158,10 @@ def domain_level(sc: Scenario, fp: FixedPoint, rule: OmegaERule, grid: Reference
 
 def build(sc: Scenario, name: str, *, rule: OmegaERule, c_beta: float, c_beta_formula: str,
           direction: bool, P_e: LyapunovSolution, P_beta: LyapunovSolution,
-          grid: ReferenceGrid, ellipsoid: Ellipsoid | None = None) -> Construction:
-    """The chain of the proof on one construction (see the module docstring)."""
+          grid: ReferenceGrid, ellipsoid: Ellipsoid | None = None,
+          tol: float = LMI_TOL) -> Construction:
+    """The chain of the proof on one construction (see the module docstring); ``tol`` is the
+    relative width of the LMI's bisection."""
     delta = sc.certificate.delta
     sampler = DomainSampler(sc, rule.P)
     fp = fixed_point(sc, rule, delta, grid=grid, sampler=sampler, direction=direction)
@@ -175,7 +181,7 @@ def build(sc: Scenario, name: str, *, rule: OmegaERule, c_beta: float, c_beta_fo
               float(errors.beta_tilde0 @ P_beta.P @ errors.beta_tilde0))
     jerk = carrier_jerk(sc, samples, rule.P, c_e, P_beta.P, c_beta)
     plant = plant_eps_star(sc, rule.P, c_e, ell, samples, P_beta=P_beta.P, c_beta=c_beta,
-                           jerk=jerk)
+                           jerk=jerk, tol=tol)
     omega = Omega(delta=delta, rule=rule, c_e=c_e, c_beta=c_beta, c_beta_formula=c_beta_formula,
                   domain_source=source, fixed_point=fp, delta_max=dmax,
                   delta_max_direction=dmax_dir, u1_bound=u1_bound, direction=direction,
@@ -187,10 +193,11 @@ def build(sc: Scenario, name: str, *, rule: OmegaERule, c_beta: float, c_beta_fo
 
 def paper_construction(sc: Scenario, P_e: LyapunovSolution, P_beta: LyapunovSolution,
                        grid: ReferenceGrid) -> Construction:
-    """The paper's: (16), ``lambda_min(P_beta) delta^2`` and ell of (14)."""
+    """The paper's: (16), ``lambda_min(P_beta) delta^2`` and ell of (14); its LMI eps* to
+    :data:`PAPER_TOL`."""
     return build(sc, "paper", rule=paper_rule(P_e), direction=False, P_e=P_e, P_beta=P_beta,
                  c_beta=c_beta_paper(P_beta, sc.certificate.delta),
-                 c_beta_formula="lambda_min(P_beta) delta^2", grid=grid)
+                 c_beta_formula="lambda_min(P_beta) delta^2", grid=grid, tol=PAPER_TOL)
 
 
 def tight_rule(sc: Scenario, grid: ReferenceGrid, lipschitz: float) -> tuple[OmegaERule, Ellipsoid]:

@@ -35,7 +35,7 @@ import numpy as np
 from ..scenario import Scenario
 from .domain import (DomainSampler, ReferenceGrid, ThrustBound, evaluate_domain,
                      lipschitz_from_thrust)
-from ..bisection import log_bisect
+from .bisection import log_bisect
 from .lyapunov import LyapunovSolution
 
 #: Relative change of c_e between iterates below which the fixed point has converged.

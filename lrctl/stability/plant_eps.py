@@ -59,8 +59,9 @@ Omega in the slow coordinates (:func:`domain_factors`): ``x = (s e, beta~)``, so
 The initial condition (:func:`initial_condition`): ``x(0) = (s e(0), beta~(0))`` and
 ``eta(0)`` from the scenario's initial estimate, with ``beta^c(0), beta^c'(0), beta^c''(0)``
 exact (jets). An initial error in x~1 or x~2 of any channel makes eta(0) grow like
-``1/eps^2`` or ``1/eps``; the level-set certificate cannot cover that for any eps_bar
-(see :mod:`lrctl.stability.singular`) and both engines say so.
+``1/eps^2`` or ``1/eps``; no level set holds it. The LMI covers an error in x~2 (or x~3)
+by the impulse bound of :mod:`lrctl.stability.singular` (Remark 1); an error in x~1, and
+Khalil's scalar bound, certify nothing and say so.
 
 Weighting. The slow state is ``x = (s e, beta~)`` with ``s = sqrt(d)``: the composite
 Lyapunov function of Lemma 1, without which Khalil's ``alpha1 = 1 - 2 ||P_e G|| ell`` is

@@ -26,7 +26,7 @@ import numpy as np
 
 from ..exceptions import ConfigError
 from ..observer import fast_matrix, observer_coefficients
-from ..bisection import log_bisect
+from .bisection import log_bisect
 from .observer_constants import PERTURBATION_B
 from .singular import NormBound, SingularSystem, khalil_eps_star, lmi_eps_star
 

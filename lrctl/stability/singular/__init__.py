@@ -86,10 +86,11 @@ It is still affine in ``mu`` with ``M(mu) = M0 + mu M1``, ``M1 = diag(0, P_f A_f
 ``M(mu) <= M(mu_bar)`` for every ``eps <= eps_bar``; ``terms(eps_bar)`` bounds every such
 eps, ``b_k`` and Omega do not depend on eps, and ``V(0)`` is a sup over the interval. One
 certificate covers ``(0, eps_bar]``, and the certified set is an interval (bisection is
-exact). ``alpha`` multiplies ``P`` (bilinear), so it is searched: a log grid below
-``alpha_max = 2 min(-Re eig(A_x))`` (necessary: the x block of ``M <= 0`` makes
-``A_x + alpha/2 I`` Hurwitz), led by Khalil's rate at ``eps_bar`` so that Khalil's
-certificate is always among the candidates.
+exact). ``alpha`` multiplies ``P`` (bilinear), so it is searched globally: a log grid over
+seven decades below ``alpha_max = 2 min(-Re eig(A_x))`` (necessary: the x block of
+``M <= 0`` makes ``A_x + alpha/2 I`` Hurwitz), then a refinement around the best grid
+point, after the last certified rate; Khalil's certificate, written as an LMI point, is
+tried first so that ``khalil <= lmi``.
 
 This contains the simpler form ``F(mu_bar) <= -diag(m_x I, mu_bar m_f I, 0)``,
 ``P_f A_f + A_f^T P_f <= -m_f I``, which gives
@@ -111,9 +112,16 @@ in every direction; the certificate is coordinate-free.)
 ``eta = (x~1/eps^2, x~2/eps, x~3)``. Its quadratic form is a polynomial in ``1/eps`` whose
 leading coefficient ``eta0_K^T P_f eta0_K`` is > 0, so the sup over ``(0, eps_bar]`` is
 infinite as soon as some ``eta0_k`` with ``k >= 1`` is nonzero (an initial estimation error
-in ``x1`` or ``x2``: peaking). The level-set argument cannot cover that for any
-``eps_bar``; the paper's Remark 1 argues differently (saturated control, a peaking interval
-``T(eps) -> 0``), which is not implemented. Otherwise ``V(0)`` does not depend on eps.
+in ``x1`` or ``x2``: peaking), and no level set holds it. The bounded LMI then splits
+``eta = zeta + eta_h`` (Remark 1 in numbers): ``eta_h(t) = e^{A_f t/eps} eta(0)`` is the
+homogeneous fast solution and ``zeta(0) = 0``. The certificate is posed for ``(x, zeta)``;
+what ``eta_h`` injects through a coupling ``|phi_i| <= k_i |S_i eta|`` has the L1 norm
+``k_i int |S_i eta_h| dt = k_i int |S_i e^{A_f s} eps eta0(eps)| ds``, bounded uniformly in
+eps when only ``eta0_0`` and ``eta0_1`` reach ``S_i``
+(:meth:`InitialCondition.impulse`). With ``W = sqrt(V)``,
+``W(t) <= max(W(0), sqrt(gamma_w/alpha)) + sum_i ||P^1/2 G_i|| m_i``, and that level must
+lie below ``c_max``. An error in ``x1`` (``eta0_2``) is not covered. Khalil's scalar
+bound has no such term. Without peaking ``V(0)`` does not depend on eps and is used as is.
 
 *Khalil* (:func:`khalil_eps_star`). ``V = x^T P_x x``, ``W = eta^T P_f eta`` from the
 Lyapunov equations, ``nu = (1-d) V + d W``, ``xi = (|x|, |eta|)``::

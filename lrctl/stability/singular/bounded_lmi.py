@@ -13,15 +13,14 @@ import math
 import numpy as np
 
 from ...exceptions import SolverError
-from ...bisection import log_bisect
+from ..bisection import log_bisect
 from ..lmi import LMIOutcome, check_negative_definite, check_positive_definite, solve_lmi
 from ..lyapunov import lyapunov_solution
 from ..matrices import symmetric
 from .bridge import khalil_lmi_point
 from .khalil import KhalilBoundedModel, khalil_bounded
 from .lmi_form import BisectionStep, LMICertificate, derivative_form, place_block, structure_key
-from .problem import ConstantBound, DomainFactor, InitialCondition, NormBound, SingularSystem, \
-    level_in_domain
+from .problem import SingularSystem, in_coordinates, level_in_domain, preconditioner
 
 #: Margin of the strict inequalities of the bounded LMI (posed in coordinates where Omega is
 #: O(1) and in the normalized variables phi_i / k_i, w_k / b_k), re-checked at half.
@@ -37,7 +36,7 @@ ALPHA_DECADES = 7.0
 EXPANSION = 16.0
 #: The global search over log(alpha): grid points over the ALPHA_DECADES, then golden steps
 #: between the neighbours of the best one.
-RATE_GRID_POINTS = 8
+RATE_GRID_POINTS = 6
 RATE_REFINE_STEPS = 6
 #: The refinement runs only when the best grid point has rho below this (a rate between
 #: two grid points is unlikely to gain more; skipping only lowers eps*, never certifies).
@@ -62,36 +61,6 @@ def _solve_fast(problem, margin):
         return solve_lmi(problem, margin=margin, solvers=solvers)
     except SolverError as exc:
         return LMIOutcome("solver_error", "CLARABEL", False, None, str(exc), margin)
-
-
-def _preconditioner(system: SingularSystem) -> np.ndarray:
-    """``R = H^{-1/2}``, ``H = sum_l S_l^T W_l S_l / c_l`` (identity if H is singular)."""
-    H = sum(f.matrix for f in system.domain)
-    w, V = np.linalg.eigh(0.5 * (H + H.T))
-    if not w[0] > 1e-12 * w[-1]:
-        return np.eye(system.n)
-    return (V / np.sqrt(w)) @ V.T
-
-
-def _in_coordinates(system: SingularSystem, R: np.ndarray) -> SingularSystem:
-    """The same system in ``z`` with ``x = R z`` (terms, inputs, domain and x0 moved)."""
-    R_inv = np.linalg.inv(R)
-
-    def move(term: NormBound) -> NormBound:
-        G = R_inv @ term.input_matrix if term.enters == "slow" else term.input_matrix
-        S = term.selector @ R if term.acts_on == "x" else term.selector
-        return NormBound(term.label, term.enters, G, term.acts_on, S, term.gain, term.formula,
-                         term.method)
-
-    consts = tuple(ConstantBound(c.label, c.enters,
-                                 R_inv @ c.input_matrix if c.enters == "slow" else c.input_matrix,
-                                 c.bound, c.formula, c.method) for c in system.constant_inputs)
-    domain = tuple(DomainFactor(f.label, f.selector @ R, f.weight, f.level) for f in system.domain)
-    initial = InitialCondition(R_inv @ system.initial.x0, system.initial.eta0, system.initial.labels)
-    return SingularSystem(A_x=R_inv @ system.A_x @ R, A_f=system.A_f,
-                          terms=lambda eps: [move(t) for t in system.terms_at(eps)],
-                          name=f"{system.name} (preconditioned)", constant_inputs=consts,
-                          domain=domain, initial=initial)
 
 
 def _block_scales(system: SingularSystem, terms, eps: float):
@@ -446,8 +415,8 @@ class BoundedSearch:
         self.infeasible: list = []
         #: An initial estimation error that peaks is covered by the impulse bound (Remark 1).
         self.impulse = bool(system.initial.peaking)
-        R = _preconditioner(system)
-        self.zsys = _in_coordinates(system, R)
+        R = preconditioner(system)
+        self.zsys = in_coordinates(system, R)
         self.R_inv = np.linalg.inv(R)
         alpha_max = 2.0 * float(np.min(-np.linalg.eigvals(system.A_x).real))
         self.log_hi = math.log(alpha_max * (1.0 - 1e-3))

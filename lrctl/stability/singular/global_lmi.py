@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...exceptions import ConfigError
-from ...bisection import log_bisect
+from ..bisection import log_bisect
 from ..lmi import check_negative_definite, check_positive_definite, solve_lmi
 from ..matrices import symmetric
 from .bounded_lmi import BoundedSearch

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...exceptions import ConfigError
-from ...bisection import log_bisect
+from ..bisection import log_bisect
 from ..lyapunov import LyapunovSolution, lyapunov_solution
 from .problem import SingularSystem, input_bound, level_in_domain
 

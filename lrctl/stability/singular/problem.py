@@ -355,3 +355,32 @@ def input_bound(P: np.ndarray, inputs) -> float:
         * math.hypot(*[c.bound for c in inputs])
     return float(min(triangle, stacked))
 
+
+def preconditioner(system: SingularSystem) -> np.ndarray:
+    """``R = H^{-1/2}``, ``H = sum_l S_l^T W_l S_l / c_l`` (identity if H is singular)."""
+    H = sum(f.matrix for f in system.domain)
+    w, V = np.linalg.eigh(0.5 * (H + H.T))
+    if not w[0] > 1e-12 * w[-1]:
+        return np.eye(system.n)
+    return (V / np.sqrt(w)) @ V.T
+
+
+def in_coordinates(system: SingularSystem, R: np.ndarray) -> SingularSystem:
+    """The same system in ``z`` with ``x = R z`` (terms, inputs, domain and x0 moved)."""
+    R_inv = np.linalg.inv(R)
+
+    def move(term: NormBound) -> NormBound:
+        G = R_inv @ term.input_matrix if term.enters == "slow" else term.input_matrix
+        S = term.selector @ R if term.acts_on == "x" else term.selector
+        return NormBound(term.label, term.enters, G, term.acts_on, S, term.gain, term.formula,
+                         term.method)
+
+    consts = tuple(ConstantBound(c.label, c.enters,
+                                 R_inv @ c.input_matrix if c.enters == "slow" else c.input_matrix,
+                                 c.bound, c.formula, c.method) for c in system.constant_inputs)
+    domain = tuple(DomainFactor(f.label, f.selector @ R, f.weight, f.level) for f in system.domain)
+    initial = InitialCondition(R_inv @ system.initial.x0, system.initial.eta0, system.initial.labels)
+    return SingularSystem(A_x=R_inv @ system.A_x @ R, A_f=system.A_f,
+                          terms=lambda eps: [move(t) for t in system.terms_at(eps)],
+                          name=f"{system.name} (preconditioned)", constant_inputs=consts,
+                          domain=domain, initial=initial)

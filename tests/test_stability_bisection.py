@@ -1,4 +1,4 @@
-"""The one log-scale bisection (lrctl.bisection)."""
+"""The one log-scale bisection (lrctl.stability.bisection)."""
 
 import math
 
@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lrctl.bisection import log_bisect
+from lrctl.stability.bisection import log_bisect
 
 
 @settings(max_examples=50, deadline=None)
