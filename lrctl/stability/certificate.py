@@ -118,9 +118,11 @@ class Certificate:
     >>> cert.passed, len(cert.checks), cert.failed
     (True, 23, ())
     >>> print(f"{cert.eps_star.khalil:.2g} <= {cert.eps_star.lmi:.2g}")
-    0.00011 <= 0.0024
+    0.00015 <= 0.021
+    >>> print(f"paper's construction: {cert.paper.plant.lmi.eps_star:.2g}")
+    paper's construction: 0.0068
     >>> cert.to_json()["schema_version"]
-    1
+    2
     """
 
     scenario: Scenario
@@ -263,10 +265,11 @@ def verify(scenario: Scenario, *, delta: float | None = None, eps: float | None 
     >>> cert = lrctl.verify(lrctl.default_scenario())
     >>> cert.passed
     False
-    >>> cert.failed[0].name, cert.failed[0].reference
-    ('fixed point of ell and c_e converges', 'eq. (16)')
-    >>> print(f"delta_max = {cert.omega.delta_max.value:.2g} rad")
-    delta_max = 0.00074 rad
+    >>> [c.name for c in cert.failed]
+    ['saturation e1 inactive on the domain', 'eps <= certified eps* (LMI)']
+    >>> print(f"delta_max = {cert.omega.delta_max.value:.2g} rad (paper: "
+    ...       f"{cert.paper.omega.delta_max.value:.2g} rad)")
+    delta_max = 0.17 rad (paper: 0.00074 rad)
     """
     sc = _validated(scenario, delta, eps)
     delta, eps = sc.certificate.delta, sc.observer.eps
