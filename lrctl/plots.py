@@ -121,7 +121,7 @@ ESTIMATION_GROUPS = (
 )
 
 
-def estimation_figure(result, *, title: str | None = None, decades: float = 7.0):
+def estimation_figure(result, *, title: str | None = None, decades: float = 5.0):
     """|true - estimate| of the EHGO per channel on a log axis, one panel per order.
 
     The lower limit sits ``decades`` below the largest error of the panel, so the instants

@@ -34,7 +34,7 @@ KINDS = ("default", "certifiable")
 SECTIONS = ("summary", "contents", "scenario", "model", "certificate", "figures", "errata",
             "reproducibility")
 FIGURES = ("fig-bracket", "fig-reference", "fig-tracking-ehgo", "fig-tracking-nominal",
-           "fig-estimation", "fig-lyapunov", "fig-eps-sweep", "fig-poles", "fig-sketch")
+           "fig-estimation", "fig-lyapunov", "fig-sketch", "fig-eps-sweep", "fig-poles")
 VOID = {"meta", "br", "col", "img", "hr", "link", "input", "source", "wbr"}
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 CERTIFIABLE = Path(__file__).resolve().parents[1] / "analysis" / "certifiable.toml"
