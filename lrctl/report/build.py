@@ -56,7 +56,7 @@ DISTURBANCE_CHANNELS = (("x", "σ<sub>x</sub>", "m/s^2"), ("y", "σ<sub>y</sub>"
                         ("alpha", "σ<sub>α</sub>", "rad/s^2"), ("beta", "σ<sub>β</sub>", "rad/s^2"))
 #: The figures in the order they appear, numbered from 1.
 FIGURE_ORDER = ("fig-bracket", "fig-reference", "fig-tracking-ehgo", "fig-tracking-nominal",
-                "fig-estimation", "fig-lyapunov", "fig-eps-sweep", "fig-poles", "fig-sketch",
+                "fig-estimation", "fig-lyapunov", "fig-sketch", "fig-eps-sweep", "fig-poles",
                 *STUDY_FIGURES)
 #: Numbered sections: (id, title), for the headings and the table of contents.
 SECTIONS = (("summary", "Summary"), ("scenario", "Scenario"), ("model", "Model"),
