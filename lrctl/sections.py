@@ -33,6 +33,16 @@ import numpy as np
 from .errors import show
 from .exceptions import ConfigError
 
+__all__ = [
+    "PLATFORM_FORCES", "MASS_RANGE", "INERTIA_RANGE", "GAIN_RANGE", "EPS_RANGE",
+    "DISTURBANCE_LIMIT", "SATURATION_RANGE", "POSE_LIMIT", "MAX_OUTPUT_SAMPLES",
+    "BYTES_PER_SAMPLE", "MAX_SAMPLES_CERTIFICATE", "MAX_SEED", "MODES", "CHANNELS",
+    "field_spec", "no_control_characters", "Plant", "Gains", "Saturation", "Observer",
+    "Segment", "Reference", "Sinusoid", "Disturbance", "InitialState", "InitialEstimate",
+    "Simulation", "Certificate", "Measurement", "Implementation", "Actuators",
+    "loop_bandwidth_hz", "check_loop_as_built",
+]
+
 PLATFORM_FORCES = ("applied", "commanded")
 #: Magnitudes lrctl is tested on (see :func:`field_spec`), shared by fields of one kind.
 MASS_RANGE = (1e-3, 1e3)

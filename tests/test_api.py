@@ -222,3 +222,13 @@ def test_every_subpackage_is_installed():
     found = set(setuptools.find_packages(where=str(ROOT), **config["packages"]["find"]))
     on_disk = {".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "lrctl").rglob("__init__.py")}
     assert on_disk == found
+
+
+@pytest.mark.parametrize("module", ["lrctl", "lrctl.exceptions", "lrctl.scenario", "lrctl.sections",
+                                    "lrctl.report", "lrctl.cli"])
+def test_every_name_in_all_exists(module):
+    import importlib
+
+    mod = importlib.import_module(module)
+    missing = [name for name in mod.__all__ if not hasattr(mod, name)]
+    assert not missing and len(set(mod.__all__)) == len(mod.__all__), missing
