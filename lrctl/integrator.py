@@ -32,7 +32,7 @@ integrators dispatch on the exact ``NamedTuple`` class and an unregistered one i
 typing error, never another model's right-hand side. (Passing the right-hand side as a
 first-class function, or closing over it in a factory, would be simpler, but numba then
 cannot cache the compiled integrator on disk and every process would recompile it for
-seconds: measured with numba 0.61.) Called from Python, the integrators run as plain
+seconds: measured with numba 0.68.) Called from Python, the integrators run as plain
 Python on ``args.rhs(t, x, dx)``, which is how a Python right-hand side is integrated.
 
 The code is checked after every accepted step, with finiteness of the state and of its

@@ -241,12 +241,14 @@ def radau5(args, x0, t_out, rtol, atol, max_step, max_steps, tableau, deadline, 
     ``lrctl.tableau.RADAU5``; ``counts`` includes the Jacobians and LU factorizations.
 
     Step control is scipy's (the embedded error estimate of Hairer & Wanner, with their
-    improved estimate after a rejection, and Gustafsson's predictive controller); Newton
-    iterations, Jacobian reuse and the step-size hold are RADAU5's (see
-    :func:`radau5_newton`): after an accepted step the Jacobian is kept when
-    ``theta <= NEWTON_THET``, and so are the LU factors when the new step is between 1 and
-    1.2 times the old; a failed Newton iteration shortens the step and refreshes a stale
-    Jacobian.
+    improved estimate after a rejection or at the first step, and Gustafsson's predictive
+    controller). The Newton iterations are RADAU5's (see :func:`radau5_newton`), and so is
+    what a failed one does: shorten the step by the factor it returns and refresh a stale
+    Jacobian. Jacobian reuse after an accepted step is scipy's rule, measured cheaper here
+    than RADAU5's (a Jacobian after every step with ``theta > NEWTON_THET``: 403 instead of
+    236 Jacobians at eps = 1e-2): keep it when Newton took at most 2 iterations or
+    ``theta <= NEWTON_THET``, and then also keep the step (and the LU factors) when the
+    controller asks for less than 1.2 times it.
     """
     _C, _E, MU, _T, _TI, _P = tableau
     n = x0.size
