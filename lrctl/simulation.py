@@ -23,6 +23,9 @@ samples end at the stop time.
 
 from __future__ import annotations
 
+import hashlib
+from pathlib import Path
+
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -50,6 +53,43 @@ MAX_STEPS = 20_000_000
 ERROR_CHANNELS = {"x": ("x", "x_d"), "y": ("y", "y_d"), "alpha": ("alpha", "alpha_d"), "beta": ("beta", "beta_c")}
 
 integrator.register_model(EhgoArgs, ehgo_rhs)
+
+#: The sources compiled into the EHGO kernels (:func:`_ehgo_radau5`, the sampled-data loop
+#: of :mod:`lrctl.sampled`, and :func:`lrctl.closed_loop.ehgo_closed_loop` with the laws
+#: it inlines).
+KERNEL_SOURCES = ("tableau.py", "integrator.py", "radau5.py", "closed_loop.py", "sampled.py", "control.py",
+                  "model.py", "observer.py", "reference.py", "simulation.py")
+
+
+def drop_stale_kernels(package: Path, sources=KERNEL_SOURCES,
+                       kernels=("simulation", "closed_loop", "sampled")) -> bool:
+    """Delete numba's cached EHGO kernels in ``package/__pycache__`` if their sources changed.
+
+    numba's disk cache checks only the file that defines a compiled function, not the
+    files whose functions it inlines, so an edit to ``radau5.py`` would otherwise keep the
+    old compiled integrator (seen while developing). A digest of every source in
+    ``sources`` is kept beside the cache; when it differs, the index files of the modules
+    in ``kernels`` go, and numba recompiles them once. Returns whether it deleted anything.
+    A cache folder that cannot be written is left alone (numba then uses its own
+    per-user cache, which this does not manage).
+    """
+    cache = package / "__pycache__"
+    try:
+        digest = hashlib.sha256(b"".join((package / name).read_bytes() for name in sources)).hexdigest()
+        stamp = cache / "lrctl-kernels.sha256"
+        if stamp.is_file() and stamp.read_text() == digest:
+            return False
+        stale = [f for module in kernels for f in cache.glob(f"{module}.*.nbi")]
+        for index in stale:
+            index.unlink(missing_ok=True)
+        cache.mkdir(exist_ok=True)
+        stamp.write_text(digest)
+    except OSError:
+        return False
+    return bool(stale)
+
+
+drop_stale_kernels(Path(__file__).resolve().parent)
 
 
 @njit(cache=True)

@@ -429,3 +429,28 @@ def test_a_run_over_its_wall_clock_budget_says_so(default_sc):
     assert r.message.startswith(f"stopped at t = {r.t_stop:.6g} s: wall-clock budget exhausted")
     assert 0 < r.t_stop < default_sc.simulation.t_final and r.t[-1] <= r.t_stop
     assert all(np.all(np.isfinite(v)) for v in r.signals.values())
+
+
+def test_stale_kernels_are_dropped_when_any_of_their_sources_changes(tmp_path):
+    """numba's cache checks only the defining file: the guard drops the kernels' index
+    files when any source they inline changes, and leaves them (and others) otherwise."""
+    from lrctl.simulation import drop_stale_kernels
+
+    for name in ("a.py", "b.py"):
+        (tmp_path / name).write_text(f"# {name}\n")
+    cache = tmp_path / "__pycache__"
+    cache.mkdir()
+
+    def indexes():
+        for name in ("simulation._k-1.py311.nbi", "closed_loop.f-2.py311.nbi", "reference.g-3.py311.nbi"):
+            (cache / name).write_text("")
+
+    indexes()
+    assert drop_stale_kernels(tmp_path, ("a.py", "b.py"))  # no stamp yet: dropped
+    assert sorted(p.name for p in cache.glob("*.nbi")) == ["reference.g-3.py311.nbi"]
+    indexes()
+    assert not drop_stale_kernels(tmp_path, ("a.py", "b.py"))  # unchanged: kept
+    assert len(list(cache.glob("*.nbi"))) == 3
+    (tmp_path / "b.py").write_text("# b.py, edited\n")
+    assert drop_stale_kernels(tmp_path, ("a.py", "b.py"))
+    assert sorted(p.name for p in cache.glob("*.nbi")) == ["reference.g-3.py311.nbi"]
