@@ -47,7 +47,7 @@ PLATFORM_FORCES = ("applied", "commanded")
 #: Magnitudes lrctl is tested on (see :func:`field_spec`), shared by fields of one kind.
 MASS_RANGE = (1e-3, 1e3)
 INERTIA_RANGE = (1e-6, 1e3)
-GAIN_RANGE = (1e-6, 1e6)
+GAIN_RANGE = (1e-3, 1e6)
 EPS_RANGE = (1e-5, 10.0)
 #: Disturbance amplitudes and offsets [m/s^2 or rad/s^2]; the default's are 1.
 DISTURBANCE_LIMIT = 1e4

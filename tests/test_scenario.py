@@ -228,8 +228,9 @@ def test_non_hurwitz_gains_print_the_eigenvalues(shown_text, case):
 
 
 def test_hurwitz_gains_are_accepted(shown_text):
-    """The boundary on the good side: small positive gains are Hurwitz and accepted."""
-    sc = loads(_bad_gains_text(shown_text, {"k1": 1e-6, "k2": 1e-6, "k3": 1e-6, "k4": 1e-6}))
+    """The boundary on the good side: the smallest tested positive gains are Hurwitz and accepted
+    (below 1e-3 the Lyapunov solve of the certificate is ill-conditioned: scipy warns)."""
+    sc = loads(_bad_gains_text(shown_text, {"k1": 1e-3, "k2": 1e-3, "k3": 1e-3, "k4": 1e-3}))
     A = sc.gains.platform_matrix()
     assert np.all(np.linalg.eigvals(A).real < 0)
     assert np.all(np.linalg.eigvals(sc.gains.carrier_matrix()).real < 0)
@@ -481,8 +482,8 @@ def test_certificate_bounds(shown_text, key, value, expected):
 #: naming the field and the tested range.
 OUT_OF_RANGE = [
     ("plant", "m_Q", "1e300", "plant.m_Q", "0.001 <= |m_Q| <= 1000 kg"),
-    ("gains", "k3", "1e12", "gains.k3", "1e-06 <= |k3| <= 1e+06 1/s^2"),
-    ("gains", "k4", "2e13", "gains.k4", "1e-06 <= |k4| <= 1e+06 1/s"),
+    ("gains", "k3", "1e12", "gains.k3", "0.001 <= |k3| <= 1e+06 1/s^2"),
+    ("gains", "k4", "2e13", "gains.k4", "0.001 <= |k4| <= 1e+06 1/s"),
     ("gains", "k2", "4e9", "gains.k2", "|k2| <= 1e+06"),
     ("observer", "poles", "[-1e200, -1e200, -1e200]", "observer.poles", "0.01 <= |poles| <= 100 1/s"),
     ("observer", "eps", "1e-10", "observer.eps", "1e-05 <= |eps| <= 10 s"),
@@ -507,7 +508,7 @@ def test_magnitudes_outside_the_tested_range(shown_text, case):
 #: messages above.
 RANGE_EDGES = [
     {"gains.k1": 1e6, "gains.k2": 1e6, "gains.k3": 1e6, "gains.k4": 1e6},
-    {"gains.k1": 1e-6, "gains.k2": 1e-6, "gains.k3": 1e-6, "gains.k4": 1e-6},
+    {"gains.k1": 1e-3, "gains.k2": 1e-3, "gains.k3": 1e-3, "gains.k4": 1e-3},
     {"plant.m_Q": 1e3, "plant.m_P": 1e3}, {"plant.m_Q": 1e-3, "plant.m_P": 1e-3},
     {"plant.I_Q": 1e3, "plant.I_P": 1e3}, {"plant.I_Q": 1e-6, "plant.I_P": 1e-6},
     {"plant.L": 1e2}, {"plant.L": 1e-2}, {"plant.g": 1e2}, {"plant.g": 0.1},
