@@ -185,9 +185,22 @@ def test_fuzz_scenario_show(tmp_path_factory, changes):
         assert loads(result.stdout) == loads(text), applied
 
 
+@pytest.fixture(scope="module")
+def compiled(tmp_path_factory):
+    """Run the base scenario once in every mode, so that numba's compilation (or loading
+    its cache) is not counted against the first fuzzed run's budget."""
+    folder = tmp_path_factory.mktemp("warm")
+    path = folder / "base.toml"
+    path.write_text(_dump(BASE), encoding="utf-8")
+    for mode in ("ehgo", "state", "nominal"):
+        result = CliRunner().invoke(cli, ["simulate", str(path), "--mode", mode, "--no-plots",
+                                          "--out", str(folder / mode)], prog_name="lrctl")
+        assert result.exit_code == 0, result.stderr
+
+
 @_settings(SIMULATE_EXAMPLES)
 @given(changes=scenarios)
-def test_fuzz_simulate(tmp_path_factory, changes):
+def test_fuzz_simulate(tmp_path_factory, compiled, changes):
     text, applied = _mutated(changes)
     folder = tmp_path_factory.mktemp("sim")
     path = folder / "fuzz.toml"
