@@ -551,7 +551,7 @@ def test_disturbance_formula(default_sc):
     ("beta^c''", "β<sup>c</sup>″"), ("beta^c-hat", "β̂<sup>c</sup>"), ("e_beta-hat", "ê<sub>β</sub>"),
     ("P A + A^T P = -I", "P A + Aᵀ P = −I"), ("eps_bar", "ε̄"), ("x~2 (beta~2_beta)", "x̃<sub>2</sub> (β̃<sub>2,β</sub>)"),
     ("sup u1^c <= 3", "sup u<sub>1</sub><sup>c</sup> ≤ 3"), ("c_e = 5.33463e+09", "c<sub>e</sub> = 5.335×10⁹"),
-    ("sqrt(1+L^2)/lambda_min(M)", "√(1+L<sup>2</sup>)/λ<sub>min</sub>(M)"), ("a < b & c", "a &lt; b &amp; c"),
+    ("sqrt(1+L^2)/lambda_min(M)", "√(1+L<sup>2</sup>)/λ<sub>min</sub>(M)"), ("(ell delta)^2", "(ℓ δ)<sup>2</sup>"), ("a < b & c", "a &lt; b &amp; c"),
 ])
 def test_typeset(ascii_text, html):
     assert str(presentation.typeset(ascii_text)) == html

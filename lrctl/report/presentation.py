@@ -92,6 +92,7 @@ def _typeset_text(text: str) -> str:
         last = m.end()
     out.append(_gap(text[last:]))
     html = "".join(out)
+    html = re.sub(r"\)\^(-?\w+)", lambda m: f")<sup>{m[1].replace('-', '−')}</sup>", html)
     return re.sub(r"\)_(\w+)", lambda m: f")<sub>{m[1]}</sub>", html)
 
 
@@ -201,9 +202,9 @@ CHECKS = (
                "sup of {x} on Ω ≤ its clip level"),
     CheckStyle(r"composite V = d V_e \+ V_beta decreases", "Composite Lyapunov function decreases",
                "V = d V<sub>e</sub> + V<sub>β</sub> has V̇ ≤ −rate·V with rate &gt; 0", "1/s", ">"),
-    CheckStyle(r"initial estimation error does not peak", "No peaking of the initial estimate",
-               "no scaled estimation error grows like ε<sup>−k</sup> at t = 0 (count of those that do)",
-               "", "="),
+    CheckStyle(r"initial estimation error (does not peak|covered)", "Initial estimation error covered",
+               "every scaled estimation error that grows like ε<sup>−k</sup> at t = 0 (their count is the "
+               "value) is covered by the level set (Remark 1)", "", "="),
     CheckStyle(r"eps\* order: Khalil <= LMI", "Khalil’s bound below the LMI bound",
                "ε*<sub>Khalil</sub> ≤ ε*<sub>LMI</sub>", "s"),
     CheckStyle(r"eps\* order: LMI <= empirical", "LMI bound below the simulated ε*",
@@ -292,6 +293,9 @@ def _reason(style: CheckStyle, check: dict, cert: dict, unit: str) -> Markup:
         return Markup("not computed: ") + typeset(check.get("note", ""))
     if check["passed"] and name.startswith("eps* order") and not check["value"] and not check["threshold"]:
         return Markup("holds trivially: neither bound certifies any ε (both are 0)")
+    if check["passed"] and name.startswith("initial estimation error"):
+        return Markup("no scaled estimation error peaks at t = 0" if not check["value"] else
+                      f"{escape(v)} component(s) peak at t = 0, and the level set covers what they inject")
     if check["passed"]:
         return Markup(f"{escape(v)} {style.relation} {escape(t)}")
     fp, lmi = cert.get("fixed_point", {}), cert.get("lmi", {})
