@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import re
 import sys
+import time
 
 import click
 
@@ -23,6 +24,9 @@ from .scenario import SHORTCUTS
 __all__ = ["cli", "main", "EXIT_OK", "EXIT_FAIL", "EXIT_USAGE"]
 
 EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
+#: A simulate run shows its progress bar only once it has run this long (seconds): a bar
+#: that flashes for a 20 ms run is noise.
+PROGRESS_AFTER_S = 2.0
 
 
 def _log(message: str) -> None:
@@ -154,7 +158,7 @@ def simulate(scenario, mode, eps, t_final, settle, out_dir, fmt, no_plots, timeo
     try:
         _log(f"simulating {escape(repr(sc.name))}: mode {sc.simulation.mode}, eps = {sc.observer.eps:g} s, "
              f"t_final = {sc.simulation.t_final:g} s")
-        with _run_progress() as progress:
+        with _run_progress(enabled=not as_json) as progress:
             result = lrctl.simulate(sc, mode=sc.simulation.mode, progress=progress)
         doc = summary(result)
         if result.ok:
@@ -174,23 +178,32 @@ def simulate(scenario, mode, eps, t_final, settle, out_dir, fmt, no_plots, timeo
 
 
 @contextlib.contextmanager
-def _run_progress():
-    """``progress(t, t_final)`` for the integrator: a bar on stderr when it is a terminal
-    (a long run shows how far it got), nothing otherwise."""
-    if not sys.stderr.isatty():
+def _run_progress(*, enabled: bool):
+    """``progress(t, t_final)`` for the integrator: a bar on stderr for a run that has taken
+    longer than ``PROGRESS_AFTER_S`` when stderr is a terminal and the command does not print
+    ``--json``; nothing otherwise (a short run prints no bar at all)."""
+    if not (enabled and sys.stderr.isatty()):
         yield None
         return
     steps = 1000
-    with progress_bar(steps, "simulate") as bar:
-        done = [0]
+    start = time.perf_counter()
+    state = {"bar": None, "done": 0}
 
-        def progress(t, t_final):
-            n = min(steps, int(steps * t / t_final))
-            if n > done[0]:
-                bar.update(n - done[0])
-                done[0] = n
+    def progress(t, t_final):
+        if state["bar"] is None:
+            if time.perf_counter() - start < PROGRESS_AFTER_S:
+                return
+            state["bar"] = progress_bar(steps, "simulate").__enter__()
+        n = min(steps, int(steps * t / t_final))
+        if n > state["done"]:
+            state["bar"].update(n - state["done"])
+            state["done"] = n
 
+    try:
         yield progress
+    finally:
+        if state["bar"] is not None:
+            state["bar"].__exit__(None, None, None)
 
 
 def _print_simulation(doc) -> None:
