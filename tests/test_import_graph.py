@@ -36,7 +36,8 @@ LAYERS = [
     # output: the simulation's results (errors, summary, files); plots: its figures.
     ("integrator/simulation", ["lrctl.tableau", "lrctl.integrator", "lrctl.dopri5", "lrctl.radau5", "lrctl.simulation",
                                "lrctl.output", "lrctl.plots"]),
-    # intervals: the proven constants of the domain (beside the sampled ones of stability.domain)
+    # intervals (a package; its modules share this layer): the proven constants of the domain
+    # (beside the sampled ones of stability.domain)
     ("stability", ["lrctl.stability", "lrctl.empirical", "lrctl.intervals"]),
     # studies run simulate and verify over many scenarios
     ("study", ["lrctl.study", "lrctl.sweep"]),

@@ -1,0 +1,339 @@
+"""Outward-rounded interval arithmetic: the :class:`Interval` type, its primitives and the
+mean-value enclosure :func:`centred` (part of :mod:`lrctl.intervals`).
+
+:class:`Interval`
+    A vector of closed intervals ``[lo, hi]`` (numpy arrays, one entry per box), with
+    outward rounding: every result of ``+ - * /`` is moved at least one ulp outwards
+    (:func:`_down`, :func:`_up`), which makes it contain the exact result since numpy rounds
+    to nearest; ``sin``, ``cos``, ``arctan2`` are widened by :data:`LIBM_ABS_ERROR` because the
+    platform's libm (or numpy's SIMD loops) may be off by a few ulps. It implements the numpy
+    ufunc protocol for ``np.sin``, ``np.cos``, ``np.sqrt``, ``np.arctan2`` and arithmetic, so
+    the scalar kernels of :mod:`lrctl.model` and :mod:`lrctl.control` (plain Python when called
+    from Python, compiled only inside numba code) run on it unchanged, and so do the Taylor
+    jets of :mod:`lrctl.jets` built on it: the formulas are written once.
+
+Why a home-made interval type and not python-flint's arb or mpmath's iv: the branch and bound
+evaluates the same formula on tens of thousands of boxes at once, which numpy arrays do in
+one pass, while arb and iv are scalar Python objects; ``benchmarks/intervals.py`` measures
+the ratio on the same bound. The tests check every primitive against mpmath at random points.
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Sequence
+
+import numpy as np
+
+from ..jets import Jet
+
+#: Absolute widening of sin, cos and arctan2 results: about 8 ulps of 1 (numpy's SIMD sin/cos
+#: are documented to within 4 ulps; glibc's within 1).
+LIBM_ABS_ERROR = 2e-15
+_INF = np.inf
+
+
+#: Outward rounding step: ``x -/+ (|x| 2^-51 + 2 * 2^-1074)`` is at least one ulp of the
+#: rounded-to-nearest result away from it even after its own rounding (and after crossing
+#: a binade), so it lies beyond the exact value. Twice as fast as ``np.nextafter``.
+_ULPS = 2.0 ** -51
+_TINY = 1e-323
+
+
+def _down(x):
+    return x - (np.abs(x) * _ULPS + _TINY)
+
+
+def _up(x):
+    return x + (np.abs(x) * _ULPS + _TINY)
+
+
+class Interval:
+    """Closed intervals ``[lo, hi]``, elementwise over equally shaped arrays.
+
+    Parameters
+    ----------
+    lo, hi : array_like
+        Bounds, ``lo <= hi``; ``hi`` defaults to ``lo`` (a point).
+    """
+
+    __slots__ = ("lo", "hi")
+    __array_priority__ = 200
+
+    def __init__(self, lo, hi=None):
+        self.lo = np.asarray(lo, dtype=float)
+        self.hi = self.lo if hi is None else np.asarray(hi, dtype=float)
+
+    def __repr__(self):
+        return f"Interval({self.lo!r}, {self.hi!r})"
+
+    @staticmethod
+    def lift(x) -> "Interval":
+        return x if isinstance(x, Interval) else Interval(x)
+
+    @property
+    def mid(self) -> np.ndarray:
+        return 0.5 * (self.lo + self.hi)
+
+    @property
+    def width(self) -> np.ndarray:
+        return self.hi - self.lo
+
+    def contains(self, x) -> np.ndarray:
+        """Elementwise ``lo <= x <= hi``."""
+        return (self.lo <= x) & (x <= self.hi)
+
+    def __getitem__(self, index) -> "Interval":
+        return Interval(self.lo[index], self.hi[index])
+
+    # ------------------------------------------------------------------ arithmetic
+
+    def __add__(self, o):
+        if isinstance(o, Jet):
+            return NotImplemented
+        o = Interval.lift(o)
+        return Interval(_down(self.lo + o.lo), _up(self.hi + o.hi))
+
+    __radd__ = __add__
+
+    def __neg__(self):
+        return Interval(-self.hi, -self.lo)
+
+    def __pos__(self):
+        return self
+
+    def __sub__(self, o):
+        if isinstance(o, Jet):
+            return NotImplemented
+        o = Interval.lift(o)
+        return Interval(_down(self.lo - o.hi), _up(self.hi - o.lo))
+
+    def __rsub__(self, o):
+        return Interval.lift(o) - self
+
+    def __mul__(self, o):
+        if isinstance(o, Jet):
+            return NotImplemented
+        if o is self:  # the same variable: x * x is a square, never negative
+            return self.square()
+        o = Interval.lift(o)
+        with np.errstate(invalid="ignore"):
+            p1, p2, p3, p4 = self.lo * o.lo, self.lo * o.hi, self.hi * o.lo, self.hi * o.hi
+            lo = np.minimum(np.minimum(p1, p2), np.minimum(p3, p4))
+            hi = np.maximum(np.maximum(p1, p2), np.maximum(p3, p4))
+        if np.isnan(lo).any() or np.isnan(hi).any():
+            # 0 * inf is nan; the product set is then unbounded on that side.
+            p = np.stack([p1, p2, p3, p4])
+            lo = np.where(np.isnan(p), -_INF, p).min(axis=0)
+            hi = np.where(np.isnan(p), _INF, p).max(axis=0)
+        return Interval(_down(lo), _up(hi))
+
+    __rmul__ = __mul__
+
+    def square(self) -> "Interval":
+        """``{x^2}``: ``[0, max^2]`` when the interval contains 0."""
+        a, b = np.abs(self.lo), np.abs(self.hi)
+        straddles = (self.lo <= 0.0) & (self.hi >= 0.0)
+        lo = np.where(straddles, 0.0, np.maximum(_down(np.minimum(a, b) ** 2), 0.0))
+        return Interval(lo, _up(np.maximum(a, b) ** 2))
+
+    def __pow__(self, n):
+        if not (isinstance(n, (int, np.integer)) and n >= 1):
+            raise ValueError("Interval supports positive integer powers only")
+        if n == 1:
+            return self
+        if n % 2 == 0:
+            return (self ** (n // 2)).square()
+        return self * self ** (n - 1)
+
+    def reciprocal(self) -> "Interval":
+        """``{1/x}``; unbounded when the interval contains 0."""
+        zero = (self.lo <= 0.0) & (self.hi >= 0.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lo, hi = _down(1.0 / self.hi), _up(1.0 / self.lo)
+        return Interval(np.where(zero, -_INF, lo), np.where(zero, _INF, hi))
+
+    def __truediv__(self, o):
+        if isinstance(o, Jet):
+            return NotImplemented
+        return self * Interval.lift(o).reciprocal()
+
+    def __rtruediv__(self, o):
+        return Interval.lift(o) * self.reciprocal()
+
+    def __abs__(self):
+        a, b = np.abs(self.lo), np.abs(self.hi)
+        straddles = (self.lo <= 0.0) & (self.hi >= 0.0)
+        return Interval(np.where(straddles, 0.0, np.minimum(a, b)), np.maximum(a, b))
+
+    # ------------------------------------------------------------------ functions
+
+    def sqrt(self) -> "Interval":
+        """``{sqrt(x)}`` on the part of the interval where it is defined (``x >= 0``).
+
+        The kernels take square roots of sums of squares only, whose true value is >= 0;
+        the part of an enclosure below 0 is an artefact of the enclosure and is dropped.
+        sqrt is correctly rounded (IEEE 754), so one ulp outwards suffices.
+        """
+        if np.any(self.hi < 0.0):
+            raise ValueError("sqrt of an interval entirely below 0")
+        return Interval(np.maximum(_down(np.sqrt(np.maximum(self.lo, 0.0))), 0.0),
+                        _up(np.sqrt(self.hi)))
+
+    def sin(self) -> "Interval":
+        return _periodic(self, np.sin, peak=0.5 * np.pi)
+
+    def cos(self) -> "Interval":
+        return _periodic(self, np.cos, peak=0.0)
+
+    def __array_ufunc__(self, ufunc, method, *inputs, **kwargs):
+        if method != "__call__" or kwargs:
+            return NotImplemented
+        if any(isinstance(x, Jet) for x in inputs):
+            return NotImplemented
+        rule = _UFUNCS.get(ufunc)
+        if rule is None:
+            return NotImplemented
+        return rule(*(Interval.lift(x) for x in inputs))
+
+
+def _periodic(x: Interval, fn, *, peak: float) -> Interval:
+    """Range of ``fn`` (sin or cos: maximum 1 at ``peak + 2 k pi``, minimum -1 at
+    ``peak + pi + 2 k pi``) over each interval.
+
+    The extremes are included whenever a maximizer lies in the interval up to a relative
+    1e-12, which can only widen the result.
+    """
+    a, b = x.lo, x.hi
+    ends = np.stack([fn(a), fn(b)])
+    lo, hi = ends.min(axis=0) - LIBM_ABS_ERROR, ends.max(axis=0) + LIBM_ABS_ERROR
+    tol = 1e-12 * (1.0 + np.maximum(np.abs(a), np.abs(b)))
+
+    def hits(center):
+        k = np.ceil((a - center - tol) / (2.0 * np.pi))
+        return center + 2.0 * np.pi * k <= b + tol
+
+    full = (b - a) >= 2.0 * np.pi
+    hi = np.where(full | hits(peak), 1.0, np.minimum(hi, 1.0))
+    lo = np.where(full | hits(peak + np.pi), -1.0, np.maximum(lo, -1.0))
+    return Interval(lo, hi)
+
+
+def _arctan2(y: Interval, x: Interval) -> Interval:
+    """Range of ``atan2(y, x)`` over each box ``y x x``.
+
+    On a box that contains neither the origin nor a point of the branch cut (``x < 0, y = 0``)
+    the angle is continuous and its extremes over the (convex) box sit at corners; any other
+    box gets ``[-pi, pi]``.
+    """
+    corners = np.stack([np.arctan2(yy, xx) for yy in (y.lo, y.hi) for xx in (x.lo, x.hi)])
+    lo = corners.min(axis=0) - LIBM_ABS_ERROR
+    hi = corners.max(axis=0) + LIBM_ABS_ERROR
+    y0 = (y.lo <= 0.0) & (y.hi >= 0.0)
+    bad = y0 & (x.lo <= 0.0)
+    pi_up = _up(np.pi)
+    return Interval(np.where(bad, -pi_up, np.maximum(lo, -pi_up)),
+                    np.where(bad, pi_up, np.minimum(hi, pi_up)))
+
+
+_UFUNCS = {
+    np.sin: Interval.sin,
+    np.cos: Interval.cos,
+    np.sqrt: Interval.sqrt,
+    np.arctan2: _arctan2,
+    np.add: lambda a, b: a + b,
+    np.subtract: lambda a, b: a - b,
+    np.multiply: lambda a, b: a * b,
+    np.true_divide: lambda a, b: a / b,
+    np.negative: lambda a: -a,
+    np.absolute: abs,
+    np.square: Interval.square,
+}
+
+
+def intersect(a: Interval, b: Interval) -> Interval:
+    """Elementwise intersection of two enclosures of the same quantity."""
+    return Interval(np.maximum(a.lo, b.lo), np.minimum(a.hi, b.hi))
+
+
+def centred(f: Callable[[list], Interval], x: Sequence[Interval], *,
+            ball: Sequence[int] = ()) -> tuple:
+    """Natural enclosure of ``f`` over the boxes ``x``, intersected with its mean-value form.
+
+    ``f(X) subset f(m) + sum_i D_i f(X) (X_i - m_i)`` (mean value theorem, ``m`` the box
+    centre), where the partial derivatives ``D_i f(X)`` are enclosed by running ``f`` on a
+    :class:`~lrctl.jets.Jet` of intervals seeded in direction i: forward differentiation of
+    the same formulas, one pass per variable of non-zero width. (One pass with the
+    derivative parts stacked, shape (d, n), measured 3x slower: the jets' second-derivative
+    parts then become stacked intervals too.) The mean-value form shrinks quadratically with
+    the box, the natural one linearly. ``f`` must be differentiable on the box wherever its
+    derivative enclosure is finite (the kernels are; a jump such as atan2's branch cut is
+    the caller's to exclude).
+
+    Parameters
+    ----------
+    f : callable
+        As for :func:`maximize`; it must also accept jets of intervals.
+    x : list of Interval
+    ball : sequence of int
+        Variables constrained to the unit ball ``|w| <= 1`` (besides their box). Their part
+        of the mean-value form, ``sum D_i (w_i - m_i)`` with ``D_i = c_i + [-r_i, r_i]``, is
+        bounded by ``min(|c| -+ c.m, sum |c_i| h_i) + sum r_i h_i`` (``h_i`` the half widths):
+        the linear part exactly over the ball, so a box that straddles the sphere is not
+        charged for its corners outside it.
+
+    Returns
+    -------
+    enclosure : Interval
+    smear : ndarray (n, d)
+        ``sup |D_i f(X)| width(X_i)``: how much each variable widens the enclosure, the
+        branch and bound's choice of the side to bisect; nan for a box whose derivative
+        enclosure is unbounded.
+    slope : ndarray (2, n, d)
+        The derivative enclosures ``D_i f(X)`` (lower, upper); nan where not computed. A
+        sign that holds on the whole box lets the branch and bound keep only one face.
+    """
+    natural = f(list(x))
+    mid = [Interval(xi.mid) for xi in x]
+    form = f(mid)
+    n = natural.lo.size
+    smear = np.zeros((n, len(x)))
+    slope = np.full((2, n, len(x)), np.nan)
+    ball = tuple(ball)
+    c = np.zeros((n, len(ball)))
+    r = np.zeros((n, len(ball)))
+    for i, xi in enumerate(x):
+        if not np.any(xi.width > 0):
+            continue
+        seeded = list(x)
+        seeded[i] = Jet(xi, 1.0, 0.0)
+        d = f(seeded)
+        if not isinstance(d, Jet):
+            continue
+        d = Interval.lift(d.d1)
+        smear[:, i] = np.maximum(np.abs(d.lo), np.abs(d.hi)) * xi.width
+        slope[0, :, i], slope[1, :, i] = d.lo, d.hi
+        if i in ball:
+            k = ball.index(i)
+            c[:, k] = d.mid
+            r[:, k] = _up(np.maximum(d.hi - c[:, k], c[:, k] - d.lo))
+        else:
+            form = form + d * (xi - mid[i])
+    if ball:
+        h = [Interval(_up(0.5 * x[i].width)) for i in ball]
+        ci = [Interval(c[:, k]) for k in range(len(ball))]
+        norm = sum((ck.square() for ck in ci[1:]), ci[0].square()).sqrt()
+        dot = sum((ck * mid[i] for ck, i in zip(ci[1:], ball[1:])), ci[0] * mid[ball[0]])
+        box = sum((abs(ck) * hk for ck, hk in zip(ci[1:], h[1:])), abs(ci[0]) * h[0])
+        spread = sum((Interval(r[:, k]) * h[k] for k in range(1, len(ball))), Interval(r[:, 0]) * h[0])
+        top = np.minimum((norm - dot).hi, box.hi) + spread.hi
+        bottom = np.minimum((norm + dot).hi, box.hi) + spread.hi
+        form = form + Interval(-bottom, top)
+    bad = ~np.isfinite(form.lo) | ~np.isfinite(form.hi)
+    smear[bad] = np.nan  # no derivative bound: the caller bisects the widest side
+    return Interval(np.where(bad, natural.lo, np.maximum(natural.lo, form.lo)),
+                    np.where(bad, natural.hi, np.minimum(natural.hi, form.hi))), smear, slope
+
+
+#: pi/2 enclosed: ``tau(u1, 0, beta + pi/2, alpha) = d tau / d beta`` (the thrust direction
+#: turned by a right angle), so the kernel itself gives the attitude derivative of (14).
+HALF_PI = Interval(_down(0.5 * np.pi), _up(0.5 * np.pi))

@@ -1,0 +1,286 @@
+"""The proven constants of a scenario on a domain: :func:`proven_bounds`, its typed result
+(:class:`Bounds` of :class:`Bound`) and its cache (part of :mod:`lrctl.intervals`).
+
+:func:`proven_bounds`
+    The domain's constants for a scenario and a domain (:class:`ProofDomain`), each as a
+    :class:`Bound` with ``method = "interval"``, the proven value, the branch and bound's
+    lower bound and the sampled value of :mod:`lrctl.stability.domain` beside it. Cached per
+    scenario and domain (:func:`cache_dir`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import tempfile
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from ..scenario import Scenario
+from .arithmetic import centred
+from .branch_and_bound import maximize
+from .constants import allocation_gain, attitude, direction_factor, thrust
+from .domain import COMMAND_VARIABLES, CommandSpace, ProofDomain
+
+#: Branch-and-bound budget (boxes) and relative tolerance of each bound.
+MAX_EVALUATIONS = 30_000
+RTOL = 0.01
+_BALL = (1, 2, 3, 4)
+
+
+@dataclass(frozen=True)
+class Bound:
+    """One constant of the proof: its proven value with the sampled one beside it.
+
+    Attributes
+    ----------
+    name : str
+    sense : ``"sup"`` or ``"inf"``
+        ``value`` bounds the quantity from above (``sup``) or from below (``inf``).
+    value : float
+        The proven bound.
+    attained : float or None
+        The best value the branch and bound found at a point of the domain: the true
+        supremum (infimum) lies in ``[attained, value]`` (``[value, attained]``).
+    sampled : float or None
+        The sampled estimate of :mod:`lrctl.stability.domain` on the same domain.
+    method : str
+        ``"interval"`` (branch and bound) or ``"analytic"``.
+    evaluations : int
+        Boxes the branch and bound evaluated.
+    converged : bool
+        The relative gap ``|value - attained|`` reached :data:`RTOL`.
+    variables : tuple of str
+    formula : str
+    """
+
+    name: str
+    sense: str
+    value: float
+    attained: float | None
+    sampled: float | None
+    method: str
+    evaluations: int
+    converged: bool
+    variables: tuple
+    formula: str
+
+    def __post_init__(self):
+        if self.sense not in ("sup", "inf"):
+            raise ValueError(f"Bound.sense: {self.sense!r}; allowed: 'sup', 'inf'")
+        object.__setattr__(self, "variables", tuple(self.variables))
+
+    @property
+    def consistent(self) -> bool:
+        """The sampled value does not beat the proven bound (sampled <= proven for a sup)."""
+        if self.sampled is None:
+            return True
+        return self.sampled <= self.value if self.sense == "sup" else self.sampled >= self.value
+
+    @property
+    def gap(self) -> float | None:
+        """Relative distance between the proven value and the best attained one."""
+        if self.attained is None or not math.isfinite(self.value):
+            return None
+        return abs(self.value - self.attained) / max(abs(self.attained), 1e-300)
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """The proven constants of one scenario on one domain (:func:`proven_bounds`).
+
+    Attributes
+    ----------
+    u1_sup, u1_inf : Bound
+        ``sup u1^c`` and ``inf u1^c`` [N].
+    beta_c_sup : Bound
+        ``sup |beta^c|`` [rad] (Assumption 2).
+    lipschitz : Bound
+        ell of (14), ``sup |d e_beta / d beta|`` over the domain and ``|beta~1| <= delta``
+        [m/s^2/rad].
+    attitude_gain : Bound
+        K_c of the attitude allocation: (m/s^2, m/s^2, rad/s^2) of e_beta per unit of force
+        error.
+    scenario_sha256 : str
+    domain : dict
+    seconds : float
+        Wall time of the computation (for a cached result: the time it took then).
+    cached : bool
+    """
+
+    u1_sup: Bound
+    u1_inf: Bound
+    beta_c_sup: Bound
+    lipschitz: Bound
+    attitude_gain: Bound
+    scenario_sha256: str
+    domain: dict
+    seconds: float
+    cached: bool = False
+
+    NAMES = ("u1_sup", "u1_inf", "beta_c_sup", "lipschitz", "attitude_gain")
+
+    def items(self):
+        return [(n, getattr(self, n)) for n in self.NAMES]
+
+    def to_json(self) -> dict:
+        return {"scenario_sha256": self.scenario_sha256, "domain": self.domain,
+                "seconds": self.seconds, "cached": self.cached,
+                "bounds": {n: _bound_json(b) for n, b in self.items()}}
+
+    @classmethod
+    def from_json(cls, doc: dict) -> "Bounds":
+        bounds = {n: Bound(**{**b, "variables": tuple(b["variables"])}) for n, b in doc["bounds"].items()}
+        return cls(**bounds, scenario_sha256=doc["scenario_sha256"], domain=doc["domain"],
+                   seconds=doc["seconds"], cached=True)
+
+
+def _bound_json(b: Bound) -> dict:
+    out = asdict(b)
+    out["variables"] = list(b.variables)
+    return out
+
+
+def _interval_bound(name, sense, fn, space, lo, hi, *, sampled, formula, variables,
+                    max_evaluations, rtol) -> Bound:
+    sign = 1.0 if sense == "sup" else -1.0
+    m = maximize(lambda x: centred(lambda y: sign * fn(space, y), x, ball=_BALL), lo, hi,
+                 feasible=space.feasible, project=space.project, collapsible=space.collapsible,
+                 scale=space.scale(), rtol=rtol,
+                 max_evaluations=max_evaluations)
+    attained = sign * m.lower if math.isfinite(m.lower) else None
+    return Bound(name=name, sense=sense, value=sign * m.upper, attained=attained,
+                 sampled=sampled, method="interval", evaluations=m.evaluations,
+                 converged=m.converged, variables=variables, formula=formula)
+
+
+def _max_abs(a: Bound, b: Bound, name: str, formula: str, sampled) -> Bound:
+    """``sup |x|`` from ``sup x`` (``a``) and ``inf x`` (``b``)."""
+    value = max(a.value, -b.value)
+    attained = None if a.attained is None or b.attained is None else max(a.attained, -b.attained)
+    return Bound(name=name, sense="sup", value=value, attained=attained, sampled=sampled,
+                 method="interval", evaluations=a.evaluations + b.evaluations,
+                 converged=a.converged and b.converged, variables=a.variables, formula=formula)
+
+
+def compute_bounds(scenario: Scenario, domain: ProofDomain, *,
+                   max_evaluations: int = MAX_EVALUATIONS, rtol: float = RTOL,
+                   samples=None) -> Bounds:
+    """:class:`Bounds` by branch and bound, without the cache (see :func:`proven_bounds`).
+
+    ``samples``: the :class:`lrctl.stability.domain.DomainSamples` whose sampled values go
+    beside the proven ones; default, the scenario's own sampler on ``domain``.
+    """
+    # Imported here: lrctl.stability's certificate is meant to import this package.
+    from ..stability.domain import DomainSampler, evaluate_domain
+    from ..stability.plant_eps import attitude_allocation_gain
+
+    start = time.perf_counter()
+    if samples is None:
+        samples = DomainSampler(scenario, domain.P_e)(domain.c_e, domain.delta)
+    ev = evaluate_domain(samples, scenario)
+    space = CommandSpace(scenario, domain)
+    lo, hi = space.lo, space.hi
+    variables = COMMAND_VARIABLES
+    opts = dict(max_evaluations=max_evaluations, rtol=rtol)
+    u1_sup = _interval_bound("u1_sup", "sup", thrust, space, lo, hi, sampled=ev.u1_sup,
+                             formula="u1^c = |(u3 c - tau1, tau2 - u3 s)| of (6), tau^c of the domain",
+                             variables=variables, **opts)
+    u1_inf = _interval_bound("u1_inf", "inf", thrust, space, lo, hi, sampled=ev.u1_inf,
+                             formula="u1^c of (6) over the domain", variables=variables, **opts)
+    b_hi = _interval_bound("beta_c_max", "sup", attitude, space, lo, hi, sampled=None,
+                           formula="", variables=variables, **opts)
+    b_lo = _interval_bound("beta_c_min", "inf", attitude, space, lo, hi, sampled=None,
+                           formula="", variables=variables, **opts)
+    beta_c_sup = _max_abs(b_hi, b_lo, "beta_c_sup",
+                          "max(sup beta^c, -inf beta^c), beta^c = atan2(u3 c - tau1, tau2 - u3 s)",
+                          ev.beta_c_sup)
+    turn = direction_factor(scenario)
+    ell = Bound(name="lipschitz", sense="sup", value=u1_sup.value * turn.upper,
+                attained=None, sampled=ev.lipschitz, method="interval",
+                evaluations=u1_sup.evaluations + turn.evaluations,
+                converged=u1_sup.converged and turn.converged,
+                variables=variables + ("beta_tilde1",),
+                formula=f"sup u1^c x sup_gamma |M(0)^-1 tau(1, 0, gamma + pi/2, 0)| = "
+                        f"sup u1^c x {turn.upper:.6g} (mean value theorem in beta~1: ell of (14))")
+    K_c = allocation_gain(scenario)
+    sampled_K = None
+    if domain.force_error_max is not None:
+        sampled_K = attitude_allocation_gain(samples, scenario, domain.force_error_max)[0]
+    gain = Bound(name="attitude_gain", sense="sup", value=K_c, attained=None, sampled=sampled_K,
+                 method="analytic", evaluations=0, converged=True, variables=("alpha", "tau", "beta"),
+                 formula="K_c <= 2 ||M^-1 W|| ||Pi||, for every force error (allocation_gain)")
+    return Bounds(u1_sup=u1_sup, u1_inf=u1_inf, beta_c_sup=beta_c_sup, lipschitz=ell,
+                  attitude_gain=gain, scenario_sha256=scenario.digest(), domain=domain.key(),
+                  seconds=time.perf_counter() - start)
+
+
+# --------------------------------------------------------------------------- the cache
+
+
+def cache_dir() -> Path:
+    """Where proven bounds are cached: ``$LRCTL_CACHE_DIR``, else
+    ``$XDG_CACHE_HOME/lrctl``, else ``~/.cache/lrctl``."""
+    if os.environ.get("LRCTL_CACHE_DIR"):
+        return Path(os.environ["LRCTL_CACHE_DIR"])
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "lrctl"
+
+
+def _cache_key(scenario: Scenario, domain: ProofDomain, max_evaluations: int, rtol: float,
+               samples) -> str:
+    # The package's own source is part of the key: a change of method (in any of its
+    # modules) invalidates the cache.
+    sources = sorted(Path(__file__).parent.glob("*.py"))
+    code = hashlib.sha256(b"".join(source.read_bytes() for source in sources)).hexdigest()
+    drawn = None if samples is None else [samples.n, samples.seed, samples.c_e, samples.delta]
+    doc = {"scenario": scenario.digest(), "domain": domain.key(), "budget": max_evaluations,
+           "rtol": rtol, "samples": drawn, "code": code}
+    return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
+
+
+def proven_bounds(scenario: Scenario, domain: ProofDomain, *, cache: bool = True,
+                  max_evaluations: int = MAX_EVALUATIONS, rtol: float = RTOL,
+                  samples=None) -> Bounds:
+    """The domain's constants of the proof, proven, with the sampled values beside them.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    domain : ProofDomain
+    cache : bool, optional
+        Read and write the result under :func:`cache_dir` (``proven-bounds/<key>.json``,
+        the key a hash of the scenario, the domain, the budget and the source of
+        :mod:`lrctl.intervals`). Written atomically (a temporary file, then rename); an
+        unreadable entry is recomputed.
+    max_evaluations : int, optional
+        Branch-and-bound budget per bound. The bounds are sound whatever the budget; a
+        larger one only tightens them (``Bound.converged`` says whether the tolerance was
+        reached).
+    rtol : float, optional
+        Relative gap at which a branch and bound stops.
+    samples : lrctl.stability.domain.DomainSamples, optional
+        The points whose sampled values go beside the proven ones (``verify`` passes its
+        own); default, the scenario's sampler on ``domain``.
+    """
+    opts = dict(max_evaluations=max_evaluations, rtol=rtol, samples=samples)
+    if not cache:
+        return compute_bounds(scenario, domain, **opts)
+    key = _cache_key(scenario, domain, max_evaluations, rtol, samples)
+    path = cache_dir() / "proven-bounds" / f"{key}.json"
+    try:
+        return Bounds.from_json(json.loads(path.read_text()))
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    result = compute_bounds(scenario, domain, **opts)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile("w", dir=path.parent, suffix=".tmp", delete=False) as fh:
+            json.dump(result.to_json(), fh)
+        os.replace(fh.name, path)
+    except OSError:
+        pass  # a cache that cannot be written only costs time
+    return result

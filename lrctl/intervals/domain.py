@@ -1,0 +1,158 @@
+"""The proof's domain and the variables of the allocation over it (part of
+:mod:`lrctl.intervals`): :class:`ProofDomain`, the compact set the suprema run over, and
+:class:`CommandSpace`, the few variables the allocation (6) depends on there.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from ..control import allocate, commanded_force
+from ..exceptions import ConfigError
+from ..jets import Jet
+from ..scenario import Scenario
+from .arithmetic import Interval
+from .reference import TIME_PIECE, IntervalReference
+
+
+@dataclass(frozen=True)
+class ProofDomain:
+    """The compact set of paper §IV-A the suprema run over.
+
+    ``[0, t_final] x Omega_e x {|beta~1| <= delta} x Sigma`` with
+    ``Omega_e = {e : e^T P_e e <= c_e}`` and Sigma the box of declared bounds of sigma_q
+    (:meth:`lrctl.scenario.Disturbance.bound`).
+
+    Attributes
+    ----------
+    P_e : ndarray (6, 6)
+        Symmetric positive definite.
+    c_e : float
+        Level of Omega_e, >= 0 (0: the reference itself, ``e = 0``).
+    delta : float
+        Bound on ``|beta~1|`` [rad], in ``(0, pi/2)``.
+    force_error_max : float or None
+        Largest ``|tau^c-hat - tau^c|`` the saturation allows [N, N, N m]: the range of the
+        attitude allocation's K_c. None: K_c is not bounded.
+    """
+
+    P_e: np.ndarray
+    c_e: float
+    delta: float
+    force_error_max: float | None = None
+
+    def __post_init__(self):
+        P = np.array(self.P_e, dtype=float)
+        if P.shape != (6, 6):
+            raise ConfigError("P_e", f"has shape {P.shape}; allowed: (6, 6)")
+        if not np.allclose(P, P.T, rtol=1e-10, atol=0.0) or np.linalg.eigvalsh(0.5 * (P + P.T))[0] <= 0:
+            raise ConfigError("P_e", "is not symmetric positive definite")
+        object.__setattr__(self, "P_e", 0.5 * (P + P.T))
+        if not (math.isfinite(self.c_e) and self.c_e >= 0):
+            raise ConfigError("c_e", f"{self.c_e!r} is not allowed; allowed: a finite number >= 0")
+        if not (math.isfinite(self.delta) and 0 < self.delta < math.pi / 2):
+            raise ConfigError("delta", f"{self.delta!r} is not allowed; allowed: 0 < delta < pi/2 rad")
+        if self.force_error_max is not None and not (
+                math.isfinite(self.force_error_max) and self.force_error_max >= 0):
+            raise ConfigError("force_error_max", f"{self.force_error_max!r} is not allowed; "
+                              "allowed: a finite number >= 0 (N) or None")
+        object.__setattr__(self, "c_e", float(self.c_e))
+        object.__setattr__(self, "delta", float(self.delta))
+
+    def key(self) -> dict:
+        return {"P_e": self.P_e.tolist(), "c_e": self.c_e, "delta": self.delta,
+                "force_error_max": self.force_error_max}
+
+
+#: Names of the branch-and-bound variables of the attitude allocation's inputs.
+COMMAND_VARIABLES = ("t", "w1", "w2", "w3", "w4", "sigma_x", "sigma_y", "sigma_alpha")
+
+
+class CommandSpace:
+    """The variables the allocation (6) depends on, over the domain, and their geometry.
+
+    ``tau^c = M(alpha) v + C q2 q2 + G`` depends on the error only through
+    ``alpha = alpha^d + e1_alpha``, ``alpha_dot = alpha_dot^d + e2_alpha`` and
+    ``v = q_ddot^d - k1 e1 - k2 e2 - sigma_q``, i.e. through
+    ``z = S e = (e1_alpha, e2_alpha, k1 e1_x + k2 e2_x, k1 e1_y + k2 e2_y)`` (the alpha entry
+    of ``k1 e1 + k2 e2`` is a combination of the first two). The image of Omega_e is the
+    ellipsoid ``{z : z^T G^-1 z <= c_e}``, ``G = S P_e^-1 S^T``, which is
+    ``z = sqrt(c_e) R w`` with ``G = R R^T`` (Cholesky) and ``|w| <= 1``. The variables are
+    :data:`COMMAND_VARIABLES`: ``t``, ``w`` in ``[-1, 1]^4`` (a box proven outside the unit
+    ball, ``min |w| > 1``, is dropped: an exact test) and ``sigma_q`` in its box of declared
+    bounds.
+    """
+
+    def __init__(self, scenario: Scenario, domain: ProofDomain):
+        self.scenario, self.domain = scenario, domain
+        self.p = scenario.plant.as_array()
+        g = scenario.gains
+        self.k1, self.k2 = g.k1, g.k2
+        S = np.zeros((4, 6))
+        S[0, 2] = S[1, 5] = 1.0
+        S[2, 0], S[2, 3] = g.k1, g.k2
+        S[3, 1], S[3, 4] = g.k1, g.k2
+        G = S @ np.linalg.inv(domain.P_e) @ S.T
+        self.R = np.sqrt(domain.c_e) * np.linalg.cholesky(0.5 * (G + G.T))
+        self.sigma = np.array([scenario.disturbance.bound(ch) for ch in ("x", "y", "alpha")])
+        self.reference = IntervalReference(scenario.reference, scenario.simulation.t_final)
+        w = 1.0 if domain.c_e > 0 else 0.0
+        half = np.array([w, w, w, w, *self.sigma])
+        pieces = self.reference.pieces
+        self.lo = np.column_stack([pieces[:, 0], np.tile(-half, (len(pieces), 1))])
+        self.hi = np.column_stack([pieces[:, 1], np.tile(half, (len(pieces), 1))])
+
+    def scale(self) -> np.ndarray:
+        """Sizes for blind bisection: :data:`TIME_PIECE` / 10 in t, the whole range elsewhere
+        (the reference moves the command more than any other variable)."""
+        return np.concatenate([[TIME_PIECE / 10.0], self.hi[0, 1:] - self.lo[0, 1:]])
+
+    @staticmethod
+    def feasible(lo, hi) -> np.ndarray:
+        """False for boxes whose ``w`` part lies outside the unit ball (exact)."""
+        nearest = np.clip(0.0, lo[:, 1:5], hi[:, 1:5])
+        return np.einsum("ij,ij->i", nearest, nearest) <= 1.0
+
+    @staticmethod
+    def collapsible(lo, hi) -> np.ndarray:
+        """The faces of t and sigma_q always stay in the domain; those of w only when the
+        box is inside the unit ball."""
+        out = np.ones(lo.shape, dtype=bool)
+        far = np.maximum(np.abs(lo[:, 1:5]), np.abs(hi[:, 1:5]))
+        out[:, 1:5] = (np.einsum("ij,ij->i", far, far) <= 1.0)[:, None]
+        return out
+
+    @staticmethod
+    def project(x) -> np.ndarray:
+        """Points with their ``w`` part scaled into the unit ball."""
+        out = x.copy()
+        norm = np.sqrt(np.einsum("ij,ij->i", x[:, 1:5], x[:, 1:5]))
+        out[:, 1:5] /= np.maximum(norm, 1.0)[:, None]
+        return out
+
+    def error_image(self, w: Sequence) -> list:
+        """``z = sqrt(c_e) R w`` (R lower triangular), entry by entry."""
+        return [sum((w[j] * float(self.R[i, j]) for j in range(1, i + 1)), w[0] * float(self.R[i, 0]))
+                for i in range(4)]
+
+    def command(self, x: Sequence[Interval]):
+        """``(alpha, alpha_dot, tau^c, (u1, u3, beta^c))`` over boxes of the variables.
+
+        ``commanded_force`` is called with the x and y errors folded into the disturbance
+        argument (``e1_x = e2_x = 0``, ``sigma_x -> k1 e1_x + k2 e2_x + sigma_x``): the same
+        ``v``, hence the same tau^c.
+        """
+        t, sx, sy, sa = x[0], x[5], x[6], x[7]
+        e1a, e2a, zx, zy = self.error_image(x[1:5])
+        dx, dy = zx + sx, zy + sy
+        q = self.reference(t, 2)
+        alpha = q[0][2] + e1a
+        alpha_dot = q[1][2] + e2a
+        zero = Interval(np.zeros_like((t.v if isinstance(t, Jet) else t).lo))
+        tau = commanded_force(alpha, alpha_dot, zero, zero, e1a, zero, zero, e2a, dx, dy, sa,
+                              q[2][0], q[2][1], q[2][2], self.k1, self.k2, self.p)
+        return alpha, alpha_dot, tau, allocate(*tau, alpha, self.p)
