@@ -212,7 +212,7 @@ def tight_rule(sc: Scenario, grid: ReferenceGrid, lipschitz: float) -> tuple[Ome
     ell = invariant_ellipsoid(sc.gains.platform_matrix(), platform_input_matrix(), thrust)
     P = ell.P
     return OmegaERule("tight", 0.5 * (P + P.T), 1.0,
-                      "c_e = (ell delta)^2 for Omega_e = {e^T Q^-1 e <= c_e}, Q Boyd's invariant "
+                      "c_e = ell^2 delta^2 for Omega_e = {e^T Q^-1 e <= c_e}, Q Boyd's invariant "
                       f"ellipsoid of a unit peak input (rate a = {ell.rate:.4g})"), ell
 
 

@@ -28,6 +28,7 @@ next to the paper's in ``lrctl verify``.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -117,9 +118,16 @@ class Ellipsoid:
         return np.linalg.inv(self.Q)
 
 
-def _minimal_Q(A: np.ndarray, B: np.ndarray, a: float) -> np.ndarray:
+def _minimal_Q(A: np.ndarray, B: np.ndarray, a: float) -> np.ndarray | None:
+    """The least Q at rate a, or None when SciPy warns that A + a/2 I is nearly singular
+    (the rate is then too close to the admissible limit to be trusted)."""
     Aa = A + 0.5 * a * np.eye(A.shape[0])
-    Q = scipy.linalg.solve_continuous_lyapunov(Aa, -B @ B.T / a)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        try:
+            Q = scipy.linalg.solve_continuous_lyapunov(Aa, -B @ B.T / a)
+        except RuntimeWarning:
+            return None
     return 0.5 * (Q + Q.T)
 
 
@@ -146,7 +154,7 @@ def invariant_ellipsoid(A, B, objective) -> Ellipsoid:
 
     def f(a):
         Q = _minimal_Q(A, B, a)
-        if not np.linalg.eigvalsh(Q)[0] > 0.0:
+        if Q is None or not np.all(np.isfinite(Q)) or not np.linalg.eigvalsh(Q)[0] > 0.0:
             return math.inf
         return float(objective(Q))
 
