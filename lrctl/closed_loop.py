@@ -142,10 +142,65 @@ def ehgo_args(scenario: Scenario) -> EhgoArgs:
     )
 
 
+#: Where the twelve estimates start in the ehgo loop's state.
+ESTIMATES_AT = len(PLANT_STATES)
+
+
 @register_jitable
-def _clip(x, sat, i):
-    """Estimate ``i`` (observer state ``8 + i``) clipped to ``[-sat[i], sat[i]]``."""
-    return min(max(x[8 + i], -sat[i]), sat[i])
+def clipped_estimate(est, offset, sat, i):
+    """Estimate ``i`` (entry ``offset + i`` of ``est``) clipped to ``[-sat[i], sat[i]]``."""
+    return min(max(est[offset + i], -sat[i]), sat[i])
+
+
+@register_jitable
+def output_feedback(est, offset, sat, alpha, qd, k, p):
+    """The controls (10) from the twelve estimates ``est[offset:offset + 12]``, each
+    saturated to ``sat`` first (peaking), at the measured ``alpha``.
+
+    One function for every loop that runs the paper's controller (the continuous
+    :func:`ehgo_closed_loop` and the sampled-data loop of :mod:`lrctl.sampled`).
+
+    Returns
+    -------
+    tuple
+        ``(alpha_dot_hat, tau^c (3 entries), u1, u2, u3, beta^c-hat)``.
+    """
+    alpha_dot_hat = clipped_estimate(est, offset, sat, 5) + qd[1, 2]
+    tc0, tc1, tc2 = commanded_force(
+        alpha, alpha_dot_hat, clipped_estimate(est, offset, sat, 0),
+        clipped_estimate(est, offset, sat, 1), clipped_estimate(est, offset, sat, 2),
+        clipped_estimate(est, offset, sat, 3), clipped_estimate(est, offset, sat, 4),
+        clipped_estimate(est, offset, sat, 5), clipped_estimate(est, offset, sat, 6),
+        clipped_estimate(est, offset, sat, 7), clipped_estimate(est, offset, sat, 8),
+        qd[2, 0], qd[2, 1], qd[2, 2], k[0], k[1], p)
+    u1, u3, beta_c = allocate(tc0, tc1, tc2, alpha, p)
+    u2 = carrier_torque(clipped_estimate(est, offset, sat, 9), clipped_estimate(est, offset, sat, 10),
+                        clipped_estimate(est, offset, sat, 11), k[2], k[3], p[3])
+    return alpha_dot_hat, tc0, tc1, tc2, u1, u2, u3, beta_c
+
+
+@register_jitable
+def observer_model(force_mode, alpha, alpha_dot_hat, u1, u3, beta, tc0, tc1, tc2, p):
+    """The platform observer's model acceleration at the estimates: fed the applied force
+    ``tau(u1, u3, beta)`` with ``beta`` measured (:data:`FORCE_APPLIED`) or the commanded
+    ``tau^c`` (:data:`FORCE_COMMANDED`)."""
+    if force_mode == FORCE_APPLIED:
+        ta0, ta1, ta2 = generalized_force(u1, u3, beta, alpha, p)
+        return platform_acceleration(alpha, alpha_dot_hat, ta0, ta1, ta2, p)
+    return platform_acceleration(alpha, alpha_dot_hat, tc0, tc1, tc2, p)
+
+
+@register_jitable
+def plant_derivative(t, x, u1, u2, u3, p, terms, dx):
+    """The plant (2)-(4) with its disturbances under the controls ``(u1, u2, u3)``: writes
+    ``dx[:8]`` for the plant state ``x[:8]``."""
+    sig = disturbance_derivatives(t, terms, 0)
+    ta0, ta1, ta2 = generalized_force(u1, u3, x[6], x[2], p)
+    a0, a1, a2 = platform_acceleration(x[2], x[5], ta0, ta1, ta2, p)
+    dx[0], dx[1], dx[2] = x[3], x[4], x[5]
+    dx[3], dx[4], dx[5] = a0 + sig[0, 0], a1 + sig[0, 1], a2 + sig[0, 2]
+    dx[6] = x[7]
+    dx[7] = u2 / p[3] + sig[0, 3]
 
 
 @njit(cache=True)
@@ -156,28 +211,11 @@ def ehgo_closed_loop(t, x, args, dx):
     """
     p, k, rho, eps, sat, force_mode, starts, deltas, t0, table, terms = args
     qd = reference_derivatives(t, starts, deltas, t0, table)
-    sig = disturbance_derivatives(t, terms, 0)
     alpha = x[2]
     # Estimates are saturated before they reach the control (and the observer's model).
-    alpha_dot_hat = _clip(x, sat, 5) + qd[1, 2]
-    tc0, tc1, tc2 = commanded_force(
-        alpha, alpha_dot_hat, _clip(x, sat, 0), _clip(x, sat, 1), _clip(x, sat, 2),
-        _clip(x, sat, 3), _clip(x, sat, 4), _clip(x, sat, 5), _clip(x, sat, 6), _clip(x, sat, 7),
-        _clip(x, sat, 8), qd[2, 0], qd[2, 1], qd[2, 2], k[0], k[1], p)
-    u1, u3, beta_c = allocate(tc0, tc1, tc2, alpha, p)
-    u2 = carrier_torque(_clip(x, sat, 9), _clip(x, sat, 10), _clip(x, sat, 11), k[2], k[3], p[3])
-    ta0, ta1, ta2 = generalized_force(u1, u3, x[6], alpha, p)
-    a0, a1, a2 = platform_acceleration(alpha, x[5], ta0, ta1, ta2, p)
-    dx[0], dx[1], dx[2] = x[3], x[4], x[5]
-    dx[3], dx[4], dx[5] = a0 + sig[0, 0], a1 + sig[0, 1], a2 + sig[0, 2]
-    dx[6] = x[7]
-    dx[7] = u2 / p[3] + sig[0, 3]
-    # The platform observer is fed the applied force (beta is measured) or the commanded one.
-    if force_mode == FORCE_APPLIED:
-        h0, h1, h2 = platform_acceleration(alpha, alpha_dot_hat, ta0, ta1, ta2, p)
-    else:
-        h0, h1, h2 = platform_acceleration(alpha, alpha_dot_hat, tc0, tc1, tc2, p)
-    model = (h0, h1, h2)
+    alpha_dot_hat, tc0, tc1, tc2, u1, u2, u3, beta_c = output_feedback(x, ESTIMATES_AT, sat, alpha, qd, k, p)
+    plant_derivative(t, x, u1, u2, u3, p, terms, dx)
+    model = observer_model(force_mode, alpha, alpha_dot_hat, u1, u3, x[6], tc0, tc1, tc2, p)
     g1, g2, g3 = rho[0] / eps, rho[1] / eps**2, rho[2] / eps**3
     for j in range(3):
         y = (x[j] - qd[0, j]) - x[8 + j]

@@ -35,10 +35,9 @@ from numba.extending import register_jitable
 
 from typing import NamedTuple
 
-from .closed_loop import DOMAIN_BETA, DOMAIN_OK, DOMAIN_TEXT, DOMAIN_THRUST
-from .control import allocate, carrier_torque, commanded_force
-from .model import generalized_force, platform_acceleration
-from .reference import disturbance_derivatives, reference_derivatives
+from .closed_loop import (DOMAIN_BETA, DOMAIN_OK, DOMAIN_TEXT, DOMAIN_THRUST, observer_model,
+                          output_feedback, plant_derivative)
+from .reference import reference_derivatives
 
 #: Largest RK4 step of the plant between samples [s].
 PLANT_STEP = 1e-3
@@ -109,39 +108,16 @@ def _controls(t, xh, meas, args, lim):
     """
     p, k, rho, eps, sat, force_mode, starts, deltas, t0, table, terms = args
     qd = reference_derivatives(t, starts, deltas, t0, table)
-    c = np.empty(12)
-    for i in range(12):
-        c[i] = min(max(xh[i], -sat[i]), sat[i])
     alpha = meas[2]
-    alpha_dot_hat = c[5] + qd[1, 2]
-    tc0, tc1, tc2 = commanded_force(alpha, alpha_dot_hat, c[0], c[1], c[2], c[3], c[4], c[5],
-                                    c[6], c[7], c[8], qd[2, 0], qd[2, 1], qd[2, 2], k[0], k[1], p)
-    u1c, u3, beta_c = allocate(tc0, tc1, tc2, alpha, p)
-    u2 = carrier_torque(c[9], c[10], c[11], k[2], k[3], p[3])
+    alpha_dot_hat, tc0, tc1, tc2, u1c, u2, u3, beta_c = output_feedback(xh, 0, sat, alpha, qd, k, p)
     u1, clipped = u1c, False
     if lim[0] > 0.0:
         u1, u2, u3, clipped = _saturate(u1c, u2, u3, lim)
-    if force_mode == 0:  # the applied force, beta measured
-        ta0, ta1, ta2 = generalized_force(u1, u3, meas[3], alpha, p)
-        h0, h1, h2 = platform_acceleration(alpha, alpha_dot_hat, ta0, ta1, ta2, p)
-    else:
-        h0, h1, h2 = platform_acceleration(alpha, alpha_dot_hat, tc0, tc1, tc2, p)
+    h0, h1, h2 = observer_model(force_mode, alpha, alpha_dot_hat, u1, u3, meas[3], tc0, tc1, tc2, p)
     w = np.empty(4)
     w[0], w[1], w[2] = h0 - qd[2, 0], h1 - qd[2, 1], h2 - qd[2, 2]
     w[3] = u2 / p[3]
     return u1c, u1, u2, u3, beta_c, clipped, w, qd
-
-
-@register_jitable
-def _plant(t, x, u1, u2, u3, p, terms, dx):
-    """The plant under held controls (eqs. (2)-(4)); returns the platform acceleration."""
-    sig = disturbance_derivatives(t, terms, 0)
-    ta0, ta1, ta2 = generalized_force(u1, u3, x[6], x[2], p)
-    a0, a1, a2 = platform_acceleration(x[2], x[5], ta0, ta1, ta2, p)
-    dx[0], dx[1], dx[2] = x[3], x[4], x[5]
-    dx[3], dx[4], dx[5] = a0 + sig[0, 0], a1 + sig[0, 1], a2 + sig[0, 2]
-    dx[6] = x[7]
-    dx[7] = u2 / p[3] + sig[0, 3]
 
 
 @njit(cache=True)
@@ -186,7 +162,7 @@ def run_sampled(args, x0, xh0, period, n, substeps, Phi, Gam, noise, bias, delay
         if clipped and k < n:
             clipped_samples += 1
         if k % log_every == 0 or k == n:
-            _plant(t, x, u1, u2, u3, p, terms, dx)
+            plant_derivative(t, x, u1, u2, u3, p, terms, dx)
             T_log[row] = t
             X_log[row, :8] = x
             X_log[row, 8:] = xh
@@ -212,16 +188,16 @@ def run_sampled(args, x0, xh0, period, n, substeps, Phi, Gam, noise, bias, delay
         # The plant over [t_k, t_k+1] with the controls held (RK4).
         for s in range(substeps):
             ts = t + s * h
-            _plant(ts, x, u1, u2, u3, p, terms, k1)
+            plant_derivative(ts, x, u1, u2, u3, p, terms, k1)
             for i in range(8):
                 xs[i] = x[i] + 0.5 * h * k1[i]
-            _plant(ts + 0.5 * h, xs, u1, u2, u3, p, terms, k2)
+            plant_derivative(ts + 0.5 * h, xs, u1, u2, u3, p, terms, k2)
             for i in range(8):
                 xs[i] = x[i] + 0.5 * h * k2[i]
-            _plant(ts + 0.5 * h, xs, u1, u2, u3, p, terms, k3)
+            plant_derivative(ts + 0.5 * h, xs, u1, u2, u3, p, terms, k3)
             for i in range(8):
                 xs[i] = x[i] + h * k3[i]
-            _plant(ts + h, xs, u1, u2, u3, p, terms, k4)
+            plant_derivative(ts + h, xs, u1, u2, u3, p, terms, k4)
             for i in range(8):
                 x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         finite = True

@@ -35,6 +35,7 @@ import numpy as np
 
 from .errors import escape, show, truncate
 from .exceptions import ConfigError
+from . import sections
 from .sections import (  # the tables, re-exported: lrctl.scenario is the public module
     PLATFORM_FORCES, MASS_RANGE, INERTIA_RANGE, GAIN_RANGE, EPS_RANGE, DISTURBANCE_LIMIT,
     SATURATION_RANGE, POSE_LIMIT, MAX_OUTPUT_SAMPLES, BYTES_PER_SAMPLE,
@@ -47,14 +48,7 @@ from .sections import (  # the tables, re-exported: lrctl.scenario is the public
 __all__ = [
     "Scenario", "SHORTCUTS", "MAX_NAME_LENGTH", "MAX_FILE_BYTES", "MAX_NESTING", "from_dict",
     "loads", "load", "default_text", "default_scenario", "to_dict", "dumps", "field_table",
-    # the tables (lrctl.sections)
-    "PLATFORM_FORCES", "MASS_RANGE", "INERTIA_RANGE", "GAIN_RANGE", "EPS_RANGE",
-    "DISTURBANCE_LIMIT", "SATURATION_RANGE", "POSE_LIMIT", "MAX_OUTPUT_SAMPLES",
-    "BYTES_PER_SAMPLE", "MAX_SAMPLES_CERTIFICATE", "MAX_SEED", "MODES", "CHANNELS",
-    "field_spec", "no_control_characters", "Plant", "Gains", "Saturation", "Observer",
-    "Segment", "Reference", "Sinusoid", "Disturbance", "InitialState", "InitialEstimate",
-    "Simulation", "Certificate", "Measurement", "Implementation", "Actuators",
-    "loop_bandwidth_hz", "check_loop_as_built",
+    *sections.__all__,  # the tables, re-exported
 ]
 
 MAX_NAME_LENGTH = 120
