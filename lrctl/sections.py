@@ -35,7 +35,7 @@ from .exceptions import ConfigError
 
 __all__ = [
     "PLATFORM_FORCES", "MASS_RANGE", "INERTIA_RANGE", "GAIN_RANGE", "EPS_RANGE",
-    "DISTURBANCE_LIMIT", "SATURATION_RANGE", "POSE_LIMIT", "MAX_OUTPUT_SAMPLES",
+    "DISTURBANCE_LIMIT", "SATURATION_RANGE", "POSE_LIMIT", "MAX_OUTPUT_SAMPLES", "MAX_CONTROL_SAMPLES",
     "BYTES_PER_SAMPLE", "MAX_SAMPLES_CERTIFICATE", "MAX_SEED", "MODES", "CHANNELS",
     "field_spec", "no_control_characters", "Plant", "Gains", "Saturation", "Observer",
     "Segment", "Reference", "Sinusoid", "Disturbance", "InitialState", "InitialEstimate",
@@ -56,6 +56,9 @@ SATURATION_RANGE = (1e-6, 1e6)
 POSE_LIMIT = 1e3
 #: Upper bounds of the run's size, checked before any work starts.
 MAX_OUTPUT_SAMPLES = 1_000_000
+#: Control periods of a sampled-data run (``rate_hz * t_final``): its cost and its noise
+#: table (four floats a period) grow with it, so it is capped before the run starts.
+MAX_CONTROL_SAMPLES = 10_000_000
 #: Memory of one output sample (ehgo: the state, ~45 logged signals, their table and CSV
 #: text, the temporaries of the logging pass), an estimate [bytes].
 BYTES_PER_SAMPLE = 2048
@@ -581,6 +584,11 @@ def check_loop_as_built(sc) -> None:
     if rate < nyquist:
         raise ConfigError("implementation.rate_hz", f"{rate!r} is below twice the loop bandwidth "
                                                     f"({nyquist:.4g} Hz, from the poles of A_e and A_beta); allowed: rate_hz >= {nyquist:.4g} Hz")
+    periods = rate * sc.simulation.t_final
+    if not periods <= MAX_CONTROL_SAMPLES:
+        raise ConfigError("implementation.rate_hz", f"{rate!r} Hz over t_final = {sc.simulation.t_final!r} s is "
+                                                    f"{periods:.4g} control periods; allowed: rate_hz * t_final <= "
+                                                    f"{MAX_CONTROL_SAMPLES:.0e} (rate_hz <= {MAX_CONTROL_SAMPLES / sc.simulation.t_final:.4g} Hz here)")
     if sc.measurement is not None:
         samples = sc.measurement.delay * rate
         if abs(samples - round(samples)) > 1e-6:

@@ -187,6 +187,8 @@ def test_wide_limits_change_nothing(default_sc, rates):
     ({"implementation": None, "actuators": LIMITS}, "actuators", "needs an [implementation]"),
     ({"implementation": {"rate_hz": 2.0}}, "implementation.rate_hz", "twice the loop bandwidth"),
     ({"implementation": {"rate_hz": -1.0}}, "implementation.rate_hz", "> 0"),
+    # 1e9 Hz over 10 s would be 1e10 periods and a 320 GB noise table: refused before the run.
+    ({"implementation": {"rate_hz": 1e9}}, "implementation.rate_hz", "rate_hz * t_final <= 1e+07"),
     ({"measurement": {**NOISE, "delay": 0.0015}}, "measurement.delay", "whole number of sample periods"),
     ({"measurement": {**NOISE, "std": [1e-3, -1e-3, 0.0, 0.0]}}, "measurement.std", ">= 0"),
     ({"measurement": {**NOISE, "sigma": 1.0}}, "measurement.sigma", "unknown key"),
