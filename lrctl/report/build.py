@@ -1,7 +1,7 @@
 """``lrctl report``: gather the numbers, render one HTML file, print it to PDF, write both.
 
 The numbers are never re-derived here. The certificate is the document ``lrctl verify
---json`` prints (:meth:`VerifyResult.to_json` of :func:`lrctl.stability.certificate.verify`),
+--json`` prints (:meth:`Certificate.to_json` of :func:`lrctl.stability.certificate.verify`),
 the runs come from :func:`lrctl.simulation.simulate` and their errors from
 :func:`lrctl.output.tracking_errors`; this module only arranges them.
 
