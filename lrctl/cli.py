@@ -8,6 +8,8 @@ are one line, without a traceback.
 from __future__ import annotations
 
 import contextlib
+import math
+import os
 import re
 import sys
 import time
@@ -25,7 +27,8 @@ __all__ = ["cli", "main", "EXIT_OK", "EXIT_FAIL", "EXIT_USAGE"]
 
 EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
 #: A simulate run shows its progress bar only once it has run this long (seconds): a bar
-#: that flashes for a 20 ms run is noise.
+#: that flashes for a 20 ms run is noise. The environment variable of the same name
+#: (``LRCTL_PROGRESS_AFTER_S``) changes it, e.g. 0 for a bar from the start.
 PROGRESS_AFTER_S = 2.0
 
 
@@ -182,6 +185,7 @@ def _run_progress(*, enabled: bool):
     """``progress(t, t_final)`` for the integrator: a bar on stderr for a run that has taken
     longer than ``PROGRESS_AFTER_S`` when stderr is a terminal and the command does not print
     ``--json``; nothing otherwise (a short run prints no bar at all)."""
+    delay = _progress_delay()
     if not (enabled and sys.stderr.isatty()):
         yield None
         return
@@ -191,7 +195,7 @@ def _run_progress(*, enabled: bool):
 
     def progress(t, t_final):
         if state["bar"] is None:
-            if time.perf_counter() - start < PROGRESS_AFTER_S:
+            if time.perf_counter() - start < delay:
                 return
             state["bar"] = progress_bar(steps, "simulate").__enter__()
         n = min(steps, int(steps * t / t_final))
@@ -204,6 +208,20 @@ def _run_progress(*, enabled: bool):
     finally:
         if state["bar"] is not None:
             state["bar"].__exit__(None, None, None)
+
+
+def _progress_delay() -> float:
+    """:data:`PROGRESS_AFTER_S`, or the number of seconds in ``LRCTL_PROGRESS_AFTER_S``."""
+    text = os.environ.get("LRCTL_PROGRESS_AFTER_S")
+    if text is None:
+        return PROGRESS_AFTER_S
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value >= 0):
+        raise ConfigError("LRCTL_PROGRESS_AFTER_S", f"{escape(text)!r} is not allowed; allowed: a number of seconds >= 0")
+    return value
 
 
 def _print_simulation(doc) -> None:

@@ -1,8 +1,9 @@
-"""``lrctl simulate`` progress: a bar on a terminal's stderr for a long run, none with
-``--json``, none when stderr is not a terminal.
+"""``lrctl simulate`` progress: a bar on a terminal's stderr once a run has taken
+``PROGRESS_AFTER_S`` (``LRCTL_PROGRESS_AFTER_S=0`` here, so the test does not depend on the
+machine's speed), none for a short run at the default delay, none with ``--json``.
 
 stderr is a pseudo-terminal (``pty``), stdout a pipe, as in ``lrctl simulate --json | jq``
-typed at a terminal. ε = 10⁻⁴ integrates for a few seconds, longer than the bar's delay.
+typed at a terminal.
 """
 
 from __future__ import annotations
@@ -18,12 +19,15 @@ from conftest import LRCTL
 pytestmark = pytest.mark.slow
 
 
-def _simulate_on_a_terminal(tmp_path, *extra, eps="1e-4"):
+def _simulate_on_a_terminal(tmp_path, *extra, delay=None):
+    env = dict(os.environ)
+    env.pop("LRCTL_PROGRESS_AFTER_S", None)
+    if delay is not None:
+        env["LRCTL_PROGRESS_AFTER_S"] = delay
     leader, follower = pty.openpty()
     try:
-        proc = subprocess.Popen([*LRCTL, "simulate", "--eps", eps, "--no-plots",
-                                 "--out", str(tmp_path / "out"), *extra],
-                                stdout=subprocess.PIPE, stderr=follower, stdin=subprocess.DEVNULL)
+        proc = subprocess.Popen([*LRCTL, "simulate", "--no-plots", "--out", str(tmp_path / "out"), *extra],
+                                stdout=subprocess.PIPE, stderr=follower, stdin=subprocess.DEVNULL, env=env)
         os.close(follower)
         chunks = []
         while True:
@@ -40,20 +44,28 @@ def _simulate_on_a_terminal(tmp_path, *extra, eps="1e-4"):
     return proc.returncode, stdout.decode(), b"".join(chunks).decode(errors="replace")
 
 
-def test_a_long_run_shows_progress_on_a_terminal(tmp_path):
-    code, _, stderr = _simulate_on_a_terminal(tmp_path)
+def test_a_run_past_the_delay_shows_progress_on_a_terminal(tmp_path):
+    code, _, stderr = _simulate_on_a_terminal(tmp_path, delay="0")
     assert code == 0, stderr
     assert "simulate  [" in stderr and "/1000" in stderr, stderr[:2000]
 
 
 def test_json_shows_no_progress_even_on_a_terminal(tmp_path):
-    code, stdout, stderr = _simulate_on_a_terminal(tmp_path, "--json")
+    code, stdout, stderr = _simulate_on_a_terminal(tmp_path, "--json", delay="0")
     assert code == 0, stderr
     assert '"schema_version"' in stdout
     assert "/1000" not in stderr and "[#" not in stderr, stderr[:2000]
 
 
-def test_a_short_run_shows_no_bar_on_a_terminal(tmp_path):
-    code, _, stderr = _simulate_on_a_terminal(tmp_path, eps="0.01")
+def test_a_short_run_shows_no_bar_at_the_default_delay(tmp_path):
+    code, _, stderr = _simulate_on_a_terminal(tmp_path)  # 10 s of flight integrate in ~0.05 s
     assert code == 0, stderr
     assert "/1000" not in stderr, stderr[:2000]
+
+
+def test_a_bad_delay_is_a_config_error(tmp_path):
+    env_run = subprocess.run([*LRCTL, "simulate", "--no-plots", "--out", str(tmp_path / "o")],
+                             capture_output=True, text=True, timeout=300,
+                             env={**os.environ, "LRCTL_PROGRESS_AFTER_S": "soon"})
+    assert env_run.returncode == 2
+    assert env_run.stderr.strip().splitlines()[-1].startswith("lrctl: error: LRCTL_PROGRESS_AFTER_S: 'soon'")
