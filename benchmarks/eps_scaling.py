@@ -46,7 +46,7 @@ PLANT_DEVIATION_MAX = 1e-4
 
 
 class OverBudget(Exception):
-    pass
+    """A peer solver ran past its time budget at this eps (its row reads 'stopped')."""
 
 
 def _peer_rhs(args, deadline):

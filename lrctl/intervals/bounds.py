@@ -274,7 +274,7 @@ def proven_bounds(scenario: Scenario, domain: ProofDomain, *, cache: bool = True
     try:
         return Bounds.from_json(json.loads(path.read_text()))
     except (OSError, ValueError, KeyError, TypeError):
-        pass
+        pass  # no cache entry, or an unreadable one: compute the bounds afresh
     result = compute_bounds(scenario, domain, **opts)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
