@@ -144,6 +144,16 @@ class _BoundedFamily:
             return place_block(block, rows, cols, size)
 
         x_idx, eta_idx = np.arange(n), np.arange(n, n + N)
+
+        def input_block(inp, idx, multiplier):
+            """``[P B; Q B]`` in the row of the state ``inp`` enters, its transpose, and
+            ``-multiplier I`` on the input's own diagonal block."""
+            if inp.enters == "slow":
+                coupling = place(self.P @ inp.input_matrix, x_idx, idx)
+            else:
+                coupling = place(self.Q @ inp.input_matrix, eta_idx, idx)
+            return coupling + coupling.T - multiplier * place(np.eye(len(idx)), idx, idx)
+
         M = place(self.P @ system.A_x + system.A_x.T @ self.P + self.alpha * self.P, x_idx, x_idx)
         M = M + place(self.Q @ system.A_f + system.A_f.T @ self.Q + self.alpha_eps * self.Q,
                       eta_idx, eta_idx)
@@ -154,20 +164,12 @@ class _BoundedFamily:
             v_idx = x_idx if term.acts_on == "x" else eta_idx
             M = M + self.gains_sq[i] * self.taus[i] * place(term.selector.T @ term.selector,
                                                              v_idx, v_idx)
-            if term.enters == "slow":
-                coupling = place(self.P @ term.input_matrix, x_idx, idx)
-            else:
-                coupling = place(self.Q @ term.input_matrix, eta_idx, idx)
-            M = M + coupling + coupling.T - self.taus[i] * place(np.eye(m), idx, idx)
+            M = M + input_block(term, idx, self.taus[i])
             start += m
         for k, c in enumerate(consts):
             m = c.input_matrix.shape[1]
             idx = np.arange(start, start + m)
-            if c.enters == "slow":
-                coupling = place(self.P @ c.input_matrix, x_idx, idx)
-            else:
-                coupling = place(self.Q @ c.input_matrix, eta_idx, idx)
-            M = M + coupling + coupling.T - self.sigmas[k] * place(np.eye(m), idx, idx)
+            M = M + input_block(c, idx, self.sigmas[k])
             start += m
         M = 0.5 * (M + M.T)
         # With the impulse split (Remark 1) zeta(0) = 0: the fast state starts at the origin.
