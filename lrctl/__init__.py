@@ -6,6 +6,7 @@ command line is one of these calls.
 ========================  ==============================================================
 ``load_scenario(path)``   a scenario file (TOML) as a typed, frozen :class:`Scenario`
 ``default_scenario()``    the embedded default scenario
+``example_path(name)``    the path of a shipped scenario file (``"paper"``, ``"certifiable"``)
 ``Scenario``              change fields with ``Scenario.with_(eps=0.005, plant={...})``
 ``simulate(scenario)``    the closed loop; returns a :class:`Simulation`
 ``verify(scenario)``      every constant of the proof; returns a :class:`Certificate`
@@ -43,6 +44,7 @@ __version__ = "0.1.0"
 _LAZY = {
     "load_scenario": ("lrctl.scenario", "load"),
     "default_scenario": ("lrctl.scenario", "default_scenario"),
+    "example_path": ("lrctl.scenario", "example_path"),
     "Scenario": ("lrctl.scenario", "Scenario"),
     "simulate": ("lrctl.simulation", "simulate"),
     "Simulation": ("lrctl.simulation", "Simulation"),
@@ -54,7 +56,7 @@ _LAZY = {
 }
 
 __all__ = [
-    "load_scenario", "default_scenario", "Scenario",
+    "load_scenario", "default_scenario", "example_path", "Scenario",
     "simulate", "Simulation",
     "verify", "Certificate",
     "report", "sweep",

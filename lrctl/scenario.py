@@ -47,7 +47,7 @@ from .sections import (  # the tables, re-exported: lrctl.scenario is the public
 
 __all__ = [
     "Scenario", "SHORTCUTS", "MAX_NAME_LENGTH", "MAX_FILE_BYTES", "MAX_NESTING", "from_dict",
-    "loads", "load", "default_text", "default_scenario", "to_dict", "dumps", "field_table",
+    "loads", "load", "example_path", "EXAMPLES", "default_text", "default_scenario", "to_dict", "dumps", "field_table",
     *sections.__all__,  # the tables, re-exported
 ]
 
@@ -388,7 +388,7 @@ def load(path) -> Scenario:
     Examples
     --------
     >>> import lrctl
-    >>> lrctl.load_scenario("analysis/certifiable.toml").observer.eps
+    >>> lrctl.load_scenario(lrctl.example_path("certifiable")).observer.eps
     0.002
     >>> lrctl.load_scenario("no-such-file.toml")
     Traceback (most recent call last):
@@ -411,9 +411,48 @@ def load(path) -> Scenario:
     return loads(text, source=str(path))
 
 
+#: The scenario files that ship inside the package (``lrctl/data/<name>.toml``); the
+#: repository's ``analysis/`` folder holds the same files (a test keeps them equal).
+EXAMPLES = ("paper", "certifiable")
+
+
+def example_path(name: str) -> Path:
+    """The path of a scenario file that ships with lrctl, whatever the working directory.
+
+    Parameters
+    ----------
+    name : {"paper", "certifiable"}
+        ``"paper"`` is the default scenario (:func:`default_scenario`); ``"certifiable"`` is
+        a gentle manoeuvre without disturbance that ``verify`` certifies. They are the
+        package's copies of ``analysis/paper.toml`` and ``analysis/certifiable.toml``.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    ConfigError
+        ``name`` is not one of :data:`EXAMPLES`.
+
+    Examples
+    --------
+    >>> import lrctl
+    >>> lrctl.load_scenario(lrctl.example_path("certifiable")).name
+    'certifiable'
+    >>> lrctl.example_path("nope")
+    Traceback (most recent call last):
+    ...
+    lrctl.exceptions.ConfigError: name: 'nope' is not allowed; allowed: paper, certifiable
+    """
+    if name not in EXAMPLES:
+        raise ConfigError("name", f"{show(name)} is not allowed; allowed: {', '.join(EXAMPLES)}")
+    return Path(str(resources.files("lrctl").joinpath(f"data/{name}.toml")))
+
+
 def default_text() -> str:
     """The TOML text of the embedded default scenario, with its comments."""
-    return resources.files("lrctl").joinpath("data/paper.toml").read_text(encoding="utf-8")
+    return example_path("paper").read_text(encoding="utf-8")
 
 
 def default_scenario() -> Scenario:

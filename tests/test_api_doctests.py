@@ -1,7 +1,9 @@
 """The public API's docstrings: numpydoc with an Examples section, and every example runs.
 
-The examples are run with :mod:`doctest` from the repository root (some load
-``analysis/*.toml``). They are kept short: the slowest is one ``verify`` (a few seconds).
+Every module of ``lrctl`` whose source holds an example is run with :mod:`doctest`, from an
+empty temporary directory: an example must not depend on the working directory (the shipped
+scenario files are reached with ``lrctl.example_path``). They are kept short: the slowest
+is one ``verify`` (a few seconds).
 """
 
 from __future__ import annotations
@@ -20,6 +22,20 @@ ROOT = Path(__file__).resolve().parents[1]
 #: The modules that hold the public names, and the package itself.
 PUBLIC_MODULES = ["lrctl", "lrctl.exceptions", "lrctl.scenario", "lrctl.sections", "lrctl.simulation",
                   "lrctl.stability.certificate", "lrctl.report", "lrctl.sweep"]
+
+
+def _modules_with_examples() -> list[str]:
+    """Every module of the package whose source has a ``>>>`` line (public or not)."""
+    package = ROOT / "lrctl"
+    found = []
+    for path in sorted(package.rglob("*.py")):
+        if ">>> " in path.read_text(encoding="utf-8"):
+            parts = path.relative_to(ROOT).with_suffix("").parts
+            found.append(".".join(parts[:-1] if parts[-1] == "__init__" else parts))
+    return found
+
+
+MODULES_WITH_EXAMPLES = _modules_with_examples()
 
 FLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
 
@@ -45,9 +61,13 @@ def test_public_name_has_numpydoc_with_examples(name, obj):
             assert "\nParameters\n----------\n" in doc, f"{name}: no Parameters section"
 
 
-@pytest.mark.parametrize("module", PUBLIC_MODULES)
-def test_examples_run(module, monkeypatch):
-    monkeypatch.chdir(ROOT)
+def test_every_public_module_has_examples_and_is_run():
+    assert set(PUBLIC_MODULES) <= set(MODULES_WITH_EXAMPLES), set(PUBLIC_MODULES) - set(MODULES_WITH_EXAMPLES)
+
+
+@pytest.mark.parametrize("module", MODULES_WITH_EXAMPLES)
+def test_examples_run(module, monkeypatch, tmp_path):
+    monkeypatch.chdir(tmp_path)  # not the repository: no example may rely on the directory
     mod = importlib.import_module(module)
     finder = doctest.DocTestFinder(exclude_empty=True)
     runner = doctest.DocTestRunner(optionflags=FLAGS)
@@ -74,6 +94,6 @@ def test_the_doctest_run_can_fail(monkeypatch):
 
 def test_no_example_is_skipped():
     """A ``+SKIP`` example is an example nobody checks."""
-    for module in PUBLIC_MODULES:
+    for module in MODULES_WITH_EXAMPLES:
         source = Path(importlib.import_module(module).__file__).read_text(encoding="utf-8")
         assert "doctest: +SKIP" not in source, module

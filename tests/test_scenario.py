@@ -326,6 +326,20 @@ def test_analysis_copy_of_the_default_scenario_is_the_embedded_one():
     assert load(repo / "analysis" / "paper.toml") == default_scenario()
 
 
+def test_every_shipped_scenario_is_its_analysis_file_byte_for_byte():
+    """lrctl.example_path(name) is the package's copy of analysis/<name>.toml (the doctests
+    use it so that they run from any directory); the two must not drift apart."""
+    from pathlib import Path
+
+    from lrctl.scenario import EXAMPLES, example_path
+
+    repo = Path(__file__).resolve().parent.parent
+    for name in EXAMPLES:
+        assert example_path(name).read_bytes() == (repo / "analysis" / f"{name}.toml").read_bytes(), name
+    with pytest.raises(ConfigError, match="allowed: paper, certifiable"):
+        example_path("analysis/paper")
+
+
 # --------------------------------------------------------------------------- hostile inputs (issue 12)
 
 HUGE = "9" * 400

@@ -114,7 +114,7 @@ class Certificate:
     Examples
     --------
     >>> import lrctl
-    >>> cert = lrctl.verify(lrctl.load_scenario("analysis/certifiable.toml"))
+    >>> cert = lrctl.verify(lrctl.load_scenario(lrctl.example_path("certifiable")))
     >>> cert.passed, len(cert.checks), cert.failed
     (True, 23, ())
     >>> print(f"{cert.eps_star.khalil:.2g} <= {cert.eps_star.lmi:.2g}")
