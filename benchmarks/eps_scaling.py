@@ -3,19 +3,24 @@
 For eps in {1e-2, 3e-3, 1e-3, 3e-4, 1e-4} on the default scenario (10 s, the scenario's
 tolerances), integration only (compilation and cache loading excluded):
 
-* lrctl: :func:`lrctl.simulate` (compiled Radau IIA, per-state absolute tolerances in the
+* lrctl: :func:`lrctl.simulate` (compiled Radau IIA on the integrated state, the platform
+  chains of the observer in scaled error coordinates, per-state absolute tolerances in the
   observer's scale, ``Simulation.simulate_s``), the best of a few runs;
 * SUNDIALS CVODE (scikit-sundae, BDF, dense linear solver): the stiff solver a user would
-  pick, on the same compiled right-hand side called from Python, with the same rtol and
-  the same per-state atol;
+  pick, on the same compiled right-hand side (``ehgo_integrated_loop``) called from
+  Python, in the same coordinates, with the same rtol and the same per-state atol;
 * scipy's LSODA (``solve_ivp``), likewise.
 
 Each is compared with a tight reference: lrctl's compiled Dormand-Prince (an explicit
 method, so no Newton iteration is shared with the solver under test) at rtol 1e-10 and
 atol 1e-12 (in the observer's scale) where it costs under a minute (eps >= 3e-4), and a
-Radau run at rtol 1e-9 below (the methods are then also compared with each other). The
-deviations printed are the largest over the output samples: plant states absolute,
-estimates relative to each estimate's peak.
+Radau run at rtol 1e-10 below (the methods are then also compared with each other). The
+deviations printed are the largest over the output samples, in the raw estimates: plant
+states absolute, estimates relative to each estimate's peak.
+
+``--raw`` runs lrctl on the raw estimates instead (the loop before the scaled
+coordinates, ``ehgo_closed_loop``, with the same tolerances mapped to them), for the
+before/after table.
 
 The peers pay for a Python call per evaluation (about 5 us here); lrctl's solver is
 compiled with the loop. That is the comparison a user faces (the loop exists in lrctl
@@ -27,7 +32,7 @@ Exits 0 only if lrctl meets the targets of issue 14: eps = 1e-4 under 3 s, eps =
 under 0.05 s, plant deviation <= 1e-4 at every eps, and at eps = 1e-2 no more
 evaluations than the Radau port used before (12 281).
 
-    python benchmarks/eps_scaling.py [--peers/--no-peers] [--peer-budget S]
+    python benchmarks/eps_scaling.py [--no-peers] [--peer-budget S] [--raw]
 """
 
 from __future__ import annotations
@@ -35,6 +40,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from typing import NamedTuple
 
 import numpy as np
 
@@ -50,7 +56,7 @@ class OverBudget(Exception):
 
 
 def _peer_rhs(args, deadline):
-    from lrctl.closed_loop import ehgo_closed_loop
+    from lrctl.closed_loop import ehgo_integrated_loop
 
     calls = [0]
 
@@ -58,7 +64,7 @@ def _peer_rhs(args, deadline):
         calls[0] += 1
         if calls[0] % 1000 == 0 and time.perf_counter() > deadline:
             raise OverBudget
-        ehgo_closed_loop(t, x, args, dx)
+        ehgo_integrated_loop(t, x, args, dx)
 
     return rhs, calls
 
@@ -98,11 +104,67 @@ def run_lsoda(sc, args, x0, t_out, atol, budget):
     return (sol.y.T if sol.success else None), elapsed, calls[0]
 
 
+class RawArgs(NamedTuple):
+    """The ehgo loop on the raw estimates (``ehgo_closed_loop``), as integrated before the
+    scaled coordinates: the same arrays as ``EhgoArgs``, another model for the integrator."""
+
+    p: np.ndarray
+    k: np.ndarray
+    rho: np.ndarray
+    eps: float
+    sat: np.ndarray
+    force_mode: int
+    starts: np.ndarray
+    deltas: np.ndarray
+    t0: np.ndarray
+    table: np.ndarray
+    terms: np.ndarray
+
+
+def raw_run(sc):
+    """A :class:`Run` of lrctl's Radau on the raw estimates, with the same tolerances on them."""
+    from numba import njit
+
+    from lrctl import integrator, simulation
+    from lrctl.closed_loop import BETA_INDEX, ESTIMATE_LEVELS, domain_code, ehgo_args, ehgo_closed_loop, initial_state
+    from lrctl.radau5 import radau5
+    from lrctl.tableau import RADAU5
+
+    if not hasattr(raw_run, "solver"):
+        @njit
+        def raw_rhs(t, x, args, dx):
+            return domain_code(x[BETA_INDEX], ehgo_closed_loop(t, x, args, dx)[0])
+
+        integrator.register_model(RawArgs, raw_rhs)
+        raw_run.solver = njit(radau5)
+    eps, atol = sc.observer.eps, sc.simulation.atol
+    tol = np.concatenate([np.full(8, atol), [atol / eps ** (k - 1) for k in ESTIMATE_LEVELS]])
+    t_out = simulation.output_times(sc)
+    sol = integrator.integrate(raw_run.solver, RawArgs(*ehgo_args(sc)), initial_state(sc, "ehgo"), t_out,
+                               rtol=sc.simulation.rtol, atol=tol, max_step=simulation.MAX_STEP,
+                               max_steps=simulation.MAX_STEPS, tableau=RADAU5)
+    return Run(sol.status == integrator.STATUS_OK, sol.status, "radau5 (raw)", sol.elapsed_s, sol.counts,
+               sol.x[:, :8], sol.x[:, 8:])
+
+
+class Run(NamedTuple):
+    """The parts of a run the table reads (a :class:`lrctl.Simulation` has them too)."""
+
+    ok: bool
+    message: object
+    integrator: str
+    simulate_s: float
+    counts: dict
+    states: np.ndarray
+    estimates: np.ndarray
+
+
 def reference(sc, args, x0, t_out, atol):
     """``(name, samples)`` of the tight reference at this eps (see the module docstring)."""
     from numba import njit
 
     from lrctl import integrator, simulation
+    from lrctl.closed_loop import raw_state
     from lrctl.dopri5 import dopri5
     from lrctl.tableau import DOPRI5, RADAU5
 
@@ -110,11 +172,11 @@ def reference(sc, args, x0, t_out, atol):
     if sc.observer.eps >= 3e-4:
         name, solver, tableau, rtol = "DOPRI5 rtol 1e-10", njit(dopri5), DOPRI5, 1e-10
     else:
-        name, solver, tableau, rtol = "Radau rtol 1e-9", simulation._ehgo_radau5, RADAU5, 1e-9
+        name, solver, tableau, rtol = "Radau rtol 1e-10", simulation._ehgo_radau5, RADAU5, 1e-10
     sol = integrator.integrate(solver, args, x0, t_out, rtol=rtol, atol=tight, max_step=simulation.MAX_STEP,
                                max_steps=simulation.MAX_STEPS, tableau=tableau)
     assert sol.status == integrator.STATUS_OK, sol.status
-    return name, sol.x
+    return name, raw_state(sc, sol.x, t_out)
 
 
 def deviations(x, ref):
@@ -131,10 +193,11 @@ def main(argv=None) -> int:
     parser.add_argument("--no-peers", dest="peers", action="store_false", help="lrctl and the reference only")
     parser.add_argument("--peer-budget", type=float, default=60.0, metavar="S",
                         help="stop a peer after S seconds (default 60)")
+    parser.add_argument("--raw", action="store_true", help="lrctl on the raw estimates (the loop before)")
     opts = parser.parse_args(argv)
 
     import lrctl
-    from lrctl.closed_loop import absolute_tolerances, ehgo_args, initial_state
+    from lrctl.closed_loop import absolute_tolerances, ehgo_args, initial_state, integrated_state, raw_state
     from lrctl.simulation import output_times
 
     base = lrctl.default_scenario()
@@ -146,9 +209,9 @@ def main(argv=None) -> int:
     for eps in EPS:
         sc = base.with_(eps=eps)
         t_out = output_times(sc)
-        args, x0 = ehgo_args(sc), initial_state(sc, "ehgo")
+        args, x0 = ehgo_args(sc), integrated_state(sc, initial_state(sc, "ehgo"))
         atol = absolute_tolerances(sc, "ehgo")
-        runs = [lrctl.simulate(sc) for _ in range(3 if eps >= 1e-3 else 1)]
+        runs = [lrctl.simulate(sc) for _ in range(3 if eps >= 1e-3 else 1)] if not opts.raw else [raw_run(sc)]
         best = min(runs, key=lambda r: r.simulate_s)
         assert best.ok, best.message
         ref_name, ref = reference(sc, args, x0, t_out, atol)
@@ -163,7 +226,7 @@ def main(argv=None) -> int:
                     print(f"{eps:7.0e} {name:<22} not installed ({err.name})")
                     continue
                 label = name if xp is not None else f"{name} [stopped]"
-                results.append((label, elapsed, calls, *deviations(xp, ref)))
+                results.append((label, elapsed, calls, *deviations(None if xp is None else raw_state(sc, xp, t_out), ref)))
         for name, elapsed, calls, d_plant, d_est in results:
             print(f"{eps:7.0e} {name:<22}{elapsed:>10.4f}{calls:>10d}{d_plant:>11.2e}{d_est:>14.2e}")
         print(f"{'':7} {'(reference: ' + ref_name + ')'}")

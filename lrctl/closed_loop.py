@@ -3,8 +3,21 @@
 ``ehgo``
     Output feedback of Theorem 1: the controls (10) use the saturated EHGO estimates; only
     q1 and beta are measured. State: plant (q1, q1_dot, beta, beta_dot) then the observer
-    ``(e1^, e2^, sigma_q^, beta~1^, beta~2^, varsigma_beta^)`` (20 entries). Compiled
-    (:func:`ehgo_closed_loop`), reading the arrays of :class:`EhgoArgs`.
+    ``(e1^, e2^, sigma_q^, beta~1^, beta~2^, varsigma_beta^)`` (20 entries, the *raw*
+    state of :func:`ehgo_closed_loop`). Compiled, reading the arrays of :class:`EhgoArgs`.
+
+    The integrators carry the platform chains in scaled error coordinates instead (the
+    *integrated* state, :data:`INTEGRATED_OBSERVER_STATES`, :func:`ehgo_integrated_loop`):
+    ``eta1 = (e1 - e1^) / eps^2`` and ``eta2 = (e2 - e2^) / eps`` with ``e1 = q1 - q^d``,
+    ``e2 = q1_dot - q^d'`` known from the plant state, and ``sigma_q^`` as it is. Their
+    fast dynamics are ``eps eta' = A0 eta + (O(1) terms)`` with O(1) entries, and the
+    output error ``e1 - e1^ = eps^2 eta1`` is a state rather than the difference of two
+    numbers ~ |q| that (9) multiplies by rho3 / eps^3: in the raw form that rounding error
+    (~1e-16 |q|) drives sigma_q^ and the step-size control, and the cost grew ~100x from
+    eps = 1e-2 to 1e-4 (a scenario shifted 5 m took 38x the steps). The beta chain stays
+    raw: its output ``beta - beta^c-hat`` depends on the estimates through the command,
+    whose rate is not known in closed form. :func:`integrated_state` and
+    :func:`raw_state` convert; every output is in the raw estimates.
 ``state``
     The ideal of Lemma 1: true states and disturbances known, ``u2`` uses
     ``beta~ = (beta - beta^c, beta_dot - beta^c')`` and ``varsigma_beta = sigma_beta -
@@ -47,6 +60,13 @@ ESTIMATE_STATES = (
     "e1_x_hat", "e1_y_hat", "e1_alpha_hat", "e2_x_hat", "e2_y_hat", "e2_alpha_hat",
     "sigma_x_hat", "sigma_y_hat", "sigma_alpha_hat", "beta1_hat", "beta2_hat", "varsigma_beta_hat",
 )
+#: The observer part of the integrated state: the platform chains' scaled errors
+#: ``eta1 = (e1 - e1^) / eps^2``, ``eta2 = (e2 - e2^) / eps``, then sigma_q^ and the raw beta
+#: chain (see the module docstring).
+INTEGRATED_OBSERVER_STATES = (
+    "eta1_x", "eta1_y", "eta1_alpha", "eta2_x", "eta2_y", "eta2_alpha",
+    "sigma_x_hat", "sigma_y_hat", "sigma_alpha_hat", "beta1_hat", "beta2_hat", "varsigma_beta_hat",
+)
 BETA_INDEX = PLANT_STATES.index("beta")
 #: Level k of each estimate in its chain (1 position-like, 2 velocity-like, 3 disturbance-
 #: like): during transients the estimates of level k grow like eps^(1-k).
@@ -84,19 +104,27 @@ def initial_state(scenario: Scenario, mode: str) -> np.ndarray:
 
 
 def absolute_tolerances(scenario: Scenario, mode: str) -> np.ndarray:
-    """Per-state absolute tolerances: ``simulation.atol`` for the plant states and
-    ``atol / eps^(k-1)`` for the estimates of level k (:data:`ESTIMATE_LEVELS`).
+    """Per-state absolute tolerances of the *integrated* state: ``simulation.atol`` for the
+    plant states, ``atol / eps^2`` for the platform chains' ``eta1``, ``eta2`` and
+    ``sigma_q^``, and ``atol / eps^(k-1)`` for the beta chain's estimate of level k.
 
-    That is the observer's own scale (the one its analysis uses: the scaled errors
-    ``(x_k - x_k^) / eps^(3-k)`` are O(1)); one absolute tolerance for all states would make
-    the error test chase the disturbance estimates, which are 1/eps^2 larger in transients.
+    On the raw estimates that is ``atol / eps^(k-1)`` for level k
+    (:data:`ESTIMATE_LEVELS`) in every chain: an error ``atol / eps^2`` in
+    ``eta1 = (e1 - e1^) / eps^2`` is an error ``atol`` in e1^, one in ``eta2 = (e2 - e2^) /
+    eps`` an error ``atol / eps`` in e2^. That is the observer's own scale (the one its
+    analysis uses: the scaled errors ``(x_k - x_k^) / eps^(3-k)`` are O(1)); one absolute
+    tolerance for all states would make the error test chase the disturbance estimates,
+    which are 1/eps^2 larger in transients.
     """
     atol = scenario.simulation.atol
     plant = np.full(len(PLANT_STATES), atol)
     if mode != "ehgo":
         return plant
     eps = scenario.observer.eps
-    return np.concatenate([plant, [atol / eps ** (k - 1) for k in ESTIMATE_LEVELS]])
+    raw = [atol / eps ** (k - 1) for k in ESTIMATE_LEVELS]
+    # eta1 = (e1 - e1^)/eps^2 and eta2 = (e2 - e2^)/eps: the raw tolerance over eps^(3-k).
+    scaled = [raw[i] / eps ** (3 - ESTIMATE_LEVELS[i]) for i in range(6)]
+    return np.concatenate([plant, scaled, raw[6:]])
 
 
 # --------------------------------------------------------------------------- ehgo
@@ -140,10 +168,6 @@ def ehgo_args(scenario: Scenario) -> EhgoArgs:
         table=np.ascontiguousarray(table[:3]),
         terms=sc.disturbance.as_array(),
     )
-
-
-#: Where the twelve estimates start in the ehgo loop's state.
-ESTIMATES_AT = len(PLANT_STATES)
 
 
 @register_jitable
@@ -203,26 +227,48 @@ def plant_derivative(t, x, u1, u2, u3, p, terms, dx):
     dx[7] = u2 / p[3] + sig[0, 3]
 
 
-@njit(cache=True)
-def ehgo_closed_loop(t, x, args, dx):
-    """Closed loop under output feedback (10) with the EHGO (9) (errata fixed).
+@register_jitable
+def raw_estimates(e1, e2, eta1, eta2, eps):
+    """``(e1^, e2^)`` of a platform chain from its scaled errors (elementwise)."""
+    return e1 - eps * eps * eta1, e2 - eps * eta2
 
-    Writes ``dx`` and returns ``(u1, u2, u3, beta^c-hat)``.
+
+@register_jitable
+def scaled_errors(e1, e2, e1_hat, e2_hat, eps):
+    """``(eta1, eta2) = ((e1 - e1^) / eps^2, (e2 - e2^) / eps)``: :func:`raw_estimates` inverted."""
+    return (e1 - e1_hat) / (eps * eps), (e2 - e2_hat) / eps
+
+
+@njit(cache=True)
+def ehgo_integrated_loop(t, x, args, dx):
+    """Closed loop under output feedback (10) with the EHGO (9) (errata fixed), on the
+    integrated state (platform chains in scaled errors, see the module docstring).
+
+    Writes ``dx`` and returns ``(u1, u2, u3, beta^c-hat)``. With ``y = e1 - e1^ = eps^2
+    eta1``, (9)'s ``e1^' = e2^ + rho1 y / eps``, ``e2^' = model + sigma_q^ - q_ddot^d + rho2
+    y / eps^2`` and ``sigma_q^' = rho3 y / eps^3`` read ``eps eta1' = eta2 - rho1 eta1``,
+    ``eps eta2' = (q1_ddot - model - sigma_q^) - rho2 eta1`` and ``eps sigma_q^' = rho3
+    eta1``, with ``q1_ddot`` the plant's acceleration.
     """
     p, k, rho, eps, sat, force_mode, starts, deltas, t0, table, terms = args
     qd = reference_derivatives(t, starts, deltas, t0, table)
+    est = np.empty(12)
+    for j in range(3):
+        est[j], est[3 + j] = raw_estimates(x[j] - qd[0, j], x[3 + j] - qd[1, j], x[8 + j], x[11 + j], eps)
+    est[6:] = x[14:20]
     alpha = x[2]
     # Estimates are saturated before they reach the control (and the observer's model).
-    alpha_dot_hat, tc0, tc1, tc2, u1, u2, u3, beta_c = output_feedback(x, ESTIMATES_AT, sat, alpha, qd, k, p)
+    alpha_dot_hat, tc0, tc1, tc2, u1, u2, u3, beta_c = output_feedback(est, 0, sat, alpha, qd, k, p)
     plant_derivative(t, x, u1, u2, u3, p, terms, dx)
     model = observer_model(force_mode, alpha, alpha_dot_hat, u1, u3, x[6], tc0, tc1, tc2, p)
-    g1, g2, g3 = rho[0] / eps, rho[1] / eps**2, rho[2] / eps**3
     for j in range(3):
-        y = (x[j] - qd[0, j]) - x[8 + j]
-        dx[8 + j] = x[11 + j] + g1 * y
-        # -q_ddot^d belongs here (eq. (8)); the paper's (9) drops it.
-        dx[11 + j] = model[j] + x[14 + j] - qd[2, j] + g2 * y
-        dx[14 + j] = g3 * y
+        eta1 = x[8 + j]
+        dx[8 + j] = (x[11 + j] - rho[0] * eta1) / eps
+        # -q_ddot^d belongs in e2^' (eq. (8)); the paper's (9) drops it. It cancels here
+        # against e2'' = q1_ddot - q_ddot^d.
+        dx[11 + j] = ((dx[3 + j] - model[j] - x[14 + j]) - rho[1] * eta1) / eps
+        dx[14 + j] = rho[2] * eta1 / eps
+    g1, g2, g3 = rho[0] / eps, rho[1] / eps**2, rho[2] / eps**3
     yb = (x[6] - beta_c) - x[17]
     dx[17] = x[18] + g1 * yb
     dx[18] = u2 / p[3] + x[19] + g2 * yb
@@ -231,10 +277,54 @@ def ehgo_closed_loop(t, x, args, dx):
 
 
 @njit(cache=True)
+def ehgo_closed_loop(t, x, args, dx):
+    """Closed loop under output feedback (10) with the EHGO (9) (errata fixed), on the raw
+    state (plant, then the twelve estimates :data:`ESTIMATE_STATES`).
+
+    :func:`ehgo_integrated_loop` at the same point, its derivative mapped back
+    (``e1^' = e2 - eps^2 eta1'``, ``e2^' = q1_ddot - q_ddot^d - eps eta2'``). Writes ``dx``
+    and returns ``(u1, u2, u3, beta^c-hat)``.
+    """
+    eps = args.eps
+    qd = reference_derivatives(t, args.starts, args.deltas, args.t0, args.table)
+    xi = x.copy()
+    for j in range(3):
+        xi[8 + j], xi[11 + j] = scaled_errors(x[j] - qd[0, j], x[3 + j] - qd[1, j], x[8 + j], x[11 + j], eps)
+    out = ehgo_integrated_loop(t, xi, args, dx)
+    for j in range(3):
+        dx[8 + j], dx[11 + j] = raw_estimates(x[3 + j] - qd[1, j], dx[3 + j] - qd[2, j], dx[8 + j], dx[11 + j], eps)
+    return out
+
+
+@njit(cache=True)
 def ehgo_rhs(t, x, args, dx):
-    """:func:`ehgo_closed_loop` under the integrator's contract: its domain code."""
-    u1 = ehgo_closed_loop(t, x, args, dx)[0]
+    """:func:`ehgo_integrated_loop` under the integrator's contract: its domain code."""
+    u1 = ehgo_integrated_loop(t, x, args, dx)[0]
     return domain_code(x[BETA_INDEX], u1)
+
+
+def integrated_state(scenario: Scenario, x: np.ndarray, t=0.0) -> np.ndarray:
+    """The integrated ehgo state (:data:`INTEGRATED_OBSERVER_STATES`) of the raw state ``x``
+    at time ``t`` (rows of ``x`` at the times ``t``, or one state)."""
+    return _convert(scenario, x, t, scaled_errors)
+
+
+def raw_state(scenario: Scenario, x: np.ndarray, t) -> np.ndarray:
+    """The raw ehgo state (:data:`ESTIMATE_STATES`) of the integrated state ``x`` at ``t``:
+    :func:`integrated_state` inverted."""
+    return _convert(scenario, x, t, raw_estimates)
+
+
+def _convert(scenario: Scenario, x, t, chain) -> np.ndarray:
+    """Apply ``chain(e1, e2, a, b, eps)`` to the platform chains' first two observer states."""
+    x = np.asarray(x, dtype=float)
+    rows = np.atleast_2d(x)
+    qd = ReferenceTrajectory(scenario.reference)(np.atleast_1d(np.asarray(t, dtype=float)))  # (n, 6, 3)
+    out = rows.copy()
+    a, b = chain(rows[:, 0:3] - qd[:, 0, :], rows[:, 3:6] - qd[:, 1, :], rows[:, 8:11], rows[:, 11:14],
+                 float(scenario.observer.eps))
+    out[:, 8:11], out[:, 11:14] = a, b
+    return out.reshape(x.shape)
 
 
 # --------------------------------------------------------------------------- state / nominal

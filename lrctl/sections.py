@@ -399,7 +399,7 @@ class Simulation:
     settle_time: float = field(metadata=field_spec("s", "errors after this time are reported as 'after settle'"))
     output_dt: float = field(metadata=field_spec("s", "spacing of the written time series"))
     rtol: float = field(metadata=field_spec("-", "relative tolerance of the integrator"))
-    atol: float = field(metadata=field_spec("state unit", "absolute tolerance of the integrator: as given for the plant states; atol / eps^(k-1) for the ehgo estimates of level k (1 position-like, 2 velocity-like, 3 disturbance-like), the observer's own scale"))
+    atol: float = field(metadata=field_spec("state unit", "absolute tolerance of the integrator: as given for the plant states; atol / eps^(k-1) on the ehgo estimates of level k (1 position-like, 2 velocity-like, 3 disturbance-like), the observer's own scale; the platform chains are integrated as eta1 = (e1 - e1^)/eps^2, eta2 = (e2 - e2^)/eps and sigma_q^, each with atol / eps^2"))
     position_tolerance: float = field(metadata=field_spec("m", "largest |x - x^d|, |y - y^d| after settle_time of a run that tracks; above it the run is 'not tracking' (exit 1)"))
     angle_tolerance: float = field(metadata=field_spec("rad", "largest |alpha - alpha^d| after settle_time of a run that tracks; above it the run is 'not tracking' (exit 1)"))
     max_wall_s: float = field(metadata=field_spec("s", "wall-clock budget of one run; a run that needs longer stops with status 'budget' (exit 1, nothing written)"))

@@ -5,7 +5,9 @@ The loops themselves (vector fields, state layout, argument packing) are in
 solver, integrates, and logs the signals a reader needs (references, controls, Lyapunov
 functions, estimation errors) at the output samples.
 
-``ehgo`` (20 states, stiff for small eps) is integrated by the compiled Radau IIA with
+``ehgo`` (20 states, stiff for small eps) is integrated by the compiled Radau IIA, in
+the integrated state of :mod:`lrctl.closed_loop` (the platform chains of the observer in
+scaled error coordinates; the samples are converted back to the raw estimates), with
 per-state absolute tolerances in the observer's scale
 (:func:`lrctl.closed_loop.absolute_tolerances`); ``state`` and ``nominal`` (no observer,
 not stiff, a Python right-hand side on jets) by Dormand-Prince as plain Python
@@ -36,7 +38,7 @@ from .dopri5 import dopri5
 from .radau5 import radau5
 from .closed_loop import (BETA_INDEX, DOMAIN_TEXT, ESTIMATE_STATES, PLANT_STATES, EhgoArgs,  # noqa: F401
                           StateFeedback, absolute_tolerances, ehgo_args, ehgo_closed_loop, ehgo_rhs,
-                          initial_state)
+                          initial_state, integrated_state, raw_state)
 from .reference import ReferenceTrajectory
 from .sampled import simulate_sampled
 from .scenario import Scenario
@@ -303,6 +305,8 @@ def simulate(scenario: Scenario, *, mode: str | None = None, eps: float | None =
     max_wall_s = sim.max_wall_s if max_wall_s is None else max_wall_s
     t_out = output_times(sc)
     x0 = initial_state(sc, mode)
+    if mode == "ehgo":
+        x0 = integrated_state(sc, x0, t_out[0])
     args = ehgo_args(sc) if mode == "ehgo" else StateFeedback(sc, disturbance_known=(mode == "state"))
     method, solver, tableau = solver_for(mode)
     sol = integrator.integrate(solver, args, x0, t_out, rtol=sim.rtol, atol=absolute_tolerances(sc, mode),
@@ -312,6 +316,8 @@ def simulate(scenario: Scenario, *, mode: str | None = None, eps: float | None =
     if sol.status != integrator.STATUS_OK:
         n_ok = max(1, min(n_ok, int(np.all(np.isfinite(sol.x), axis=1).sum())))
     t, x = t_out[:n_ok], sol.x[:n_ok]
+    if mode == "ehgo":
+        x = raw_state(sc, x, t)
     signals = _signals(sc, mode, t, x, args)
     if sol.status == integrator.STATUS_OK:
         verdict, message = "ok", f"reached t = {sol.t_stop:.6g} s"

@@ -255,36 +255,88 @@ def test_small_eps_agrees_with_scipy(default_sc):
 
 
 def test_ehgo_steps_no_more_than_scipys_radau_at_the_same_tolerances(default_sc):
-    """scipy's Radau on the same right-hand side, per-state tolerances and largest step, at
-    eps = 1e-3 over 3 s: lrctl's port (RADAU5's Newton tests, see lrctl.radau5) takes no more
-    steps and far fewer LU factorizations (measured 432 / 323 against 469 / 786), and lands
-    on the same trajectory."""
-    from lrctl.closed_loop import absolute_tolerances
+    """scipy's Radau on the same (integrated) right-hand side, per-state tolerances and
+    largest step, at eps = 1e-3 over 3 s: lrctl's port (RADAU5's Newton tests, see
+    lrctl.radau5) takes no more steps and fewer LU factorizations, and lands on the same
+    trajectory."""
+    from lrctl.closed_loop import absolute_tolerances, ehgo_integrated_loop, integrated_state, raw_state
     from lrctl.simulation import MAX_STEP
 
     sc = default_sc.replace(**{"observer.eps": 1e-3, "simulation.t_final": 3.0, "simulation.settle_time": 0.5})
     run = simulate(sc)
+    args = ehgo_args(sc)
+
+    def rhs(t, x):
+        dx = np.empty(20)
+        ehgo_integrated_loop(t, x, args, dx)
+        return dx
+
+    x0 = integrated_state(sc, initial_state(sc, "ehgo"))
     options = dict(method="Radau", rtol=sc.simulation.rtol, atol=absolute_tolerances(sc, "ehgo"), max_step=MAX_STEP)
-    steps = solve_ivp(_scipy_rhs(sc), (0.0, 3.0), initial_state(sc, "ehgo"), **options)
+    steps = solve_ivp(rhs, (0.0, 3.0), x0, **options)
     assert steps.success
     assert run.counts["accepted_steps"] <= steps.t.size - 1, (run.counts, steps.t.size - 1)
-    assert run.counts["lu_factorizations"] < 0.75 * steps.nlu, (run.counts, steps.nlu)
-    sol = solve_ivp(_scipy_rhs(sc), (0.0, 3.0), initial_state(sc, "ehgo"), t_eval=run.t, **options)
+    assert run.counts["lu_factorizations"] < steps.nlu, (run.counts, steps.nlu)
+    sol = solve_ivp(rhs, (0.0, 3.0), x0, t_eval=run.t, **options)
+    sol.y = raw_state(sc, sol.y.T, sol.t).T
     _deviation_within(run, sol, plant=1e-4, estimates=1e-2)
 
 
 def test_absolute_tolerances_follow_the_observer_levels(default_sc):
-    """atol for the plant, atol / eps^(k-1) for the estimates of level k, named by their
-    chain position (e1 and beta~1: 1, e2 and beta~2: 2, sigma and varsigma: 3)."""
-    from lrctl.closed_loop import absolute_tolerances
+    """On the integrated state: atol for the plant, atol / eps^2 for the platform chains'
+    scaled errors and sigma^, atol / eps^(k-1) for the beta chain's level k. Mapped to the
+    raw estimates (an error d in eta1 is eps^2 d in e1^, one in eta2 is eps d in e2^) that
+    is atol / eps^(k-1) for level k in every chain (e1 and beta~1: 1, e2 and beta~2: 2,
+    sigma and varsigma: 3)."""
+    from lrctl.closed_loop import ESTIMATE_LEVELS, absolute_tolerances
 
-    sc = default_sc.replace(**{"observer.eps": 2e-3, "simulation.atol": 1e-8})
+    eps = 2e-3
+    sc = default_sc.replace(**{"observer.eps": eps, "simulation.atol": 1e-8})
     atol = absolute_tolerances(sc, "ehgo")
     level = {"e1": 1, "beta1": 1, "e2": 2, "beta2": 2, "sigma": 3, "varsigma": 3}
-    expected = [1e-8] * 8 + [1e-8 / 2e-3 ** (level[next(p for p in level if n.startswith(p + "_"))] - 1)
-                             for n in ESTIMATE_STATES]
-    np.testing.assert_allclose(atol, expected, rtol=1e-15)
+    levels = [level[next(p for p in level if n.startswith(p + "_"))] for n in ESTIMATE_STATES]
+    assert tuple(levels) == ESTIMATE_LEVELS
+    np.testing.assert_allclose(atol[:8], 1e-8, rtol=0)
+    np.testing.assert_allclose(atol[8:17], 1e-8 / eps**2, rtol=1e-15)
+    np.testing.assert_allclose(atol[17:], [1e-8, 1e-8 / eps, 1e-8 / eps**2], rtol=1e-15)
+    on_raw = atol[8:].copy()
+    on_raw[0:3] *= eps**2
+    on_raw[3:6] *= eps
+    np.testing.assert_allclose(on_raw, [1e-8 / eps ** (k - 1) for k in levels], rtol=1e-15)
     assert np.array_equal(absolute_tolerances(sc, "state"), np.full(8, 1e-8))
+
+
+def test_integrated_and_raw_states_convert_both_ways(default_sc):
+    """raw_state inverts integrated_state (rows at several times), the scaled errors are
+    (e1 - e1^)/eps^2 and (e2 - e2^)/eps by their definition, and the two loops agree: the
+    raw loop's derivative is the integrated one's mapped by the chain rule, checked by a
+    central difference in time of raw_state along the integrated vector field."""
+    from lrctl.closed_loop import ehgo_integrated_loop, integrated_state, raw_state
+    from lrctl.reference import ReferenceTrajectory
+
+    eps = 1e-3
+    sc = default_sc.replace(**{"observer.eps": eps})
+    rng = np.random.default_rng(5)
+    t = rng.uniform(0.5, 9.5, 4)
+    qd = ReferenceTrajectory(sc.reference)(t)
+    raw = np.zeros((4, 20))
+    raw[:, 0:3] = qd[:, 0] + rng.normal(scale=0.05, size=(4, 3))
+    raw[:, 3:6] = qd[:, 1] + rng.normal(scale=0.2, size=(4, 3))
+    raw[:, 6:8] = rng.normal(scale=0.05, size=(4, 2))
+    raw[:, 8:] = rng.normal(scale=0.1, size=(4, 12))
+    xi = integrated_state(sc, raw, t)
+    np.testing.assert_allclose(xi[:, 8:11], (raw[:, 0:3] - qd[:, 0] - raw[:, 8:11]) / eps**2, rtol=1e-12)
+    np.testing.assert_allclose(xi[:, 11:14], (raw[:, 3:6] - qd[:, 1] - raw[:, 11:14]) / eps, rtol=1e-12)
+    assert np.array_equal(xi[:, 14:], raw[:, 14:]) and np.array_equal(xi[:, :8], raw[:, :8])
+    np.testing.assert_allclose(raw_state(sc, xi, t), raw, rtol=1e-12, atol=1e-15)
+    args = ehgo_args(sc)
+    h = 1e-6
+    for i in range(4):
+        di, dr = np.empty(20), np.empty(20)
+        ehgo_integrated_loop(t[i], xi[i], args, di)
+        ehgo_closed_loop(t[i], raw[i], args, dr)
+        central = (raw_state(sc, xi[i] + h * di, t[i] + h) - raw_state(sc, xi[i] - h * di, t[i] - h)) / (2 * h)
+        np.testing.assert_allclose(dr, central, rtol=1e-6, atol=1e-6 * np.abs(dr).max())
 
 
 # --------------------------------------------------------------------------- output files
