@@ -6,14 +6,17 @@ On the default ehgo scenario (docs/theory.md §8, eps = 0.01, 10 s):
 * lrctl: ``Simulation.simulate_s`` of :func:`lrctl.simulation.simulate`, the wall time
   of the compiled Radau IIA integration alone (numba compilation is excluded by a
   warm-up run; the logging of signals afterwards is not timed).
-* python-control: the same right-hand side, ``lrctl.closed_loop.ehgo_closed_loop`` called
-  from Python on the 20-state vector, wrapped as a ``control.nlsys`` with no inputs and
+* python-control: the same right-hand side, ``lrctl.closed_loop.ehgo_integrated_loop``
+  called from Python on the 20-state vector lrctl integrates (the platform chains of the
+  observer in scaled error coordinates), wrapped as a ``control.nlsys`` with no inputs and
   simulated by ``control.input_output_response`` with LSODA (rtol 1e-7, atol 1e-9,
   max_step 0.01) on the same output grid. The whole call is timed. The same is also run
-  with the pure-Python original of the right-hand side (``ehgo_closed_loop.py_func``),
+  with the pure-Python original of the right-hand side (``ehgo_integrated_loop.py_func``),
   which is what a python-control user without lrctl's compiled kernels would write.
 * reference: ``scipy.integrate.solve_ivp`` with DOP853, rtol 1e-10, atol 1e-12, of the
   same right-hand side on the same grid.
+
+Every trajectory is compared in the raw estimates (``lrctl.closed_loop.raw_state``).
 
 Each timed run is repeated ``--repeat`` times and the median is reported. The deviation of
 each trajectory from the reference is the max absolute difference over the output grid:
@@ -69,14 +72,15 @@ def run(repeat: int) -> dict:
     from scipy.integrate import solve_ivp
 
     from lrctl.scenario import default_scenario
-    from lrctl.closed_loop import ESTIMATE_STATES, PLANT_STATES, ehgo_args, ehgo_closed_loop, initial_state
+    from lrctl.closed_loop import (ESTIMATE_STATES, PLANT_STATES, ehgo_args, ehgo_integrated_loop, initial_state,
+                                   integrated_state, raw_state)
     from lrctl.simulation import output_times, simulate
 
     sc = default_scenario()
     assert sc.simulation.mode == "ehgo"
     names = (*PLANT_STATES, *ESTIMATE_STATES)
     args = ehgo_args(sc)
-    x0 = initial_state(sc, "ehgo")
+    x0 = integrated_state(sc, initial_state(sc, "ehgo"))
     T = output_times(sc)
 
     # --- lrctl (warm-up first: compilation or cache loading is not timed)
@@ -93,12 +97,12 @@ def run(repeat: int) -> dict:
     # --- the same right-hand side, called from Python
     def rhs(t, x):
         dx = np.empty(20)
-        ehgo_closed_loop(t, x, args, dx)
+        ehgo_integrated_loop(t, x, args, dx)
         return dx
 
     # Two right-hand sides for python-control: the compiled dispatcher of
-    # ehgo_closed_loop called from Python, and its pure-Python original (.py_func).
-    variants = {"compiled": ehgo_closed_loop, "python": ehgo_closed_loop.py_func}
+    # ehgo_integrated_loop called from Python, and its pure-Python original (.py_func).
+    variants = {"compiled": ehgo_integrated_loop, "python": ehgo_integrated_loop.py_func}
     pc = {}
     for variant, fn in variants.items():
         calls = [0]
@@ -118,7 +122,7 @@ def run(repeat: int) -> dict:
                 sys_, T, 0, x0, solve_ivp_method="LSODA",
                 solve_ivp_kwargs=dict(rtol=1e-7, atol=1e-9, max_step=0.01))
             times.append(time.perf_counter() - start)
-            X = np.asarray(resp.states).T
+            X = raw_state(sc, np.asarray(resp.states).T, T)
         assert X.shape == X_lrctl.shape
         pc[variant] = {"times": times, "X": X, "rhs_evaluations": calls[0]}
 
@@ -127,7 +131,7 @@ def run(repeat: int) -> dict:
     ref = solve_ivp(rhs, (T[0], T[-1]), x0, method="DOP853", rtol=1e-10, atol=1e-12, t_eval=T)
     ref_s = time.perf_counter() - start
     assert ref.success, ref.message
-    X_ref = ref.y.T
+    X_ref = raw_state(sc, ref.y.T, T)
 
     peak = np.maximum(np.abs(X_ref[:, 8:]).max(axis=0), 1e-300)
 
@@ -146,8 +150,9 @@ def run(repeat: int) -> dict:
             "median_s": median, "runs_s": r["times"], "rhs_evaluations": r["rhs_evaluations"],
             "ratio": median / t_lrctl, "deviation_from_reference": deviation(r["X"]),
         }
-    pc_doc["compiled"]["rhs"] = "lrctl.closed_loop.ehgo_closed_loop (numba dispatcher) called from Python"
-    pc_doc["python"]["rhs"] = "lrctl.closed_loop.ehgo_closed_loop.py_func (the loop in Python, as a python-control user writes it)"
+    pc_doc["compiled"]["rhs"] = "lrctl.closed_loop.ehgo_integrated_loop (numba dispatcher) called from Python"
+    pc_doc["python"]["rhs"] = ("lrctl.closed_loop.ehgo_integrated_loop.py_func (the loop in Python, as a "
+                               "python-control user writes it)")
     ratio = pc_doc["compiled"]["ratio"]
     accurate = dev_lrctl["plant_states"] <= DEVIATION_MAX
     verdicts = {variant: bool(pc_doc[variant]["ratio"] >= RATIO_MIN and accurate) for variant in pc_doc}
