@@ -34,6 +34,11 @@
     ``sigma_q^ = 0`` in tau^c and ``varsigma_beta^ = 0`` in u2 (beta^c' is still exact).
     The baseline a reader compares against.
 
+Model mismatch (``[true_plant]``): in every loop the controller and the observer's model
+read the scenario's ``[plant]`` (``p``, the model), and only the plant's own derivative
+reads the actual plant (``p_true``, :attr:`lrctl.scenario.Scenario.actual_plant`). In
+``state`` the known disturbance is the external one; the model error is not cancelled.
+
 Every right-hand side follows the contract of :mod:`lrctl.integrator`: it writes the
 derivative and returns :data:`DOMAIN_OK`, or the code of the first domain condition the
 state violates (:data:`DOMAIN_TEXT`): the carrier thrust must stay positive and
@@ -144,6 +149,9 @@ class EhgoArgs(NamedTuple):
     t0: np.ndarray
     table: np.ndarray
     terms: np.ndarray
+    #: The plant the loop integrates (``Scenario.actual_plant``); ``p`` is the model the
+    #: controller and the observer use. The same values without ``[true_plant]``.
+    p_true: np.ndarray
 
     def rhs(self, t, x, dx):
         """The right-hand side's contract from Python (see :func:`ehgo_rhs`)."""
@@ -167,6 +175,7 @@ def ehgo_args(scenario: Scenario) -> EhgoArgs:
         # The control laws need q^d up to its 2nd derivative only.
         table=np.ascontiguousarray(table[:3]),
         terms=sc.disturbance.as_array(),
+        p_true=sc.actual_plant.as_array(),
     )
 
 
@@ -250,7 +259,7 @@ def ehgo_integrated_loop(t, x, args, dx):
     ``eps eta2' = (q1_ddot - model - sigma_q^) - rho2 eta1`` and ``eps sigma_q^' = rho3
     eta1``, with ``q1_ddot`` the plant's acceleration.
     """
-    p, k, rho, eps, sat, force_mode, starts, deltas, t0, table, terms = args
+    p, k, rho, eps, sat, force_mode, starts, deltas, t0, table, terms, p_true = args
     qd = reference_derivatives(t, starts, deltas, t0, table)
     est = np.empty(12)
     for j in range(3):
@@ -259,7 +268,7 @@ def ehgo_integrated_loop(t, x, args, dx):
     alpha = x[2]
     # Estimates are saturated before they reach the control (and the observer's model).
     alpha_dot_hat, tc0, tc1, tc2, u1, u2, u3, beta_c = output_feedback(est, 0, sat, alpha, qd, k, p)
-    plant_derivative(t, x, u1, u2, u3, p, terms, dx)
+    plant_derivative(t, x, u1, u2, u3, p_true, terms, dx)
     model = observer_model(force_mode, alpha, alpha_dot_hat, u1, u3, x[6], tc0, tc1, tc2, p)
     for j in range(3):
         eta1 = x[8 + j]
@@ -340,6 +349,7 @@ class StateFeedback:
 
     def __init__(self, scenario: Scenario, *, disturbance_known: bool):
         self.p = scenario.plant.as_array()
+        self.p_true = scenario.actual_plant.as_array()  # the plant integrated; ``p`` is the model
         g = scenario.gains
         self.k = (g.k1, g.k2, g.k3, g.k4)
         self.ref = ReferenceTrajectory(scenario.reference)
@@ -377,8 +387,8 @@ class StateFeedback:
     def acceleration(self, qd, sig, q1, q2, beta, *, order):
         """True ``q2' = M^{-1}(tau(u1, u3, beta) - C q2 - G) + sigma_q`` under the command."""
         u1, u3, _ = self.command(qd, self.model(sig), q1, q2, order=order)
-        tau = generalized_force(u1, u3, beta, q1[2], self.p)
-        acc = platform_acceleration(q1[2], q2[2], *tau, self.p)
+        tau = generalized_force(u1, u3, beta, q1[2], self.p_true)
+        acc = platform_acceleration(q1[2], q2[2], *tau, self.p_true)
         if order == 0:
             return [acc[j] + sig[0, j] for j in range(3)]
         return [acc[j] + Jet(sig[0, j], sig[1, j], sig[2, j]) for j in range(3)]
@@ -415,5 +425,5 @@ class StateFeedback:
         dx[0:3] = x[3:6]
         dx[3], dx[4], dx[5] = acc
         dx[6] = x[7]
-        dx[7] = u2 / self.p[3] + sig_beta
+        dx[7] = u2 / self.p_true[3] + sig_beta
         return u1, u2, u3, bc

@@ -106,7 +106,7 @@ def _controls(t, xh, meas, args, lim):
     Returns ``(u1 commanded, u1, u2, u3 applied, beta^c-hat, clipped, w (4), qd (3, 3))``
     with ``w`` the observer's model inputs of the four channels.
     """
-    p, k, rho, eps, sat, force_mode, starts, deltas, t0, table, terms = args
+    p, k, rho, eps, sat, force_mode, starts, deltas, t0, table, terms, p_true = args
     qd = reference_derivatives(t, starts, deltas, t0, table)
     alpha = meas[2]
     alpha_dot_hat, tc0, tc1, tc2, u1c, u2, u3, beta_c = output_feedback(xh, 0, sat, alpha, qd, k, p)
@@ -128,7 +128,7 @@ def run_sampled(args, x0, xh0, period, n, substeps, Phi, Gam, noise, bias, delay
     acc (m, 3): true q2', status, t_stop, seconds saturated)``; rows after a divergence
     are not filled (the caller cuts them).
     """
-    p, terms = args[0], args[10]
+    p, terms = args.p_true, args.terms  # the plant integrated: the true one
     m = n // log_every + 2
     T_log = np.full(m, np.nan)
     X_log = np.full((m, 20), np.nan)

@@ -42,13 +42,15 @@ from .sections import (  # the tables, re-exported: lrctl.scenario is the public
     MAX_SAMPLES_CERTIFICATE, MAX_SEED, MODES, CHANNELS, field_spec, no_control_characters,
     Plant, Gains, Saturation, Observer, Segment, Reference, Sinusoid, Disturbance,
     InitialState, InitialEstimate, Simulation, Certificate, Measurement, Implementation,
-    Actuators, loop_bandwidth_hz, check_loop_as_built,
+    Actuators,
 )
+from . import as_built
+from .as_built import TruePlant, loop_bandwidth_hz, check_loop_as_built
 
 __all__ = [
     "Scenario", "SHORTCUTS", "MAX_NAME_LENGTH", "MAX_FILE_BYTES", "MAX_NESTING", "from_dict",
     "loads", "load", "example_path", "EXAMPLES", "default_text", "default_scenario", "to_dict", "dumps", "field_table",
-    *sections.__all__,  # the tables, re-exported
+    *sections.__all__, *as_built.__all__,  # the tables, re-exported
 ]
 
 MAX_NAME_LENGTH = 120
@@ -83,6 +85,7 @@ class Scenario:
     disturbance : Disturbance
     simulation : Simulation
     certificate : Certificate
+    implementation, measurement, actuators, true_plant : optional tables, None when absent
 
     Examples
     --------
@@ -107,6 +110,7 @@ class Scenario:
     implementation: Implementation | None = field(default=None, metadata=field_spec("", "sampled-data controller and observer"))
     measurement: Measurement | None = field(default=None, metadata=field_spec("", "sensor noise, bias and delay"))
     actuators: Actuators | None = field(default=None, metadata=field_spec("", "rotor thrust limits"))
+    true_plant: TruePlant | None = field(default=None, metadata=field_spec("", "the real plant where it differs from [plant]"))
 
     def __post_init__(self):
         if not self.name.strip():
@@ -115,6 +119,13 @@ class Scenario:
             raise ConfigError("name", f"{show(self.name)} has {len(self.name)} characters; allowed: at most {MAX_NAME_LENGTH}")
         no_control_characters("name", self.name)
         check_loop_as_built(self)
+
+    @property
+    def actual_plant(self) -> Plant:
+        """The plant the simulation integrates: ``plant`` with the fields of ``true_plant``
+        replaced; ``plant`` itself without a ``[true_plant]`` table. The controller, the
+        observer and the certificate always use ``plant`` (the model)."""
+        return self.plant if self.true_plant is None else self.true_plant.applied_to(self.plant)
 
     def with_(self, **changes) -> "Scenario":
         """A copy with some fields changed, validated exactly as a loaded file would be.

@@ -40,7 +40,6 @@ __all__ = [
     "field_spec", "no_control_characters", "Plant", "Gains", "Saturation", "Observer",
     "Segment", "Reference", "Sinusoid", "Disturbance", "InitialState", "InitialEstimate",
     "Simulation", "Certificate", "Measurement", "Implementation", "Actuators",
-    "loop_bandwidth_hz", "check_loop_as_built",
 ]
 
 PLATFORM_FORCES = ("applied", "commanded")
@@ -550,49 +549,3 @@ class Actuators:
     def as_array(self) -> np.ndarray:
         """``[carrier_arm, thrust_min (4), thrust_max (4)]``, the layout the sampled loop reads."""
         return np.array([self.carrier_arm, *self.thrust_min, *self.thrust_max])
-
-
-def loop_bandwidth_hz(gains: Gains) -> float:
-    """The fastest closed-loop mode of the tracking loops A_e and A_beta [Hz] (|pole| / 2 pi).
-
-    The observer's poles p_i/eps are not counted: the sampled observer is discretized
-    exactly, so it is stable at any rate, and how eps and f_s interact is what a study asks.
-    """
-    poles = np.concatenate([_second_order_eigenvalues(gains.k1, gains.k2),
-                            _second_order_eigenvalues(gains.k3, gains.k4)])
-    return float(np.max(np.abs(poles))) / (2 * math.pi)
-
-
-def check_loop_as_built(sc) -> None:
-    """Checks across the optional tables and the rest of the scenario ``sc`` (a
-    :class:`lrctl.scenario.Scenario`, which calls this from its ``__post_init__``)."""
-    if sc.measurement is not None and sc.implementation is None:
-        raise ConfigError("measurement", "needs an [implementation] table: noise, bias and delay apply to the "
-                                         "samples the controller reads at implementation.rate_hz")
-    if sc.actuators is not None:
-        if sc.implementation is None:
-            raise ConfigError("actuators", "needs an [implementation] table: the limits apply to the rotor "
-                                           "commands of the sampled controller")
-        hover = sc.plant.m * sc.plant.g
-        if sum(sc.actuators.thrust_max[:2]) <= hover:
-            raise ConfigError("actuators.thrust_max", f"{list(sc.actuators.thrust_max[:2])!r} (carrier rotors) cannot "
-                                                      f"hold the system up; allowed: their sum > (m_P + m_Q) g = {hover:.4g} N")
-    if sc.implementation is None:
-        return
-    rate = sc.implementation.rate_hz
-    nyquist = 2 * loop_bandwidth_hz(sc.gains)
-    if rate < nyquist:
-        raise ConfigError("implementation.rate_hz", f"{rate!r} is below twice the loop bandwidth "
-                                                    f"({nyquist:.4g} Hz, from the poles of A_e and A_beta); allowed: rate_hz >= {nyquist:.4g} Hz")
-    periods = rate * sc.simulation.t_final
-    if not periods <= MAX_CONTROL_SAMPLES:
-        raise ConfigError("implementation.rate_hz", f"{rate!r} Hz over t_final = {sc.simulation.t_final!r} s is "
-                                                    f"{periods:.4g} control periods; allowed: rate_hz * t_final <= "
-                                                    f"{MAX_CONTROL_SAMPLES:.0e} (rate_hz <= {MAX_CONTROL_SAMPLES / sc.simulation.t_final:.4g} Hz here)")
-    if sc.measurement is not None:
-        samples = sc.measurement.delay * rate
-        if abs(samples - round(samples)) > 1e-6:
-            raise ConfigError("measurement.delay", f"{sc.measurement.delay!r} is not a whole number of sample periods "
-                                                   f"1/rate_hz = {1 / rate:.6g} s")
-        if sc.measurement.delay >= sc.simulation.t_final:
-            raise ConfigError("measurement.delay", f"{sc.measurement.delay!r} is not allowed; allowed: delay < t_final = {sc.simulation.t_final!r} s")

@@ -19,7 +19,7 @@ show`` prints them, with ``[i]`` for an element of a list (``"observer.eps"``,
     draws = 20
     seed = 1
     [monte_carlo.relative]           # value * (1 + U(-x, x)), 0 <= x < 1
-    "plant.m_Q" = 0.2
+    "true_plant.m_Q" = 0.2           # the real plant (model mismatch); [plant] stays the model
     [monte_carlo.uniform]            # U(lo, hi), replacing the value
     "disturbance.x[0].phase" = [0.0, 6.283185307179586]
     [monte_carlo.normal]             # value + N(0, sigma^2), sigma >= 0 in the field's unit
@@ -361,10 +361,11 @@ def loads(text: str, *, source: str = "<string>", root: Path | None = None) -> S
         except ConfigError as err:
             raise err.under(f"base ({path})") from None
         base_source = str(path)
-    data = to_dict(scenario)
     grid_table = _table(doc, "grid")
     mc_table = _table(doc, "monte_carlo")
     dask_table = _table(doc, "dask")
+    scenario = _declare_true_plant(scenario, grid_table, mc_table)
+    data = to_dict(scenario)
     if grid_table is None and mc_table is None:
         raise ConfigError("grid", "missing; a study needs a [grid] or a [monte_carlo] table (or both)")
     grid = _load_grid(grid_table, data) if grid_table is not None else {}
@@ -379,6 +380,25 @@ def loads(text: str, *, source: str = "<string>", root: Path | None = None) -> S
             raise ConfigError("dask.scheduler", f"{scheduler!r} is not allowed; expected an address like 'tcp://HOST:PORT'")
     return Study(name=name, base=scenario, base_source=base_source, verify=verify, grid=grid,
                  draws=draws, seed=seed, parameters=params, scheduler=scheduler)
+
+
+def _declare_true_plant(scenario: Scenario, grid_table: dict | None, mc_table: dict | None) -> Scenario:
+    """The base with every ``true_plant.<field>`` an axis names set to the model's value.
+
+    A study varies the real plant (model mismatch) without a ``[true_plant]`` table in its
+    base: an axis ``true_plant.m_P`` starts from ``plant.m_P`` (a relative draw is then
+    relative to the model's value), and the base run itself stays bit-identical to the
+    base scenario (a true plant equal to the model).
+    """
+    paths = list(_flatten(grid_table or {}))
+    for kind in DISTRIBUTIONS:
+        paths += list(_flatten(_table(mc_table or {}, kind, "monte_carlo.") or {}))
+    plant = to_dict(scenario.plant)
+    declared = {} if scenario.true_plant is None else scenario.true_plant.given()
+    missing = {p: plant[p.split(".")[1]] for p in paths
+               if p.startswith("true_plant.") and p.count(".") == 1 and p.split(".")[1] in plant
+               and p.split(".")[1] not in declared}
+    return scenario.replace(**missing) if missing else scenario
 
 
 def load_study(path) -> Study:

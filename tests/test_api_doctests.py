@@ -20,7 +20,7 @@ import lrctl
 ROOT = Path(__file__).resolve().parents[1]
 
 #: The modules that hold the public names, and the package itself.
-PUBLIC_MODULES = ["lrctl", "lrctl.exceptions", "lrctl.scenario", "lrctl.sections", "lrctl.simulation",
+PUBLIC_MODULES = ["lrctl", "lrctl.exceptions", "lrctl.scenario", "lrctl.sections", "lrctl.as_built", "lrctl.simulation",
                   "lrctl.stability.certificate", "lrctl.report", "lrctl.sweep"]
 
 
