@@ -94,7 +94,9 @@ def test_the_ehgo_plant_derivative_is_the_model_with_the_true_parameters(sc, mis
         sigma = disturbance_derivatives(t, true.disturbance.as_array(), 0)[0]
         np.testing.assert_allclose(dx[:8], forward_dynamics(x[:8], (u1, u2, u3), p_true, sigma), rtol=1e-12, atol=1e-12)
         assert not np.allclose(dx[:8], forward_dynamics(x[:8], (u1, u2, u3), p, sigma), rtol=1e-9, atol=0)
-        assert np.array_equal(dx[8:], dx_nominal[8:])  # the observer keeps the model
+        # The observer keeps the model: its raw derivative is the matched loop's (up to the
+        # rounding of the map from the scaled error coordinates, which passes through q1_ddot).
+        np.testing.assert_allclose(dx[8:], dx_nominal[8:], rtol=1e-9, atol=1e-9)
 
 
 def test_carrier_inertia_known_answer(sc):
