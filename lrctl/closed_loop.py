@@ -39,6 +39,27 @@ read the scenario's ``[plant]`` (``p``, the model), and only the plant's own der
 reads the actual plant (``p_true``, :attr:`lrctl.scenario.Scenario.actual_plant`). In
 ``state`` the known disturbance is the external one; the model error is not cancelled.
 
+The carrier channel of ``ehgo`` has two designs (``observer.carrier``, :data:`CARRIER_CODES`):
+
+``paper``
+    (9)/(10c): the carrier EHGO is driven by ``beta - beta^c-hat`` and estimates
+    ``(beta~1, beta~2, varsigma_beta = sigma_beta - beta^c'')``. The platform estimation
+    error reaches it through ``nu = beta^c - beta^c-hat`` amplified by ``rho_i / eps^i``.
+``filter``
+    A critically damped command filter ``beta_f'' = w^2 (beta^c-hat - beta_f) - 2 w beta_f'``
+    (two more states, :data:`FILTER_STATES`, at the end of the state) replaces
+    ``(beta^c, beta^c', beta^c'')`` by ``(beta_f, beta_f', beta_f'')``. ``beta_f''`` is an
+    algebraic function of the state, so it is not estimated: it is fed forward to the
+    observer's model and to the law, ``u2 = I_Q (beta_f'' - k3 beta~1^ - k4 beta~2^ -
+    sigma_beta^)``, and the third estimate is the genuine, slow ``sigma_beta``. In the
+    carrier observer's error the feed-forward cancels exactly (the true ``beta - beta_f``
+    and the model see the same ``beta_f''``), so that error is the standard EHGO one with
+    ``w = sigma_beta'``: nu only drives the filter, a slow linear system of bandwidth w.
+    A second-order filter suffices for this reason; a third-order one would be needed only
+    if ``beta_f''`` were estimated as part of the lumped term (its derivative
+    ``beta_f'''`` contains ``w^2 d(beta^c-hat)/dt``, which is O(1/eps) while the platform
+    estimates peak).
+
 Every right-hand side follows the contract of :mod:`lrctl.integrator`: it writes the
 derivative and returns :data:`DOMAIN_OK`, or the code of the first domain condition the
 state violates (:data:`DOMAIN_TEXT`): the carrier thrust must stay positive and
@@ -76,6 +97,12 @@ BETA_INDEX = PLANT_STATES.index("beta")
 #: Level k of each estimate in its chain (1 position-like, 2 velocity-like, 3 disturbance-
 #: like): during transients the estimates of level k grow like eps^(1-k).
 ESTIMATE_LEVELS = (1, 1, 1, 2, 2, 2, 3, 3, 3, 1, 2, 3)
+#: The command filter's states (``observer.carrier = "filter"``), after the estimates.
+FILTER_STATES = ("beta_f", "beta_f_dot")
+CARRIER_PAPER = 0
+CARRIER_FILTER = 1
+#: ``observer.carrier`` to the code the compiled loops read.
+CARRIER_CODES = {"paper": CARRIER_PAPER, "filter": CARRIER_FILTER}
 FORCE_APPLIED = 0
 FORCE_COMMANDED = 1
 
@@ -100,12 +127,20 @@ def domain_code(beta, u1):
 
 
 def initial_state(scenario: Scenario, mode: str) -> np.ndarray:
-    """Plant state, then (for ``ehgo``) the initial estimates."""
+    """Plant state, then (for ``ehgo``) the initial estimates, then (carrier ``filter``)
+    the command filter at rest on the first command, ``(beta^c-hat(0), 0)``: the filter
+    adds no transient of its own."""
     ini = scenario.simulation.initial_state
     plant = np.array([*ini.q1, *ini.q1_dot, ini.beta, ini.beta_dot], dtype=float)
     if mode != "ehgo":
         return plant
-    return np.concatenate([plant, scenario.simulation.initial_estimate.as_array()])
+    x = np.concatenate([plant, scenario.simulation.initial_estimate.as_array()])
+    if scenario.observer.carrier != "filter":
+        return x
+    args = ehgo_args(scenario)
+    qd = reference_derivatives(0.0, args.starts, args.deltas, args.t0, args.table)
+    beta_c = output_feedback(x, len(PLANT_STATES), args.sat, x[2], qd, args.k, args.p)[-1]
+    return np.concatenate([x, [beta_c, 0.0]])
 
 
 def absolute_tolerances(scenario: Scenario, mode: str) -> np.ndarray:
@@ -129,7 +164,8 @@ def absolute_tolerances(scenario: Scenario, mode: str) -> np.ndarray:
     raw = [atol / eps ** (k - 1) for k in ESTIMATE_LEVELS]
     # eta1 = (e1 - e1^)/eps^2 and eta2 = (e2 - e2^)/eps: the raw tolerance over eps^(3-k).
     scaled = [raw[i] / eps ** (3 - ESTIMATE_LEVELS[i]) for i in range(6)]
-    return np.concatenate([plant, scaled, raw[6:]])
+    filters = [atol] * len(FILTER_STATES) if scenario.observer.carrier == "filter" else []
+    return np.concatenate([plant, scaled, raw[6:], filters])
 
 
 # --------------------------------------------------------------------------- ehgo
@@ -152,6 +188,8 @@ class EhgoArgs(NamedTuple):
     #: The plant the loop integrates (``Scenario.actual_plant``); ``p`` is the model the
     #: controller and the observer use. The same values without ``[true_plant]``.
     p_true: np.ndarray
+    carrier: int
+    omega: float
 
     def rhs(self, t, x, dx):
         """The right-hand side's contract from Python (see :func:`ehgo_rhs`)."""
@@ -176,7 +214,20 @@ def ehgo_args(scenario: Scenario) -> EhgoArgs:
         table=np.ascontiguousarray(table[:3]),
         terms=sc.disturbance.as_array(),
         p_true=sc.actual_plant.as_array(),
+        carrier=CARRIER_CODES[sc.observer.carrier],
+        omega=float(sc.observer.carrier_bandwidth or 0.0),
     )
+
+
+#: Where the command filter's two states start in the ehgo state (after the estimates).
+FILTER_AT = len(PLANT_STATES) + len(ESTIMATE_STATES)
+
+
+@register_jitable
+def filter_acceleration(command, f, f_dot, omega):
+    """``beta_f''`` of the critically damped command filter of bandwidth ``omega`` [rad/s]
+    driven by ``command`` (``beta^c-hat``) at the filter state ``(f, f_dot)``."""
+    return omega * omega * (command - f) - 2.0 * omega * f_dot
 
 
 @register_jitable
@@ -259,7 +310,7 @@ def ehgo_integrated_loop(t, x, args, dx):
     ``eps eta2' = (q1_ddot - model - sigma_q^) - rho2 eta1`` and ``eps sigma_q^' = rho3
     eta1``, with ``q1_ddot`` the plant's acceleration.
     """
-    p, k, rho, eps, sat, force_mode, starts, deltas, t0, table, terms, p_true = args
+    p, k, rho, eps, sat, force_mode, starts, deltas, t0, table, terms, p_true, carrier, omega = args
     qd = reference_derivatives(t, starts, deltas, t0, table)
     est = np.empty(12)
     for j in range(3):
@@ -268,6 +319,11 @@ def ehgo_integrated_loop(t, x, args, dx):
     alpha = x[2]
     # Estimates are saturated before they reach the control (and the observer's model).
     alpha_dot_hat, tc0, tc1, tc2, u1, u2, u3, beta_c = output_feedback(est, 0, sat, alpha, qd, k, p)
+    beta_ref, f_dd = beta_c, 0.0
+    if carrier == CARRIER_FILTER:
+        beta_ref, f_dd = x[FILTER_AT], filter_acceleration(beta_c, x[FILTER_AT], x[FILTER_AT + 1], omega)
+        u2 += p[3] * f_dd  # the law (10c) with beta_f'' fed forward
+        dx[FILTER_AT], dx[FILTER_AT + 1] = x[FILTER_AT + 1], f_dd
     plant_derivative(t, x, u1, u2, u3, p_true, terms, dx)
     model = observer_model(force_mode, alpha, alpha_dot_hat, u1, u3, x[6], tc0, tc1, tc2, p)
     for j in range(3):
@@ -278,9 +334,9 @@ def ehgo_integrated_loop(t, x, args, dx):
         dx[11 + j] = ((dx[3 + j] - model[j] - x[14 + j]) - rho[1] * eta1) / eps
         dx[14 + j] = rho[2] * eta1 / eps
     g1, g2, g3 = rho[0] / eps, rho[1] / eps**2, rho[2] / eps**3
-    yb = (x[6] - beta_c) - x[17]
+    yb = (x[6] - beta_ref) - x[17]
     dx[17] = x[18] + g1 * yb
-    dx[18] = u2 / p[3] + x[19] + g2 * yb
+    dx[18] = (u2 / p[3] - f_dd) + x[19] + g2 * yb  # f_dd = 0 for the paper's design
     dx[19] = g3 * yb
     return u1, u2, u3, beta_c
 

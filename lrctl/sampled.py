@@ -15,6 +15,11 @@ held over the period, so ``z_{k+1} = Phi z_k + Gamma (y_k, w_k)`` with
 coordinates ``diag(1, eps, eps^2) z``, where the matrix is ``A0 / eps`` with entries of
 order ``T / eps`` (well conditioned for any eps). Its cost does not depend on eps.
 
+With ``observer.carrier = "filter"`` the command filter (:mod:`lrctl.closed_loop`) is a
+linear system driven by the held ``beta^c-hat``, discretized exactly the same way
+(:func:`filter_step`); ``beta_f''`` at the sample is fed forward to ``u2`` and removed
+from the carrier channel's held model input.
+
 Between samples the plant (8 states, controls constant, the disturbances continuous in
 time) is integrated by classical RK4 with steps of at most :data:`PLANT_STEP`; with the
 controls held it is not stiff (its fastest mode is the carrier's), and the step error
@@ -35,8 +40,8 @@ from numba.extending import register_jitable
 
 from typing import NamedTuple
 
-from .closed_loop import (DOMAIN_BETA, DOMAIN_OK, DOMAIN_TEXT, DOMAIN_THRUST, observer_model,
-                          output_feedback, plant_derivative)
+from .closed_loop import (CARRIER_FILTER, DOMAIN_BETA, DOMAIN_OK, DOMAIN_TEXT, DOMAIN_THRUST,
+                          filter_acceleration, observer_model, output_feedback, plant_derivative)
 from .reference import reference_derivatives
 
 #: Largest RK4 step of the plant between samples [s].
@@ -50,7 +55,7 @@ class SampledRun(NamedTuple):
     """What :func:`simulate_sampled` returns (arrays at the logged samples)."""
 
     t: np.ndarray
-    x: np.ndarray          # (n, 20): plant, then the observer
+    x: np.ndarray          # (n, 20 or 22): plant, the observer, the command filter
     u: np.ndarray          # (n, 4): applied u1, u2, u3 and beta^c-hat
     clipped: np.ndarray    # (n,): 1 where a rotor limit clipped the command
     acc: np.ndarray        # (n, 3): the true platform acceleration q2'
@@ -80,6 +85,18 @@ def observer_step(rho, eps: float, period: float) -> tuple[np.ndarray, np.ndarra
     return D[:, None] * E[:3, :3] / D[None, :], D[:, None] * E[:3, 3:]
 
 
+def filter_step(omega: float, period: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(Phi (2x2), Gamma (2,))`` of the command filter ``(beta_f, beta_f')`` over ``period``
+    with ``beta^c-hat`` held (exact ZOH). The paper's design (``omega = 0``) never reads it."""
+    from scipy.linalg import expm
+
+    M = np.zeros((3, 3))
+    M[0, 1] = 1.0
+    M[1, 0], M[1, 1], M[1, 2] = -omega**2, -2.0 * omega, omega**2
+    E = expm(M * period)
+    return E[:2, :2], E[:2, 2].copy()
+
+
 @register_jitable
 def _saturate(u1, u2, u3, lim):
     """Rotor forces of ``(u1, u2, u3)``, clipped to ``lim`` (:meth:`Actuators.as_array`);
@@ -100,38 +117,45 @@ def _saturate(u1, u2, u3, lim):
 
 @register_jitable
 def _controls(t, xh, meas, args, lim):
-    """Controls (10) from the estimates ``xh`` (12) and the measured ``(x, y, alpha, beta)``,
-    through the rotor limits ``lim`` when ``lim[0] > 0``.
+    """Controls (10) from the estimates ``xh`` (12, then the command filter's 2) and the
+    measured ``(x, y, alpha, beta)``, through the rotor limits ``lim`` when ``lim[0] > 0``.
 
-    Returns ``(u1 commanded, u1, u2, u3 applied, beta^c-hat, clipped, w (4), qd (3, 3))``
-    with ``w`` the observer's model inputs of the four channels.
+    Returns ``(u1 commanded, u1, u2, u3 applied, beta^c-hat, the carrier channel's
+    reference (beta^c-hat or beta_f), clipped, w (4), qd (3, 3))`` with ``w`` the
+    observer's model inputs of the four channels.
     """
-    p, k, rho, eps, sat, force_mode, starts, deltas, t0, table, terms, p_true = args
+    p, k, rho, eps, sat, force_mode, starts, deltas, t0, table, terms, p_true, carrier, omega = args
     qd = reference_derivatives(t, starts, deltas, t0, table)
     alpha = meas[2]
     alpha_dot_hat, tc0, tc1, tc2, u1c, u2, u3, beta_c = output_feedback(xh, 0, sat, alpha, qd, k, p)
+    beta_ref, f_dd = beta_c, 0.0
+    if carrier == CARRIER_FILTER:
+        beta_ref, f_dd = xh[12], filter_acceleration(beta_c, xh[12], xh[13], omega)
+        u2 += p[3] * f_dd
     u1, clipped = u1c, False
     if lim[0] > 0.0:
         u1, u2, u3, clipped = _saturate(u1c, u2, u3, lim)
     h0, h1, h2 = observer_model(force_mode, alpha, alpha_dot_hat, u1, u3, meas[3], tc0, tc1, tc2, p)
     w = np.empty(4)
     w[0], w[1], w[2] = h0 - qd[2, 0], h1 - qd[2, 1], h2 - qd[2, 2]
-    w[3] = u2 / p[3]
-    return u1c, u1, u2, u3, beta_c, clipped, w, qd
+    w[3] = u2 / p[3] - f_dd
+    return u1c, u1, u2, u3, beta_c, beta_ref, clipped, w, qd
 
 
 @njit(cache=True)
-def run_sampled(args, x0, xh0, period, n, substeps, Phi, Gam, noise, bias, delay, log_every, lim):
+def run_sampled(args, x0, xh0, period, n, substeps, Phi, Gam, Phi_f, Gam_f, noise, bias, delay, log_every, lim):
     """Run ``n`` sample periods; log every ``log_every``-th sample (and the last).
+    ``(Phi_f, Gam_f)``: the command filter's step (:func:`filter_step`), read only when
+    ``xh0`` holds the filter's two states after the twelve estimates.
 
-    Returns ``(t, X (m, 20), U (m, 5): u1, u2, u3 applied, beta^c-hat, clipped (0/1);
+    Returns ``(t, X (m, 8 + xh0.size), U (m, 5): u1, u2, u3 applied, beta^c-hat, clipped (0/1);
     acc (m, 3): true q2', status, t_stop, seconds saturated)``; rows after a divergence
     are not filled (the caller cuts them).
     """
     p, terms = args.p_true, args.terms  # the plant integrated: the true one
     m = n // log_every + 2
     T_log = np.full(m, np.nan)
-    X_log = np.full((m, 20), np.nan)
+    X_log = np.full((m, 8 + xh0.size), np.nan)
     U_log = np.full((m, 5), np.nan)
     A_log = np.full((m, 3), np.nan)
     x = x0.copy()
@@ -158,7 +182,7 @@ def run_sampled(args, x0, xh0, period, n, substeps, Phi, Gam, noise, bias, delay
         old = (k - delay) % (delay + 1)
         for c in range(4):
             meas[c] = hist[old, c] + bias[c] + noise[min(k, n - 1), c]
-        u1c, u1, u2, u3, beta_c, clipped, w, qd = _controls(t, xh, meas, args, lim)
+        u1c, u1, u2, u3, beta_c, beta_ref, clipped, w, qd = _controls(t, xh, meas, args, lim)
         if clipped and k < n:
             clipped_samples += 1
         if k % log_every == 0 or k == n:
@@ -180,11 +204,15 @@ def run_sampled(args, x0, xh0, period, n, substeps, Phi, Gam, noise, bias, delay
             if j < 3:
                 i0, i1, i2, y = j, 3 + j, 6 + j, meas[j] - qd[0, j]
             else:
-                i0, i1, i2, y = 9, 10, 11, meas[3] - beta_c
+                i0, i1, i2, y = 9, 10, 11, meas[3] - beta_ref
             z0, z1, z2 = xh[i0], xh[i1], xh[i2]
             xh[i0] = Phi[0, 0] * z0 + Phi[0, 1] * z1 + Phi[0, 2] * z2 + Gam[0, 0] * y + Gam[0, 1] * w[j]
             xh[i1] = Phi[1, 0] * z0 + Phi[1, 1] * z1 + Phi[1, 2] * z2 + Gam[1, 0] * y + Gam[1, 1] * w[j]
             xh[i2] = Phi[2, 0] * z0 + Phi[2, 1] * z1 + Phi[2, 2] * z2 + Gam[2, 0] * y + Gam[2, 1] * w[j]
+        if xh.size > 12:  # the command filter over [t_k, t_k+1], beta^c-hat held
+            f0, f1 = xh[12], xh[13]
+            xh[12] = Phi_f[0, 0] * f0 + Phi_f[0, 1] * f1 + Gam_f[0] * beta_c
+            xh[13] = Phi_f[1, 0] * f0 + Phi_f[1, 1] * f1 + Gam_f[1] * beta_c
         # The plant over [t_k, t_k+1] with the controls held (RK4).
         for s in range(substeps):
             ts = t + s * h
@@ -203,7 +231,7 @@ def run_sampled(args, x0, xh0, period, n, substeps, Phi, Gam, noise, bias, delay
         finite = True
         for i in range(8):
             finite = finite and math.isfinite(x[i])
-        for i in range(12):
+        for i in range(xh.size):
             finite = finite and math.isfinite(xh[i])
         if not finite:
             status = NONFINITE
@@ -239,14 +267,16 @@ def simulate_sampled(scenario, args, x0) -> SampledRun:
     (:func:`lrctl.closed_loop.ehgo_args`, :func:`lrctl.closed_loop.initial_state`)."""
     period, n, substeps, log_every = sample_grid(scenario)
     meas = scenario.measurement
-    Phi, Gam = observer_step(args[2], float(args[3]), period)
+    Phi, Gam = observer_step(args.rho, float(args.eps), period)
+    Phi_f, Gam_f = filter_step(float(args.omega), period)
     noise = noise_table(meas, n)
     bias = np.zeros(4) if meas is None else np.asarray(meas.bias, float)
     delay = 0 if meas is None else int(round(meas.delay / period))
     lim = np.zeros(9) if scenario.actuators is None else scenario.actuators.as_array()
     x0 = np.asarray(x0, float)
-    call = (args, x0[:8].copy(), x0[8:].copy(), period, n, substeps, Phi, Gam, noise, bias, delay, log_every, lim)
-    run_sampled(*call[:4], 1, *call[5:10], 0, 1, lim)  # compile or load the cache off the clock
+    call = (args, x0[:8].copy(), x0[8:].copy(), period, n, substeps, Phi, Gam, Phi_f, Gam_f, noise, bias, delay,
+            log_every, lim)
+    run_sampled(*call[:4], 1, *call[5:12], 0, 1, lim)  # compile or load the cache off the clock
     start = time.perf_counter()
     t, x, u, acc, status, t_stop, saturated_s = run_sampled(*call)
     seconds = time.perf_counter() - start

@@ -34,7 +34,7 @@ from .errors import show
 from .exceptions import ConfigError
 
 __all__ = [
-    "PLATFORM_FORCES", "MASS_RANGE", "INERTIA_RANGE", "GAIN_RANGE", "EPS_RANGE",
+    "PLATFORM_FORCES", "CARRIERS", "CARRIER_BANDWIDTH_RANGE", "MASS_RANGE", "INERTIA_RANGE", "GAIN_RANGE", "EPS_RANGE",
     "DISTURBANCE_LIMIT", "SATURATION_RANGE", "POSE_LIMIT", "MAX_OUTPUT_SAMPLES", "MAX_CONTROL_SAMPLES",
     "BYTES_PER_SAMPLE", "MAX_SAMPLES_CERTIFICATE", "MAX_SEED", "MODES", "CHANNELS",
     "field_spec", "no_control_characters", "Plant", "Gains", "Saturation", "Observer",
@@ -43,6 +43,9 @@ __all__ = [
 ]
 
 PLATFORM_FORCES = ("applied", "commanded")
+#: ``observer.carrier`` designs (:mod:`lrctl.closed_loop`) and the filter bandwidths allowed [rad/s].
+CARRIERS = ("paper", "filter")
+CARRIER_BANDWIDTH_RANGE = (1e-2, 1e4)
 #: Magnitudes lrctl is tested on (see :func:`field_spec`), shared by fields of one kind.
 MASS_RANGE = (1e-3, 1e3)
 INERTIA_RANGE = (1e-6, 1e3)
@@ -239,8 +242,20 @@ class Observer:
         metadata=field_spec("-", "force fed to the platform observer: 'applied' tau(u1,u3,beta) or 'commanded' tau^c")
     )
     saturation: Saturation = field(metadata=field_spec("", "saturation levels of the estimates"))
+    carrier: str | None = field(default=None, metadata=field_spec("-", "carrier channel: 'paper' (EHGO on beta - beta^c-hat, (9)/(10c)) or 'filter' (command filter on beta^c-hat, EHGO on beta - beta_f estimating sigma_beta); absent means 'paper'"))
+    carrier_bandwidth: float | None = field(default=None, metadata=field_spec("rad/s", "bandwidth omega of the critically damped command filter (carrier = 'filter' only)"))
 
     def __post_init__(self):
+        object.__setattr__(self, "carrier", "paper" if self.carrier is None else self.carrier)  # absent: the paper's, as documented
+        if self.carrier not in CARRIERS:
+            raise ConfigError("carrier", f"{show(self.carrier)} is not allowed; allowed: {', '.join(CARRIERS)}")
+        lo, hi, w = *CARRIER_BANDWIDTH_RANGE, self.carrier_bandwidth
+        if self.carrier == "filter" and w is None:
+            raise ConfigError("carrier_bandwidth", "missing key; carrier = 'filter' needs the filter's bandwidth, a number [rad/s]")
+        if self.carrier == "filter" and not (math.isfinite(w) and lo <= w <= hi):
+            raise ConfigError("carrier_bandwidth", f"{show(w)} is not allowed; allowed: {lo:g} <= carrier_bandwidth <= {hi:g} rad/s")
+        if self.carrier == "paper" and w is not None:
+            raise ConfigError("carrier_bandwidth", f"{show(w)} is not allowed with carrier = 'paper'; allowed: only with carrier = 'filter'")
         _positive("eps", self.eps, "s")
         if len(self.poles) != 3:
             raise ConfigError("poles", f"{show(list(self.poles))} has {len(self.poles)} entries; the EHGO needs 3 normalized poles [1/s]")

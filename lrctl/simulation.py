@@ -5,7 +5,7 @@ The loops themselves (vector fields, state layout, argument packing) are in
 solver, integrates, and logs the signals a reader needs (references, controls, Lyapunov
 functions, estimation errors) at the output samples.
 
-``ehgo`` (20 states, stiff for small eps) is integrated by the compiled Radau IIA, in
+``ehgo`` (20 states, 22 with the carrier command filter; stiff for small eps) is integrated by the compiled Radau IIA, in
 the integrated state of :mod:`lrctl.closed_loop` (the platform chains of the observer in
 scaled error coordinates; the samples are converted back to the raw estimates), with
 per-state absolute tolerances in the observer's scale
@@ -36,7 +36,7 @@ from numba import njit
 from . import integrator
 from .dopri5 import dopri5
 from .radau5 import radau5
-from .closed_loop import (BETA_INDEX, DOMAIN_TEXT, ESTIMATE_STATES, PLANT_STATES, EhgoArgs,  # noqa: F401
+from .closed_loop import (BETA_INDEX, DOMAIN_TEXT, ESTIMATE_STATES, FILTER_AT, FILTER_STATES, PLANT_STATES, EhgoArgs,  # noqa: F401
                           StateFeedback, absolute_tolerances, ehgo_args, ehgo_closed_loop, ehgo_rhs,
                           initial_state, integrated_state, raw_state)
 from .reference import ReferenceTrajectory
@@ -144,7 +144,9 @@ class Simulation:
     states : ndarray (n, 8)
         Plant states, columns :data:`lrctl.closed_loop.PLANT_STATES` (SI units).
     estimates : ndarray (n, 12) or None
-        The EHGO's states (``ehgo`` mode), columns :data:`lrctl.closed_loop.ESTIMATE_STATES`.
+        The EHGO's states (``ehgo`` mode), columns :data:`lrctl.closed_loop.ESTIMATE_STATES`
+        (with ``observer.carrier = "filter"`` the last one estimates sigma_beta, and the
+        command filter's states are the signals of :data:`lrctl.closed_loop.FILTER_STATES`).
     signals : dict of str to ndarray (n,)
         Every logged signal by name (the columns of ``timeseries.csv`` after ``t``): states,
         references, controls, ``V_e``, ``V_beta``, and in ``ehgo`` mode the estimates and
@@ -331,7 +333,7 @@ def simulate(scenario: Scenario, *, mode: str | None = None, eps: float | None =
         verdict, message = "diverged", f"diverged at t = {sol.t_stop:.6g} s: {why}"
     return Simulation(
         scenario=sc, mode=mode, eps=float(sc.observer.eps), t=t, states=x[:, :8],
-        estimates=x[:, 8:] if mode == "ehgo" else None, signals=signals,
+        estimates=x[:, 8:FILTER_AT] if mode == "ehgo" else None, signals=signals,
         errors=_tracking_errors(signals, t, sim.settle_time) if verdict == "ok" else None,
         status=verdict, message=message, t_stop=sol.t_stop, simulate_s=sol.elapsed_s,
         integrator=method, counts=sol.counts)
@@ -348,7 +350,7 @@ def _simulate_sampled(sc: Scenario) -> Simulation:
     verdict = "ok" if run.ok else "diverged"
     return Simulation(
         scenario=sc, mode="ehgo", eps=float(sc.observer.eps), t=run.t, states=run.x[:, :8],
-        estimates=run.x[:, 8:], signals=signals,
+        estimates=run.x[:, 8:FILTER_AT], signals=signals,
         errors=_tracking_errors(signals, run.t, sc.simulation.settle_time) if run.ok else None,
         status=verdict, message=run.message, t_stop=run.t_stop, simulate_s=run.simulate_s,
         integrator="sampled", counts=run.counts,
@@ -427,6 +429,14 @@ def _signals(scenario: Scenario, mode: str, t: np.ndarray, x: np.ndarray, args, 
         true_chi = np.concatenate([e, sig[:, :3]], axis=1)
         for j, name in enumerate(ESTIMATE_STATES[:9]):
             series[name.replace("_hat", "_err")] = true_chi[:, j] - x[:, 8 + j]
+        if scenario.observer.carrier == "filter":
+            # The beta channel measures beta - beta_f and estimates (beta - beta_f)' and sigma_beta.
+            for j, name in enumerate(FILTER_STATES):
+                series[name] = x[:, FILTER_AT + j]
+            series["beta1_err"] = (x[:, 6] - x[:, FILTER_AT]) - x[:, 17]
+            series["beta2_err"] = (x[:, 7] - x[:, FILTER_AT + 1]) - x[:, 18]
+            series["varsigma_beta_err"] = sig[:, 3] - x[:, 19]
+            return series
         # The beta channel measures beta - beta^c-hat; its rate and lumped disturbance are
         # compared with the state-feedback beta^c along the trajectory (beta^c'' by central
         # differences of the exact beta^c' samples).
