@@ -506,3 +506,36 @@ def test_stale_kernels_are_dropped_when_any_of_their_sources_changes(tmp_path):
     (tmp_path / "b.py").write_text("# b.py, edited\n")
     assert drop_stale_kernels(tmp_path, ("a.py", "b.py"))
     assert sorted(p.name for p in cache.glob("*.nbi")) == ["reference.g-3.py311.nbi"]
+
+
+def test_simulate_cli_without_plots_imports_no_plotting_table_or_solver_library(tmp_path):
+    """A whole ``lrctl simulate --no-plots --json`` run, in a fresh interpreter, loads none of
+    the libraries it does not need (matplotlib, pandas, cvxpy, python-control, sympy, the
+    report's Jinja2 and WeasyPrint, Dask): the import set, not the time
+    (``benchmarks/simulate_latency.py`` measures that). The check can fail: the same
+    interpreter with an explicit ``import pandas`` after the run reports pandas."""
+    import json
+    import subprocess
+    import sys
+
+    heavy = {"matplotlib", "pandas", "cvxpy", "control", "sympy", "jinja2", "weasyprint", "dask", "distributed"}
+    code = ("import sys, json\n"
+            "from lrctl.cli import main\n"
+            "code = main(sys.argv[2:])\n"
+            "{extra}"
+            "open(sys.argv[1], 'w').write(json.dumps(sorted({{m.split('.')[0] for m in sys.modules}})))\n"
+            "sys.exit(code)\n")
+
+    def loaded(extra=""):
+        listing = tmp_path / "modules.json"
+        proc = subprocess.run([sys.executable, "-c", code.format(extra=extra), str(listing), "simulate",
+                               "--no-plots", "--json", "--t-final", "0.2", "--settle", "0.1", "--out",
+                               str(tmp_path / "out")],
+                              capture_output=True, text=True, timeout=600)
+        assert proc.returncode == 0, proc.stderr
+        assert json.loads(proc.stdout)["status"] == "ok"
+        return set(json.loads(listing.read_text()))
+
+    modules = loaded()
+    assert "numba" in modules and not modules & heavy, sorted(modules & heavy)
+    assert "pandas" in loaded("import pandas\n")

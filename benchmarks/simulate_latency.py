@@ -1,0 +1,144 @@
+#!/usr/bin/env python
+"""Whole-process latency of ``lrctl simulate --no-plots --json`` against numba's own floor.
+
+Each run is a fresh ``python -m lrctl.cli simulate --no-plots --json --out TMP`` on the
+default scenario with numba's cache warm (a first, untimed run fills it). In the same
+run, interleaved with it, the peers a numba program cannot beat:
+
+* ``python -c pass``: the interpreter;
+* ``python -c "import numba"``: importing numba (it imports numpy);
+* one cached ``@njit(cache=True)`` function called once, from a module in a temporary
+  folder: numba's import plus what its first call of any compiled function costs (its
+  target context loads its typing and lowering registries, and ``numba.np.arraymath``
+  imports ``scipy.linalg`` to find a BLAS). This is the floor of a program whose kernels
+  are loaded from numba's cache at run time.
+
+Wall time (``time.perf_counter`` around the child) and CPU time (user + system of the
+child, ``resource.getrusage``) are both printed, the median of ``--repeat`` runs: on a
+loaded machine the wall time waits for a core and the CPU time is the steadier figure.
+``--breakdown`` also prints where one run's CPU time goes (imports, numba's first call,
+the simulation with its kernel load, writing the files).
+
+Exits 0 if lrctl's median wall time is under the target (0.5 s), else 1; the ratios to
+the floors are printed either way.
+
+    python benchmarks/simulate_latency.py [--repeat N] [--breakdown]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import textwrap
+import time
+from pathlib import Path
+
+TARGET_S = 0.5
+
+FLOOR_MODULE = textwrap.dedent('''
+    from numba import njit
+
+
+    @njit(cache=True)
+    def one(x):
+        return x + 1.0
+''')
+
+BREAKDOWN = textwrap.dedent('''
+    import sys, time
+    cpu = time.process_time
+    marks = [("interpreter start", cpu())]
+    def mark(name):
+        marks.append((name, cpu()))
+    import numba
+    mark("import numba (and numpy)")
+    import lrctl.cli
+    from lrctl.output import OutputFolder, summary, write_run
+    from lrctl.scenario import default_scenario
+    mark("import lrctl.cli, lrctl.output")
+    sc = default_scenario()
+    from lrctl.reference import ReferenceTrajectory
+    ReferenceTrajectory(sc.reference)(0.0)
+    mark("numba's first call of a cached function")
+    run = lrctl.simulate(sc)
+    mark(f"lrctl.simulate (kernel loads, integration {run.simulate_s:.3f} s wall, logging)")
+    write_run(OutputFolder(sys.argv[1], "--out"), run, summary(run), fmt="csv", plots=False)
+    mark("write timeseries.csv and summary.json")
+    last = 0.0
+    for name, t in marks:
+        print(f"  {t - last:7.3f} s  {name}")
+        last = t
+    print(f"  {last:7.3f} s  total CPU")
+''')
+
+
+def timed(argv, env) -> tuple[float, float]:
+    """``(wall, cpu)`` seconds of one child process running ``argv`` (it must succeed)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
+    proc = subprocess.run(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if proc.returncode != 0:
+        raise SystemExit(f"{' '.join(argv)} failed (exit {proc.returncode}): {proc.stderr.strip()[-500:]}")
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--repeat", type=int, default=5, help="timed runs of each (median reported; default 5)")
+    parser.add_argument("--breakdown", action="store_true", help="also print where one run's CPU time goes")
+    opts = parser.parse_args(argv)
+    if opts.repeat < 1:
+        parser.error("--repeat must be >= 1")
+    py = sys.executable
+    with tempfile.TemporaryDirectory(prefix="lrctl-latency-") as tmp:
+        tmp = Path(tmp)
+        (tmp / "floor_kernel.py").write_text(FLOOR_MODULE)
+        env = dict(os.environ)
+        env["PYTHONPATH"] = os.pathsep.join(p for p in (env.get("PYTHONPATH"), str(tmp)) if p)
+        cases = {
+            "python -c pass": [py, "-c", "pass"],
+            "import numba": [py, "-c", "import numba"],
+            "numba + one cached call": [py, "-c", "import floor_kernel; floor_kernel.one(1.0)"],
+            "lrctl simulate --no-plots --json": [py, "-m", "lrctl.cli", "simulate", "--no-plots", "--json",
+                                                 "--out", str(tmp / "out")],
+        }
+        for name in ("numba + one cached call", "lrctl simulate --no-plots --json"):
+            timed(cases[name], env)  # fill numba's caches; not timed
+        runs = {name: [] for name in cases}
+        for _ in range(opts.repeat):
+            for name, case in cases.items():
+                runs[name].append(timed(case, env))
+        load = os.getloadavg()
+        print(f"median of {opts.repeat} runs each, interleaved; load average {load[0]:.2f} {load[1]:.2f} "
+              f"{load[2]:.2f} on {os.cpu_count()} cpus")
+        print(f"{'':36}{'wall [s]':>10}{'cpu [s]':>10}")
+        median = {}
+        for name, values in runs.items():
+            median[name] = (statistics.median(w for w, _ in values), statistics.median(c for _, c in values))
+            print(f"{name:36}{median[name][0]:10.3f}{median[name][1]:10.3f}")
+        lrctl_wall, lrctl_cpu = median["lrctl simulate --no-plots --json"]
+        floor_wall, floor_cpu = median["numba + one cached call"]
+        print(f"lrctl over numba's floor (one cached call): {lrctl_wall - floor_wall:+.3f} s wall, "
+              f"{lrctl_cpu - floor_cpu:+.3f} s cpu; ratio {lrctl_wall / floor_wall:.2f} (wall), "
+              f"{lrctl_cpu / floor_cpu:.2f} (cpu)")
+        if opts.breakdown:
+            print("where one run's CPU time goes:")
+            out = subprocess.run([py, "-c", BREAKDOWN, str(tmp / "out-breakdown")], env=env,
+                                 capture_output=True, text=True)
+            print(out.stdout.rstrip() if out.returncode == 0 else out.stderr.strip()[-500:])
+    met = lrctl_wall < TARGET_S
+    print(f"target: whole process < {TARGET_S:g} s (wall, warm cache): {lrctl_wall:.3f} s "
+          f"{'met' if met else 'NOT MET'}; numba's floor alone is {floor_wall:.3f} s wall here")
+    print("PASS" if met else "FAIL")
+    return 0 if met else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
