@@ -368,6 +368,21 @@ def ehgo_rhs(t, x, args, dx):
     return domain_code(x[BETA_INDEX], u1)
 
 
+@njit(cache=True)
+def ehgo_controls(t, x, args):
+    """``(u (4, n): u1, u2, u3, beta^c-hat; q1_ddot (3, n))`` at the integrated states ``x``
+    (rows) at the times ``t``: what logging needs, in one compiled call rather than one
+    per sample."""
+    n = t.size
+    u = np.empty((4, n))
+    acc = np.empty((3, n))
+    dx = np.empty(x.shape[1])
+    for i in range(n):
+        u[0, i], u[1, i], u[2, i], u[3, i] = ehgo_integrated_loop(t[i], x[i], args, dx)
+        acc[0, i], acc[1, i], acc[2, i] = dx[3], dx[4], dx[5]
+    return u, acc
+
+
 def integrated_state(scenario: Scenario, x: np.ndarray, t=0.0) -> np.ndarray:
     """The integrated ehgo state (:data:`INTEGRATED_OBSERVER_STATES`) of the raw state ``x``
     at time ``t`` (rows of ``x`` at the times ``t``, or one state)."""

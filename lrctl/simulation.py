@@ -37,8 +37,8 @@ from . import integrator
 from .dopri5 import dopri5
 from .radau5 import radau5
 from .closed_loop import (BETA_INDEX, DOMAIN_TEXT, ESTIMATE_STATES, FILTER_AT, FILTER_STATES, PLANT_STATES, EhgoArgs,  # noqa: F401
-                          StateFeedback, absolute_tolerances, ehgo_args, ehgo_closed_loop, ehgo_rhs,
-                          initial_state, integrated_state, raw_state)
+                          StateFeedback, absolute_tolerances, ehgo_args, ehgo_closed_loop, ehgo_controls,
+                          ehgo_rhs, initial_state, integrated_state, raw_state)
 from .reference import ReferenceTrajectory
 from .sampled import simulate_sampled
 from .scenario import Scenario
@@ -318,9 +318,11 @@ def simulate(scenario: Scenario, *, mode: str | None = None, eps: float | None =
     if sol.status != integrator.STATUS_OK:
         n_ok = max(1, min(n_ok, int(np.all(np.isfinite(sol.x), axis=1).sum())))
     t, x = t_out[:n_ok], sol.x[:n_ok]
+    controls = None
     if mode == "ehgo":
+        controls = ehgo_controls(t, np.ascontiguousarray(x), args)
         x = raw_state(sc, x, t)
-    signals = _signals(sc, mode, t, x, args)
+    signals = _signals(sc, mode, t, x, args, controls=controls)
     if sol.status == integrator.STATUS_OK:
         verdict, message = "ok", f"reached t = {sol.t_stop:.6g} s"
     elif sol.status in (integrator.STATUS_BUDGET, integrator.STATUS_TOO_MANY_STEPS):
@@ -385,8 +387,10 @@ def lyapunov_weights(gains):
 def _signals(scenario: Scenario, mode: str, t: np.ndarray, x: np.ndarray, args, controls=None) -> dict:
     """Logged signals at the output samples (states, references, controls, errors, V).
 
-    ``controls``: ``(u (4, n): u1, u2, u3, beta^c-hat; the true q2' (3, n))`` when the
-    caller has them (the sampled loop's are held, not a function of the state).
+    ``controls``: ``(u (4, n): u1, u2, u3, beta^c-hat; the true q2' (3, n))``, required in
+    ``ehgo`` mode (the sampled loop's are held, not a function of the state; the
+    continuous loop's come from :func:`lrctl.closed_loop.ehgo_controls`); the state
+    feedback loops compute theirs.
     """
     ref = ReferenceTrajectory(scenario.reference)
     qd = ref(t)
@@ -394,13 +398,6 @@ def _signals(scenario: Scenario, mode: str, t: np.ndarray, x: np.ndarray, args, 
     X = x.T
     if controls is not None:
         u, acc = controls
-    elif mode == "ehgo":
-        u = np.zeros((4, t.size))
-        acc = np.zeros((3, t.size))
-        dx = np.zeros(x.shape[1])
-        for i in range(t.size):
-            u[:, i] = ehgo_closed_loop(t[i], x[i], args, dx)
-            acc[:, i] = dx[3:6]
     else:
         dX = np.empty_like(X)
         u = np.array(args.closed_loop(t, X, dX))
