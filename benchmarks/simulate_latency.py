@@ -2,7 +2,8 @@
 """Whole-process latency of ``lrctl simulate --no-plots --json`` against numba's own floor.
 
 Each run is a fresh ``python -m lrctl.cli simulate --no-plots --json --out TMP`` on the
-default scenario with numba's cache warm (a first, untimed run fills it). In the same
+default scenario with numba's cache and Python's bytecode cache warm (a first, untimed run
+fills them; ``PYTHONDONTWRITEBYTECODE`` is cleared for the children). In the same
 run, interleaved with it, the peers a numba program cannot beat:
 
 * ``python -c pass``: the interpreter;
@@ -101,6 +102,8 @@ def main(argv=None) -> int:
         tmp = Path(tmp)
         (tmp / "floor_kernel.py").write_text(FLOOR_MODULE)
         env = dict(os.environ)
+        # A warm cache is numba's and Python's: let the children keep their bytecode.
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
         env["PYTHONPATH"] = os.pathsep.join(p for p in (env.get("PYTHONPATH"), str(tmp)) if p)
         cases = {
             "python -c pass": [py, "-c", "pass"],
