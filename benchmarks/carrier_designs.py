@@ -19,10 +19,12 @@ applied force); only the carrier channel differs:
     model: measured q1 and beta, estimated platform rate and carrier rate, ``sigma_q^`` held
     constant (``lrctl.closed_loop.StateFeedback`` on the estimates).
 ``filter``
-    A command filter on beta^c-hat: ``beta_f'' = w^2 (beta^c-hat - beta_f) - 2 w beta_f'``
-    (critically damped, bandwidth ``w`` well below 1/eps); the carrier EHGO of the paper's
-    structure is driven by ``beta - beta_f`` and estimates ``sigma_beta - beta_f''`` (slow: the
-    filter's bandwidth), so ``nu`` reaches it only through the filter.
+    lrctl's ``observer.carrier = "filter"`` (:mod:`lrctl.closed_loop`, run by
+    ``lrctl.simulate``): a command filter on beta^c-hat, ``beta_f'' = w^2 (beta^c-hat - beta_f)
+    - 2 w beta_f'`` (critically damped, bandwidth ``w``); the carrier EHGO is driven by
+    ``beta - beta_f``, ``beta_f''`` is fed forward to its model and to u2, and its third
+    state estimates the genuine ``sigma_beta``, so ``nu`` reaches the carrier channel only
+    through the filter. One row per bandwidth (``--omega``).
 
 Cases: the default scenario, and a hover (reference held at the origin, no disturbance)
 started with the platform disturbance estimate off by sigma~_q(0) = (0.5, 0.5, 0), where
@@ -41,7 +43,7 @@ angle of the thrust vector ``Pi(alpha) tau``); so the coupling's gain relative t
 equilibrium is still Hurwitz, per design (the one-way cascade platform observer -> carrier
 observer does not move the spectrum; the filter's own dynamics do).
 
-Usage: ``python benchmarks/carrier_designs.py [--eps 0.01,0.005] [--omega 20]``.
+Usage: ``python benchmarks/carrier_designs.py [--eps 0.01,0.005] [--omega 20,60,200]``.
 Exit 0 when every run finished and the ``paper`` rows match lrctl.simulate.
 """
 
@@ -53,7 +55,7 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from lrctl.closed_loop import StateFeedback, ehgo_args, ehgo_closed_loop, initial_state
+from lrctl.closed_loop import FILTER_AT, StateFeedback, ehgo_args, ehgo_closed_loop, initial_state
 from lrctl.control import carrier_torque
 from lrctl.intervals import CommandSpace, ProofDomain, maximize, centred, thrust
 from lrctl.observer import fast_matrix, observer_coefficients
@@ -80,11 +82,17 @@ class EstimatedModel(StateFeedback):
         return qd, sig
 
 
-class Loop:
-    """One design's closed loop: plant (8), platform observer (9), carrier (3), filter (2)."""
+def with_filter(scenario, omega):
+    """``scenario`` with lrctl's command-filter carrier at bandwidth ``omega`` [rad/s]."""
+    return scenario.replace(**{"observer.carrier": "filter", "observer.carrier_bandwidth": float(omega)})
 
-    def __init__(self, scenario, design: str, omega: float):
-        self.sc, self.design, self.omega = scenario, design, omega
+
+class Loop:
+    """The study's closed loop of ``paper`` or ``beta``: plant (8), platform observer (9),
+    carrier (3) (``paper`` is lrctl's loop again, as a check of the harness)."""
+
+    def __init__(self, scenario, design: str):
+        self.sc, self.design = scenario, design
         self.args = ehgo_args(scenario)
         self.p = self.args.p
         self.k = self.args.k
@@ -97,8 +105,7 @@ class Loop:
         self._dx = np.zeros(20)
 
     def x0(self):
-        x = np.zeros(22)
-        x[:20] = initial_state(self.sc, "ehgo")
+        x = initial_state(self.sc, "ehgo")
         if self.design == "beta":  # (beta^, beta_dot^) start at the measured values
             x[17], x[18], x[19] = x[6], x[7], 0.0
         return x
@@ -122,12 +129,6 @@ class Loop:
             b2 = self.clip(x[18] - bc_d, 10)
             u2 = I_Q * (bc_dd - k3 * b1 - k4 * b2 - self.clip(x[19], 11))
             y = x[6] - x[17]
-        else:  # filter
-            f, f_d = x[20], x[21]
-            f_dd = self.omega**2 * (beta_c_hat - f) - 2.0 * self.omega * f_d
-            dx[20], dx[21] = f_d, f_dd
-            u2 = carrier_torque(self.clip(x[17], 9), self.clip(x[18], 10), self.clip(x[19], 11), k3, k4, I_Q)
-            y = (x[6] - f) - x[17]
         dx[7] = u2 / I_Q + sig_beta
         dx[17] = x[18] + g1 * y
         dx[18] = u2 / I_Q + x[19] + g2 * y
@@ -146,7 +147,11 @@ class Loop:
 
 
 def run(scenario, design, omega, t_final):
-    loop = Loop(scenario, design, omega)
+    """One run's numbers (tracking after the settle time, peaks of u2, of the carrier
+    estimates and of nu); ``filter`` is ``lrctl.simulate`` of the built option."""
+    if design == "filter":
+        return run_filter(with_filter(scenario, omega).with_(t_final=t_final))
+    loop = Loop(scenario, design)
     t_out = np.arange(0.0, t_final + 1e-12, 0.002)
     start = time.perf_counter()
     sol = solve_ivp(loop, (0.0, t_final), loop.x0(), method="LSODA", t_eval=t_out,
@@ -168,6 +173,28 @@ def run(scenario, design, omega, t_final):
         "est_peak": np.max(np.abs(X[17:20]), axis=1),
         "nu_peak": float(np.max(np.abs(bc_true - u[:, 3]))),
         "beta_err_after": float(np.max(np.abs(X[6] - bc_true)[after])),
+    }
+
+
+def run_filter(scenario):
+    """:func:`run`'s numbers from ``lrctl.simulate`` (carrier = "filter")."""
+    start = time.perf_counter()
+    res = simulate(scenario)
+    wall = time.perf_counter() - start
+    if not res.ok:
+        return {"design": "filter", "ok": False, "message": res.message, "wall_s": wall}
+    s, t = res.series, res.t
+    after = t >= min(SETTLE, t[-1] / 2)
+    err = np.column_stack([np.abs(s[a] - s[f"{a}_d"]) for a in ("x", "y", "alpha")])
+    X = np.column_stack([res.states, res.estimates, s["beta_f"], s["beta_f_dot"]]).T
+    return {
+        "design": "filter", "ok": True, "wall_s": wall, "t": t, "X": X,
+        "u": np.column_stack([s["u1"], s["u2"], s["u3"], s["beta_c"]]),
+        "err_after": err[after].max(axis=0), "err_all": err.max(axis=0),
+        "u2_peak": float(np.max(np.abs(s["u2"]))),
+        "est_peak": np.max(np.abs(X[17:20]), axis=1),
+        "nu_peak": float(np.max(np.abs(s["beta_c_true"] - s["beta_c"]))),
+        "beta_err_after": float(np.max(np.abs(s["beta"] - s["beta_c_true"])[after])),
     }
 
 
@@ -195,14 +222,23 @@ def coupling_ratio(scenario, eps, u1_inf):
 def hover_spectrum(scenario, design, omega, eps) -> float:
     """Largest real part of the eigenvalues of the loop linearized at the hover equilibrium
     (central differences of the right-hand side; ``scenario`` must be :func:`hover`-like)."""
-    loop = Loop(scenario.with_(eps=eps), design, omega)
-    n = 22 if design == "filter" else 20
-    x, h = np.zeros(22), 1e-7
+    sc = scenario.with_(eps=eps)
+    if design == "filter":
+        args = ehgo_args(with_filter(sc, omega))
+
+        def loop(t, x):
+            dx = np.zeros_like(x)
+            ehgo_closed_loop(t, x, args, dx)
+            return dx
+        n = FILTER_AT + 2
+    else:
+        loop, n = Loop(sc, design), 20
+    x, h = np.zeros(n), 1e-7
     J = np.zeros((n, n))
     for i in range(n):
-        d = np.zeros(22)
+        d = np.zeros(n)
         d[i] = h
-        J[:, i] = ((loop(1e3, x + d) - loop(1e3, x - d)) / (2.0 * h))[:n]
+        J[:, i] = (loop(1e3, x + d) - loop(1e3, x - d)) / (2.0 * h)
     return float(np.max(np.linalg.eigvals(J).real))
 
 
@@ -227,10 +263,12 @@ def hover_threshold(scenario, design, omega, grid=(0.01, 0.02, 0.05, 0.1, 0.2, 0
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--eps", default="0.01,0.005", help="comma-separated eps values [s]")
-    parser.add_argument("--omega", type=float, default=20.0, help="command filter bandwidth [rad/s]")
+    parser.add_argument("--omega", default="20,60,200", help="comma-separated command filter bandwidths [rad/s]")
     parser.add_argument("--t-final", type=float, default=10.0)
     args = parser.parse_args()
     eps_values = [float(e) for e in args.eps.split(",")]
+    omegas = [float(w) for w in args.omega.split(",")]
+    runs = [("paper", None), ("beta", None)] + [("filter", w) for w in omegas]
     base = default_scenario()
     ok = True
 
@@ -240,23 +278,25 @@ def main() -> int:
     u1_inf = -maximize(lambda x: centred(lambda y: -thrust(space, y), x), space.lo, space.hi,
                        collapsible=space.collapsible, scale=space.scale(), rtol=1e-3).upper
 
-    header = (f"{'case':7s} {'eps':>7s} {'design':7s} {'max|x-xd|':>10s} {'max|y-yd|':>10s} "
+    header = (f"{'case':7s} {'eps':>7s} {'design':11s} {'max|x-xd|':>10s} {'max|y-yd|':>10s} "
               f"{'max|a-ad|':>10s} {'max|b-bc|':>10s} {'peak u2':>9s} {'peak est1':>10s} "
               f"{'peak est2':>10s} {'peak est3':>10s} {'peak nu':>8s} {'wall s':>7s}")
     for case, make in (("default", lambda s: s), ("hover", hover)):
         print(f"\n{case}: errors are max after t = {SETTLE} s; est = the carrier observer's 3 states"
-              f" (paper, filter: beta~1^, beta~2^, varsigma^; beta: beta^, beta_dot^, sigma_beta^)")
+              f" (paper: beta~1^, beta~2^, varsigma^; filter: (beta - beta_f)^, its rate, sigma_beta^;"
+              f" beta: beta^, beta_dot^, sigma_beta^)")
         print(header)
         for eps in eps_values:
             sc = make(base).with_(eps=eps, t_final=args.t_final)
-            for design in DESIGNS:
-                r = run(sc, design, args.omega, args.t_final)
+            for design, omega in runs:
+                r = run(sc, design, omega, args.t_final)
+                name = design if omega is None else f"filter {omega:g}"
                 if not r["ok"]:
-                    print(f"{case:7s} {eps:7.4g} {design:7s} FAILED: {r['message']}")
+                    print(f"{case:7s} {eps:7.4g} {name:11s} FAILED: {r['message']}")
                     ok = False
                     continue
                 e, est = r["err_after"], r["est_peak"]
-                print(f"{case:7s} {eps:7.4g} {design:7s} {e[0]:10.3e} {e[1]:10.3e} {e[2]:10.3e} "
+                print(f"{case:7s} {eps:7.4g} {name:11s} {e[0]:10.3e} {e[1]:10.3e} {e[2]:10.3e} "
                       f"{r['beta_err_after']:10.3e} {r['u2_peak']:9.3g} {est[0]:10.3g} {est[1]:10.3g} "
                       f"{est[2]:10.3g} {r['nu_peak']:8.3g} {r['wall_s']:7.1f}")
                 if design == "paper":
@@ -268,11 +308,12 @@ def main() -> int:
     for eps in sorted(set(eps_values + [0.02, 0.01, 0.005, 0.0025])):
         print(f"  eps = {eps:<7g} |rho| L_nu lambda_max(M) / (eps^2 ||A0||) = {coupling_ratio(base, eps, u1_inf):10.4g}")
     print("\nlinearization at the hover equilibrium (default plant and gains): Hurwitz for eps below")
-    for design in DESIGNS:
+    for design, omega in runs:
         grid = (0.01, 0.02, 0.05, 0.1, 0.2, 0.4, 0.8)
-        eps = hover_threshold(hover(base), design, args.omega, grid)
+        eps = hover_threshold(hover(base), design, omega, grid)
         text = "not even at 0.01" if eps is None else (f">= {eps:g} (the whole grid)" if eps == grid[-1] else f"{eps:.4g}")
-        print(f"  {design:7s} {text}")
+        name = design if omega is None else f"filter {omega:g}"
+        print(f"  {name:11s} {text}")
     print("PASS" if ok else "FAIL")
     return 0 if ok else 1
 

@@ -128,8 +128,11 @@ def domain_code(beta, u1):
 
 def initial_state(scenario: Scenario, mode: str) -> np.ndarray:
     """Plant state, then (for ``ehgo``) the initial estimates, then (carrier ``filter``)
-    the command filter at rest on the first command, ``(beta^c-hat(0), 0)``: the filter
-    adds no transient of its own."""
+    the command filter at rest on the measured attitude, ``(beta(0), 0)``: the filter
+    moves the carrier's reference from where the carrier is to the command, so the carrier
+    observer starts with the initial estimation error the scenario configures and no other
+    (starting it on ``beta^c-hat(0)`` would add ``beta(0) - beta^c-hat(0)`` to that error
+    and make its estimates peak like 1/eps^2)."""
     ini = scenario.simulation.initial_state
     plant = np.array([*ini.q1, *ini.q1_dot, ini.beta, ini.beta_dot], dtype=float)
     if mode != "ehgo":
@@ -137,10 +140,7 @@ def initial_state(scenario: Scenario, mode: str) -> np.ndarray:
     x = np.concatenate([plant, scenario.simulation.initial_estimate.as_array()])
     if scenario.observer.carrier != "filter":
         return x
-    args = ehgo_args(scenario)
-    qd = reference_derivatives(0.0, args.starts, args.deltas, args.t0, args.table)
-    beta_c = output_feedback(x, len(PLANT_STATES), args.sat, x[2], qd, args.k, args.p)[-1]
-    return np.concatenate([x, [beta_c, 0.0]])
+    return np.concatenate([x, [ini.beta, 0.0]])
 
 
 def absolute_tolerances(scenario: Scenario, mode: str) -> np.ndarray:

@@ -37,15 +37,17 @@ def test_the_paper_design_is_lrctls_loop(study):
 
 def test_only_the_papers_carrier_estimate_peaks_like_one_over_eps_squared(study):
     base = study.hover(default_scenario())
-    peaks = {}
-    for design in study.DESIGNS:
-        peaks[design] = [study.run(base.with_(eps=eps, t_final=0.5, settle_time=0.25), design, 20.0, 0.5)["est_peak"][2]
-                         for eps in (0.01, 0.005)]
+    runs = {design: [study.run(base.with_(eps=eps, t_final=0.5, settle_time=0.25), design, 20.0, 0.5)
+                     for eps in (0.01, 0.005)] for design in study.DESIGNS}
+    peaks = {design: [r["est_peak"][2] for r in rs] for design, rs in runs.items()}
+    u2 = {design: [r["u2_peak"] for r in rs] for design, rs in runs.items()}
     paper = peaks["paper"][1] / peaks["paper"][0]
     assert 3.0 < paper < 5.0  # 1/eps^2 would be 4
-    assert peaks["filter"][1] / peaks["filter"][0] < 1.5
-    assert peaks["beta"][1] < 1e-6 < peaks["paper"][0]  # sigma_beta = 0 in the hover: nothing to estimate
-    assert peaks["filter"][1] < 0.1 * peaks["paper"][1]
+    assert u2["paper"][1] > 1.3 * u2["paper"][0]
+    # sigma_beta = 0 in the hover: nothing to estimate; the filter design's carrier observer
+    # error does not see nu at all, so its estimates stay at round-off and u2 does not grow.
+    assert max(peaks["beta"][1], peaks["filter"][1]) < 1e-6 < peaks["paper"][0]
+    assert abs(u2["filter"][1] / u2["filter"][0] - 1.0) < 0.05 and u2["filter"][1] < 0.2 * u2["paper"][1]
 
 
 def test_coupling_ratio_scales_like_one_over_eps_squared(study):

@@ -106,9 +106,10 @@ def test_filter_states_in_the_loop(default_sc):
     assert args.carrier == CARRIER_FILTER and args.omega == 30.0 and ehgo_args(default_sc).carrier == CARRIER_PAPER
     x0 = initial_state(sc, "ehgo")
     assert x0.size == FILTER_AT + 2 == 22 and initial_state(default_sc, "ehgo").size == 20
+    assert x0[FILTER_AT] == x0[6] and x0[FILTER_AT + 1] == 0.0  # at rest on the measured attitude
     dx = np.zeros(22)
     beta_c = ehgo_closed_loop(0.0, x0, args, dx)[3]
-    assert x0[FILTER_AT] == beta_c and x0[FILTER_AT + 1] == 0.0 and dx[FILTER_AT:] == pytest.approx(0.0, abs=1e-15)
+    assert dx[FILTER_AT] == 0.0 and dx[FILTER_AT + 1] == 30.0**2 * (beta_c - x0[6])
 
 
 # --------------------------------------------------------------------------- the carrier observer's error
