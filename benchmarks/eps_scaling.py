@@ -38,6 +38,7 @@ evaluations than the Radau port used before (12 281).
 from __future__ import annotations
 
 import argparse
+import collections
 import sys
 import time
 from typing import NamedTuple
@@ -104,21 +105,23 @@ def run_lsoda(sc, args, x0, t_out, atol, budget):
     return (sol.y.T if sol.success else None), elapsed, calls[0]
 
 
-class RawArgs(NamedTuple):
-    """The ehgo loop on the raw estimates (``ehgo_closed_loop``), as integrated before the
-    scaled coordinates: the same arrays as ``EhgoArgs``, another model for the integrator."""
+def raw_args_class():
+    """A NamedTuple class with the fields of ``EhgoArgs``, registered with the ehgo loop on
+    the raw estimates (``ehgo_closed_loop``), as integrated before the scaled coordinates:
+    the same arrays, another model for the integrator."""
+    from numba import njit
 
-    p: np.ndarray
-    k: np.ndarray
-    rho: np.ndarray
-    eps: float
-    sat: np.ndarray
-    force_mode: int
-    starts: np.ndarray
-    deltas: np.ndarray
-    t0: np.ndarray
-    table: np.ndarray
-    terms: np.ndarray
+    from lrctl import integrator
+    from lrctl.closed_loop import BETA_INDEX, EhgoArgs, domain_code, ehgo_closed_loop
+
+    raw_args = collections.namedtuple("RawArgs", EhgoArgs._fields)
+
+    @njit
+    def raw_rhs(t, x, args, dx):
+        return domain_code(x[BETA_INDEX], ehgo_closed_loop(t, x, args, dx)[0])
+
+    integrator.register_model(raw_args, raw_rhs)
+    return raw_args
 
 
 def raw_run(sc):
@@ -126,25 +129,21 @@ def raw_run(sc):
     from numba import njit
 
     from lrctl import integrator, simulation
-    from lrctl.closed_loop import BETA_INDEX, ESTIMATE_LEVELS, domain_code, ehgo_args, ehgo_closed_loop, initial_state
+    from lrctl.closed_loop import ESTIMATE_LEVELS, absolute_tolerances, ehgo_args, initial_state
     from lrctl.radau5 import radau5
     from lrctl.tableau import RADAU5
 
     if not hasattr(raw_run, "solver"):
-        @njit
-        def raw_rhs(t, x, args, dx):
-            return domain_code(x[BETA_INDEX], ehgo_closed_loop(t, x, args, dx)[0])
-
-        integrator.register_model(RawArgs, raw_rhs)
-        raw_run.solver = njit(radau5)
+        raw_run.args_class, raw_run.solver = raw_args_class(), njit(radau5)
     eps, atol = sc.observer.eps, sc.simulation.atol
-    tol = np.concatenate([np.full(8, atol), [atol / eps ** (k - 1) for k in ESTIMATE_LEVELS]])
+    tol = absolute_tolerances(sc, "ehgo")  # the integrated state's; on the raw estimates:
+    tol[8:20] = [atol / eps ** (k - 1) for k in ESTIMATE_LEVELS]
     t_out = simulation.output_times(sc)
-    sol = integrator.integrate(raw_run.solver, RawArgs(*ehgo_args(sc)), initial_state(sc, "ehgo"), t_out,
+    sol = integrator.integrate(raw_run.solver, raw_run.args_class(*ehgo_args(sc)), initial_state(sc, "ehgo"), t_out,
                                rtol=sc.simulation.rtol, atol=tol, max_step=simulation.MAX_STEP,
                                max_steps=simulation.MAX_STEPS, tableau=RADAU5)
     return Run(sol.status == integrator.STATUS_OK, sol.status, "radau5 (raw)", sol.elapsed_s, sol.counts,
-               sol.x[:, :8], sol.x[:, 8:])
+               sol.x[:, :8], sol.x[:, 8:20])
 
 
 class Run(NamedTuple):
