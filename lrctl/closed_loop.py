@@ -78,7 +78,7 @@ from .control import allocate, carrier_torque, commanded_force
 from .jets import Jet
 from .model import generalized_force, platform_acceleration
 from .observer import observer_coefficients
-from .reference import ReferenceTrajectory, disturbance_derivatives, reference_derivatives
+from .reference import ReferenceTrajectory, disturbance_derivatives, disturbance_series, reference_derivatives
 from .scenario import Scenario
 
 PLANT_STATES = ("x", "y", "alpha", "x_dot", "y_dot", "alpha_dot", "beta", "beta_dot")
@@ -431,7 +431,7 @@ class StateFeedback:
         """Derivatives of q^d, shape (6, 3[, n]), and of the true disturbances, (3, 4[, n])."""
         if np.ndim(t) == 0:
             return reference_derivatives(t, *self.ref.arrays), disturbance_derivatives(t, self.terms, 2)
-        sig = np.stack([disturbance_derivatives(ti, self.terms, 2) for ti in t], axis=-1)
+        sig = disturbance_series(np.ascontiguousarray(t, dtype=float), self.terms, 2)
         return np.moveaxis(self.ref(t), 0, -1), sig
 
     def command(self, qd, sig, q1, q2, *, order):

@@ -81,7 +81,7 @@ class ReferenceTrajectory:
         """Derivatives 0..5 of q^d at ``t``: shape (6, 3), or (len(t), 6, 3) for an array."""
         if np.ndim(t) == 0:
             return reference_derivatives(float(t), *self.arrays)
-        return np.array([reference_derivatives(float(ti), *self.arrays) for ti in t])
+        return reference_series(np.ascontiguousarray(t, dtype=float), *self.arrays)
 
 
 @njit(cache=True)
@@ -110,6 +110,25 @@ def reference_derivatives(t, starts, deltas, t0, table):
         scale /= T
     for j in range(3):
         out[0, j] += starts[i, j]
+    return out
+
+
+@njit(cache=True)
+def reference_series(ts, starts, deltas, t0, table):
+    """:func:`reference_derivatives` at every time of ``ts``: shape (len(ts), 6, 3), one
+    compiled loop (a Python loop over the samples cost more than the simulation)."""
+    out = np.empty((ts.shape[0], table.shape[0], 3))
+    for i in range(ts.shape[0]):
+        out[i] = reference_derivatives(ts[i], starts, deltas, t0, table)
+    return out
+
+
+@njit(cache=True)
+def disturbance_series(ts, terms, order):
+    """:func:`disturbance_derivatives` at every time of ``ts``: shape (order + 1, 4, len(ts))."""
+    out = np.empty((order + 1, 4, ts.shape[0]))
+    for i in range(ts.shape[0]):
+        out[:, :, i] = disturbance_derivatives(ts[i], terms, order)
     return out
 
 
