@@ -87,9 +87,10 @@ def test_terms_are_labelled_and_nondecreasing(scenario, setup):
     for a, b in zip(small, large):
         assert a.gain <= b.gain
         assert a.formula and a.method in ("analytic", "sampled")
-    sampled = {t.label for t in small if t.method == "sampled"}
-    assert sampled == {"attitude_1", "attitude_2", "attitude_3", "attitude_coriolis"}
-    assert bounds.attitude_points == samples.n and bounds.attitude_gain > 0.0
+    # K_c is the analytic bound now: no term of the vanishing part is sampled.
+    assert {t.label for t in small if t.method == "sampled"} == set()
+    assert bounds.attitude_points == samples.n
+    assert 0.0 < bounds.attitude_gain_sampled <= bounds.attitude_gain
 
 
 def test_attitude_gain_bounds_small_force_errors(scenario, setup):

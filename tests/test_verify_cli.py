@@ -64,7 +64,19 @@ def test_caveats_are_reported_not_checked(certifiable_doc, capsys):
     code, out, _ = _run(capsys, CERTIFIABLE)
     assert code == 0
     table, _, block = out.partition("CAVEATS")
-    assert "23 of 23 checks passed: PASS" in table
+    assert "24 of 24 checks passed: PASS" in table
+    # The verdict says which sampled numbers it uses (the same names as --json).
+    assert doc["sampled_used"] and doc["provenance"]["sampled_in_verdict"]
+    assert "sampled constants in the verdict (" in table
+    assert all(name in " ".join(table.split()) for name in doc["provenance"]["sampled_in_verdict"])
+    methods = set(doc["provenance"]["methods"])
+    assert methods == {"analytic", "interval", "lmi", "sampled", "simulation"}
+    assert all(c["provenance"] in methods for c in doc["checks"] + doc["saturation"])
+    assert all(c["method"] in methods for c in doc["provenance"]["constants"])
+    by_name = {c["name"]: c for c in doc["provenance"]["constants"]}
+    # On certifiable.toml the interval bounds decide Assumption 2 and inf u1^c > 0.
+    assert by_name["beta_c_sup"]["method"] == by_name["u1_inf"]["method"] == "interval"
+    assert by_name["attitude_gain"]["method"] == "analytic"
     assert "varsigma_beta_rate" in block and "beta_measurement" in block
 
 

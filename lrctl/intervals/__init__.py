@@ -28,8 +28,8 @@ bounds
 """
 
 from .arithmetic import HALF_PI, LIBM_ABS_ERROR, Interval, centred, intersect
-from .bounds import (MAX_EVALUATIONS, RTOL, Bound, Bounds, cache_dir, compute_bounds,
-                     proven_bounds)
+from .bounds import (MAX_EVALUATIONS, RTOL, VERIFY_EVALUATIONS, VERIFY_SECONDS, Bound, Bounds,
+                     cache_dir, compute_bounds, proven_bounds)
 from .branch_and_bound import Maximum, maximize
 from .constants import allocation_gain, attitude, attitude_direction, direction_factor, thrust
 from .domain import COMMAND_VARIABLES, CommandSpace, ProofDomain
@@ -41,5 +41,5 @@ __all__ = [
     "TIME_PIECE", "IntervalReference",
     "ProofDomain", "COMMAND_VARIABLES", "CommandSpace",
     "thrust", "attitude", "attitude_direction", "direction_factor", "allocation_gain",
-    "MAX_EVALUATIONS", "RTOL", "Bound", "Bounds", "compute_bounds", "cache_dir", "proven_bounds",
+    "MAX_EVALUATIONS", "RTOL", "VERIFY_EVALUATIONS", "VERIFY_SECONDS", "Bound", "Bounds", "compute_bounds", "cache_dir", "proven_bounds",
 ]

@@ -28,6 +28,11 @@ from .domain import COMMAND_VARIABLES, CommandSpace, ProofDomain
 #: Branch-and-bound budget (boxes) and relative tolerance of each bound.
 MAX_EVALUATIONS = 30_000
 RTOL = 0.01
+#: The budget ``lrctl verify`` gives each bound: boxes (deterministic, binds first on an idle
+#: machine: about 0.5 s per bound on the default scenario's 8 variables) and a wall-clock
+#: safety net [s]. A bound that stops on either keeps ``converged = False``.
+VERIFY_EVALUATIONS = 2_000
+VERIFY_SECONDS = 5.0
 _BALL = (1, 2, 3, 4)
 
 
@@ -52,9 +57,13 @@ class Bound:
     evaluations : int
         Boxes the branch and bound evaluated.
     converged : bool
-        The relative gap ``|value - attained|`` reached :data:`RTOL`.
+        The relative gap ``|value - attained|`` reached :data:`RTOL` (or, for one side of a
+        ``sup |x|``, it was proven below the other side).
     variables : tuple of str
     formula : str
+    stopped : str
+        Why the branch and bound stopped (:attr:`lrctl.intervals.Maximum.stopped`;
+        ``"converged"`` for an analytic bound).
     """
 
     name: str
@@ -67,6 +76,7 @@ class Bound:
     converged: bool
     variables: tuple
     formula: str
+    stopped: str = "converged"
 
     def __post_init__(self):
         if self.sense not in ("sup", "inf"):
@@ -145,30 +155,32 @@ def _bound_json(b: Bound) -> dict:
 
 
 def _interval_bound(name, sense, fn, space, lo, hi, *, sampled, formula, variables,
-                    max_evaluations, rtol) -> Bound:
+                    max_evaluations, rtol, max_seconds=None, enough=None) -> Bound:
     sign = 1.0 if sense == "sup" else -1.0
     m = maximize(lambda x: centred(lambda y: sign * fn(space, y), x, ball=_BALL), lo, hi,
                  feasible=space.feasible, project=space.project, collapsible=space.collapsible,
-                 scale=space.scale(), rtol=rtol,
-                 max_evaluations=max_evaluations)
+                 scale=space.scale(), rtol=rtol, max_evaluations=max_evaluations,
+                 max_seconds=max_seconds, enough=None if enough is None else sign * enough)
     attained = sign * m.lower if math.isfinite(m.lower) else None
     return Bound(name=name, sense=sense, value=sign * m.upper, attained=attained,
                  sampled=sampled, method="interval", evaluations=m.evaluations,
-                 converged=m.converged, variables=variables, formula=formula)
+                 converged=m.converged, variables=variables, formula=formula, stopped=m.stopped)
 
 
 def _max_abs(a: Bound, b: Bound, name: str, formula: str, sampled) -> Bound:
     """``sup |x|`` from ``sup x`` (``a``) and ``inf x`` (``b``)."""
     value = max(a.value, -b.value)
     attained = None if a.attained is None or b.attained is None else max(a.attained, -b.attained)
+    stopped = a.stopped if a.stopped != "converged" else b.stopped
     return Bound(name=name, sense="sup", value=value, attained=attained, sampled=sampled,
                  method="interval", evaluations=a.evaluations + b.evaluations,
-                 converged=a.converged and b.converged, variables=a.variables, formula=formula)
+                 converged=a.converged and b.converged, variables=a.variables, formula=formula,
+                 stopped="converged" if a.converged and b.converged else stopped)
 
 
 def compute_bounds(scenario: Scenario, domain: ProofDomain, *,
                    max_evaluations: int = MAX_EVALUATIONS, rtol: float = RTOL,
-                   samples=None) -> Bounds:
+                   max_seconds: float | None = None, samples=None) -> Bounds:
     """:class:`Bounds` by branch and bound, without the cache (see :func:`proven_bounds`).
 
     ``samples``: the :class:`lrctl.stability.domain.DomainSamples` whose sampled values go
@@ -185,7 +197,7 @@ def compute_bounds(scenario: Scenario, domain: ProofDomain, *,
     space = CommandSpace(scenario, domain)
     lo, hi = space.lo, space.hi
     variables = COMMAND_VARIABLES
-    opts = dict(max_evaluations=max_evaluations, rtol=rtol)
+    opts = dict(max_evaluations=max_evaluations, rtol=rtol, max_seconds=max_seconds)
     u1_sup = _interval_bound("u1_sup", "sup", thrust, space, lo, hi, sampled=ev.u1_sup,
                              formula="u1^c = |(u3 c - tau1, tau2 - u3 s)| of (6), tau^c of the domain",
                              variables=variables, **opts)
@@ -193,8 +205,9 @@ def compute_bounds(scenario: Scenario, domain: ProofDomain, *,
                              formula="u1^c of (6) over the domain", variables=variables, **opts)
     b_hi = _interval_bound("beta_c_max", "sup", attitude, space, lo, hi, sampled=None,
                            formula="", variables=variables, **opts)
+    # Only sup |beta^c| is needed: the lower side stops once it is proven above -sup.
     b_lo = _interval_bound("beta_c_min", "inf", attitude, space, lo, hi, sampled=None,
-                           formula="", variables=variables, **opts)
+                           formula="", variables=variables, enough=-b_hi.value, **opts)
     beta_c_sup = _max_abs(b_hi, b_lo, "beta_c_sup",
                           "max(sup beta^c, -inf beta^c), beta^c = atan2(u3 c - tau1, tau2 - u3 s)",
                           ev.beta_c_sup)
@@ -202,7 +215,7 @@ def compute_bounds(scenario: Scenario, domain: ProofDomain, *,
     ell = Bound(name="lipschitz", sense="sup", value=u1_sup.value * turn.upper,
                 attained=None, sampled=ev.lipschitz, method="interval",
                 evaluations=u1_sup.evaluations + turn.evaluations,
-                converged=u1_sup.converged and turn.converged,
+                converged=u1_sup.converged and turn.converged, stopped=u1_sup.stopped,
                 variables=variables + ("beta_tilde1",),
                 formula=f"sup u1^c x sup_gamma |M(0)^-1 tau(1, 0, gamma + pi/2, 0)| = "
                         f"sup u1^c x {turn.upper:.6g} (mean value theorem in beta~1: ell of (14))")
@@ -244,7 +257,7 @@ def _cache_key(scenario: Scenario, domain: ProofDomain, max_evaluations: int, rt
 
 def proven_bounds(scenario: Scenario, domain: ProofDomain, *, cache: bool = True,
                   max_evaluations: int = MAX_EVALUATIONS, rtol: float = RTOL,
-                  samples=None) -> Bounds:
+                  max_seconds: float | None = None, samples=None) -> Bounds:
     """The domain's constants of the proof, proven, with the sampled values beside them.
 
     Parameters
@@ -262,11 +275,15 @@ def proven_bounds(scenario: Scenario, domain: ProofDomain, *, cache: bool = True
         reached).
     rtol : float, optional
         Relative gap at which a branch and bound stops.
+    max_seconds : float, optional
+        Wall-clock budget per bound. A result in which any bound stopped on it is returned
+        but not cached (the cache holds only results that the box budget determines).
     samples : lrctl.stability.domain.DomainSamples, optional
         The points whose sampled values go beside the proven ones (``verify`` passes its
         own); default, the scenario's sampler on ``domain``.
     """
-    opts = dict(max_evaluations=max_evaluations, rtol=rtol, samples=samples)
+    opts = dict(max_evaluations=max_evaluations, rtol=rtol, max_seconds=max_seconds,
+                samples=samples)
     if not cache:
         return compute_bounds(scenario, domain, **opts)
     key = _cache_key(scenario, domain, max_evaluations, rtol, samples)
@@ -276,6 +293,8 @@ def proven_bounds(scenario: Scenario, domain: ProofDomain, *, cache: bool = True
     except (OSError, ValueError, KeyError, TypeError):
         pass  # no cache entry, or an unreadable one: compute the bounds afresh
     result = compute_bounds(scenario, domain, **opts)
+    if any(b.stopped == "time" for _, b in result.items()):
+        return result  # machine-dependent: not cached
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.NamedTemporaryFile("w", dir=path.parent, suffix=".tmp", delete=False) as fh:

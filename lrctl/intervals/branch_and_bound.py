@@ -9,6 +9,7 @@
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import Callable
 
@@ -32,7 +33,11 @@ class Maximum:
     evaluations : int
         Boxes evaluated.
     converged : bool
-        ``upper - lower <= max(atol, rtol |lower|)`` was reached within the budget.
+        ``upper - lower <= max(atol, rtol |lower|)`` was reached within the budget, or
+        ``upper <= enough`` (the bound is as good as the caller needs).
+    stopped : str
+        Why the search stopped: ``"converged"``, ``"enough"``, ``"boxes"`` (the box budget)
+        or ``"time"`` (the wall-clock budget).
     """
 
     upper: float
@@ -40,6 +45,7 @@ class Maximum:
     argmax: tuple
     evaluations: int
     converged: bool
+    stopped: str = "converged"
 
     @property
     def gap(self) -> float:
@@ -51,6 +57,7 @@ def maximize(f: Callable[[list], Interval], lo, hi, *,
              project: Callable[[np.ndarray], np.ndarray] | None = None,
              collapsible: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
              scale=None, rtol: float = 1e-3, atol: float = 0.0, max_evaluations: int = 200_000,
+             max_seconds: float | None = None, enough: float | None = None,
              batch: int = 1024) -> Maximum:
     """Bound ``sup f`` over a box (or a union of boxes) by branch and bound.
 
@@ -83,6 +90,12 @@ def maximize(f: Callable[[list], Interval], lo, hi, *,
         Stop when ``upper - lower <= max(atol, rtol |lower|)``.
     max_evaluations : int
         Budget of box evaluations; the upper bound is sound whenever it stops.
+    max_seconds : float, optional
+        Wall-clock budget, checked between rounds (a safety net: the result then depends on
+        the machine's speed, so callers that store results set the box budget to bind first).
+    enough : float, optional
+        Stop as soon as the upper bound is at most this (the caller only needs to know that
+        ``sup f <= enough``, e.g. the other side of a ``sup |f|``).
     batch : int
         Boxes bisected per round.
     """
@@ -92,11 +105,12 @@ def maximize(f: Callable[[list], Interval], lo, hi, *,
         raise ValueError("maximize: lo and hi must have the same shape and lo <= hi")
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         return _maximize(f, lo, hi, feasible, project, collapsible, scale, rtol, atol,
-                         max_evaluations, batch)
+                         max_evaluations, max_seconds, enough, batch)
 
 
 def _maximize(f, lo, hi, feasible, project, collapsible, scale, rtol, atol, max_evaluations,
-              batch):
+              max_seconds, enough, batch):
+    start = time.perf_counter()
     if scale is None:
         scale = hi.max(axis=0) - lo.min(axis=0)
     scale = np.asarray(scale, dtype=float)
@@ -142,9 +156,19 @@ def _maximize(f, lo, hi, feasible, project, collapsible, scale, rtol, atol, max_
     a, b, up, smear = bound(lo, hi)
     evaluations = lo.shape[0]
     best, arg = centres(a, b)
+    stopped = "converged"
     while a.shape[0]:
         top = float(up.max())
-        if top - best <= max(atol, rtol * abs(best)) or evaluations >= max_evaluations:
+        if top - best <= max(atol, rtol * abs(best)):
+            break
+        if enough is not None and top <= enough:
+            stopped = "enough"
+            break
+        if evaluations >= max_evaluations:
+            stopped = "boxes"
+            break
+        if max_seconds is not None and time.perf_counter() - start > max_seconds:
+            stopped = "time"
             break
         # Drop the boxes that cannot hold the maximum, split the most promising ones along
         # the side that widens their enclosure most.
@@ -170,5 +194,8 @@ def _maximize(f, lo, hi, feasible, project, collapsible, scale, rtol, atol, max_
         up = np.concatenate([up[rest], cup])
         smear = np.concatenate([smear[rest], csmear])
     upper = float(up.max()) if up.size else -np.inf
+    converged = bool(upper - best <= max(atol, rtol * abs(best)))
+    if converged:
+        stopped = "converged"
     return Maximum(upper=upper, lower=best, argmax=arg or (), evaluations=int(evaluations),
-                   converged=bool(upper - best <= max(atol, rtol * abs(best))))
+                   converged=converged or stopped == "enough", stopped=stopped)

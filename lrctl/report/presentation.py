@@ -190,6 +190,9 @@ CHECKS = (
                "sampled sup u<sub>1</sub><sup>c</sup> ≤ analytic bound", "N"),
     CheckStyle(r"sampled ell <= analytic ell", "Lipschitz bound holds on the samples",
                "sampled ℓ ≤ analytic ℓ of (14)", "1/s^2"),
+    CheckStyle(r"sampled values within the proven bounds", "Samples within the proven bounds",
+               "every sampled supremum ≤ its interval or analytic bound (the value counts the "
+               "exceptions: any is a bug)", "", "="),
     CheckStyle(r"sup \|beta\^c\| < pi/2 - delta", "Carrier thrust never horizontal",
                "sup |β<sup>c</sup>| &lt; π/2 − δ", "rad", "<"),
     CheckStyle(r"inf u1\^c > 0", "Carrier thrust stays positive", "inf u<sub>1</sub><sup>c</sup> &gt; 0",

@@ -58,6 +58,15 @@ def short_method(method: str) -> str:
     return "sim." if word == "simulation" else word
 
 
+def sampled_line(sampled) -> str:
+    """The verdict's provenance in one line: which sampled numbers it uses, if any."""
+    if not sampled:
+        return ("sampled constants in the verdict: none (each is analytic, interval-proven, an "
+                "LMI's or simulated)")
+    return (f"sampled constants in the verdict ({len(sampled)}; lower estimates, not proven): "
+            + ", ".join(sampled))
+
+
 def _grid(header, rows, width: int) -> list[str]:
     """Rows of cells laid out in columns, long cells wrapped within their column."""
     caps = [cap for _, _, cap in COLUMNS]
@@ -118,6 +127,7 @@ def render_table(result, width: int = WIDTH) -> str:
               + ("inside the certified interval" if lmi.feasible and result.eps <= lmi.eps_star
                  else "NOT certified")),
         f"{passed} of {len(result.checks)} checks passed: " + ("PASS" if result.passed else "FAIL"),
+        *para(sampled_line(result.sampled_in_verdict)),
     ]
     if result.failed:
         lines.append(f"failed ({len(result.failed)}):")

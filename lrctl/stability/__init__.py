@@ -30,9 +30,14 @@ validation
     engine as the plant (unbounded mode: its numbers do not change with the bounded one).
 domain
     The compact domain of §IV-A: reproducible samples of it, the state-feedback command on
-    them, the analytic bound on ``sup u1^c`` and the Lipschitz constant of e_beta, the
-    sampled ``sup |beta^c''|`` and the ``beta^c'''`` bounds (reference part and sector gains)
-    from the simulator's jets, and the derived saturation levels.
+    them, the analytic bound on ``sup u1^c`` and the Lipschitz constant of e_beta (the
+    reference enclosed over every time), and the derived saturation levels.
+command_derivatives
+    The sampled ``sup |beta^c''|`` and the ``beta^c'''`` bounds (reference part and sector
+    gains) from the simulator's jets.
+provenance
+    How each constant was obtained (analytic, interval, lmi, sampled, simulation) and which
+    sampled numbers the verdict uses.
 invariant
     ``c_beta``, ``c_e`` of (16) or its tight rule, the fixed point of ell and Omega_e, and
     ``delta_max``.

@@ -47,6 +47,7 @@ from .invariant import (DeltaMax, FixedPoint, c_beta as c_beta_level, delta_max,
 from .lyapunov import LyapunovSolution, lyapunov_solution, sharpened_lyapunov
 from .observer_constants import ObserverConstants, observer_constants
 from .plant_eps import PlantEpsStar
+from .provenance import constants, sampled_in_verdict
 
 __all__ = ["Caveat", "Certificate", "Construction", "DomainFacts", "EpsStar", "Factor",
            "LyapunovConstants", "Omega", "Sharpened", "verify"]
@@ -116,13 +117,13 @@ class Certificate:
     >>> import lrctl
     >>> cert = lrctl.verify(lrctl.load_scenario(lrctl.example_path("certifiable")))
     >>> cert.passed, len(cert.checks), cert.failed
-    (True, 23, ())
+    (True, 24, ())
     >>> print(f"{cert.eps_star.khalil:.2g} <= {cert.eps_star.lmi:.2g}")
-    0.00015 <= 0.021
+    0.00013 <= 0.021
     >>> print(f"paper's construction: {cert.paper.plant.lmi.eps_star:.2g}")
-    paper's construction: 0.0068
+    paper's construction: 0.0075
     >>> cert.to_json()["schema_version"]
-    2
+    3
     """
 
     scenario: Scenario
@@ -146,6 +147,18 @@ class Certificate:
     def failed(self) -> tuple:
         """The checks that failed."""
         return tuple(c for c in self.checks if not c.passed)
+
+    @property
+    def sampled_in_verdict(self) -> tuple:
+        """Names of the sampled numbers the verdict depends on (empty: none;
+        :func:`~lrctl.stability.provenance.sampled_in_verdict`)."""
+        return sampled_in_verdict(self.checks, self.plant)
+
+    @property
+    def constants(self) -> tuple:
+        """The certificate's constants, each with how it was obtained
+        (:func:`~lrctl.stability.provenance.constants`)."""
+        return constants(self.tight, self.eps_star, self.checks)
 
     @property
     def delta(self) -> float:
@@ -201,25 +214,20 @@ class Caveat:
     detail: str
 
 
-def caveats(plant: PlantEpsStar, evaluation: DomainEvaluation, jet_points: int) -> tuple:
+def caveats(plant: PlantEpsStar, sampled: tuple) -> tuple:
     """What the certificate does not cover: the couplings of the implemented loop that the
     comparison system leaves out (:func:`~lrctl.stability.plant_eps.excluded_terms`), and the
-    constants it takes from samples."""
+    sampled constants the verdict uses (``sampled``, :func:`sampled_in_verdict`)."""
     out = [Caveat(f"comparison system leaves out {t.label}", t.reference or "Theorem 1",
                   f"{t.reason}. [{t.formula}]") for t in plant.excluded]
-    sampled = [t for t in plant.terms if t.method == "sampled"]
-    sampled += [c for c in plant.inputs if c.method == "sampled"]
-    names = ", ".join(dict.fromkeys(getattr(t, "label") for t in sampled))
-    out.append(Caveat(
-        "sampled constants are used as bounds", "eq. (14), Lemma 2",
-        f"the eps* certificate uses sampled suprema as if they were bounds: {names} "
-        f"(K_c of the attitude allocation over {plant.bounds.attitude_points} points; the "
-        f"reference part and the two sector gains of beta^c''' over {plant.jerk.points} points, "
-        "by central differences of the exact beta^c'' along the state-feedback field). A sampled "
-        "supremum is a lower estimate of the true one, so these constants are not proven; the "
-        f"same holds for sup |beta^c''| behind the varsigma_beta saturation check ({jet_points} "
-        f"points) and for Assumption 2 and inf u1^c ({evaluation.n} points). The analytic bounds "
-        "take the reference at the points of its time grid only."))
+    if sampled:
+        out.append(Caveat(
+            "sampled constants are used as bounds", "eq. (14), Lemma 2",
+            "the verdict uses sampled suprema as if they were bounds: " + ", ".join(sampled)
+            + ". A sampled supremum is a lower estimate of the true one, so these are not proven "
+            f"(the beta^c''' parts over {plant.jerk.points} points, by central differences of the "
+            "exact beta^c'' along the state-feedback field; the rest as their checks say). Every "
+            "other constant is analytic, interval-proven or an LMI's (provenance in --json)."))
     return tuple(out)
 
 
@@ -310,11 +318,11 @@ def verify(scenario: Scenario, *, delta: float | None = None, eps: float | None 
                                 progress=progress)
         lap("empirical")
 
-    checks = proof_checks(sc, eps=eps, P_e=P_e, P_beta=P_beta, obs=obs, cons=tight,
-                          bracket=bracket)
+    checks = tuple(proof_checks(sc, eps=eps, P_e=P_e, P_beta=P_beta, obs=obs, cons=tight,
+                                bracket=bracket))
     return Certificate(
         scenario=sc, eps=eps, lyapunov=LyapunovConstants(P_e, P_beta, obs), tight=tight,
-        paper=paper, empirical=bracket, sharpened=sharp, checks=tuple(checks),
+        paper=paper, empirical=bracket, sharpened=sharp, checks=checks,
         factors=factors(sc, P_e, P_beta, tight, paper),
-        caveats=caveats(tight.plant, tight.domain.evaluation, tight.domain.beta_c_ddot_points),
+        caveats=caveats(tight.plant, sampled_in_verdict(checks, tight.plant)),
         timings=timings)

@@ -19,10 +19,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..intervals import VERIFY_EVALUATIONS, VERIFY_SECONDS, Bounds, ProofDomain, proven_bounds
 from ..scenario import Scenario
+from .command_derivatives import beta_c_ddot_sup, carrier_jerk
 from .domain import (DomainEvaluation, DomainSampler, ReferenceGrid, ThrustBound,
-                     beta_c_ddot_sup, carrier_jerk, evaluate_domain, lipschitz_from_thrust,
-                     saturation_bounds)
+                     evaluate_domain, lipschitz_from_thrust, saturation_bounds)
 from .hypotheses import Lemma1, lemma1
 from .invariant import (DeltaMax, FixedPoint, OmegaERule, c_beta as c_beta_paper, delta_max,
                         fixed_point, paper_rule)
@@ -120,6 +121,11 @@ class DomainFacts:
     saturation : tuple of SaturationBound
     initial_levels : (float, float)
         ``e(0)^T P e(0)`` (P of Omega_e) and ``V_beta(0)``.
+    proven : lrctl.intervals.Bounds or None
+        The domain's suprema by interval branch and bound (:func:`lrctl.intervals.proven_bounds`,
+        within :data:`lrctl.intervals.VERIFY_EVALUATIONS` boxes per bound, cached per
+        scenario and domain), with the sampled values beside them; None when not computed
+        (the paper's construction, reported for comparison only).
     """
 
     evaluation: DomainEvaluation
@@ -127,6 +133,7 @@ class DomainFacts:
     beta_c_ddot_points: int
     saturation: tuple
     initial_levels: tuple
+    proven: Bounds | None = None
 
 
 @dataclass(frozen=True)
@@ -159,9 +166,11 @@ def domain_level(sc: Scenario, fp: FixedPoint, rule: OmegaERule, grid: Reference
 def build(sc: Scenario, name: str, *, rule: OmegaERule, c_beta: float, c_beta_formula: str,
           direction: bool, P_e: LyapunovSolution, P_beta: LyapunovSolution,
           grid: ReferenceGrid, ellipsoid: Ellipsoid | None = None,
-          tol: float = LMI_TOL) -> Construction:
+          tol: float = LMI_TOL, prove: bool = False,
+          budget: int = VERIFY_EVALUATIONS) -> Construction:
     """The chain of the proof on one construction (see the module docstring); ``tol`` is the
-    relative width of the LMI's bisection."""
+    relative width of the LMI's bisection; ``prove``: also bound the domain's suprema by
+    interval branch and bound, ``budget`` boxes per bound (:attr:`DomainFacts.proven`)."""
     delta = sc.certificate.delta
     sampler = DomainSampler(sc, rule.P)
     fp = fixed_point(sc, rule, delta, grid=grid, sampler=sampler, direction=direction)
@@ -170,6 +179,10 @@ def build(sc: Scenario, name: str, *, rule: OmegaERule, c_beta: float, c_beta_fo
     c_e, u1_bound, source = domain_level(sc, fp, rule, grid)
     samples = sampler(c_e, delta)
     ev = evaluate_domain(samples, sc)
+    proven = None
+    if prove:
+        proven = proven_bounds(sc, ProofDomain(rule.P, c_e, delta), samples=samples,
+                               max_evaluations=budget, max_seconds=VERIFY_SECONDS)
     ell_paper = lipschitz_from_thrust(u1_bound, sc)
     ell_direction = lipschitz_from_thrust(u1_bound, sc, direction=True)
     ell = ell_direction if direction else ell_paper
@@ -181,13 +194,13 @@ def build(sc: Scenario, name: str, *, rule: OmegaERule, c_beta: float, c_beta_fo
               float(errors.beta_tilde0 @ P_beta.P @ errors.beta_tilde0))
     jerk = carrier_jerk(sc, samples, rule.P, c_e, P_beta.P, c_beta)
     plant = plant_eps_star(sc, rule.P, c_e, ell, samples, P_beta=P_beta.P, c_beta=c_beta,
-                           jerk=jerk, tol=tol)
+                           jerk=jerk, tol=tol, grid=grid)
     omega = Omega(delta=delta, rule=rule, c_e=c_e, c_beta=c_beta, c_beta_formula=c_beta_formula,
                   domain_source=source, fixed_point=fp, delta_max=dmax,
                   delta_max_direction=dmax_dir, u1_bound=u1_bound, direction=direction,
                   lipschitz=ell, lipschitz_paper=ell_paper, lipschitz_direction=ell_direction,
                   ellipsoid=ellipsoid)
-    return Construction(name, omega, DomainFacts(ev, bcdd, bcdd_n, sat, levels),
+    return Construction(name, omega, DomainFacts(ev, bcdd, bcdd_n, sat, levels, proven),
                         lemma1(P_e, P_beta, ell), plant)
 
 
@@ -217,8 +230,9 @@ def tight_rule(sc: Scenario, grid: ReferenceGrid, lipschitz: float) -> tuple[Ome
 
 
 def tight_construction(sc: Scenario, P_e: LyapunovSolution, P_beta: LyapunovSolution,
-                       grid: ReferenceGrid) -> Construction:
-    """The tight one: Boyd's Omega_e, ``delta^2 / (P_beta^-1)_11``, direction-exact ell.
+                       grid: ReferenceGrid, *, budget: int = VERIFY_EVALUATIONS) -> Construction:
+    """The tight one: Boyd's Omega_e, ``delta^2 / (P_beta^-1)_11``, direction-exact ell; its
+    domain's suprema also by interval branch and bound (``budget`` boxes per bound).
 
     The ellipsoid's rate is chosen for the first iterate's ell (e = 0) and chosen again for
     the fixed point's ell when that converges (the shape that is best at the level it is
@@ -235,7 +249,7 @@ def tight_construction(sc: Scenario, P_e: LyapunovSolution, P_beta: LyapunovSolu
             rule, ellipsoid = again, again_ellipsoid
     return build(sc, "tight", rule=rule, direction=True, P_e=P_e, P_beta=P_beta,
                  c_beta=c_beta, c_beta_formula="delta^2 / (P_beta^-1)_11", grid=grid,
-                 ellipsoid=ellipsoid)
+                 ellipsoid=ellipsoid, prove=True, budget=budget)
 
 
 @dataclass(frozen=True)

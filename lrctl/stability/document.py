@@ -20,10 +20,11 @@ import numpy as np
 
 from ..output import json_clean
 from .domain import SaturationBound
-from .hypotheses import Lemma1
+from .hypotheses import Check, Lemma1
 from .invariant import DeltaMax, FixedPoint
 from .lyapunov import LyapunovSolution
 from .observer_constants import ObserverConstants
+from .provenance import METHODS, method_tag
 from .singular import ConstantBound, DomainFactor, KhalilBound, LMICertificate, NormBound
 
 __all__ = ["SCHEMA_VERSION", "VIEWS", "View", "document", "to_plain"]
@@ -31,7 +32,14 @@ __all__ = ["SCHEMA_VERSION", "VIEWS", "View", "document", "to_plain"]
 #: 2: the top-level constants are the tight construction's, the paper's moved under
 #: ``paper`` (same keys); ``P_e`` is the matrix of Omega_e; ``construction``, ``factors``,
 #: ``omega_e_formula``, ``c_beta_formula`` and ``lipschitz_e_beta.paper_formula`` are new.
-SCHEMA_VERSION = 2
+#: 3: provenance. ``sampled_used`` (next to ``passed``); the ``provenance`` block
+#: (``methods``: the tags and their meaning; ``constants``: every scalar constant of the
+#: certificate as ``{name, value, method, how, sampled, interval}``; ``sampled_in_verdict``:
+#: the names of the sampled numbers the verdict uses); ``provenance`` (the tag) on every
+#: check and every saturation row; ``domain.proven`` (the interval bounds, with the sampled
+#: values beside them); ``comparison_system.bounds.attitude_gain`` is the analytic K_c, its
+#: sampled ratio ``attitude_gain_sampled``.
+SCHEMA_VERSION = 3
 
 
 def _complex(z) -> list:
@@ -77,7 +85,9 @@ VIEWS = {
                             convert={"normalized_poles": _complex, "physical_poles": _complex}),
     FixedPoint: View(omit=("direction",)),
     DeltaMax: View(omit=("direction",)),
-    SaturationBound: View(extra=lambda b: {"inactive": b.inactive}),
+    SaturationBound: View(extra=lambda b: {"inactive": b.inactive,
+                                           "provenance": method_tag(b.method)}),
+    Check: View(extra=lambda c: {"provenance": method_tag(c.method)}),
     Lemma1: View(rename={"q_min": "lambda_min_Q"}, extra=lambda _: {
         "d_choice": "maximizes rate = lambda_min(Q)/max(d lambda_max(P_e), lambda_max(P_beta))"}),
     KhalilBound: View(omit=("contributions", "terms", "P_x", "P_f")),
@@ -145,7 +155,8 @@ def construction_document(cons, scenario) -> dict:
                    "delta": omega.delta, "u1_sup_sampled": ev.u1_sup,
                    "u1_sup_bound": omega.u1_bound, "u1_inf_sampled": ev.u1_inf,
                    "beta_c_sup_sampled": ev.beta_c_sup, "beta_c_ddot_sup_sampled": dom.beta_c_ddot,
-                   "beta_c_ddot_points": dom.beta_c_ddot_points},
+                   "beta_c_ddot_points": dom.beta_c_ddot_points,
+                   "proven": None if dom.proven is None else dom.proven.to_json()},
         "saturation": dom.saturation,
         "lemma1": cons.lemma1,
         "initial_levels": {"V_e": dom.initial_levels[0], "V_beta": dom.initial_levels[1]},
@@ -172,6 +183,9 @@ def document(cert) -> dict:
         "eps_star": cert.eps_star,
         "checks": cert.checks,
         "passed": cert.passed,
+        "sampled_used": bool(cert.sampled_in_verdict),
+        "provenance": {"methods": METHODS, "constants": cert.constants,
+                       "sampled_in_verdict": cert.sampled_in_verdict},
         "caveats": cert.caveats,
         "factors": cert.factors,
         "paper": construction_document(cert.paper, cert.scenario),

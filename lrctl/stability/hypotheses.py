@@ -2,7 +2,10 @@
 
 - Hurwitz matrices: A_e (7a), A_beta (7b) and the observer's A0 (Lemma 2), by eigenvalues.
 - Assumption 2: ``sup |beta^c| < pi/2 - delta`` over the domain; and ``u1^c > 0`` there,
-  without which (6) has no attitude.
+  without which (6) has no attitude. Each is decided by its interval bound
+  (:mod:`lrctl.intervals`) when that bound is good enough, otherwise by the samples (and the
+  check's method says ``sampled``).
+- The sampled values within their proven bounds (:func:`consistency_check`).
 - Saturation inactive on the domain: every clip level at least the supremum of the
   quantity it clips (then ``|sat(x^) - x| <= |x^ - x|`` inside Omega, which is what lets the
   Lipschitz bounds of :mod:`lrctl.stability.plant_eps` hold for the saturated estimates).
@@ -37,8 +40,9 @@ class Check:
         ``note`` says why).
     passed : bool
     method : str
-        How ``value`` was obtained: ``"analytic"``, ``"sampled (N points)"``,
-        ``"LMI (CLARABEL)"``, ``"simulation"``, ...
+        How ``value`` was obtained: ``"analytic"``, ``"interval (...)"``,
+        ``"sampled (N points)"``, ``"LMI (CLARABEL)"``, ``"simulation"``, ...; its first word
+        is the provenance tag (:data:`lrctl.stability.provenance.METHODS`).
     note : str
         The relation tested and anything a reader needs to interpret it.
     """
@@ -69,18 +73,61 @@ def hurwitz_check(A, *, name: str, reference: str) -> Check:
                  "max Re(eig) < 0")
 
 
-def assumption_2(evaluation: DomainEvaluation, delta: float) -> Check:
-    """``sup |beta^c| < pi/2 - delta`` over the sampled domain."""
-    threshold = math.pi / 2 - delta
-    return Check("sup |beta^c| < pi/2 - delta", "Assumption 2", evaluation.beta_c_sup, threshold,
-                 evaluation.beta_c_sup < threshold, evaluation.method,
-                 "carrier attitude command stays delta away from horizontal thrust")
+def interval_method(bound) -> str:
+    """The method text of a check decided by an interval bound (:class:`lrctl.intervals.Bound`)."""
+    return f"interval (branch and bound, {bound.evaluations} boxes)"
 
 
-def thrust_positive(evaluation: DomainEvaluation) -> Check:
-    """``inf u1^c > 0`` over the sampled domain."""
-    return Check("inf u1^c > 0", "eq. (6)", evaluation.u1_inf, 0.0, evaluation.u1_inf > 0.0,
-                 evaluation.method, "the allocation (6) defines beta^c only where u1^c > 0")
+def _proven_or_sampled(name, reference, bound, sampled, threshold, holds, evaluation, note):
+    """The check decided by the interval ``bound`` when it proves ``holds(value, threshold)``;
+    otherwise by the sampled value, marked ``sampled`` and saying that it is not proven."""
+    if bound is not None and holds(bound.value, threshold):
+        return Check(name, reference, bound.value, threshold, True, interval_method(bound),
+                     f"{note}; proven over the whole domain, time included (the sampled value "
+                     f"is {sampled:.6g} over {evaluation.n} points)")
+    why = "" if bound is None else (
+        f"; NOT proven: the interval bound {bound.value:.6g} does not decide it (branch and bound "
+        f"stopped on {bound.stopped} after {bound.evaluations} boxes)")
+    return Check(name, reference, sampled, threshold, holds(sampled, threshold), evaluation.method,
+                 note + why)
+
+
+def assumption_2(evaluation: DomainEvaluation, delta: float, proven=None) -> Check:
+    """``sup |beta^c| < pi/2 - delta`` over the domain: by the interval bound of ``proven``
+    (:class:`lrctl.intervals.Bounds`) when it decides it, else over the samples."""
+    return _proven_or_sampled(
+        "sup |beta^c| < pi/2 - delta", "Assumption 2",
+        None if proven is None else proven.beta_c_sup, evaluation.beta_c_sup,
+        math.pi / 2 - delta, lambda v, t: v < t, evaluation,
+        "carrier attitude command stays delta away from horizontal thrust")
+
+
+def thrust_positive(evaluation: DomainEvaluation, proven=None) -> Check:
+    """``inf u1^c > 0`` over the domain: by the interval bound of ``proven`` when it decides
+    it, else over the samples."""
+    return _proven_or_sampled(
+        "inf u1^c > 0", "eq. (6)", None if proven is None else proven.u1_inf, evaluation.u1_inf,
+        0.0, lambda v, t: v > t, evaluation,
+        "the allocation (6) defines beta^c only where u1^c > 0")
+
+
+def consistency_check(proven, plant_bounds) -> Check:
+    """Every sampled value within its proven bound (a failure is a bug, never a finding).
+
+    The interval bounds of ``proven`` against the samples of the same quantity, and the
+    analytic K_c against its sampled ratio.
+    """
+    rows = [] if proven is None else [(n, b.sense, b.sampled, b.value) for n, b in proven.items()
+                                      if b.sampled is not None]
+    rows.append(("attitude_gain", "sup", plant_bounds.attitude_gain_sampled,
+                 plant_bounds.attitude_gain))
+    bad = [f"{n}: sampled {s:.6g} {'>' if sense == 'sup' else '<'} proven {v:.6g}"
+           for n, sense, s, v in rows if not (s <= v if sense == "sup" else s >= v)]
+    note = ("BUG, please report: " + "; ".join(bad)) if bad else (
+        "sampled <= proven for every supremum (>= for an infimum): "
+        + ", ".join(n for n, *_ in rows))
+    return Check("sampled values within the proven bounds", "§IV-A", float(len(bad)), 0.0,
+                 not bad, "sampled (against interval and analytic bounds)", note)
 
 
 def saturation_checks(bounds: Sequence[SaturationBound]) -> list[Check]:
@@ -200,8 +247,9 @@ def proof_checks(sc, *, eps, P_e, P_beta, obs, cons, bracket) -> list[Check]:
               ev.method, "difference quotients of e_beta in beta~1 against "
               + ("the direction-exact bound" if om.direction else "sup u1 sqrt(1+L^2)/lambda_min(M)")
               + on),
-        _annotated(assumption_2(ev, delta), on),
-        _annotated(thrust_positive(ev), on),
+        _annotated(assumption_2(ev, delta, dom.proven), on),
+        _annotated(thrust_positive(ev, dom.proven), on),
+        consistency_check(dom.proven, plant.bounds),
         Check("initial e in Omega_e", "Theorem 1", levels[0], c_e, levels[0] < c_e,
               "analytic", "e(0)^T P e(0) < c_e, P of Omega_e (the interior of Omega)" + on),
         Check("initial beta~ in Omega_beta", "Theorem 1", levels[1], c_beta, levels[1] < c_beta,

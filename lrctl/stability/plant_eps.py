@@ -35,9 +35,11 @@ whose mismatch in the platform channels is the Coriolis term again (the observer
   ``|w_hat^2 - w^2| <= (|w_hat| + |w|) |w_hat - w|`` with ``|w_hat - w| = eps |eta_alpha,2|``,
   ``|w_hat| <= sat_e2 + sup |alpha_dot^d|`` (the saturated estimate) and
   ``|w| <= sup |alpha_dot^d| + sup_Omega_e |e2_alpha|``.
-- ``e_beta-hat - e_beta``: ``|.| <= K_c |tau^c-hat - tau^c|`` with ``K_c`` *sampled* (the
-  ratio over the domain and random force errors up to the largest the saturation allows),
-  and ``|tau^c-hat - tau^c| <= lambda_max(M) |k1 x~1 + k2 x~2 + x~3| + a (|w_hat| + |w|) |w_hat - w|``.
+- ``e_beta-hat - e_beta``: ``|.| <= K_c |tau^c-hat - tau^c|`` with the analytic ``K_c`` of
+  :func:`lrctl.intervals.allocation_gain` (valid for every force error; the sampled ratio
+  over the domain and random force errors up to the largest the saturation allows is kept
+  beside it as a check), and
+  ``|tau^c-hat - tau^c| <= lambda_max(M) |k1 x~1 + k2 x~2 + x~3| + a (|w_hat| + |w|) |w_hat - w|``.
 
 Every other bound is analytic. A bound ``|phi| <= sum_i g_i |S_i eta|`` is split into one
 term per summand (the singular engine's convention).
@@ -48,7 +50,7 @@ The non-vanishing inputs (:func:`constant_inputs`) enter the eta3 row of each ch
 - carrier channel: ``w_beta = varsigma_beta' = sigma_beta' - beta^c'''``, bounded by the
   analytic bound on ``|sigma_beta'|`` plus the *sampled* sup of ``|beta^c'''|`` along the
   state-feedback vector field over the domain
-  (:func:`lrctl.stability.domain.beta_c_dddot_sup`). ``beta^c'''`` does not vanish even on
+  (:func:`lrctl.stability.command_derivatives.carrier_jerk`). ``beta^c'''`` does not vanish even on
   the reference (the attitude command's own jerk), so a disturbance-free scenario with a
   moving reference still has a non-vanishing carrier input. Its dependence on the slow
   state is absorbed in the constant bound (a sup over Omega) rather than written as a
@@ -103,12 +105,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..control import allocate, commanded_force
+from ..intervals import allocation_gain
 from ..model import mass_terms
 from ..observer import fast_matrix, observer_coefficients
 from ..reference import ReferenceTrajectory, disturbance_derivatives
 from ..scenario import CHANNELS, Scenario
 from ..simulation import StateFeedback, initial_state
-from .domain import (CarrierJerk, DomainSamples, attitude_coupling, carrier_jerk,
+from .command_derivatives import CarrierJerk, carrier_jerk
+from .domain import (DomainSamples, ReferenceGrid, attitude_coupling, attitude_rate_sup,
                      ellipsoid_extent, sigma_bounds)
 from .lyapunov import lyapunov_solution
 from .singular import (ConstantBound, DomainFactor, InitialCondition, KhalilBound,
@@ -158,9 +162,11 @@ class PlantBounds:
     rate_true : float
         Bound on ``|alpha_dot|`` on the domain: ``sup |alpha_dot^d| + sup_Omega_e |e2_alpha|``.
     attitude_gain : float
-        ``K_c`` (sampled).
+        ``K_c`` (analytic, :func:`lrctl.intervals.allocation_gain`).
+    attitude_gain_sampled : float
+        The sampled ratio of the same quantity (must not exceed ``attitude_gain``).
     attitude_points : int
-        Samples behind ``K_c``.
+        Samples behind ``attitude_gain_sampled``.
     force_error_max : float
         Largest ``|tau^c-hat - tau^c|`` the saturation allows (the range K_c was sampled on).
     """
@@ -173,20 +179,28 @@ class PlantBounds:
     rate_hat: float
     rate_true: float
     attitude_gain: float
+    attitude_gain_sampled: float
     attitude_points: int
     force_error_max: float
 
 
 def plant_bounds(scenario: Scenario, P_e: np.ndarray, c_e: float, lipschitz: float,
-                 samples: DomainSamples) -> PlantBounds:
-    """Evaluate the constants of the comparison system on the domain ``(P_e, c_e)``."""
+                 samples: DomainSamples, grid: ReferenceGrid | None = None) -> PlantBounds:
+    """Evaluate the constants of the comparison system on the domain ``(P_e, c_e)``.
+
+    ``grid``: the reference grid whose enclosures give ``sup |alpha_dot^d|`` over every time
+    (default: the reference at the sample points only).
+    """
     p = scenario.plant.as_array()
     m, a, J = mass_terms(p)
     g = scenario.gains
     sat = scenario.observer.saturation
     # The spectrum of M is {m} U eig([[m, -a], [-a, J]]); the 2x2 block's top is >= m.
     lam_M = float(np.linalg.eigvalsh(np.array([[m, -a], [-a, J]]))[-1])
-    alpha_dot_d = float(np.max(np.abs(samples.q_d[:, 1, 2]))) if samples.n else 0.0
+    if grid is not None:
+        alpha_dot_d = attitude_rate_sup(grid)
+    else:
+        alpha_dot_d = float(np.max(np.abs(samples.q_d[:, 1, 2]))) if samples.n else 0.0
     eye = np.eye(6)
     E1 = ellipsoid_extent(P_e, c_e, eye[:3])
     E2 = ellipsoid_extent(P_e, c_e, eye[3:])
@@ -196,10 +210,11 @@ def plant_bounds(scenario: Scenario, P_e: np.ndarray, c_e: float, lipschitz: flo
     worst = (g.k1 * np.linalg.norm(sat.e1 + E1) + g.k2 * np.linalg.norm(sat.e2 + E2)
              + np.linalg.norm(sat.sigma_q + sigma))
     force_max = lam_M * worst + a * (rate_hat + rate_true) * (sat.e2 + float(E2[2]))
-    K_c, n = attitude_allocation_gain(samples, scenario, force_max)
+    K_sampled, n = attitude_allocation_gain(samples, scenario, force_max)
     return PlantBounds(lipschitz=float(lipschitz), k=(g.k1, g.k2, g.k3, g.k4), lambda_max_M=lam_M,
                        a=float(a), m=float(m), rate_hat=float(rate_hat), rate_true=float(rate_true),
-                       attitude_gain=K_c, attitude_points=n, force_error_max=float(force_max))
+                       attitude_gain=allocation_gain(scenario), attitude_gain_sampled=K_sampled,
+                       attitude_points=n, force_error_max=float(force_max))
 
 
 def attitude_allocation_gain(samples: DomainSamples, scenario: Scenario,
@@ -243,7 +258,7 @@ def constant_inputs(scenario: Scenario, command_jerk: float,
     """The non-vanishing inputs of the fast equation, one per source (module docstring).
 
     ``command_jerk`` is the sampled ``sup_t |beta^c'''(t, 0, 0)|`` on the reference
-    (:attr:`lrctl.stability.domain.CarrierJerk.reference`).
+    (:attr:`~lrctl.stability.command_derivatives.CarrierJerk.reference`).
     """
     dist = scenario.disturbance
     out = []
@@ -263,7 +278,8 @@ def constant_inputs(scenario: Scenario, command_jerk: float,
 
 def command_jerk_terms(jerk: CarrierJerk, P_e: np.ndarray, c_e: float,
                        P_beta: np.ndarray, c_beta: float, weight: float) -> tuple:
-    """The sector bounds of :class:`~lrctl.stability.domain.CarrierJerk` as fast terms on x.
+    """The sector bounds of :class:`~lrctl.stability.command_derivatives.CarrierJerk` as fast
+    terms on x.
 
     ``|Delta_e| <= sector_e |zeta_e|`` and ``|Delta_beta| <= sector_beta |zeta_beta|`` with
     ``zeta_e = P_e^{1/2} e / sqrt(c_e)`` (selector ``P_e^{1/2} / (weight sqrt(c_e))`` on the
@@ -412,11 +428,12 @@ def comparison_system(scenario: Scenario, bounds: PlantBounds, *, weight: float,
                 f"attitude_{k + 1}", "slow", e2_in, "eta", per_component[k],
                 b.attitude_gain * b.lambda_max_M * c[k],
                 f"|e_beta-hat - e_beta| <= K_c lambda_max(M) {label} |eta_(x,y,alpha),{k + 1}| "
-                f"(K_c sampled, {b.attitude_points} points)", "sampled"))
+                "(K_c analytic)", "analytic"))
         out.append(NormBound(
             "attitude_coriolis", "slow", e2_in, "eta", alpha2,
             b.attitude_gain * b.a * (b.rate_hat + b.rate_true) * eps_bar,
-            "|e_beta-hat - e_beta| <= K_c a (|w_hat| + |w|) eps |eta_alpha,2| (K_c sampled)", "sampled"))
+            "|e_beta-hat - e_beta| <= K_c a (|w_hat| + |w|) eps |eta_alpha,2| (K_c analytic)",
+            "analytic"))
         for k, label in enumerate(("k3 eps^2 eta1", "k4 eps eta2", "eta3")):
             out.append(NormBound(
                 f"estimate_beta_{k + 1}", "slow", _rows(N_SLOW, [_BETA2_ROW]), "eta",
@@ -536,7 +553,7 @@ class PlantEpsStar:
 def plant_eps_star(scenario: Scenario, P_e: np.ndarray, c_e: float, lipschitz: float,
                    samples: DomainSamples, *, P_beta: np.ndarray, c_beta: float,
                    jerk: CarrierJerk | None = None, eps_hi: float = EPS_HI,
-                   tol: float = LMI_TOL) -> PlantEpsStar:
+                   tol: float = LMI_TOL, grid: ReferenceGrid | None = None) -> PlantEpsStar:
     """Build the comparison system on the domain and run both eps* engines on it.
 
     Parameters
@@ -546,9 +563,11 @@ def plant_eps_star(scenario: Scenario, P_e: np.ndarray, c_e: float, lipschitz: f
     P_beta, c_beta
         Omega_beta.
     jerk : CarrierJerk, optional
-        :func:`~lrctl.stability.domain.carrier_jerk` on ``samples`` (computed if None).
+        :func:`~lrctl.stability.command_derivatives.carrier_jerk` on ``samples`` (computed if None).
+    grid : ReferenceGrid, optional
+        For ``sup |alpha_dot^d|`` over every time (:func:`plant_bounds`).
     """
-    bounds = plant_bounds(scenario, P_e, c_e, lipschitz, samples)
+    bounds = plant_bounds(scenario, P_e, c_e, lipschitz, samples, grid)
     weight = slow_weight(scenario, lipschitz)
     if jerk is None:
         jerk = carrier_jerk(scenario, samples, P_e, c_e, P_beta, c_beta)

@@ -1,0 +1,159 @@
+"""The carrier attitude command's derivatives over the domain: the sampled
+``sup |beta^c''|`` and the ``beta^c'''`` bounds (reference part and sector gains) from the
+simulator's jets, along the state-feedback vector field, at points of
+:class:`lrctl.stability.domain.DomainSampler`.
+
+These are sampled suprema (lower estimates); ``lrctl verify`` marks them ``sampled``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..scenario import Scenario
+from ..simulation import StateFeedback
+from .domain import KIND_REFERENCE, DomainSamples, ellipsoid_root
+
+#: Points at which beta^c'' and beta^c''' are evaluated with jets (vectorized over points).
+JET_POINTS = 1000
+#: Time step of the central difference that turns the exact beta^c'' into beta^c''' [s].
+FD_STEP = 1e-4
+
+
+def _carrier_points(scenario: Scenario, samples: DomainSamples, P_beta, c_beta: float,
+                    points: int):
+    """``(loop, t, X, chosen, tilde)``: ``points`` states of the domain, beta on Omega_beta.
+
+    Half on the reference grid (``e = 0``, ``beta~ = 0``), half taken evenly from the
+    boundary and interior blocks of ``samples``, with ``beta~`` drawn in
+    ``Omega_beta = {beta~^T P_beta beta~ <= c_beta}`` (seeded from ``samples.seed``).
+    ``X`` has shape (8, k): ``beta = beta^c + beta~1``, ``beta_dot = beta^c' + beta~2`` with
+    ``beta^c'`` exact along the state-feedback vector field; ``chosen`` indexes ``samples``
+    and ``tilde`` (k, 2) is ``beta~``.
+    """
+    loop = StateFeedback(scenario, disturbance_known=True)
+    rng = np.random.default_rng([samples.seed, 2])  # a stream apart from the sampler's
+    reference = np.flatnonzero(samples.kind == KIND_REFERENCE)
+    others = np.flatnonzero(samples.kind != KIND_REFERENCE)
+    half = points // 2
+    chosen = np.concatenate([reference[np.linspace(0, reference.size - 1, half).astype(int)],
+                             others[np.linspace(0, others.size - 1, points - half).astype(int)]
+                             if others.size else np.zeros(0, dtype=int)])
+    z = rng.standard_normal((chosen.size, 2))
+    z *= (np.sqrt(rng.random(chosen.size)) / np.linalg.norm(z, axis=1))[:, None]
+    tilde = np.sqrt(max(c_beta, 0.0)) * z @ ellipsoid_root(np.asarray(P_beta, dtype=float)).T
+    tilde[samples.kind[chosen] == KIND_REFERENCE] = 0.0
+    t = samples.t[chosen].astype(float)
+    X = _place_carrier(loop, t, samples.q1[chosen].T, samples.q2[chosen].T, tilde)
+    return loop, t, X, chosen, tilde
+
+
+def _place_carrier(loop, t, q1, q2, tilde):
+    """States (8, k) with ``beta = beta^c + tilde_1``, ``beta_dot = beta^c' + tilde_2``."""
+    X = np.zeros((8, t.size))
+    X[0:3], X[3:6] = q1, q2
+    # beta^c does not depend on beta, beta^c' depends on beta (through q2'), and beta^c''
+    # on beta_dot as well: two passes put beta and beta_dot where they belong.
+    X[6] = loop.carrier_command(t, X)[2] + tilde[:, 0]
+    X[7] = loop.carrier_command(t, X)[3] + tilde[:, 1]
+    return X
+
+
+def beta_c_ddot_sup(scenario: Scenario, samples: DomainSamples, P_beta, c_beta: float, *,
+                    points: int = JET_POINTS) -> tuple[float, int]:
+    """Sampled ``sup |beta^c''|`` along the state-feedback vector field.
+
+    ``beta^c''`` depends on the closed loop (through ``q2''``), so it is evaluated exactly
+    with the simulator's Taylor jets (:meth:`lrctl.simulation.StateFeedback.carrier_command`,
+    vectorized over the points) at the points of :func:`_carrier_points`. It uses the
+    scenario's disturbance signal ``sigma(t)`` and its derivatives, not the box of bounds
+    (the box bounds no derivative). A lower estimate of the supremum.
+
+    Returns
+    -------
+    sup : float
+    n : int
+        Points used.
+    """
+    loop, t, X, _, _ = _carrier_points(scenario, samples, P_beta, c_beta, points)
+    return float(np.max(np.abs(loop.carrier_command(t, X)[4]))), int(t.size)
+
+
+@dataclass(frozen=True)
+class CarrierJerk:
+    """Sampled bounds on ``beta^c'''`` along the state-feedback vector field.
+
+    ``beta^c'''`` is the part of ``varsigma_beta' = sigma_beta' - beta^c'''`` (the derivative
+    of the carrier channel's extended state) that the disturbance bound does not cover. On
+    the domain it is split as ::
+
+        beta^c'''(t, e, beta~) = beta^c'''(t, 0, 0) + Delta_e + Delta_beta,
+        Delta_e = beta^c'''(t, e, 0) - beta^c'''(t, 0, 0),
+        Delta_beta = beta^c'''(t, e, beta~) - beta^c'''(t, e, 0)
+
+    and each part gets its own bound, in the Omega-normalized coordinates
+    ``zeta_e = P_e^{1/2} e / sqrt(c_e)`` and ``zeta_beta = P_beta^{1/2} beta~ / sqrt(c_beta)``
+    (each of norm <= 1 on Omega). Two separate sector gains matter: Omega_beta is far smaller
+    than Omega_e, and one gain on ``|(zeta_e, zeta_beta)|`` would charge the small carrier
+    error with the large growth in e.
+
+    Attributes
+    ----------
+    reference : float
+        ``sup_t |beta^c'''(t, 0, 0)|``: the attitude command's own jerk along the reference
+        (with the disturbance), which does not vanish at the origin of the error coordinates.
+    sector_e, sector_beta : float
+        ``sup |Delta_e| / |zeta_e|`` and ``sup |Delta_beta| / |zeta_beta|`` over the points.
+    domain : float
+        ``sup |beta^c'''|`` over the points (the constant bound one would get without the
+        split, for comparison).
+    points : int
+    """
+
+    reference: float
+    sector_e: float
+    sector_beta: float
+    domain: float
+    points: int
+
+
+def carrier_jerk(scenario: Scenario, samples: DomainSamples, P_e, c_e: float, P_beta,
+                 c_beta: float, *, points: int = JET_POINTS, step: float = FD_STEP) -> CarrierJerk:
+    """:class:`CarrierJerk` on the points of :func:`_carrier_points`.
+
+    The jets stop at ``beta^c''``, so the third derivative is a central difference of the
+    exact ``beta^c''`` along the closed-loop flow,
+    ``(beta^c''(t + h, X + h X') - beta^c''(t - h, X - h X')) / 2h`` with ``X'`` the
+    state-feedback vector field (error O(h^2)); times are kept in ``[h, t_final - h]``. Each
+    point ``(t, e, beta~)`` is paired with ``(t, e, 0)`` and ``(t, 0, 0)`` at its own time. A
+    sampled supremum is a lower estimate of the true one.
+    """
+    loop, t, X, chosen, tilde = _carrier_points(scenario, samples, P_beta, c_beta, points)
+    t = np.clip(t, step, max(scenario.simulation.t_final - step, step))
+    q_d = samples.q_d[chosen]
+    X_ref = _place_carrier(loop, t, q_d[:, 0].T, q_d[:, 1].T, np.zeros_like(tilde))
+    X_e = _place_carrier(loop, t, X[0:3], X[3:6], np.zeros_like(tilde))
+
+    def jerk(states):
+        dX = np.empty_like(states)
+        loop.closed_loop(t, states, dX)
+        plus = loop.carrier_command(t + step, states + step * dX)[4]
+        minus = loop.carrier_command(t - step, states - step * dX)[4]
+        return (plus - minus) / (2.0 * step)
+
+    at, at_e, on_reference = jerk(X), jerk(X_e), jerk(X_ref)
+    e = samples.e[chosen]
+    zeta_e = np.sqrt(np.einsum("ij,jk,ik->i", e, np.asarray(P_e, dtype=float), e) / c_e)
+    zeta_b = np.sqrt(np.einsum("ij,jk,ik->i", tilde, np.asarray(P_beta, dtype=float), tilde)
+                     / c_beta)
+
+    def ratio(delta, zeta):
+        moved = zeta > 1e-9
+        return float(np.max(np.abs(delta)[moved] / zeta[moved])) if moved.any() else 0.0
+
+    return CarrierJerk(reference=float(np.max(np.abs(on_reference))),
+                       sector_e=ratio(at_e - on_reference, zeta_e),
+                       sector_beta=ratio(at - at_e, zeta_b),
+                       domain=float(np.max(np.abs(at))), points=int(t.size))
