@@ -307,6 +307,8 @@ def summary(result) -> dict:
     }
     if result.saturated_s is not None:  # with [actuators]: time with a rotor at a limit
         doc["saturated_s"] = result.saturated_s
+    if result.rate_limited_s is not None:  # with actuators.thrust_rate_max
+        doc["rate_limited_s"] = result.rate_limited_s
     return doc
 
 

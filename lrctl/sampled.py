@@ -58,11 +58,13 @@ class SampledRun(NamedTuple):
     x: np.ndarray          # (n, 20 or 22): plant, the observer, the command filter
     u: np.ndarray          # (n, 4): applied u1, u2, u3 and beta^c-hat
     clipped: np.ndarray    # (n,): 1 where a rotor limit clipped the command
+    rate_limited: np.ndarray  # (n,): 1 where a rotor's rate limit set its force
     acc: np.ndarray        # (n, 3): the true platform acceleration q2'
     ok: bool
     message: str
     t_stop: float
     saturated_s: float     # time with a rotor at a limit [s]
+    rate_limited_s: float  # time with a rotor held by its rate limit [s]
     simulate_s: float
     counts: dict
 
@@ -98,31 +100,45 @@ def filter_step(omega: float, period: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 @register_jitable
-def _saturate(u1, u2, u3, lim):
-    """Rotor forces of ``(u1, u2, u3)``, clipped to ``lim`` (:meth:`Actuators.as_array`);
-    returns the applied ``(u1, u2, u3)`` and whether any rotor was clipped."""
+def _saturate(u1, u2, u3, lim, prev, period):
+    """Rotor forces of ``(u1, u2, u3)``, clipped to the limits ``lim``
+    (:meth:`Actuators.as_array`) and to ``prev +- thrust_rate_max * period`` around the
+    forces ``prev`` applied at the previous sample (none before the first: NaN).
+
+    Returns the applied ``(u1, u2, u3)``, whether a thrust limit clipped a rotor and whether
+    a rate limit did (the one that set the applied force); ``prev`` becomes the applied forces.
+    """
     d = lim[0]
     f = np.empty(4)
     f[0], f[1] = 0.5 * u1 - 0.5 * u2 / d, 0.5 * u1 + 0.5 * u2 / d
     f[2], f[3] = 0.5 * u3, 0.5 * u3
-    clipped = False
+    clipped = rated = False
     for i in range(4):
-        g = min(max(f[i], lim[1 + i]), lim[5 + i])
-        clipped = clipped or g != f[i]
+        lo, hi = lim[1 + i], lim[5 + i]
+        if not math.isnan(prev[i]):  # max/min with -inf/+inf (no rate limit) leave lo, hi as they are
+            lo, hi = max(lo, prev[i] - lim[9 + i] * period), min(hi, prev[i] + lim[9 + i] * period)
+        g = min(max(f[i], lo), hi)
+        if g != f[i]:
+            if (f[i] < lim[1 + i] and g == lim[1 + i]) or (f[i] > lim[5 + i] and g == lim[5 + i]):
+                clipped = True
+            else:
+                rated = True
         f[i] = g
-    if not clipped:  # inactive limits leave the commands exactly as they were
-        return u1, u2, u3, False
-    return f[0] + f[1], d * (f[1] - f[0]), f[2] + f[3], True
+        prev[i] = g
+    if not (clipped or rated):  # inactive limits leave the commands exactly as they were
+        return u1, u2, u3, False, False
+    return f[0] + f[1], d * (f[1] - f[0]), f[2] + f[3], clipped, rated
 
 
 @register_jitable
-def _controls(t, xh, meas, args, lim):
+def _controls(t, xh, meas, args, lim, prev, period):
     """Controls (10) from the estimates ``xh`` (12, then the command filter's 2) and the
-    measured ``(x, y, alpha, beta)``, through the rotor limits ``lim`` when ``lim[0] > 0``.
+    measured ``(x, y, alpha, beta)``, through the rotor limits ``lim`` when ``lim[0] > 0``
+    (``prev``, ``period``: see :func:`_saturate`).
 
     Returns ``(u1 commanded, u1, u2, u3 applied, beta^c-hat, the carrier channel's
-    reference (beta^c-hat or beta_f), clipped, w (4), qd (3, 3))`` with ``w`` the
-    observer's model inputs of the four channels.
+    reference (beta^c-hat or beta_f), clipped, rate limited, w (4), qd (3, 3))`` with ``w``
+    the observer's model inputs of the four channels.
     """
     p, k, rho, eps, sat, force_mode, starts, deltas, t0, table, terms, p_true, carrier, omega = args
     qd = reference_derivatives(t, starts, deltas, t0, table)
@@ -132,14 +148,14 @@ def _controls(t, xh, meas, args, lim):
     if carrier == CARRIER_FILTER:
         beta_ref, f_dd = xh[12], filter_acceleration(beta_c, xh[12], xh[13], omega)
         u2 += p[3] * f_dd
-    u1, clipped = u1c, False
+    u1, clipped, rated = u1c, False, False
     if lim[0] > 0.0:
-        u1, u2, u3, clipped = _saturate(u1c, u2, u3, lim)
+        u1, u2, u3, clipped, rated = _saturate(u1c, u2, u3, lim, prev, period)
     h0, h1, h2 = observer_model(force_mode, alpha, alpha_dot_hat, u1, u3, meas[3], tc0, tc1, tc2, p)
     w = np.empty(4)
     w[0], w[1], w[2] = h0 - qd[2, 0], h1 - qd[2, 1], h2 - qd[2, 2]
     w[3] = u2 / p[3] - f_dd
-    return u1c, u1, u2, u3, beta_c, beta_ref, clipped, w, qd
+    return u1c, u1, u2, u3, beta_c, beta_ref, clipped, rated, w, qd
 
 
 @njit(cache=True)
@@ -148,15 +164,15 @@ def run_sampled(args, x0, xh0, period, n, substeps, Phi, Gam, Phi_f, Gam_f, nois
     ``(Phi_f, Gam_f)``: the command filter's step (:func:`filter_step`), read only when
     ``xh0`` holds the filter's two states after the twelve estimates.
 
-    Returns ``(t, X (m, 8 + xh0.size), U (m, 5): u1, u2, u3 applied, beta^c-hat, clipped (0/1);
-    acc (m, 3): true q2', status, t_stop, seconds saturated)``; rows after a divergence
-    are not filled (the caller cuts them).
+    Returns ``(t, X (m, 8 + xh0.size), U (m, 6): u1, u2, u3 applied, beta^c-hat, clipped (0/1),
+    rate limited (0/1); acc (m, 3): true q2', status, t_stop, seconds saturated, seconds
+    rate limited)``; rows after a divergence are not filled (the caller cuts them).
     """
     p, terms = args.p_true, args.terms  # the plant integrated: the true one
     m = n // log_every + 2
     T_log = np.full(m, np.nan)
     X_log = np.full((m, 8 + xh0.size), np.nan)
-    U_log = np.full((m, 5), np.nan)
+    U_log = np.full((m, 6), np.nan)
     A_log = np.full((m, 3), np.nan)
     x = x0.copy()
     xh = xh0.copy()
@@ -174,7 +190,8 @@ def run_sampled(args, x0, xh0, period, n, substeps, Phi, Gam, Phi_f, Gam_f, nois
     row = 0
     status = DOMAIN_OK
     t = 0.0
-    clipped_samples = 0
+    clipped_samples = rated_samples = 0
+    prev = np.full(4, np.nan)  # the rotor forces of the previous sample
     for k in range(n + 1):
         t = k * period
         slot = k % (delay + 1)
@@ -182,9 +199,11 @@ def run_sampled(args, x0, xh0, period, n, substeps, Phi, Gam, Phi_f, Gam_f, nois
         old = (k - delay) % (delay + 1)
         for c in range(4):
             meas[c] = hist[old, c] + bias[c] + noise[min(k, n - 1), c]
-        u1c, u1, u2, u3, beta_c, beta_ref, clipped, w, qd = _controls(t, xh, meas, args, lim)
+        u1c, u1, u2, u3, beta_c, beta_ref, clipped, rated, w, qd = _controls(t, xh, meas, args, lim, prev, period)
         if clipped and k < n:
             clipped_samples += 1
+        if rated and k < n:
+            rated_samples += 1
         if k % log_every == 0 or k == n:
             plant_derivative(t, x, u1, u2, u3, p, terms, dx)
             T_log[row] = t
@@ -192,6 +211,7 @@ def run_sampled(args, x0, xh0, period, n, substeps, Phi, Gam, Phi_f, Gam_f, nois
             X_log[row, 8:] = xh
             U_log[row, 0], U_log[row, 1], U_log[row, 2], U_log[row, 3] = u1, u2, u3, beta_c
             U_log[row, 4] = 1.0 if clipped else 0.0
+            U_log[row, 5] = 1.0 if rated else 0.0
             A_log[row, 0], A_log[row, 1], A_log[row, 2] = dx[3], dx[4], dx[5]
             row += 1
         if u1c <= 0.0:
@@ -241,7 +261,8 @@ def run_sampled(args, x0, xh0, period, n, substeps, Phi, Gam, Phi_f, Gam_f, nois
             status = DOMAIN_BETA
             t = (k + 1) * period
             break
-    return T_log[:row], X_log[:row], U_log[:row], A_log[:row], status, t, clipped_samples * period
+    return (T_log[:row], X_log[:row], U_log[:row], A_log[:row], status, t, clipped_samples * period,
+            rated_samples * period)
 
 
 def noise_table(measurement, n: int) -> np.ndarray:
@@ -272,19 +293,20 @@ def simulate_sampled(scenario, args, x0) -> SampledRun:
     noise = noise_table(meas, n)
     bias = np.zeros(4) if meas is None else np.asarray(meas.bias, float)
     delay = 0 if meas is None else int(round(meas.delay / period))
-    lim = np.zeros(9) if scenario.actuators is None else scenario.actuators.as_array()
+    lim = np.zeros(13) if scenario.actuators is None else scenario.actuators.as_array()
     x0 = np.asarray(x0, float)
     call = (args, x0[:8].copy(), x0[8:].copy(), period, n, substeps, Phi, Gam, Phi_f, Gam_f, noise, bias, delay,
             log_every, lim)
     run_sampled(*call[:4], 1, *call[5:12], 0, 1, lim)  # compile or load the cache off the clock
     start = time.perf_counter()
-    t, x, u, acc, status, t_stop, saturated_s = run_sampled(*call)
+    t, x, u, acc, status, t_stop, saturated_s, rate_limited_s = run_sampled(*call)
     seconds = time.perf_counter() - start
     if status == DOMAIN_OK:
         message = f"reached t = {t_stop:.6g} s"
     else:
         message = f"diverged at t = {t_stop:.6g} s: {STATUS_TEXT[int(status)]}"
     steps = int(round(t_stop / period))
-    return SampledRun(t=t, x=x, u=u[:, :4], clipped=u[:, 4], acc=acc, ok=status == DOMAIN_OK, message=message,
-                      t_stop=float(t_stop), saturated_s=float(saturated_s), simulate_s=seconds,
+    return SampledRun(t=t, x=x, u=u[:, :4], clipped=u[:, 4], rate_limited=u[:, 5], acc=acc, ok=status == DOMAIN_OK,
+                      message=message, t_stop=float(t_stop), saturated_s=float(saturated_s),
+                      rate_limited_s=float(rate_limited_s), simulate_s=seconds,
                       counts={"samples": steps, "plant_steps": steps * substeps})

@@ -546,11 +546,17 @@ class Actuators:
     centre, so ``f1 + f2 = u1`` and ``carrier_arm (f2 - f1) = u2``; the platform rotors
     both push along its axis, ``f3 = f4 = u3 / 2``. Each force is clipped to its limits and
     the applied ``u1, u2, u3`` are recomputed from the clipped forces.
+
+    ``thrust_rate_max`` (optional; absent: no rate limit) bounds how fast each rotor's force
+    can change: from one sample to the next it moves by at most ``thrust_rate_max / rate_hz``
+    (the first sample has no previous force and is not rate limited).
     """
 
     carrier_arm: float = field(metadata=field_spec("m", "distance of each carrier rotor from the carrier's centre"))
     thrust_min: tuple[float, float, float, float] = field(metadata=field_spec("N", "least force of rotors (carrier 1, carrier 2, platform 1, platform 2)"))
     thrust_max: tuple[float, float, float, float] = field(metadata=field_spec("N", "largest force of the same rotors"))
+    thrust_rate_max: tuple[float, float, float, float] | None = field(
+        default=None, metadata=field_spec("N/s", "largest |d f / d t| of the same rotors (optional: absent, no rate limit)"))
 
     def __post_init__(self):
         _positive("carrier_arm", self.carrier_arm, "m")
@@ -560,7 +566,12 @@ class Actuators:
         if any(lo >= hi for lo, hi in zip(self.thrust_min, self.thrust_max)):
             raise ConfigError("thrust_max", f"{list(self.thrust_max)!r} is not allowed; allowed: thrust_max > thrust_min "
                                             f"= {list(self.thrust_min)!r} N for every rotor")
+        if self.thrust_rate_max is not None:
+            for v in self.thrust_rate_max:
+                _positive("thrust_rate_max", v, "N/s")
 
     def as_array(self) -> np.ndarray:
-        """``[carrier_arm, thrust_min (4), thrust_max (4)]``, the layout the sampled loop reads."""
-        return np.array([self.carrier_arm, *self.thrust_min, *self.thrust_max])
+        """``[carrier_arm, thrust_min (4), thrust_max (4), thrust_rate_max (4)]``, the layout
+        the sampled loop reads (rates of ``inf`` without a rate limit)."""
+        rates = (math.inf,) * 4 if self.thrust_rate_max is None else self.thrust_rate_max
+        return np.array([self.carrier_arm, *self.thrust_min, *self.thrust_max, *rates])

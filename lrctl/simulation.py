@@ -169,6 +169,9 @@ class Simulation:
         ``plant_steps``).
     saturated_s : float or None
         Time with a rotor at a thrust limit [s] (with ``[actuators]``, else None).
+    rate_limited_s : float or None
+        Time with a rotor's force set by its rate limit [s] (with
+        ``actuators.thrust_rate_max``, else None).
 
     Examples
     --------
@@ -196,6 +199,7 @@ class Simulation:
     integrator: str
     counts: dict = field(repr=False)
     saturated_s: float | None = None
+    rate_limited_s: float | None = None
 
     @property
     def ok(self) -> bool:
@@ -343,12 +347,16 @@ def simulate(scenario: Scenario, *, mode: str | None = None, eps: float | None =
 
 def _simulate_sampled(sc: Scenario) -> Simulation:
     """The sampled-data loop of ``[implementation]`` (:mod:`lrctl.sampled`), logged like
-    the continuous one (plus ``saturated``, 0/1, with ``[actuators]``)."""
+    the continuous one (plus ``saturated``, 0/1, with ``[actuators]``, and ``rate_limited``,
+    0/1, with a rate limit)."""
     args = ehgo_args(sc)
     run = simulate_sampled(sc, args, initial_state(sc, "ehgo"))
     signals = _signals(sc, "ehgo", run.t, run.x, args, controls=(run.u.T, run.acc.T))
     if sc.actuators is not None:
         signals["saturated"] = run.clipped
+    rated = sc.actuators is not None and sc.actuators.thrust_rate_max is not None
+    if rated:
+        signals["rate_limited"] = run.rate_limited
     verdict = "ok" if run.ok else "diverged"
     return Simulation(
         scenario=sc, mode="ehgo", eps=float(sc.observer.eps), t=run.t, states=run.x[:, :8],
@@ -356,7 +364,8 @@ def _simulate_sampled(sc: Scenario) -> Simulation:
         errors=_tracking_errors(signals, run.t, sc.simulation.settle_time) if run.ok else None,
         status=verdict, message=run.message, t_stop=run.t_stop, simulate_s=run.simulate_s,
         integrator="sampled", counts=run.counts,
-        saturated_s=run.saturated_s if sc.actuators is not None else None)
+        saturated_s=run.saturated_s if sc.actuators is not None else None,
+        rate_limited_s=run.rate_limited_s if rated else None)
 
 
 def _tracking_errors(signals: dict, t: np.ndarray, settle_time: float) -> dict:

@@ -5,7 +5,8 @@ One row per run: its position (``run``, ``point``, ``draw``), the value of every
 and the summary of ``lrctl simulate --json`` flattened (``status``, ``message``,
 ``t_stop``, ``x_max``, ``x_rms``, ``x_max_after_settle``, ... for x, y, alpha, beta,
 ``V_e_max``, ``V_beta_max``, ``saturated_s`` (time with a rotor at a limit, NaN without
-``[actuators]``), the integrator and its counts). With ``verify = true`` also
+``[actuators]``), ``rate_limited_s`` (time with a rotor held by its rate limit, NaN without
+``actuators.thrust_rate_max``), the integrator and its counts). With ``verify = true`` also
 the certificate's verdict (``verify_passed``, ``eps_star_khalil``, ``eps_star_lmi``,
 ``c_e``, ``c_beta``) and ``left_omega`` (V_e > c_e or V_beta > c_beta at some sample, or a
 diverged run). A diverged run is a row with ``status = "diverged"`` and NaN errors.
@@ -87,6 +88,7 @@ def run_one(scenario_toml: str, verify: bool) -> dict:
         v = v[np.isfinite(v)]
         row[f"{name}_max"] = float(v.max()) if v.size else math.nan
     row["saturated_s"] = math.nan if result.saturated_s is None else result.saturated_s
+    row["rate_limited_s"] = math.nan if result.rate_limited_s is None else result.rate_limited_s
     row["integrator"] = result.integrator
     row.update(result.counts)
     if verify:
@@ -168,7 +170,7 @@ def _encode(row: dict) -> dict:
 
 def _decode(row: dict) -> dict:
     """Inverse of :func:`_encode` for the float columns (NaN was written as null)."""
-    floats = {"t_stop", *(f"{ch}_{s}" for ch in CHANNELS for s in ERROR_STATS), "V_e_max", "V_beta_max", "saturated_s",
+    floats = {"t_stop", *(f"{ch}_{s}" for ch in CHANNELS for s in ERROR_STATS), "V_e_max", "V_beta_max", "saturated_s", "rate_limited_s",
               "eps_star_khalil", "eps_star_lmi", "c_e", "c_beta"}
     return {k: (math.nan if v is None and k in floats else v) for k, v in row.items()}
 
