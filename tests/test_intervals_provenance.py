@@ -16,7 +16,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from lrctl.intervals import ProofDomain, maximize, proven_bounds
+from lrctl.intervals import IntervalReference, ProofDomain, maximize, proven_bounds
 from lrctl.scenario import default_scenario
 from lrctl.simulation import lyapunov_weights
 from lrctl.stability.domain import DomainSampler, evaluate_domain
@@ -106,3 +106,40 @@ def test_consistency_check_fails_on_a_sample_above_its_bound(reference_domain):
         bounds.u1_inf, sampled=bounds.u1_inf.value - 1.0))
     assert not consistency_check(low, plant).passed
     assert math.isfinite(bounds.u1_inf.value)
+
+
+# --------------------------------------------------------------------------- every time
+
+
+@pytest.mark.parametrize("path", [None, "analysis/certifiable.toml"])
+def test_reference_grid_encloses_the_reference_between_its_points(path):
+    """The grid's hull holds q^d, q^d', q^d'' at times between the grid points, and the
+    analytic sup u1 built from it holds at those times too (it used to see the grid only)."""
+    from lrctl.control import allocate, commanded_force
+    from lrctl.reference import ReferenceTrajectory
+    from lrctl.scenario import load
+    from lrctl.stability.domain import ThrustBound, reference_grid
+
+    sc = default_scenario() if path is None else load(path)
+    grid = reference_grid(sc, 101)  # a coarse grid: 0.1 s between points
+    t = np.random.default_rng(7).uniform(0.0, sc.simulation.t_final, 20_000)
+    q = ReferenceTrajectory(sc.reference)(t)[:, :3]
+    # The hull's time boxes, as reference_grid cuts them (grid points and segment ends).
+    pieces = IntervalReference(sc.reference, sc.simulation.t_final).pieces
+    cuts = np.unique(np.concatenate([grid.t, pieces.ravel()]))
+    assert grid.hull_lo.shape == (cuts.size - 1, 3, 3)
+    k = np.clip(np.searchsorted(cuts, t, side="right") - 1, 0, cuts.size - 2)
+    tol = 1e-12 * (1.0 + np.abs(q))
+    assert np.all(grid.hull_lo[k] - tol <= q) and np.all(q <= grid.hull_hi[k] + tol)
+    # The analytic bound at c_e = 0 holds at every sampled time (sigma at the box vertices).
+    P_e, _ = lyapunov_weights(sc.gains)
+    bound = ThrustBound(sc, P_e, grid)(0.0)
+    bounds = np.array([sc.disturbance.bound(ch) for ch in ("x", "y", "alpha")])
+    p, g = sc.plant.as_array(), sc.gains
+    zero = np.zeros_like(t)
+    for signs in ((1, 1, 1), (-1, 1, -1), (1, -1, 1), (-1, -1, -1)):
+        s = np.array(signs) * bounds
+        qd = ReferenceTrajectory(sc.reference)(t)
+        tau = commanded_force(qd[:, 0, 2], qd[:, 1, 2], *([zero] * 6), *(zero + si for si in s),
+                              *qd[:, 2].T, g.k1, g.k2, p)
+        assert allocate(*tau, qd[:, 0, 2], p)[0].max() <= bound
