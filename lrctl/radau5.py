@@ -151,9 +151,10 @@ def radau5_newton(args, t, x, h, Z0, Z, scale, fnewt, faccon, lu_r, piv_r, lu_c,
       :data:`NEWTON_FIRST_RATIO_MAX`): for a non-normal iteration matrix M,
       ``|M dZ| / |dZ|`` can exceed 1 although ``|M^k| -> 0``, so one growth is transient,
       and the next ratio (through the geometric mean) decides. That iteration is never
-      taken as converged. On the EHGO loop (entries of the Jacobian ~ 1/eps^3, eigenvalues
-      ~ -1/eps) the increments measured 1.2e-3, 2.3e-3, 2.2e-6, 1.3e-6 in a step that
-      plain RADAU5 (and scipy's Radau) reject.
+      taken as converged. On the EHGO loop in its raw estimates (entries of the Jacobian
+      ~ 1/eps^3, eigenvalues ~ -1/eps) the increments measured 1.2e-3, 2.3e-3, 2.2e-6,
+      1.3e-6 in a step that plain RADAU5 (and scipy's Radau) reject; in the scaled error
+      coordinates lrctl integrates it changes the counts by under 1 %.
 
     ``Z[i]`` is the increment ``x(t + C[i] h) - x``; on success it holds the solution.
     ``Z0`` is left as it is, for the retry.
