@@ -539,3 +539,18 @@ def test_simulate_cli_without_plots_imports_no_plotting_table_or_solver_library(
     modules = loaded()
     assert "numba" in modules and not modules & heavy, sorted(modules & heavy)
     assert "pandas" in loaded("import pandas\n")
+
+
+def test_ehgo_cost_is_nearly_flat_in_eps_and_small_eps_stays_accurate(default_sc):
+    """The integrated state (scaled error coordinates) makes the cost of the default run
+    nearly independent of eps: at eps = 1e-4 at most twice the evaluations of eps = 1e-2
+    (measured 7 613 against 5 423; on the raw estimates 800 313 against 8 726, 92x). The
+    eps = 1e-4 run stays within 1e-5 of one at rtol 1e-9 / atol 1e-11 on the plant
+    (measured 3.5e-6; benchmarks/eps_scaling.py compares with rtol 1e-10)."""
+    coarse = simulate(default_sc, eps=1e-2)
+    fine = simulate(default_sc, eps=1e-4)
+    assert coarse.ok and fine.ok
+    assert fine.counts["rhs_evaluations"] <= 2 * coarse.counts["rhs_evaluations"], (fine.counts, coarse.counts)
+    tight = simulate(default_sc, eps=1e-4, rtol=1e-9, atol=1e-11)
+    assert tight.ok
+    assert np.abs(fine.states - tight.states).max() <= 1e-5
