@@ -229,9 +229,10 @@ def _deviation_within(run, sol, *, plant, estimates):
 
 def test_dense_output_equals_a_tight_scipy_solution(ehgo_default):
     """lrctl's Radau dense output on the 0.002 s grid against scipy DOP853 at
-    rtol 1e-10, atol 1e-12 of the same compiled right-hand side, called from Python. The
-    estimates' tolerances are in the observer's scale (atol / eps^(k-1)): measured 1.5e-4
-    of its peak on beta~2^, below 1e-4 on the others; the plant 2e-7."""
+    rtol 1e-10, atol 1e-12 of the same loop on the raw estimates (ehgo_closed_loop, a
+    formulation lrctl does not integrate), called from Python. The estimates' tolerances
+    are in the observer's scale (atol / eps^(k-1)): measured 7.6e-5 of its peak on
+    beta~2^, below 5e-5 on the others; the plant 1.0e-6 (beta_dot)."""
     sc = ehgo_default.scenario
     sol = solve_ivp(_scipy_rhs(sc), (0.0, sc.simulation.t_final), initial_state(sc, "ehgo"),
                     method="DOP853", rtol=1e-10, atol=1e-12, t_eval=ehgo_default.t)
@@ -243,8 +244,9 @@ def test_small_eps_agrees_with_scipy(default_sc):
     """eps = 3e-4 over the first 0.3 s (the observer's transient) against a tight scipy
     solution of the same loop. The estimates of level 3 have atol / eps^2 = 0.33 here (the
     observer's scale, :func:`lrctl.closed_loop.absolute_tolerances`), so they are held to
-    1e-3 of their peaks (measured 4e-4 on varsigma_beta^, below 2e-5 on the others); the
-    plant to 1e-5 (measured 6e-6 on beta_dot)."""
+    1e-3 of their peaks (measured 4.9e-5 on e1_alpha^, below 3.1e-5 on the others); the
+    plant to 1e-5 (measured 4.5e-7 on beta_dot). The reference integrates the raw
+    estimates (ehgo_closed_loop), lrctl the scaled error coordinates."""
     sc = default_sc.replace(**{"observer.eps": 3e-4, "simulation.t_final": 0.3, "simulation.settle_time": 0.1})
     run = simulate(sc, mode="ehgo")
     assert run.ok and run.integrator == "radau5"
