@@ -144,9 +144,11 @@ class Simulation:
     states : ndarray (n, 8)
         Plant states, columns :data:`lrctl.closed_loop.PLANT_STATES` (SI units).
     estimates : ndarray (n, 12) or None
-        The EHGO's states (``ehgo`` mode), columns :data:`lrctl.closed_loop.ESTIMATE_STATES`
-        (with ``observer.carrier = "filter"`` the last one estimates sigma_beta, and the
-        command filter's states are the signals of :data:`lrctl.closed_loop.FILTER_STATES`).
+        The EHGO's estimates (``ehgo`` mode), columns :data:`lrctl.closed_loop.ESTIMATE_STATES`,
+        raw: the integrator carries the platform chains in scaled error coordinates and
+        they are converted back (:func:`lrctl.closed_loop.raw_state`). With
+        ``observer.carrier = "filter"`` the last one estimates sigma_beta, and the
+        command filter's states are the signals of :data:`lrctl.closed_loop.FILTER_STATES`.
     signals : dict of str to ndarray (n,)
         Every logged signal by name (the columns of ``timeseries.csv`` after ``t``): states,
         references, controls, ``V_e``, ``V_beta``, and in ``ehgo`` mode the estimates and
