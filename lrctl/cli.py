@@ -182,7 +182,7 @@ def simulate(scenario, mode, eps, t_final, settle, out_dir, fmt, no_plots, timeo
 
 @contextlib.contextmanager
 def _run_progress(*, enabled: bool):
-    """``progress(t, t_final)`` for the integrator: a bar on stderr for a run that has taken
+    """``progress(t, t_final)`` for the integrator: a bar on stderr once the integration has run
     longer than ``PROGRESS_AFTER_S`` when stderr is a terminal and the command does not print
     ``--json``; nothing otherwise (a short run prints no bar at all)."""
     delay = _progress_delay()
@@ -190,12 +190,16 @@ def _run_progress(*, enabled: bool):
         yield None
         return
     steps = 1000
-    start = time.perf_counter()
-    state = {"bar": None, "done": 0}
+    # The clock starts at the integrator's first report, not here: loading the compiled
+    # kernels can take seconds on a busy machine, and that is not the run being long.
+    state = {"bar": None, "done": 0, "start": None}
 
     def progress(t, t_final):
         if state["bar"] is None:
-            if time.perf_counter() - start < delay:
+            now = time.perf_counter()
+            if state["start"] is None:
+                state["start"] = now
+            if now - state["start"] < delay:
                 return
             state["bar"] = progress_bar(steps, "simulate").__enter__()
         n = min(steps, int(steps * t / t_final))
