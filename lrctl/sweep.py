@@ -8,7 +8,8 @@ and the summary of ``lrctl simulate --json`` flattened (``status``, ``message``,
 ``[actuators]``), ``rate_limited_s`` (time with a rotor held by its rate limit, NaN without
 ``actuators.thrust_rate_max``), the integrator and its counts). With ``verify = true`` also
 the certificate's verdict (``verify_passed``, ``eps_star_khalil``, ``eps_star_lmi``,
-``c_e``, ``c_beta``) and ``left_omega`` (V_e > c_e or V_beta > c_beta at some sample, or a
+``c_e``, ``c_beta``, and ``certificate_sha256``: runs with the same one share it, see
+:func:`certificate_key`) and ``left_omega`` (V_e > c_e or V_beta > c_beta at some sample, or a
 diverged run). A diverged run is a row with ``status = "diverged"`` and NaN errors.
 Wall-clock times are not in the table, so the same study gives the same table on any
 executor.
@@ -36,6 +37,7 @@ Dask is imported only then).
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import io
 import json
@@ -96,27 +98,63 @@ def run_one(scenario_toml: str, verify: bool) -> dict:
     return row
 
 
-def _verdict(sc, result) -> dict:
-    """The certificate's verdict for ``sc`` and whether the simulated run left its Omega."""
+#: The tables a row's certificate leaves out: the loop as built and the real plant (the
+#: certificate is a statement about the continuous, noise-free loop on the model [plant]).
+NOT_CERTIFIED = ("implementation", "measurement", "actuators", "true_plant")
+#: Certificates of this process by :func:`certificate_key` (at most this many are kept).
+CERTIFICATE_CACHE_SIZE = 256
+_certificates: dict[str, dict] = {}
+
+
+def certified_part(scenario):
+    """``scenario`` without the tables of :data:`NOT_CERTIFIED`: what a row's certificate is
+    computed on (the continuous, noise-free loop on the model ``[plant]``)."""
+    return dataclasses.replace(scenario, **dict.fromkeys(NOT_CERTIFIED))
+
+
+def certificate_key(scenario) -> str:
+    """SHA-256 of :func:`certified_part`: runs that differ only in a noise seed, the sample
+    rate, the rotor limits or the real plant share one certificate."""
+    return certified_part(scenario).digest()
+
+
+def _certificate(sc) -> dict:
+    """The verdict columns of ``sc``'s certificate, verified once per certificate key and
+    process (a worker that runs ten noise seeds of one grid point verifies it once)."""
     from .stability.certificate import verify
 
+    key = certificate_key(sc)
+    if key in _certificates:
+        return _certificates[key]
     try:
-        cert = verify(sc, empirical=False)
+        cert = verify(certified_part(sc), empirical=False)
     except LrctlError as err:  # e.g. every SDP solver failed: a result of this run
-        return {"verify_passed": None, "verify_message": str(err), "eps_star_khalil": math.nan,
-                "eps_star_lmi": math.nan, "c_e": math.nan, "c_beta": math.nan, "left_omega": None}
-    c_e, c_beta = cert.omega.c_e, cert.omega.c_beta
+        found = {"verify_passed": None, "verify_message": str(err), "eps_star_khalil": math.nan,
+                 "eps_star_lmi": math.nan, "c_e": math.nan, "c_beta": math.nan}
+    else:
+        failed = [c.name for c in cert.failed]
+        found = {
+            "verify_passed": cert.passed,
+            "verify_message": "every check passed" if not failed else "failed: " + "; ".join(failed),
+            "eps_star_khalil": _num(cert.eps_star.khalil),
+            "eps_star_lmi": _num(cert.eps_star.lmi),
+            "c_e": float(cert.omega.c_e), "c_beta": float(cert.omega.c_beta),
+        }
+    found["certificate_sha256"] = key
+    if len(_certificates) >= CERTIFICATE_CACHE_SIZE:
+        _certificates.pop(next(iter(_certificates)))  # the oldest
+    _certificates[key] = found
+    return found
+
+
+def _verdict(sc, result) -> dict:
+    """The certificate's verdict for ``sc`` and whether the simulated run left its Omega."""
+    found = _certificate(sc)
+    if found["verify_passed"] is None:
+        return {**found, "left_omega": None}
     V_e, V_b = result.series["V_e"], result.series["V_beta"]
-    inside = result.ok and bool(((V_e <= c_e) & (V_b <= c_beta)).all())
-    failed = [c.name for c in cert.failed]
-    return {
-        "verify_passed": cert.passed,
-        "verify_message": "every check passed" if not failed else "failed: " + "; ".join(failed),
-        "eps_star_khalil": _num(cert.eps_star.khalil),
-        "eps_star_lmi": _num(cert.eps_star.lmi),
-        "c_e": float(c_e), "c_beta": float(c_beta),
-        "left_omega": not inside,
-    }
+    inside = result.ok and bool(((V_e <= found["c_e"]) & (V_b <= found["c_beta"])).all())
+    return {**found, "left_omega": not inside}
 
 
 def _num(x) -> float:

@@ -33,7 +33,8 @@ def _carrier_points(scenario: Scenario, samples: DomainSamples, P_beta, c_beta: 
     ``beta^c'`` exact along the state-feedback vector field; ``chosen`` indexes ``samples``
     and ``tilde`` (k, 2) is ``beta~``.
     """
-    loop = StateFeedback(scenario, disturbance_known=True)
+    # The certificate is the model's: the state-feedback loop on [plant], not [true_plant].
+    loop = StateFeedback(scenario.with_(true_plant=None), disturbance_known=True)
     rng = np.random.default_rng([samples.seed, 2])  # a stream apart from the sampler's
     reference = np.flatnonzero(samples.kind == KIND_REFERENCE)
     others = np.flatnonzero(samples.kind != KIND_REFERENCE)

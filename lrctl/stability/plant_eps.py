@@ -355,7 +355,8 @@ def initial_errors(scenario: Scenario) -> InitialErrors:
     x0 = initial_state(scenario, "state")
     qd = ReferenceTrajectory(scenario.reference)(0.0)
     e0 = np.concatenate([x0[0:3] - qd[0], x0[3:6] - qd[1]])
-    _, _, bc, bc_d, bc_dd = StateFeedback(scenario, disturbance_known=True).carrier_command(0.0, x0)
+    model = scenario.with_(true_plant=None)  # the certificate is the model's, on [plant]
+    _, _, bc, bc_d, bc_dd = StateFeedback(model, disturbance_known=True).carrier_command(0.0, x0)
     sigma = disturbance_derivatives(0.0, scenario.disturbance.as_array(), 0)[0]
     b0 = np.array([x0[6] - bc, x0[7] - bc_d])
     chi0 = np.concatenate([e0, sigma[:3], b0, [sigma[3] - bc_dd]])
