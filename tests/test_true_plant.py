@@ -223,3 +223,12 @@ def test_cli_exits_2_with_one_line(tmp_path, sc):
 
 def test_python_api_sees_the_table():
     assert lrctl.default_scenario().replace(**{"true_plant.g": 9.7}).actual_plant.g == 9.7
+
+
+def test_the_report_lists_the_true_plant_apart_from_the_model():
+    from lrctl.report.build import parameter_groups
+
+    groups = {g["title"]: g["rows"] for g in parameter_groups(default_scenario().replace(**{"true_plant.m_P": 0.4}))}
+    (row,) = groups["The real plant, where it differs from the model"]
+    assert (row["path"], row["value"], row["source"]) == ("true_plant.m_P", 0.4, "scenario")
+    assert {r["path"]: r["value"] for r in groups["Plant"]}["plant.m_P"] == 0.3

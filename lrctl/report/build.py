@@ -77,6 +77,7 @@ PARAMETER_GROUPS = (
     ("Simulation: initial estimate", ("simulation.initial_estimate.",)),
     ("Certificate", ("certificate.",)),
     ("The loop as built", ("implementation.", "measurement.", "actuators.")),
+    ("The real plant, where it differs from the model", ("true_plant.",)),
 )
 #: What the report calls each source of a value.
 SOURCES = {"paper": "paper (§V)", "toolbox": "toolbox's choice", "scenario": "this scenario"}
