@@ -3,6 +3,7 @@
 import dataclasses
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -91,8 +92,35 @@ def test_nonfinite_numbers_become_null_with_a_message(result):
     doc = _strict(broken.to_json())
     assert doc["timings"] == {"stage": None, "other": 1.0}
     assert doc["messages"] == ["timings.stage: inf is not representable in JSON; written as null"]
-    check = Check("x", "eq. (1)", math.inf, 1.0, False, "analytic")
+    check = Check("x", "eq. (1)", math.inf, 1.0, False, "analytic", id="x")
     assert check.value is None and "inf" in check.note
+
+
+def test_every_check_has_a_unique_snake_case_id_and_round_trips_through_json(result):
+    """The id is what scripts and the report key on: unique, snake_case, in the JSON, and a
+    check's JSON is exactly its fields (Check(**doc) rebuilds it)."""
+    ids = [c.id for c in result.checks]
+    assert len(set(ids)) == len(ids)
+    assert all(re.fullmatch(r"[a-z][a-z0-9]*(_[a-z0-9]+)*", i) for i in ids), ids
+    doc = result.to_json()
+    assert [c["id"] for c in doc["checks"]] == ids
+    assert [Check(**c) for c in doc["checks"]] == list(result.checks)
+    with pytest.raises(ValueError, match="Check.id: 'Not an id' is not allowed"):
+        Check("x", "eq. (1)", 1.0, 1.0, True, "analytic", id="Not an id")
+
+
+def test_the_causes_hold_the_facts_their_checks_are_about(result):
+    """cause: the structured facts behind a verdict, equal to the certificate's own numbers."""
+    by_id = {c.id: c for c in result.checks}
+    fp = result.omega.fixed_point
+    assert by_id["fixed_point_converges"].cause == {"iterations": len(fp.history), "delta": result.delta}
+    for bound in result.domain.saturation:
+        assert by_id[f"saturation_{bound.name}"].cause == {"estimate": bound.name, "suggested": bound.suggested}
+    assert by_id["initial_estimation_covered"].cause == {"peaking": list(result.plant.initial.peaking)}
+    lmi = result.plant.lmi
+    assert by_id["eps_certified"].cause == {"lmi_feasible": lmi.feasible, "lmi_reason": lmi.reason}
+    # The fixed point converges on this scenario: no check is marked as on the one-shot domain.
+    assert fp.converged and not any("domain" in c.cause for c in result.checks)
 
 
 def test_paper_levels_against_their_definitions(result, scenario):

@@ -22,6 +22,7 @@ from markupsafe import escape
 from lrctl.exceptions import ConfigError
 from lrctl.report import build, presentation
 from lrctl.scenario import dumps
+from lrctl.stability.hypotheses import Check
 
 from conftest import run_lrctl
 
@@ -239,7 +240,7 @@ def test_shows_the_numbers_verify_prints(report, verify_doc):
         assert f"<code>{json.dumps(verify_doc[key])}</code>" in text, key
     for key, value in verify_doc["eps_star"].items():
         assert f"<code>{json.dumps(value)}</code>" in text, key
-    views = presentation.present_checks(verify_doc)
+    views = presentation.present_checks([Check(**c) for c in verify_doc["checks"]])
     for view in views:
         row = re.search(rf'<tr id="check-{view.number}">(.*?)</tr>', text, re.S).group(1)
         assert str(view.title) in row and view.value in row and view.threshold in row
@@ -260,8 +261,9 @@ def test_counts_agree_with_verify(report, verify_doc):
 
 @slow
 def test_every_check_has_a_human_title_in_the_presentation_map(verify_doc):
-    """A check lrctl.stability adds or renames must get a title, a relation and a unit here."""
-    unknown = [c["name"] for c in verify_doc["checks"] if presentation.check_style(c["name"]) is None]
+    """A check lrctl.stability adds must get a title, a relation and a unit here (keyed on
+    its id, so a reworded name changes nothing)."""
+    unknown = [c["id"] for c in verify_doc["checks"] if c["id"] not in presentation.CHECKS]
     assert unknown == []
     for caveat in verify_doc["caveats"]:
         assert presentation.caveat_title(caveat["name"]) != presentation.typeset(caveat["name"])
@@ -453,6 +455,45 @@ def test_two_renders_differ_only_in_the_timestamp_line(short_data, short_html):
 
 
 @slow
+def test_the_exact_values_are_the_documents(short_data):
+    """Each key of the "exactly as verify --json prints" table reads the attribute that the
+    JSON document holds under that key."""
+    cert = short_data.certificate
+    doc = cert.to_json()
+    for key, value in build.EXACT_VALUES:
+        expected = doc
+        for part in key.split("."):
+            expected = expected[part]
+        assert build.exact(value(cert)) == json.dumps(expected), key
+
+
+def test_a_missing_attribute_of_the_certificate_fails_the_render(short_data):
+    """The template reads the typed Certificate: a field it needs that is gone is an error,
+    never a blank."""
+    import dataclasses
+    from types import SimpleNamespace
+
+    from jinja2 import UndefinedError
+
+    cert = short_data.certificate
+    lyapunov = SimpleNamespace(P_e=cert.lyapunov.P_e, P_beta=cert.lyapunov.P_beta)  # no observer
+    broken = dataclasses.replace(short_data, certificate=dataclasses.replace(cert, lyapunov=lyapunov))
+    with pytest.raises(UndefinedError, match="observer"):
+        build.render_html(broken)
+
+
+def test_a_failed_check_reads_its_reason_from_its_cause(short_data):
+    """The failing saturation of the default scenario says which level would contain the
+    estimate: the number comes from the check's cause, the same as the domain's bound."""
+    cert = short_data.certificate
+    (check,) = [c for c in cert.checks if c.id == "saturation_e1"]
+    (bound,) = [b for b in cert.domain.saturation if b.name == "e1"]
+    assert not check.passed and check.cause["suggested"] == bound.suggested
+    (view,) = [v for v in presentation.present_checks(cert.checks) if v.id == "saturation_e1"]
+    assert f"a level of {presentation.fmt(bound.suggested, 'm, rad')} would contain it" in str(view.reason)
+    assert str(view.note) == ""  # the reason says it; the ASCII note is not repeated
+
+
 def test_without_empirical_the_sweep_is_said_to_be_missing(short_html):
     html = short_html
     assert "not run (--no-empirical)" in html

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
@@ -10,6 +11,7 @@ import pytest
 
 from lrctl.report.study import StudyData, context, figures, left_omega, optimum, points
 from lrctl.scenario import dumps
+from lrctl.stability.certificate import EpsStar
 from lrctl.study import loads as load_study_text
 
 STUDY = """\
@@ -24,7 +26,9 @@ seed = 3
 [monte_carlo.uniform]
 "disturbance.x[0].phase" = [0.0, 6.283185307179586]
 """
-CERT = {"c_e": 1.0, "c_beta": 0.5, "eps_star": {"khalil": 0.0, "lmi": 0.0}}
+#: What the section reads of a Certificate (lrctl.verify's typed result): the levels of
+#: Omega and the eps* bracket.
+CERT = SimpleNamespace(omega=SimpleNamespace(c_e=1.0, c_beta=0.5), eps_star=EpsStar(0.0, 0.0, None))
 
 
 @pytest.fixture(scope="module")

@@ -1,8 +1,10 @@
 """``lrctl report``: gather the numbers, render one HTML file, print it to PDF, write both.
 
-The numbers are never re-derived here. The certificate is the document ``lrctl verify
---json`` prints (:meth:`Certificate.to_json` of :func:`lrctl.stability.certificate.verify`),
-the runs come from :func:`lrctl.simulation.simulate` and their errors from
+The numbers are never re-derived here. The certificate is the typed
+:class:`~lrctl.stability.certificate.Certificate` of :func:`lrctl.stability.certificate.verify`
+(read by attribute, here and in the template, so a renamed field fails loudly; its
+:meth:`~lrctl.stability.certificate.Certificate.to_json` is what ``lrctl verify --json``
+prints), the runs come from :func:`lrctl.simulation.simulate` and their errors from
 :func:`lrctl.output.tracking_errors`; this module only arranges them.
 
 :func:`build_report` is two stages, so that nothing is written before everything is ready:
@@ -33,14 +35,15 @@ import numpy as np
 
 from .. import __version__
 from ..exceptions import ConfigError
-from ..output import atomic_write_bytes, atomic_write_text, tracking_errors
+from ..output import atomic_write_bytes, atomic_write_text, json_clean, tracking_errors
 from ..scenario import Scenario, dumps, field_table
 from ..simulation import Simulation, simulate
+from ..stability.certificate import Certificate, verify
 from .study import FIGURE_IDS as STUDY_FIGURES
 from .study import StudyData, gather_study
 from .study import context as study_context
 from .study import figures as study_figures
-from .presentation import caveat_title, fmt, present_checks, si_unit, typeset
+from .presentation import caveat_title, fmt, fmt_pole, present_checks, si_unit, typeset
 
 FORMATS = ("html", "pdf")
 #: Packages whose versions the reproducibility section lists (the SDP solvers included).
@@ -48,10 +51,23 @@ VERSIONED = ("numpy", "scipy", "cvxpy", "clarabel", "scs", "control", "numba", "
              "jinja2", "weasyprint")
 #: Instants of the system sketch, as fractions of the run.
 SKETCH_FRACTIONS = (0.0, 0.25, 0.5, 0.75, 1.0)
-#: The values the report also prints in full, exactly as ``lrctl verify --json`` does.
-EXACT_KEYS = ("c_e", "c_beta", "eps_star.khalil", "eps_star.lmi", "eps_star.empirical", "eps",
-              "delta", "delta_max", "lipschitz_e_beta.analytic", "lipschitz_e_beta.sampled",
-              "fixed_point_converged", "passed")
+#: The values the report also prints in full, exactly as ``lrctl verify --json`` does: the
+#: document's key, and the attribute of :class:`Certificate` it holds (a test checks that
+#: each pair agrees).
+EXACT_VALUES = (
+    ("c_e", lambda c: c.omega.c_e),
+    ("c_beta", lambda c: c.omega.c_beta),
+    ("eps_star.khalil", lambda c: c.eps_star.khalil),
+    ("eps_star.lmi", lambda c: c.eps_star.lmi),
+    ("eps_star.empirical", lambda c: c.eps_star.empirical),
+    ("eps", lambda c: c.eps),
+    ("delta", lambda c: c.delta),
+    ("delta_max", lambda c: c.omega.delta_max.value),
+    ("lipschitz_e_beta.analytic", lambda c: c.omega.lipschitz),
+    ("lipschitz_e_beta.sampled", lambda c: c.domain.evaluation.lipschitz),
+    ("fixed_point_converged", lambda c: c.omega.fixed_point.converged),
+    ("passed", lambda c: c.passed),
+)
 DISTURBANCE_CHANNELS = (("x", "σ<sub>x</sub>", "m/s^2"), ("y", "σ<sub>y</sub>", "m/s^2"),
                         ("alpha", "σ<sub>α</sub>", "rad/s^2"), ("beta", "σ<sub>β</sub>", "rad/s^2"))
 #: The figures in the order they appear, numbered from 1.
@@ -90,8 +106,8 @@ class ReportData:
     Attributes
     ----------
     scenario : Scenario
-    certificate : dict
-        The ``lrctl verify --json`` document, JSON-clean (non-finite numbers are None).
+    certificate : Certificate
+        What :func:`lrctl.verify` returned (its ``to_json()`` is ``lrctl verify --json``).
     ehgo, nominal : Simulation
         The runs at the scenario's eps: output feedback, and feedback linearization on the
         true states without disturbance estimate.
@@ -107,7 +123,7 @@ class ReportData:
     """
 
     scenario: Scenario
-    certificate: dict
+    certificate: Certificate
     ehgo: Simulation
     nominal: Simulation
     sweep: list | None
@@ -126,11 +142,8 @@ def gather(scenario: Scenario, *, empirical: bool = True, command_line: str = ""
     ``tick()`` is called once per unit of work: each simulation, and verify (plus once per
     empirical run of verify).
     """
-    from ..stability.certificate import verify
-
     tick = tick or (lambda: None)
-    result = verify(scenario, empirical=empirical, progress=lambda *_: tick())
-    certificate = result.to_json()
+    certificate = verify(scenario, empirical=empirical, progress=lambda *_: tick())
     tick()
     ehgo = simulate(scenario, mode="ehgo")
     tick()
@@ -147,10 +160,10 @@ def work_units(scenario: Scenario, empirical: bool) -> int:
     return 3 + (len(scenario.certificate.eps_grid) if empirical else 0)
 
 
-def eps_sweep(certificate: dict) -> list[dict]:
+def eps_sweep(certificate: Certificate) -> list[dict]:
     """The eps sweep, ascending, from verify's empirical runs (no simulation of its own)."""
-    return [{"eps": r["eps"], "ok": r["status"] == "ok", "message": r["message"], "errors": r["errors"]}
-            for r in sorted(certificate["empirical"]["runs"], key=lambda r: r["eps"])]
+    return [{"eps": r.eps, "ok": r.status == "ok", "message": r.message, "errors": r.errors}
+            for r in sorted(certificate.empirical.runs, key=lambda r: r.eps)]
 
 
 def fit_slope(sweep: list[dict]) -> dict | None:
@@ -190,8 +203,8 @@ def breakable(text: str):
 
 
 def exact(value) -> str:
-    """``value`` exactly as ``lrctl verify --json`` prints it."""
-    return json.dumps(value)
+    """``value`` exactly as ``lrctl verify --json`` prints it (a non-finite number as null)."""
+    return json.dumps(json_clean(value))
 
 
 def versions() -> dict[str, str]:
@@ -232,6 +245,7 @@ def _environment():
     env = Environment(loader=PackageLoader("lrctl.report", "templates"), autoescape=True,
                       undefined=StrictUndefined, trim_blocks=True, lstrip_blocks=True)
     env.filters["fmt"] = fmt
+    env.filters["pole"] = fmt_pole
     env.filters["typeset"] = typeset
     env.filters["unit"] = si_unit
     env.filters["breakable"] = breakable
@@ -249,20 +263,20 @@ def figures(data: ReportData) -> dict:
 
     cert, sc = data.certificate, data.scenario
     t_final = data.ehgo.t[-1]
-    runs = cert["empirical"]["runs"] if cert.get("empirical") else None
+    runs = cert.empirical.runs if cert.empirical else None
     drawn = {
-        "fig-bracket": fg.bracket_figure(cert["eps_star"], sc.observer.eps, sc.certificate.eps_grid, runs),
+        "fig-bracket": fg.bracket_figure(cert.eps_star, sc.observer.eps, sc.certificate.eps_grid, runs),
         "fig-reference": fg.reference_figure(data.ehgo),
         "fig-tracking-ehgo": tracking_figure(data.ehgo, title=""),
         "fig-tracking-nominal": tracking_figure(data.nominal, title=""),
         "fig-estimation": estimation_figure(data.ehgo, title=""),
         "fig-lyapunov": fg.lyapunov_figure({"ehgo": data.ehgo, "nominal": data.nominal},
-                                           cert["c_e"], cert["c_beta"]),
+                                           cert.omega.c_e, cert.omega.c_beta),
         "fig-poles": fg.poles_figure(sc, sc.certificate.eps_grid),
         "fig-sketch": fg.sketch_figure(data.ehgo, [f * t_final for f in SKETCH_FRACTIONS]),
     }
     if data.sweep is not None:
-        drawn["fig-eps-sweep"] = fg.eps_sweep_figure(data.sweep, data.fit, cert["eps_star"], sc.observer.eps)
+        drawn["fig-eps-sweep"] = fg.eps_sweep_figure(data.sweep, data.fit, cert.eps_star, sc.observer.eps)
     if data.study is not None:
         drawn.update(study_figures(data.study, cert))
     # Our own SVG, from matplotlib: the only markup the template does not escape.
@@ -316,21 +330,21 @@ def render_html(data: ReportData, *, generated: str | None = None) -> str:
     """
     sc, cert = data.scenario, data.certificate
     generated = generated or datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
-    checks = present_checks(cert)
+    checks = present_checks(cert.checks)
     drawn = figures(data)
     context = {
         "sc": sc,
         "cert": cert,
         "checks": checks,
         "failed": [c for c in checks if not c.passed],
-        "caveats": [{"title": caveat_title(c["name"]), "reference": typeset(c["reference"]),
-                     "detail": typeset(c["detail"])} for c in cert["caveats"]],
+        "caveats": [{"title": caveat_title(c.name), "reference": typeset(c.reference),
+                     "detail": typeset(c.detail)} for c in cert.caveats],
         "sources": SOURCES,
         "sections": {key: (i, title) for i, (key, title)
                      in enumerate(SECTIONS + ((("study", "Study"),) if data.study else ()), start=1)},
         "study": study_context(data.study, cert) if data.study else None,
         "figno": figure_numbers(drawn),
-        "exact_values": [(key, _lookup(cert, key)) for key in EXACT_KEYS],
+        "exact_values": [(key, value(cert)) for key, value in EXACT_VALUES],
         "groups": parameter_groups(sc),
         "disturbances": [(name, disturbance_formula(getattr(sc.disturbance, ch)), unit)
                          for ch, name, unit in DISTURBANCE_CHANNELS],
@@ -352,12 +366,6 @@ def render_html(data: ReportData, *, generated: str | None = None) -> str:
     return _environment().get_template("report.html.j2").render(**context)
 
 
-def _lookup(doc: dict, dotted: str):
-    for key in dotted.split("."):
-        doc = doc[key]
-    return doc
-
-
 def disturbance_formula(terms) -> str:
     """``sum amplitude sin(omega t + phase) + offset`` of one channel, e.g. ``sin(2 t)``."""
     parts = []
@@ -372,17 +380,17 @@ def disturbance_formula(terms) -> str:
 
 def _sweep_rows(data: ReportData) -> list[dict]:
     """verify's empirical runs, each with its Omega ratios and the sweep's x error."""
-    emp = data.certificate.get("empirical")
+    emp = data.certificate.empirical
     if emp is None:
         return []
     errors = {r["eps"]: r["errors"] for r in data.sweep or []}
     rows = []
-    for run in emp["runs"]:
-        err = errors.get(run["eps"])
+    for run in emp.runs:
+        err = errors.get(run.eps)
         rows.append({
             "run": run,
-            "V_e_ratio": None if run["V_e_max"] is None else run["V_e_max"] / emp["c_e"],
-            "V_beta_ratio": None if run["V_beta_max"] is None else run["V_beta_max"] / emp["c_beta"],
+            "V_e_ratio": None if run.V_e_max is None else run.V_e_max / emp.c_e,
+            "V_beta_ratio": None if run.V_beta_max is None else run.V_beta_max / emp.c_beta,
             "x_error": None if err is None else err["x"],
         })
     return rows

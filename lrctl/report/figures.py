@@ -62,24 +62,24 @@ def inline_svg(fig, prefix: str) -> str:
 # --------------------------------------------------------------------------- summary
 
 
-def bracket_figure(eps_star: dict, eps: float, grid, runs=None):
+def bracket_figure(eps_star, eps: float, grid, runs=None):
     """The eps* bracket on a number line (log eps): what is certified, where eps sits.
 
     Parameters
     ----------
-    eps_star : dict
-        ``khalil``, ``lmi`` [s] (0 when nothing is certified) and ``empirical`` [s] (None
-        when not run or when every run of the grid stayed inside Omega).
+    eps_star : EpsStar
+        :attr:`lrctl.Certificate.eps_star`: ``khalil``, ``lmi`` [s] (0 when nothing is
+        certified) and ``empirical`` [s] (None when not run or when every run of the grid
+        stayed inside Omega).
     eps : float
         The configured eps [s].
     grid : sequence of float
         The eps grid of the empirical bracket (sets the span of the line).
-    runs : list of dict, optional
+    runs : sequence of EmpiricalRun, optional
         verify's empirical runs (``eps``, ``inside``): drawn as filled (inside Omega) and
         open (left it or diverged) dots.
     """
-    values = [v for v in (*grid, eps, eps_star.get("khalil"), eps_star.get("lmi"),
-                          eps_star.get("empirical")) if v]
+    values = [v for v in (*grid, eps, eps_star.khalil, eps_star.lmi, eps_star.empirical) if v]
     lo, hi = min(values) / 4.0, max(values) * 4.0
     fig, ax = plt.subplots(figsize=(6.4, 1.9))
     ax.set_xscale("log")
@@ -91,22 +91,22 @@ def bracket_figure(eps_star: dict, eps: float, grid, runs=None):
     for side in ("left", "right", "top"):
         ax.spines[side].set_visible(False)
     ax.set_xlabel(r"observer parameter $\varepsilon$ [s]")
-    lmi = eps_star.get("lmi") or 0.0
+    lmi = eps_star.lmi or 0.0
     if lmi > 0:
         ax.axvspan(lo, lmi, ymin=0.28, ymax=0.5, color=PALETTE[2], alpha=0.25, lw=0)
         ax.text(np.sqrt(lo * lmi), 0.22, "certified", ha="center", va="bottom", fontsize=7, color="0.2")
     if runs:
-        inside = [r["eps"] for r in runs if r["inside"]]
-        outside = [r["eps"] for r in runs if not r["inside"]]
+        inside = [r.eps for r in runs if r.inside]
+        outside = [r.eps for r in runs if not r.inside]
         ax.plot(inside, [-0.45] * len(inside), "o", ms=4, color="0.35", label="simulated: stays in Ω")
         ax.plot(outside, [-0.45] * len(outside), "o", ms=4, mfc="white", color="0.35",
                 label="simulated: leaves Ω")
         ax.text(lo * 1.05, -0.45, "grid runs", fontsize=7, va="center", color="0.35")
     heights = {"khalil": 1.3, "lmi": 0.95, "empirical": 1.3, "eps": 0.6}
-    zeros = [name for name in ("khalil", "lmi") if eps_star.get(name) == 0]
+    zeros = [name for name in ("khalil", "lmi") if getattr(eps_star, name) == 0]
     for name in ("khalil", "lmi", "empirical", "eps"):
         colour, marker, label = EPS_MARKS[name]
-        value = eps if name == "eps" else eps_star.get(name)
+        value = eps if name == "eps" else getattr(eps_star, name)
         y = heights[name]
         if value is None:
             if name == "empirical" and runs:  # every run stayed inside: the bracket is open
@@ -195,7 +195,7 @@ def _log_limits(values, decades: float = 10.0) -> tuple[float, float]:
     return max(bottom / 3.0, top * 10.0 ** -decades), top
 
 
-def eps_sweep_figure(sweep, fit, eps_star: dict, eps: float):
+def eps_sweep_figure(sweep, fit, eps_star, eps: float):
     """Post-settle max tracking error against eps on log-log axes.
 
     Parameters
@@ -207,7 +207,7 @@ def eps_sweep_figure(sweep, fit, eps_star: dict, eps: float):
         ``{"slope", "intercept", "eps": [...]}`` of the least-squares line through
         ``log err_x`` against ``log eps``, drawn thin and under the data over the eps it
         was fitted on.
-    eps_star : dict
+    eps_star : EpsStar
         ``khalil``, ``lmi``, ``empirical`` [s]: each drawn (see :func:`marked`) when it is a
         number, a 0 as a labelled marker on the left edge of the axis.
     eps : float
@@ -237,7 +237,7 @@ def eps_sweep_figure(sweep, fit, eps_star: dict, eps: float):
     ax.set_yscale("log")
     ax.set_xlim(lo, max(values) * 2.0)
     for k, name in enumerate(("khalil", "lmi", "empirical")):
-        value = eps_star.get(name)
+        value = getattr(eps_star, name)
         colour, marker, label = EPS_MARKS[name]
         if value is None:
             continue

@@ -4,10 +4,10 @@
 ``eps^-1``, ``Omega_e``) because that is what a terminal and ``--json`` need. The report
 never splices those strings into its prose. Instead:
 
-- :data:`CHECKS` maps every check of ``lrctl verify`` (by its name) to a short human title,
-  the relation it tests written in typeset symbols, and the unit of its value;
+- :data:`CHECKS` maps every check of ``lrctl verify`` (by its stable ``id``) to a short human
+  title, the relation it tests written in typeset symbols, and the unit of its value;
 - :func:`present_checks` turns each check's structured fields (value, threshold, passed,
-  and the certificate's own numbers) into a reason in words;
+  and its ``cause``) into a reason in words;
 - :func:`typeset` turns whatever ASCII math remains (a caveat's detail, a bound's formula)
   into HTML with Unicode letters, sub- and superscripts, so that the PDF is searchable and
   no ``eps^`` or ``beta~`` reaches the reader;
@@ -22,6 +22,8 @@ import unicodedata
 from dataclasses import dataclass
 
 from markupsafe import Markup, escape
+
+from ..stability.hypotheses import domain_suffix
 
 GREEK = {
     "alpha": "α", "beta": "β", "gamma": "γ", "delta": "δ", "eps": "ε", "epsilon": "ε",
@@ -131,6 +133,14 @@ def fmt(value, unit: str = "", digits: int = 4) -> str:
     return f"{text} {unit}" if unit else text
 
 
+def fmt_pole(value, digits: int = 4) -> str:
+    """A pole: a real one as :func:`fmt` writes a number, a complex one as ``a ± b j``."""
+    z = complex(value)
+    if z.imag == 0:
+        return fmt(z.real, digits=digits)
+    return f"{fmt(z.real, digits=digits)} {'+' if z.imag > 0 else '−'} {fmt(abs(z.imag), digits=digits)}j"
+
+
 _UNIT_POWERS = re.compile(r"\^(-?\d+)")
 
 
@@ -163,57 +173,15 @@ def si_unit(unit: str) -> str:
 class CheckStyle:
     """How the report names one check of ``lrctl verify``.
 
-    ``title`` is plain words; ``statement`` is the relation tested, as HTML, with
-    ``{x}`` replaced by the symbol the check's name captured; ``unit`` is the unit of its
-    value and threshold; ``relation`` is how value and threshold must compare.
+    ``title`` is plain words; ``statement`` is the relation tested, as HTML; ``unit`` is the
+    unit of its value and threshold; ``relation`` is how value and threshold must compare.
     """
 
-    pattern: str
     title: str
     statement: str
     unit: str = ""
     relation: str = "≤"
 
-
-#: Every check of ``lrctl verify``, matched by its name (a regular expression).
-CHECKS = (
-    CheckStyle(r"A_e Hurwitz", "Platform loop is Hurwitz", "max Re λ(A<sub>e</sub>) &lt; 0", "1/s", "<"),
-    CheckStyle(r"A_beta Hurwitz", "Carrier loop is Hurwitz", "max Re λ(A<sub>β</sub>) &lt; 0", "1/s", "<"),
-    CheckStyle(r"A0 Hurwitz", "Observer error dynamics are Hurwitz", "max Re λ(A<sub>0</sub>) &lt; 0",
-               "1/s", "<"),
-    CheckStyle(r"P for (?P<x>A_e|A_beta) solves .*", "Lyapunov equation solved",
-               "for A = {x}: max |P A + Aᵀ P + I| ≤ tolerance"),
-    CheckStyle(r"fixed point of ell and c_e converges", "Invariant set is self-consistent",
-               "the fixed point of ℓ and c<sub>e</sub> in (16) converges (c<sub>e</sub> stays below the cap)"),
-    CheckStyle(r"delta <= delta_max", "Attitude margin within reach", "δ ≤ δ<sub>max</sub>", "rad"),
-    CheckStyle(r"sampled sup u1\^c <= analytic bound", "Thrust bound holds on the samples",
-               "sampled sup u<sub>1</sub><sup>c</sup> ≤ analytic bound", "N"),
-    CheckStyle(r"sampled ell <= analytic ell", "Lipschitz bound holds on the samples",
-               "sampled ℓ ≤ analytic ℓ of (14)", "1/s^2"),
-    CheckStyle(r"sampled values within the proven bounds", "Samples within the proven bounds",
-               "every sampled supremum ≤ its interval or analytic bound (the value counts the "
-               "exceptions: any is a bug)", "", "="),
-    CheckStyle(r"sup \|beta\^c\| < pi/2 - delta", "Carrier thrust never horizontal",
-               "sup |β<sup>c</sup>| &lt; π/2 − δ", "rad", "<"),
-    CheckStyle(r"inf u1\^c > 0", "Carrier thrust stays positive", "inf u<sub>1</sub><sup>c</sup> &gt; 0",
-               "N", ">"),
-    CheckStyle(r"initial e in Omega_e", "Initial tracking error inside Ω<sub>e</sub>",
-               "V<sub>e</sub>(0) &lt; c<sub>e</sub>", "", "<"),
-    CheckStyle(r"initial beta~ in Omega_beta", "Initial attitude error inside Ω<sub>β</sub>",
-               "V<sub>β</sub>(0) &lt; c<sub>β</sub>", "", "<"),
-    CheckStyle(r"saturation (?P<x>\w+) inactive on the domain", "Saturation of {x} inactive on Ω",
-               "sup of {x} on Ω ≤ its clip level"),
-    CheckStyle(r"composite V = d V_e \+ V_beta decreases", "Composite Lyapunov function decreases",
-               "V = d V<sub>e</sub> + V<sub>β</sub> has V̇ ≤ −rate·V with rate &gt; 0", "1/s", ">"),
-    CheckStyle(r"initial estimation error (does not peak|covered)", "Initial estimation error covered",
-               "every scaled estimation error that grows like ε<sup>−k</sup> at t = 0 (their count is the "
-               "value) is covered by the level set (Remark 1)", "", "="),
-    CheckStyle(r"eps\* order: Khalil <= LMI", "Khalil’s bound below the LMI bound",
-               "ε*<sub>Khalil</sub> ≤ ε*<sub>LMI</sub>", "s"),
-    CheckStyle(r"eps\* order: LMI <= empirical", "LMI bound below the simulated ε*",
-               "ε*<sub>LMI</sub> ≤ ε*<sub>empirical</sub>", "s"),
-    CheckStyle(r"eps <= certified eps\* \(LMI\)", "Configured ε is certified", "ε ≤ ε*<sub>LMI</sub>", "s"),
-)
 
 #: The estimate each saturation clips, and the unit of its level.
 SATURATED = {
@@ -221,17 +189,56 @@ SATURATED = {
     "sigma_q": ("σ̂<sub>q</sub>", "m/s^2, rad/s^2"), "beta1": ("the estimate of β̃<sub>1</sub>", "rad"),
     "beta2": ("the estimate of β̃<sub>2</sub>", "rad/s"), "varsigma_beta": ("the estimate of ς<sub>β</sub>", "rad/s^2"),
 }
+
+
+def _lyapunov_style(matrix: str) -> CheckStyle:
+    return CheckStyle("Lyapunov equation solved", f"for A = {typeset(matrix)}: max |P A + Aᵀ P + I| ≤ tolerance")
+
+
+def _saturation_style(symbol: str, unit: str) -> CheckStyle:
+    return CheckStyle(f"Saturation of {symbol} inactive on Ω", f"sup of {symbol} on Ω ≤ its clip level", unit)
+
+
+#: Every check of ``lrctl verify``, by its ``id`` (:class:`lrctl.stability.hypotheses.Check`).
+CHECKS = {
+    "a_e_hurwitz": CheckStyle("Platform loop is Hurwitz", "max Re λ(A<sub>e</sub>) &lt; 0", "1/s", "<"),
+    "a_beta_hurwitz": CheckStyle("Carrier loop is Hurwitz", "max Re λ(A<sub>β</sub>) &lt; 0", "1/s", "<"),
+    "a0_hurwitz": CheckStyle("Observer error dynamics are Hurwitz", "max Re λ(A<sub>0</sub>) &lt; 0", "1/s", "<"),
+    "lyapunov_p_e": _lyapunov_style("A_e"),
+    "lyapunov_p_beta": _lyapunov_style("A_beta"),
+    "fixed_point_converges": CheckStyle(
+        "Invariant set is self-consistent",
+        "the fixed point of ℓ and c<sub>e</sub> in (16) converges (c<sub>e</sub> stays below the cap)"),
+    "delta_below_delta_max": CheckStyle("Attitude margin within reach", "δ ≤ δ<sub>max</sub>", "rad"),
+    "thrust_bound_holds": CheckStyle("Thrust bound holds on the samples",
+                                     "sampled sup u<sub>1</sub><sup>c</sup> ≤ analytic bound", "N"),
+    "lipschitz_bound_holds": CheckStyle("Lipschitz bound holds on the samples",
+                                        "sampled ℓ ≤ analytic ℓ of (14)", "1/s^2"),
+    "proven_bounds_consistent": CheckStyle(
+        "Samples within the proven bounds",
+        "every sampled supremum ≤ its interval or analytic bound (the value counts the "
+        "exceptions: any is a bug)", "", "="),
+    "assumption_2": CheckStyle("Carrier thrust never horizontal", "sup |β<sup>c</sup>| &lt; π/2 − δ", "rad", "<"),
+    "thrust_positive": CheckStyle("Carrier thrust stays positive", "inf u<sub>1</sub><sup>c</sup> &gt; 0", "N", ">"),
+    "initial_e_inside": CheckStyle("Initial tracking error inside Ω<sub>e</sub>",
+                                   "V<sub>e</sub>(0) &lt; c<sub>e</sub>", "", "<"),
+    "initial_beta_inside": CheckStyle("Initial attitude error inside Ω<sub>β</sub>",
+                                      "V<sub>β</sub>(0) &lt; c<sub>β</sub>", "", "<"),
+    **{f"saturation_{name}": _saturation_style(symbol, unit) for name, (symbol, unit) in SATURATED.items()},
+    "lemma1_rate": CheckStyle("Composite Lyapunov function decreases",
+                              "V = d V<sub>e</sub> + V<sub>β</sub> has V̇ ≤ −rate·V with rate &gt; 0", "1/s", ">"),
+    "initial_estimation_covered": CheckStyle(
+        "Initial estimation error covered",
+        "every scaled estimation error that grows like ε<sup>−k</sup> at t = 0 (their count is the "
+        "value) is covered by the level set (Remark 1)", "", "="),
+    "eps_order_khalil_lmi": CheckStyle("Khalil’s bound below the LMI bound",
+                                       "ε*<sub>Khalil</sub> ≤ ε*<sub>LMI</sub>", "s"),
+    "eps_order_lmi_empirical": CheckStyle("LMI bound below the simulated ε*",
+                                          "ε*<sub>LMI</sub> ≤ ε*<sub>empirical</sub>", "s"),
+    "eps_certified": CheckStyle("Configured ε is certified", "ε ≤ ε*<sub>LMI</sub>", "s"),
+}
+
 _NEGATION = {"<": "is not below", "≤": "exceeds", ">": "is not above", "=": "differs from"}
-_DOMAIN_NOTE = re.compile(r"\s*\[domain: [^\]]*\]\s*$")
-
-
-def check_style(name: str) -> tuple[CheckStyle, dict] | None:
-    """The :class:`CheckStyle` whose pattern matches the check ``name``, and its groups."""
-    for style in CHECKS:
-        m = re.fullmatch(style.pattern, name)
-        if m:
-            return style, m.groupdict()
-    return None
 
 
 @dataclass(frozen=True)
@@ -239,6 +246,7 @@ class CheckView:
     """One check as the report shows it (every text already HTML)."""
 
     number: int
+    id: str
     name: str
     title: Markup
     statement: Markup
@@ -252,79 +260,68 @@ class CheckView:
     one_shot_domain: bool
 
 
-def present_checks(cert: dict) -> list[CheckView]:
-    """Every check of the certificate document with its title, relation and reason."""
-    return [_present(i, c, cert) for i, c in enumerate(cert["checks"], start=1)]
+def present_checks(checks) -> list[CheckView]:
+    """Every check (:class:`~lrctl.stability.hypotheses.Check`, in order) with its title,
+    relation and reason, numbered from 1."""
+    return [_present(i, c) for i, c in enumerate(checks, start=1)]
 
 
-def _present(number: int, check: dict, cert: dict) -> CheckView:
-    found = check_style(check["name"])
-    if found is None:  # a check this map does not know yet: typeset its own words
-        style, groups = CheckStyle("", check["name"], check["name"]), {}
-        title, statement = typeset(check["name"]), typeset(check["name"])
+def _present(number: int, check) -> CheckView:
+    style = CHECKS.get(check.id)
+    if style is None:  # a check this map does not know yet: typeset its own words
+        title = statement = typeset(check.name)
+        unit = ""
     else:
-        style, groups = found
-        symbol = {k: _group_symbol(k, v) for k, v in groups.items()}
-        title, statement = Markup(style.title.format(**symbol)), Markup(style.statement.format(**symbol))
-    unit = style.unit
-    if "x" in groups and groups["x"] in SATURATED:
-        unit = SATURATED[groups["x"]][1]
-    note = check.get("note", "")
-    one_shot = bool(_DOMAIN_NOTE.search(note))
-    reason = _reason(style, check, cert, unit)
+        title, statement, unit = Markup(style.title), Markup(style.statement), style.unit
+    one_shot = "domain" in check.cause
+    note = check.note
+    if one_shot:  # the domain is a column mark (†), not words
+        note = re.sub(r"\s*" + re.escape(domain_suffix(check.cause["domain"]).strip()) + r"$", "", note)
+    reason = _reason(style or CheckStyle(check.name, check.name), check, unit)
     # A failed check with a cause of its own needs no note: the note says the same in ASCII.
-    specific = not check["passed"] and found is not None and not isinstance(reason, _Generic)
+    specific = not check.passed and style is not None and not isinstance(reason, _Generic)
     return CheckView(
-        number=number, name=check["name"], title=title, statement=statement,
-        reference=typeset(check["reference"]), value=fmt(check["value"], unit),
-        threshold=fmt(check["threshold"], unit), passed=check["passed"],
-        method=typeset(check["method"]), reason=reason,
-        note=Markup("") if specific else typeset(_DOMAIN_NOTE.sub("", note)), one_shot_domain=one_shot)
+        number=number, id=check.id, name=check.name, title=title, statement=statement,
+        reference=typeset(check.reference), value=fmt(check.value, unit),
+        threshold=fmt(check.threshold, unit), passed=check.passed,
+        method=typeset(check.method), reason=reason,
+        note=Markup("") if specific else typeset(note), one_shot_domain=one_shot)
 
 
-def _group_symbol(key: str, value: str) -> str:
-    if value in SATURATED:
-        return SATURATED[value][0]
-    return str(typeset(value)) if key == "x" else str(escape(value))
-
-
-def _reason(style: CheckStyle, check: dict, cert: dict, unit: str) -> Markup:
-    """Why the check passed or failed, in words, from its value, threshold and the certificate."""
-    v, t = fmt(check["value"], unit), fmt(check["threshold"], unit)
-    name = check["name"]
-    if check["value"] is None or check["threshold"] is None:
-        return Markup("not computed: ") + typeset(check.get("note", ""))
-    if check["passed"] and name.startswith("eps* order") and not check["value"] and not check["threshold"]:
+def _reason(style: CheckStyle, check, unit: str) -> Markup:
+    """Why the check passed or failed, in words, from its value, threshold and cause."""
+    v, t = fmt(check.value, unit), fmt(check.threshold, unit)
+    key, cause = check.id, check.cause
+    if check.value is None or check.threshold is None:
+        return Markup("not computed: ") + typeset(check.note)
+    if check.passed and key.startswith("eps_order_") and not check.value and not check.threshold:
         return Markup("holds trivially: neither bound certifies any ε (both are 0)")
-    if check["passed"] and name.startswith("initial estimation error"):
-        return Markup("no scaled estimation error peaks at t = 0" if not check["value"] else
+    if check.passed and key == "initial_estimation_covered":
+        return Markup("no scaled estimation error peaks at t = 0" if not check.value else
                       f"{escape(v)} component(s) peak at t = 0, and the level set covers what they inject")
-    if check["passed"]:
+    if check.passed:
         return Markup(f"{escape(v)} {style.relation} {escape(t)}")
-    fp, lmi = cert.get("fixed_point", {}), cert.get("lmi", {})
-    if name.startswith("fixed point"):
-        n = len(fp.get("history", []))
+    if key == "fixed_point_converges":
+        n = cause["iterations"]
         return Markup(f"c<sub>e</sub> grows to {escape(v)}, past the cap {escape(t)}, after {n} "
-                      f"iteration{'s' if n != 1 else ''}: at δ = {escape(fmt(cert['delta'], 'rad'))} no "
+                      f"iteration{'s' if n != 1 else ''}: at δ = {escape(fmt(cause['delta'], 'rad'))} no "
                       "level set Ω<sub>e</sub> contains the errors it has to bound")
-    if name.startswith("delta <="):
+    if key == "delta_below_delta_max":
         return Markup(f"δ = {escape(v)} exceeds δ<sub>max</sub> = {escape(t)}, the largest δ for "
                       "which the fixed point converges")
-    if name.startswith("sup |beta^c|"):
+    if key == "assumption_2":
         return Markup(f"sup |β<sup>c</sup>| reaches {escape(v)} &gt; π/2 − δ = {escape(t)}: on Ω the "
                       "commanded carrier attitude can reach (or pass) horizontal thrust")
-    if name.startswith("saturation"):
-        sat = next((s for s in cert.get("saturation", []) if name == f"saturation {s['name']} inactive on the domain"), None)
-        suggested = f"; a level of {escape(fmt(sat['suggested'], unit))} would contain it" if sat else ""
-        return Markup(f"on Ω the estimate can reach {escape(v)}, above its clip level {escape(t)}{suggested}")
-    if name.startswith("initial estimation error"):
-        peaking = cert.get("comparison_system", {}).get("initial_condition", {}).get("peaking", [])
-        which = ", ".join(str(typeset(p)) for p in peaking) or escape(v)
+    if key.startswith("saturation_"):
+        return Markup(f"on Ω the estimate can reach {escape(v)}, above its clip level {escape(t)}; a level "
+                      f"of {escape(fmt(cause['suggested'], unit))} would contain it")
+    if key == "initial_estimation_covered":
+        which = ", ".join(str(typeset(p)) for p in cause["peaking"]) or escape(v)
         return Markup(f"at t = 0 the scaled estimation error grows as ε → 0: {which}; V(0) is "
                       "unbounded and no level set can hold it")
-    if name.startswith("eps <= certified"):
-        if not lmi.get("feasible", False) or not check["threshold"]:
-            reason = re.sub(r"^not certified( for any eps_bar)?: ", "", lmi.get("reason", ""))
+    if key == "eps_certified":
+        if not cause["lmi_feasible"] or not check.threshold:
+            reason = re.sub(r"^not certified( for any eps_bar)?: ", "", cause["lmi_reason"])
             return Markup("no ε is certified: ") + typeset(reason)
         return Markup(f"ε = {escape(v)} exceeds the certified ε*<sub>LMI</sub> = {escape(t)}")
     return _Generic(f"{escape(v)} {_NEGATION.get(style.relation, 'fails against')} {escape(t)}")

@@ -20,6 +20,7 @@ import dataclasses
 import numpy as np
 
 from ..plots import plt
+from ..stability.certificate import Certificate, EpsStar
 
 #: The section's figures, in order (the report numbers them after its own).
 FIGURE_IDS = ("fig-study-tradeoff", "fig-study-distribution", "fig-study-omega")
@@ -64,18 +65,18 @@ def _groups(data: StudyData):
             for key, rows in df.groupby(others, sort=False)]
 
 
-def left_omega(data: StudyData, certificate: dict) -> tuple[np.ndarray, str]:
+def left_omega(data: StudyData, certificate: Certificate) -> tuple[np.ndarray, str]:
     """Per run: whether it left Omega; and which levels were used."""
     df = data.table
     finished = df["status"].isin(FINISHED).to_numpy()
     if "left_omega" in df:
         return (df["left_omega"].fillna(True).astype(bool).to_numpy() | ~finished), "each run's own c_e and c_beta"
-    c_e, c_b = certificate["c_e"], certificate["c_beta"]
+    c_e, c_b = certificate.omega.c_e, certificate.omega.c_beta
     inside = (df["V_e_max"].to_numpy() <= c_e) & (df["V_beta_max"].to_numpy() <= c_b)
     return ~(inside & finished), f"the report scenario's c_e = {c_e:.4g} and c_beta = {c_b:.4g}"
 
 
-def points(data: StudyData, certificate: dict) -> list[dict]:
+def points(data: StudyData, certificate: Certificate) -> list[dict]:
     """One summary row per grid point."""
     df = data.table
     left, _ = left_omega(data, certificate)
@@ -107,7 +108,7 @@ def optimum(rows, x: str) -> dict | None:
     return {"x": float(best), "error": float(med[best]), "interior": values[0] < best < values[-1]}
 
 
-def tradeoff_figure(data: StudyData, eps_star: dict | None = None):
+def tradeoff_figure(data: StudyData, eps_star: EpsStar | None = None):
     """Post-settle max |x - x^d| against the x axis (eps), one curve per group (log-log)."""
     x = _x_axis(data.study)
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
@@ -127,7 +128,7 @@ def tradeoff_figure(data: StudyData, eps_star: dict | None = None):
             ax.plot([best["x"]], [best["error"]], "*", ms=13, color=colour, mec="k", mew=0.6,
                     label=f"smallest: {best['error']:.3g} m at {best['x']:.3g}")
     for key, colour in (("khalil", "C3"), ("lmi", "C2")):
-        value = (eps_star or {}).get(key)
+        value = getattr(eps_star, key) if eps_star is not None else None
         if value and x == "observer.eps":
             ax.axvline(value, color=colour, lw=1.3, label=f"certified eps* ({key}) = {value:.3g} s")
     ax.set_xscale("log")
@@ -156,7 +157,7 @@ def distribution_figure(data: StudyData):
     return fig
 
 
-def omega_figure(data: StudyData, certificate: dict):
+def omega_figure(data: StudyData, certificate: Certificate):
     """Share of runs that left Omega (or did not finish), per grid point."""
     rows = points(data, certificate)
     fig, ax = plt.subplots(figsize=(6.4, 3.0))
@@ -168,14 +169,14 @@ def omega_figure(data: StudyData, certificate: dict):
     return fig
 
 
-def figures(data: StudyData, certificate: dict) -> dict:
+def figures(data: StudyData, certificate: Certificate) -> dict:
     """The section's figures by HTML id."""
-    drawn = (tradeoff_figure(data, certificate.get("eps_star")) if _x_axis(data.study) else None,
+    drawn = (tradeoff_figure(data, certificate.eps_star) if _x_axis(data.study) else None,
              distribution_figure(data), omega_figure(data, certificate))
     return {key: fig for key, fig in zip(FIGURE_IDS, drawn) if fig is not None}
 
 
-def context(data: StudyData, certificate: dict) -> dict:
+def context(data: StudyData, certificate: Certificate) -> dict:
     """What the template ``study.html.j2`` reads."""
     study = data.study
     x = _x_axis(study)
@@ -187,5 +188,5 @@ def context(data: StudyData, certificate: dict) -> dict:
         "parameters": [(p.path, p.kind, p.value) for p in study.parameters],
         "points": points(data, certificate), "best": best, "levels": levels,
         "statuses": data.table["status"].value_counts().to_dict(),
-        "eps_star": certificate.get("eps_star", {}),
+        "eps_star": certificate.eps_star,
     }

@@ -38,7 +38,8 @@ __all__ = ["SCHEMA_VERSION", "VIEWS", "View", "document", "to_plain"]
 #: the names of the sampled numbers the verdict uses); ``provenance`` (the tag) on every
 #: check and every saturation row; ``domain.proven`` (the interval bounds, with the sampled
 #: values beside them); ``comparison_system.bounds.attitude_gain`` is the analytic K_c, its
-#: sampled ratio ``attitude_gain_sampled``.
+#: sampled ratio ``attitude_gain_sampled``; each check's stable ``id`` and its structured
+#: ``cause``.
 SCHEMA_VERSION = 3
 
 

@@ -14,8 +14,10 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from dataclasses import dataclass
+import re
+from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
@@ -26,12 +28,20 @@ from .lyapunov import LyapunovSolution
 from .plant_eps import LMI_TOL
 
 
+#: What a check's ``id`` looks like: a short snake_case word, stable across releases.
+CHECK_ID = re.compile(r"[a-z][a-z0-9]*(?:_[a-z0-9]+)*")
+
+
 @dataclass(frozen=True)
 class Check:
     """A verdict on one hypothesis or constant of the proof.
 
     Attributes
     ----------
+    id : str
+        Stable identifier of the check (snake_case, unique within a certificate, e.g.
+        ``"delta_below_delta_max"``, ``"saturation_e1"``): what scripts and the report key
+        on. ``name`` is the human-readable relation and may be reworded; ``id`` is not.
     name : str
     reference : str
         Where the paper states it: ``"eq. (16)"``, ``"Assumption 2"``, ``"Lemma 1"``, ...
@@ -45,8 +55,17 @@ class Check:
         is the provenance tag (:data:`lrctl.stability.provenance.METHODS`).
     note : str
         The relation tested and anything a reader needs to interpret it.
+    cause : dict
+        Structured facts behind the verdict, by name, for the checks whose reason needs
+        more than value and threshold (plain numbers, strings, bools and lists; empty for
+        the others). The keys per ``id``: ``fixed_point_converges``: ``iterations``,
+        ``delta``; ``saturation_*``: ``estimate``, ``suggested``;
+        ``initial_estimation_covered``: ``peaking``; ``eps_certified``: ``lmi_feasible``,
+        ``lmi_reason``. A check evaluated on the one-shot domain (the fixed point diverged)
+        also has ``domain`` (the domain's source, as in its note).
     """
 
+    id: str = field(kw_only=True)
     name: str
     reference: str
     value: float | None
@@ -54,8 +73,11 @@ class Check:
     passed: bool
     method: str
     note: str = ""
+    cause: dict = field(default_factory=dict, kw_only=True, hash=False)
 
     def __post_init__(self):
+        if not isinstance(self.id, str) or not CHECK_ID.fullmatch(self.id):
+            raise ValueError(f"Check.id: {self.id!r} is not allowed; allowed: a snake_case word")
         for field in ("value", "threshold"):
             v = getattr(self, field)
             if v is not None and not math.isfinite(v):
@@ -67,10 +89,10 @@ class Check:
 
 
 def hurwitz_check(A, *, name: str, reference: str) -> Check:
-    """``max Re eig(A) < 0``."""
+    """``max Re eig(A) < 0``; the id is ``<name>_hurwitz`` in lower case (``a_e_hurwitz``)."""
     top = float(np.max(np.linalg.eigvals(np.asarray(A, dtype=float)).real))
     return Check(f"{name} Hurwitz", reference, top, 0.0, top < 0.0, "analytic (eigenvalues)",
-                 "max Re(eig) < 0")
+                 "max Re(eig) < 0", id=f"{name.lower()}_hurwitz")
 
 
 def interval_method(bound) -> str:
@@ -78,25 +100,26 @@ def interval_method(bound) -> str:
     return f"interval (branch and bound, {bound.evaluations} boxes)"
 
 
-def _proven_or_sampled(name, reference, bound, sampled, threshold, holds, evaluation, note):
-    """The check decided by the interval ``bound`` when it proves ``holds(value, threshold)``;
-    otherwise by the sampled value, marked ``sampled`` and saying that it is not proven."""
+def _proven_or_sampled(key, name, reference, bound, sampled, threshold, holds, evaluation, note):
+    """The check ``key`` decided by the interval ``bound`` when it proves
+    ``holds(value, threshold)``; otherwise by the sampled value, marked ``sampled`` and saying
+    that it is not proven."""
     if bound is not None and holds(bound.value, threshold):
         return Check(name, reference, bound.value, threshold, True, interval_method(bound),
                      f"{note}; proven over the whole domain, time included (the sampled value "
-                     f"is {sampled:.6g} over {evaluation.n} points)")
+                     f"is {sampled:.6g} over {evaluation.n} points)", id=key)
     why = "" if bound is None else (
         f"; NOT proven: the interval bound {bound.value:.6g} does not decide it (branch and bound "
         f"stopped on {bound.stopped} after {bound.evaluations} boxes)")
     return Check(name, reference, sampled, threshold, holds(sampled, threshold), evaluation.method,
-                 note + why)
+                 note + why, id=key)
 
 
 def assumption_2(evaluation: DomainEvaluation, delta: float, proven=None) -> Check:
     """``sup |beta^c| < pi/2 - delta`` over the domain: by the interval bound of ``proven``
     (:class:`lrctl.intervals.Bounds`) when it decides it, else over the samples."""
     return _proven_or_sampled(
-        "sup |beta^c| < pi/2 - delta", "Assumption 2",
+        "assumption_2", "sup |beta^c| < pi/2 - delta", "Assumption 2",
         None if proven is None else proven.beta_c_sup, evaluation.beta_c_sup,
         math.pi / 2 - delta, lambda v, t: v < t, evaluation,
         "carrier attitude command stays delta away from horizontal thrust")
@@ -106,7 +129,7 @@ def thrust_positive(evaluation: DomainEvaluation, proven=None) -> Check:
     """``inf u1^c > 0`` over the domain: by the interval bound of ``proven`` when it decides
     it, else over the samples."""
     return _proven_or_sampled(
-        "inf u1^c > 0", "eq. (6)", None if proven is None else proven.u1_inf, evaluation.u1_inf,
+        "thrust_positive", "inf u1^c > 0", "eq. (6)", None if proven is None else proven.u1_inf, evaluation.u1_inf,
         0.0, lambda v, t: v > t, evaluation,
         "the allocation (6) defines beta^c only where u1^c > 0")
 
@@ -127,7 +150,8 @@ def consistency_check(proven, plant_bounds) -> Check:
         "sampled <= proven for every supremum (>= for an infimum): "
         + ", ".join(n for n, *_ in rows))
     return Check("sampled values within the proven bounds", "§IV-A", float(len(bad)), 0.0,
-                 not bad, "sampled (against interval and analytic bounds)", note)
+                 not bad, "sampled (against interval and analytic bounds)", note,
+                 id="proven_bounds_consistent")
 
 
 def saturation_checks(bounds: Sequence[SaturationBound]) -> list[Check]:
@@ -137,7 +161,8 @@ def saturation_checks(bounds: Sequence[SaturationBound]) -> list[Check]:
         out.append(Check(
             f"saturation {b.name} inactive on the domain", "§III-C (peaking)", b.sup, b.level,
             b.inactive, b.method,
-            f"sup = {b.formula}; suggested level (margin x sup) = {b.suggested:.6g}"))
+            f"sup = {b.formula}; suggested level (margin x sup) = {b.suggested:.6g}",
+            id=f"saturation_{b.name}", cause={"estimate": b.name, "suggested": b.suggested}))
     return out
 
 
@@ -202,7 +227,7 @@ def lemma1_check(result: Lemma1) -> Check:
     return Check("composite V = d V_e + V_beta decreases", "Lemma 1", result.rate, 0.0,
                  result.rate > 0.0, "analytic",
                  f"d = {result.d:.6g} in (0, {result.d_range[1]:.6g}) maximizes the rate; "
-                 "V' <= -rate V")
+                 "V' <= -rate V", id="lemma1_rate")
 
 
 #: Largest acceptable residual of ``P A + A^T P + I`` (both solvers).
@@ -225,38 +250,40 @@ def proof_checks(sc, *, eps, P_e, P_beta, obs, cons, bracket) -> list[Check]:
     ev, u1_bound, ell, sat, levels = dom.evaluation, om.u1_bound, om.lipschitz, dom.saturation, \
         dom.initial_levels
     c_e, c_beta = om.c_e, om.c_beta
-    on = "" if fp.converged else f" [domain: {source}]"
     checks = [
         hurwitz_check(sc.gains.platform_matrix(), name="A_e", reference="eq. (7a)"),
         hurwitz_check(sc.gains.carrier_matrix(), name="A_beta", reference="eq. (7b)"),
         hurwitz_check(obs.A0, name="A0", reference="Lemma 2"),
     ]
-    for sol, ref in ((P_e, "eq. (12)"), (P_beta, "eq. (11)")):
+    for sol, ref, key in ((P_e, "eq. (12)", "lyapunov_p_e"), (P_beta, "eq. (11)", "lyapunov_p_beta")):
         res = max(sol.residual_control, sol.residual_scipy)
         checks.append(Check(f"P for {sol.name} solves P A + A^T P = -I", ref, res, RESIDUAL_TOL,
                             res <= RESIDUAL_TOL, "analytic (control.lyap and SciPy)",
-                            "max |P A + A^T P + I| of both solvers"))
+                            "max |P A + A^T P + I| of both solvers", id=key))
     checks += [
         Check("fixed point of ell and c_e converges", "eq. (16)", fp.c_e, C_E_CAP, fp.converged,
-              "analytic (iterated)", f"{fp.status}; {fp.message} [{om.rule.formula}]"),
+              "analytic (iterated)", f"{fp.status}; {fp.message} [{om.rule.formula}]",
+              id="fixed_point_converges", cause={"iterations": len(fp.history), "delta": delta}),
         Check("delta <= delta_max", "eq. (16)", delta, dmax.value, delta <= dmax.value,
-              "analytic (bisection)", dmax.message),
-        Check("sampled sup u1^c <= analytic bound", "eq. (6)", ev.u1_sup, u1_bound,
-              ev.u1_sup <= u1_bound, ev.method, "the analytic bound must contain every sample" + on),
-        Check("sampled ell <= analytic ell", "eq. (14)", ev.lipschitz, ell, ev.lipschitz <= ell,
-              ev.method, "difference quotients of e_beta in beta~1 against "
-              + ("the direction-exact bound" if om.direction else "sup u1 sqrt(1+L^2)/lambda_min(M)")
-              + on),
-        _annotated(assumption_2(ev, delta, dom.proven), on),
-        _annotated(thrust_positive(ev, dom.proven), on),
+              "analytic (bisection)", dmax.message, id="delta_below_delta_max"),
+        _annotated(Check("sampled sup u1^c <= analytic bound", "eq. (6)", ev.u1_sup, u1_bound,
+                         ev.u1_sup <= u1_bound, ev.method, "the analytic bound must contain every sample",
+                         id="thrust_bound_holds"), source, fp.converged),
+        _annotated(Check("sampled ell <= analytic ell", "eq. (14)", ev.lipschitz, ell, ev.lipschitz <= ell,
+                         ev.method, "difference quotients of e_beta in beta~1 against "
+                         + ("the direction-exact bound" if om.direction else "sup u1 sqrt(1+L^2)/lambda_min(M)"),
+                         id="lipschitz_bound_holds"), source, fp.converged),
+        _annotated(assumption_2(ev, delta, dom.proven), source, fp.converged),
+        _annotated(thrust_positive(ev, dom.proven), source, fp.converged),
         consistency_check(dom.proven, plant.bounds),
-        Check("initial e in Omega_e", "Theorem 1", levels[0], c_e, levels[0] < c_e,
-              "analytic", "e(0)^T P e(0) < c_e, P of Omega_e (the interior of Omega)" + on),
+        _annotated(Check("initial e in Omega_e", "Theorem 1", levels[0], c_e, levels[0] < c_e,
+                         "analytic", "e(0)^T P e(0) < c_e, P of Omega_e (the interior of Omega)",
+                         id="initial_e_inside"), source, fp.converged),
         Check("initial beta~ in Omega_beta", "Theorem 1", levels[1], c_beta, levels[1] < c_beta,
               "analytic (jets for beta^c')",
-              f"V_beta(0) < c_beta = {om.c_beta_formula} (the interior of Omega)"),
+              f"V_beta(0) < c_beta = {om.c_beta_formula} (the interior of Omega)", id="initial_beta_inside"),
     ]
-    checks += [_annotated(c, on) for c in saturation_checks(sat)]
+    checks += [_annotated(c, source, fp.converged) for c in saturation_checks(sat)]
     checks.append(lemma1_check(lem))
 
     peaking = plant.initial.peaking
@@ -276,25 +303,34 @@ def proof_checks(sc, *, eps, P_e, P_beta, obs, cons, bracket) -> list[Check]:
                 "1/eps; the paper's saturation argument of Remark 1 is not implemented)")
     checks.append(Check(
         "initial estimation error covered", "Theorem 1 / Remark 1", float(len(peaking)), 0.0,
-        covered, "analytic (jets for beta^c, beta^c', beta^c''; impulse L1 bound)", note))
+        covered, "analytic (jets for beta^c, beta^c', beta^c''; impulse L1 bound)", note,
+        id="initial_estimation_covered", cause={"peaking": list(peaking)}))
     k, l = plant.khalil.eps_star, plant.lmi.eps_star
     checks.append(Check(
         "eps* order: Khalil <= LMI", "Theorem 1", k, l, k <= l * (1.0 + LMI_TOL), _lmi_method(plant),
         f"the LMI value is the low end of a bisection bracket of relative width {LMI_TOL}"
-        + ("; LMI capped at eps_hi" if plant.lmi.capped else "")))
+        + ("; LMI capped at eps_hi" if plant.lmi.capped else ""), id="eps_order_khalil_lmi"))
     if bracket is not None and bracket.eps_star is not None:
         checks.append(Check(
             "eps* order: LMI <= empirical", "Theorem 1", l, bracket.eps_star, l <= bracket.eps_star,
             "simulation", "empirical: the exit from Omega (or divergence), bisected to "
-            f"{bracket.rtol:g} between the grid points around it"))
+            f"{bracket.rtol:g} between the grid points around it", id="eps_order_lmi_empirical"))
     checks.append(Check(
         "eps <= certified eps* (LMI)", "Theorem 1", eps, l, plant.lmi.feasible and eps <= l,
-        _lmi_method(plant), plant.lmi.reason))
+        _lmi_method(plant), plant.lmi.reason, id="eps_certified",
+        cause={"lmi_feasible": bool(plant.lmi.feasible), "lmi_reason": plant.lmi.reason}))
     return checks
 
 
-def _annotated(check: Check, suffix: str) -> Check:
-    if not suffix:
+def domain_suffix(source: str) -> str:
+    """What a check evaluated on the one-shot domain appends to its note."""
+    return f" [domain: {source}]"
+
+
+def _annotated(check: Check, source: str, converged: bool) -> Check:
+    """``check``, marked as evaluated on the one-shot domain when the fixed point diverged
+    (in its note, and as ``cause["domain"]``)."""
+    if converged:
         return check
-    return Check(check.name, check.reference, check.value, check.threshold, check.passed,
-                 check.method, (check.note + suffix).strip())
+    return dataclasses.replace(check, note=(check.note + domain_suffix(source)).strip(),
+                               cause={**check.cause, "domain": source})
