@@ -321,23 +321,13 @@ def benchmark_eps(k1, k2, theta1, theta2, poles, as_json):
         raise ConfigError("--k1/--k2", f"({k1!r}, {k2!r}) is outside the range this case is tested on; "
                                        f"allowed: {BENCHMARK_GAINS[0]:g} <= k <= {BENCHMARK_GAINS[1]:g}")
     res = benchmark(k1, k2, theta1, theta2, poles)
-    kh, lmi = res["khalil_result"], res["lmi_result"]
-    doc = {
-        "schema_version": 1,
-        "k": [k1, k2], "theta": [theta1, theta2], "poles": poles, "rho": res["rho"],
-        "exact": res["exact"], "khalil": res["khalil"], "lmi": res["lmi"],
-        "khalil_constants": {"alpha1": kh.alpha1, "alpha2": kh.alpha2, "beta1": kh.beta1,
-                             "beta2": kh.beta2, "gamma": kh.gamma, "d": kh.d},
-        "lmi_solver": lmi.solver, "lmi_seconds": res["lmi_seconds"],
-        "lmi_bisection": [{"eps": s.eps, "status": s.status, "certified": s.certified} for s in lmi.history],
-    }
     if as_json:
-        click.echo(dumps_json(doc), nl=False)
+        click.echo(dumps_json(res.to_json()), nl=False)
     else:
-        click.echo(f"exact eps*  {doc['exact']:.6g} s  (first loss of Hurwitz-ness of the closed loop)")
-        click.echo(f"LMI eps*    {doc['lmi']:.6g} s  (S-procedure certificate of (0, eps*])")
-        click.echo(f"Khalil eps* {doc['khalil']:.6g} s  (composite Lyapunov, Khalil §11.5)")
-    ok = doc["khalil"] <= doc["lmi"] <= doc["exact"]
+        click.echo(f"exact eps*  {res.exact:.6g} s  (first loss of Hurwitz-ness of the closed loop)")
+        click.echo(f"LMI eps*    {res.lmi:.6g} s  (S-procedure certificate of (0, eps*])")
+        click.echo(f"Khalil eps* {res.khalil:.6g} s  (composite Lyapunov, Khalil §11.5)")
+    ok = res.ordered
     if not ok:
         _log("lrctl: ordering khalil <= lmi <= exact violated")
     raise SystemExit(EXIT_OK if ok else EXIT_FAIL)

@@ -75,22 +75,22 @@ def test_without_model_error_the_loop_is_hurwitz_for_every_eps():
 
 def test_validation_ordering_and_values(default_benchmark):
     b = default_benchmark
-    assert b["khalil"] <= b["lmi"] <= b["exact"]
-    assert b["lmi"] >= b["exact"] / 5
-    assert b["exact"] == pytest.approx(0.6176, abs=5e-4)
-    assert b["lmi"] == pytest.approx(0.186, rel=0.02)
-    assert b["khalil"] == pytest.approx(0.0671, rel=0.01)
-    assert b["hurwitz_small_eps"]
+    assert b.khalil <= b.lmi <= b.exact
+    assert b.lmi >= b.exact / 5
+    assert b.exact == pytest.approx(0.6176, abs=5e-4)
+    assert b.lmi == pytest.approx(0.186, rel=0.02)
+    assert b.khalil == pytest.approx(0.0671, rel=0.01)
+    assert b.hurwitz_small_eps
 
 
 def test_plain_norm_bound_lmi_reproduces_analysis(plain_benchmark):
     b = plain_benchmark
-    assert b["lmi"] == pytest.approx(0.165, rel=0.02)
-    assert b["khalil"] <= b["lmi"] <= b["exact"]
+    assert b.lmi == pytest.approx(0.165, rel=0.02)
+    assert b.khalil <= b.lmi <= b.exact
 
 
 def test_khalil_scalars_are_reported(default_benchmark):
-    k = default_benchmark["khalil_result"]
+    k = default_benchmark.khalil_bound
     assert k.feasible and not k.capped
     assert k.alpha1 == 1.0 and k.alpha2 == 1.0   # no slow term acts on x here
     assert k.beta1 > 0 and k.beta2 > 0 and k.gamma > 0
@@ -101,7 +101,7 @@ def test_khalil_scalars_are_reported(default_benchmark):
 
 
 def test_lmi_certificate_record(default_benchmark):
-    cert = default_benchmark["lmi_result"]
+    cert = default_benchmark.lmi_certificate
     assert cert.feasible and not cert.capped and cert.solver in ("CLARABEL", "SCS")
     assert 2 < len(cert.history) <= 25
     assert all(step.solver and step.status for step in cert.history)
@@ -113,7 +113,7 @@ def test_lmi_certificate_record(default_benchmark):
 
 
 def test_lmi_certificate_reverified_independently(default_benchmark):
-    cert = default_benchmark["lmi_result"]
+    cert = default_benchmark.lmi_certificate
     system = comparison_system(K, THETA, RHO)
     taus = np.array([tau for _, tau in cert.multipliers])
     F = derivative_form(system, cert.terms, cert.P_x, cert.P_f, taus, cert.eps_star)
@@ -130,7 +130,7 @@ def test_lmi_certificate_reverified_independently(default_benchmark):
 def test_certificate_proves_the_true_linear_loop_on_the_interval(default_benchmark):
     """The S-procedure argument itself: diag(P_x, P_f) is a Lyapunov matrix of the exact
     closed loop for every eps in (0, eps_star], not only the LMI algebra."""
-    cert = default_benchmark["lmi_result"]
+    cert = default_benchmark.lmi_certificate
     P = scipy.linalg.block_diag(cert.P_x, cert.P_f)
     for eps in np.geomspace(1e-4, 1.0, 25) * cert.eps_star:
         M = scaled_closed_loop_matrix(K, THETA, RHO, eps)
@@ -174,10 +174,10 @@ def test_gains_nondecreasing_in_eps_bar():
        poles=st.lists(st.floats(-5.0, -0.5), min_size=3, max_size=3))
 def test_ordering_holds_for_random_cases(k1, k2, theta1, theta2, poles):
     b = benchmark(k1, k2, theta1, theta2, poles)
-    assert b["hurwitz_small_eps"]
-    assert 0 < b["khalil"] <= b["lmi"] <= b["exact"]
-    if math.isfinite(b["exact"]):
-        assert hurwitz(closed_loop_matrix((k1, k2), (theta1, theta2), b["rho"], 0.999 * b["lmi"]))
+    assert b.hurwitz_small_eps
+    assert 0 < b.khalil <= b.lmi <= b.exact
+    if math.isfinite(b.exact):
+        assert hurwitz(closed_loop_matrix((k1, k2), (theta1, theta2), b.rho, 0.999 * b.lmi))
 
 
 # --------------------------------------------------------------------- engine edge cases
@@ -292,7 +292,7 @@ def bounded_pair():
 def test_bounded_mode_orders_and_tightens(bounded_pair, default_benchmark):
     system, khalil, cert = bounded_pair
     assert khalil.bounded and cert.bounded and khalil.feasible and cert.feasible
-    assert 0 < khalil.eps_star <= cert.eps_star <= default_benchmark["lmi"] * (1 + 0.01)
+    assert 0 < khalil.eps_star <= cert.eps_star <= default_benchmark.lmi * (1 + 0.01)
     # Khalil's level argument: nu(0) and the ultimate bound below (1-d) c_max.
     assert khalil.initial_level < khalil.level and khalil.ultimate_level < khalil.level
     assert cert.initial_level < cert.level and cert.ultimate_level < cert.level
@@ -304,9 +304,9 @@ def test_bounded_mode_without_input_keeps_the_old_numbers(default_benchmark):
     plain (unbounded) engines, which the validation case uses."""
     system = _bounded(0.0, level=10.0)
     assert khalil_eps_star(system, eps_hi=10.0).eps_star == pytest.approx(
-        default_benchmark["khalil"], rel=1e-3)
+        default_benchmark.khalil, rel=1e-3)
     assert lmi_eps_star(system, eps_hi=10.0).eps_star == pytest.approx(
-        default_benchmark["lmi"], rel=0.02)
+        default_benchmark.lmi, rel=0.02)
 
 
 def test_bounded_certificate_reverified_independently(bounded_pair):

@@ -21,14 +21,20 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..exceptions import ConfigError
 from ..observer import fast_matrix, observer_coefficients
+from ..output import json_clean
 from .bisection import log_bisect
 from .observer_constants import PERTURBATION_B
-from .singular import NormBound, SingularSystem, khalil_eps_star, lmi_eps_star
+from .singular import (KhalilBound, LMICertificate, NormBound, SingularSystem, khalil_eps_star,
+                       lmi_eps_star)
+
+#: Version of the ``lrctl benchmark-eps --json`` document (:meth:`ValidationCase.to_json`).
+SCHEMA_VERSION = 1
 
 _SPLITS = ("components", "norm")
 
@@ -179,8 +185,73 @@ def comparison_system(k, theta, rho, *, split: str = "components") -> SingularSy
                           terms=terms, name=f"validation ({split})")
 
 
+@dataclass(frozen=True)
+class ValidationCase:
+    """The validation case's three eps*: exact, and the Khalil and LMI lower bounds.
+
+    Attributes
+    ----------
+    k, theta : (float, float)
+        The gains ``(k1, k2)`` and the model error ``(theta1, theta2)``.
+    poles : tuple of float
+        The normalized observer poles.
+    rho : ndarray, shape (3,)
+        The observer coefficients they give.
+    split : {"components", "norm"}
+        How the comparison system bounds the coupling (:func:`comparison_system`).
+    exact : float
+        The exact eps* [s]: where the closed loop first stops being Hurwitz.
+    khalil_bound : KhalilBound
+    lmi_certificate : LMICertificate
+    lmi_seconds : float
+        Wall time of the LMI bisection [s].
+    hurwitz_small_eps : bool
+        The closed loop at ``eps = 1e-3`` is Hurwitz.
+    """
+
+    k: tuple
+    theta: tuple
+    poles: tuple
+    rho: np.ndarray
+    split: str
+    exact: float
+    khalil_bound: KhalilBound
+    lmi_certificate: LMICertificate
+    lmi_seconds: float
+    hurwitz_small_eps: bool
+
+    @property
+    def khalil(self) -> float:
+        """Khalil's eps* [s]."""
+        return self.khalil_bound.eps_star
+
+    @property
+    def lmi(self) -> float:
+        """The LMI certificate's eps* [s]."""
+        return self.lmi_certificate.eps_star
+
+    @property
+    def ordered(self) -> bool:
+        """``khalil <= lmi <= exact``: each bound below the next (what must hold)."""
+        return self.khalil <= self.lmi <= self.exact
+
+    def to_json(self) -> dict:
+        """The ``lrctl benchmark-eps --json`` document (schema :data:`SCHEMA_VERSION`) as
+        plain data, a non-finite number as None."""
+        kh, lmi = self.khalil_bound, self.lmi_certificate
+        return json_clean({
+            "schema_version": SCHEMA_VERSION,
+            "k": list(self.k), "theta": list(self.theta), "poles": list(self.poles), "rho": self.rho,
+            "exact": self.exact, "khalil": self.khalil, "lmi": self.lmi,
+            "khalil_constants": {"alpha1": kh.alpha1, "alpha2": kh.alpha2, "beta1": kh.beta1,
+                                 "beta2": kh.beta2, "gamma": kh.gamma, "d": kh.d},
+            "lmi_solver": lmi.solver, "lmi_seconds": self.lmi_seconds,
+            "lmi_bisection": [{"eps": s.eps, "status": s.status, "certified": s.certified} for s in lmi.history],
+        })
+
+
 def benchmark(k1: float, k2: float, theta1: float, theta2: float, poles, *,
-              split: str = "components", eps_hi: float = 10.0, tol: float = 0.01) -> dict:
+              split: str = "components", eps_hi: float = 10.0, tol: float = 0.01) -> ValidationCase:
     """Exact eps* against the Khalil and LMI lower bounds of the plant's own engine.
 
     Parameters
@@ -200,11 +271,15 @@ def benchmark(k1: float, k2: float, theta1: float, theta2: float, poles, *,
 
     Returns
     -------
-    dict
-        ``exact``, ``khalil``, ``lmi`` (floats; ``khalil <= lmi <= exact`` is what the tests
-        hold them to), ``khalil_result`` (KhalilBound), ``lmi_result`` (LMICertificate),
-        ``lmi_seconds``, ``rho``, ``split``, and ``hurwitz_small_eps`` (the closed loop at
-        ``eps = 1e-3``).
+    ValidationCase
+        ``khalil <= lmi <= exact`` (:attr:`ValidationCase.ordered`) is what the tests hold
+        them to; :meth:`ValidationCase.to_json` is ``lrctl benchmark-eps --json``.
+
+    Examples
+    --------
+    >>> case = benchmark(4.0, 4.0, 1.0, 0.5, (-1.0, -1.0, -1.0))
+    >>> case.ordered, round(case.exact, 3)
+    (True, 0.618)
     """
     rho = observer_coefficients(poles)
     k, theta = (k1, k2), (theta1, theta2)
@@ -213,8 +288,8 @@ def benchmark(k1: float, k2: float, theta1: float, theta2: float, poles, *,
     start = time.perf_counter()
     lmi = lmi_eps_star(system, eps_hi=eps_hi, tol=tol)
     seconds = time.perf_counter() - start
-    return dict(
-        exact=exact_eps_star(k, theta, rho, eps_hi=eps_hi), khalil=khalil.eps_star,
-        lmi=lmi.eps_star, khalil_result=khalil, lmi_result=lmi, lmi_seconds=seconds,
-        rho=rho, split=split, hurwitz_small_eps=_is_hurwitz(k, theta, rho, 1e-3),
-    )
+    return ValidationCase(
+        k=(float(k1), float(k2)), theta=(float(theta1), float(theta2)),
+        poles=tuple(float(p) for p in poles), rho=rho, split=split,
+        exact=exact_eps_star(k, theta, rho, eps_hi=eps_hi), khalil_bound=khalil,
+        lmi_certificate=lmi, lmi_seconds=seconds, hurwitz_small_eps=_is_hurwitz(k, theta, rho, 1e-3))
