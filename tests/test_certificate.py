@@ -104,7 +104,9 @@ def test_every_check_has_a_unique_snake_case_id_and_round_trips_through_json(res
     assert all(re.fullmatch(r"[a-z][a-z0-9]*(_[a-z0-9]+)*", i) for i in ids), ids
     doc = result.to_json()
     assert [c["id"] for c in doc["checks"]] == ids
-    assert [Check(**c) for c in doc["checks"]] == list(result.checks)
+    fields = [f.name for f in dataclasses.fields(Check)]
+    assert all(list(c) == [*fields, "provenance"] for c in doc["checks"])  # provenance: from method
+    assert [Check(**{k: c[k] for k in fields}) for c in doc["checks"]] == list(result.checks)
     with pytest.raises(ValueError, match="Check.id: 'Not an id' is not allowed"):
         Check("x", "eq. (1)", 1.0, 1.0, True, "analytic", id="Not an id")
 

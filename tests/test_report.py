@@ -9,6 +9,7 @@ A second, short scenario is gathered in-process for the tests of rendering alone
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import re
 import shutil
@@ -240,7 +241,8 @@ def test_shows_the_numbers_verify_prints(report, verify_doc):
         assert f"<code>{json.dumps(verify_doc[key])}</code>" in text, key
     for key, value in verify_doc["eps_star"].items():
         assert f"<code>{json.dumps(value)}</code>" in text, key
-    views = presentation.present_checks([Check(**c) for c in verify_doc["checks"]])
+    fields = [f.name for f in dataclasses.fields(Check)]
+    views = presentation.present_checks([Check(**{k: c[k] for k in fields}) for c in verify_doc["checks"]])
     for view in views:
         row = re.search(rf'<tr id="check-{view.number}">(.*?)</tr>', text, re.S).group(1)
         assert str(view.title) in row and view.value in row and view.threshold in row
