@@ -31,7 +31,6 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-import numpy as np
 
 from .errors import escape, show, truncate
 from .exceptions import ConfigError
@@ -46,10 +45,11 @@ from .sections import (  # the tables, re-exported: lrctl.scenario is the public
 )
 from . import as_built
 from .as_built import TruePlant, loop_bandwidth_hz, check_loop_as_built
+from .scenario_data import graft, overlay, path_tokens, to_dict  # to_dict, path_tokens: re-exported
 
 __all__ = [
     "Scenario", "SHORTCUTS", "MAX_NAME_LENGTH", "MAX_FILE_BYTES", "MAX_NESTING", "from_dict",
-    "loads", "load", "example_path", "EXAMPLES", "default_text", "default_scenario", "to_dict", "dumps", "field_table",
+    "loads", "load", "example_path", "path_tokens", "EXAMPLES", "default_text", "default_scenario", "to_dict", "dumps", "field_table",
     *sections.__all__, *as_built.__all__,  # the tables, re-exported
 ]
 
@@ -182,7 +182,7 @@ class Scenario:
                 close = difflib.get_close_matches(key, allowed, n=1, cutoff=0.5)
                 hint = f"did you mean {close[0]!r}? " if close else ""
                 raise ConfigError(key, f"is neither a shortcut nor a scenario field; {hint}allowed: {', '.join(allowed)}")
-            _graft(tree, path, value)
+            graft(tree, path, value)
         return self._changed(tree)
 
     def replace(self, **changes) -> "Scenario":
@@ -192,7 +192,10 @@ class Scenario:
         ----------
         **changes
             ``{"section.field": value}``, e.g. ``{"observer.eps": 0.005}``; any depth
-            (``"simulation.initial_state.beta"``); a list field takes a list or a tuple.
+            (``"simulation.initial_state.beta"``); a list field takes a list or a tuple, and
+            ``[i]`` names one element of a list (``"observer.poles[0]"``,
+            ``"disturbance.x[0].phase"``), as ``lrctl scenario show`` and study axes write
+            them.
 
         Returns
         -------
@@ -201,7 +204,8 @@ class Scenario:
         Raises
         ------
         ConfigError
-            As :meth:`with_`; an unknown path is named with the closest valid key.
+            As :meth:`with_`; an unknown path is named with the closest valid key, an index
+            past the end of its list with the list's length.
 
         Examples
         --------
@@ -209,6 +213,14 @@ class Scenario:
         >>> sc = lrctl.default_scenario().replace(**{"simulation.initial_state.beta": 0.05})
         >>> sc.simulation.initial_state.beta
         0.05
+        >>> sc = lrctl.default_scenario().replace(**{"observer.poles[0]": -2.0,
+        ...                                          "disturbance.x[0].phase": 0.5})
+        >>> sc.observer.poles, sc.disturbance.x[0].phase
+        ((-2.0, -1.0, -1.0), 0.5)
+        >>> lrctl.default_scenario().replace(**{"observer.poles[3]": -2.0})
+        Traceback (most recent call last):
+        ...
+        lrctl.exceptions.ConfigError: observer.poles[3]: index 3 is out of range; allowed: 0 to 2 (observer.poles has 3 entries)
         >>> lrctl.default_scenario().replace(**{"observer.epsilon": 0.1})
         Traceback (most recent call last):
         ...
@@ -216,14 +228,14 @@ class Scenario:
         """
         tree: dict = {}
         for path, value in changes.items():
-            _graft(tree, path, value)
+            graft(tree, path, value)
         return self._changed(tree)
 
     def _changed(self, tree: dict) -> "Scenario":
         """Overlay ``tree`` (nested dicts of new values) on this scenario's data and build
         the result with the loader's :func:`_build`: one set of checks for files and code."""
         data = to_dict(self)
-        _overlay(data, tree)
+        overlay(data, tree)
         return _build(Scenario, data, "")
 
     def digest(self) -> str:
@@ -503,70 +515,7 @@ SHORTCUTS = {
 }
 
 
-def _graft(tree: dict, path: str, value) -> None:
-    """Merge ``value`` (as plain TOML-like data) into ``tree`` at dotted ``path``."""
-    *parents, leaf = path.split(".")
-    node = tree
-    for i, key in enumerate(parents):
-        node = node.setdefault(key, {})
-        if not isinstance(node, dict):
-            raise ConfigError(".".join(parents[: i + 1]), "is given twice (as a whole and by one of its fields)")
-    _merge(node, leaf, _plain(value), path)
-
-
-def _merge(node: dict, key: str, value, path: str) -> None:
-    """A field given twice (``eps=`` and ``observer={"eps": ...}``) is an error naming it,
-    rather than a silent choice of one of the two values."""
-    if key not in node:
-        node[key] = value
-    elif isinstance(value, dict) and isinstance(node[key], dict):
-        for sub, v in value.items():
-            _merge(node[key], sub, v, f"{path}.{sub}")
-    else:
-        raise ConfigError(path, "is given twice (directly and through its section, or by two shortcuts)")
-
-
-def _overlay(data: dict, tree: dict) -> None:
-    """Change ``data`` in place: dicts of ``tree`` update tables, anything else replaces.
-
-    Keys that are not in ``data`` are added, so that :func:`_build` reports them as
-    unknown keys with the closest valid one.
-    """
-    for key, value in tree.items():
-        if isinstance(value, dict) and isinstance(data.get(key), dict):
-            _overlay(data[key], value)
-        else:
-            data[key] = value
-
-
-def _plain(value):
-    """``value`` as the loader's input: dataclasses as dicts, tuples and arrays as lists,
-    numpy scalars as Python numbers (types are still checked by :func:`_convert`)."""
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return to_dict(value)
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, (tuple, list)):
-        return [_plain(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _plain(value.tolist())
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
-
-
 # --------------------------------------------------------------------------- dumping
-
-
-def to_dict(obj) -> dict:
-    """The scenario as plain TOML-ready data (tuples become lists)."""
-    def plain(v):
-        if dataclasses.is_dataclass(v):
-            return {f.name: plain(getattr(v, f.name)) for f in dataclasses.fields(v)}
-        if isinstance(v, tuple):
-            return [plain(x) for x in v]
-        return v
-    return plain(obj)
 
 
 _TOML_ESCAPES = {"\\": "\\\\", '"': '\\"', "\n": "\\n", "\t": "\\t", "\r": "\\r", "\b": "\\b", "\f": "\\f"}

@@ -39,11 +39,9 @@ identity is the SHA-256 of its canonical TOML (:meth:`lrctl.scenario.Scenario.di
 
 from __future__ import annotations
 
-import copy
 import difflib
 import itertools
 import math
-import re
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -51,14 +49,13 @@ from pathlib import Path
 import numpy as np
 
 from .exceptions import ConfigError
-from .scenario import Scenario, default_scenario, from_dict, load, to_dict
+from .scenario import Scenario, default_scenario, load, path_tokens, to_dict
 
 #: How an MC parameter is drawn (see the module docstring); integer seeds come last.
 DISTRIBUTIONS = ("relative", "uniform", "normal")
 _TOP_KEYS = {"name": True, "base": True, "verify": True, "grid": False, "monte_carlo": False, "dask": False}
 _MC_KEYS = {"draws": True, "seed": True, "relative": False, "uniform": False, "normal": False, "seeds": False}
 _DASK_KEYS = {"scheduler": True}
-_TOKEN = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)")
 
 
 @dataclass(frozen=True)
@@ -113,17 +110,11 @@ class Study:
         names = list(self.grid)
         for point, combo in enumerate(itertools.product(*(enumerate(self.grid[n]) for n in names))):
             for d, drawn in enumerate(draws):
-                doc = copy.deepcopy(data)
-                values = {}
-                for name, (j, value) in zip(names, combo):
-                    _assign(doc, name, value)
-                    # A list value (e.g. measurement.std) is labelled by its text in the table.
-                    values[name] = repr(value) if isinstance(value, list) else value
-                for path, value in drawn.items():
-                    _assign(doc, path, value)
-                    values[path] = value
+                changes = {name: value for name, (j, value) in zip(names, combo)} | drawn
+                # A list value (e.g. measurement.std) is labelled by its text in the table.
+                values = {k: repr(v) if isinstance(v, list) else v for k, v in changes.items()}
                 try:
-                    scenario = from_dict(doc)
+                    scenario = self.base.replace(**changes)
                 except ConfigError as err:
                     raise ConfigError(_culprit(err, names, combo, drawn, d), err.detail) from None
                 runs.append(Run(index=len(runs), point=point, draw=d, values=values, scenario=scenario))
@@ -161,18 +152,6 @@ def _culprit(err: ConfigError, names, combo, drawn, d) -> str:
 # --------------------------------------------------------------------------- paths
 
 
-def _tokens(path: str) -> list:
-    """``"a.b[0].c"`` -> ``["a", "b", 0, "c"]``; None if the path is malformed."""
-    out = []
-    for part in path.split("."):
-        m = _TOKEN.fullmatch(part)
-        if not m:
-            return None
-        out.append(m.group(1))
-        out.extend(int(i) for i in re.findall(r"\d+", m.group(2)))
-    return out
-
-
 def leaf_paths(data: dict, prefix: str = "") -> list[str]:
     """Every field of a scenario document as a dotted path: scalars, lists of numbers, and
     their elements as ``[i]`` (an absent optional table has none)."""
@@ -198,17 +177,9 @@ def leaf_paths(data: dict, prefix: str = "") -> list[str]:
 
 def _lookup(data, path: str):
     node = data
-    for tok in _tokens(path):
+    for tok in path_tokens(path):
         node = node[tok]
     return node
-
-
-def _assign(data, path: str, value) -> None:
-    *parents, leaf = _tokens(path)
-    node = data
-    for tok in parents:
-        node = node[tok]
-    node[leaf] = value
 
 
 def _check_path(field: str, path: str, data: dict, *, numeric: bool) -> None:
@@ -271,7 +242,7 @@ def _load_grid(table: dict, data: dict) -> dict:
     grid = {}
     for path, values in _flatten(table).items():
         field = f"grid.{path}"
-        if _tokens(path) is None:
+        if path_tokens(path) is None:
             raise ConfigError(field, f"{path!r} is not a field path like 'observer.eps' or 'disturbance.x[0].phase'")
         _check_path(field, path, data, numeric=False)
         if not isinstance(values, list):
@@ -301,7 +272,7 @@ def _load_mc(table: dict, data: dict) -> tuple[int, int, tuple[Draw, ...]]:
         sub = _table(table, kind, "monte_carlo.")
         for path, value in _flatten(sub or {}).items():
             field = f"monte_carlo.{kind}.{path}"
-            if _tokens(path) is None:
+            if path_tokens(path) is None:
                 raise ConfigError(field, f"{path!r} is not a field path like 'plant.m_Q'")
             _check_path(field, path, data, numeric=True)
             if any(p.path == path for p in params):

@@ -29,7 +29,7 @@ PACKAGE = Path(lrctl.__file__).resolve().parent
 #: Layers from the bottom up. A module is named exactly or by its package (a prefix).
 LAYERS = [
     ("base", ["lrctl.exceptions", "lrctl.errors"]),
-    ("scenario", ["lrctl.sections", "lrctl.as_built", "lrctl.scenario"]),
+    ("scenario", ["lrctl.sections", "lrctl.as_built", "lrctl.scenario_data", "lrctl.scenario"]),
     ("model/reference", ["lrctl.model", "lrctl.reference", "lrctl.jets"]),
     ("control/observer", ["lrctl.control", "lrctl.observer"]),
     ("closed loop", ["lrctl.closed_loop", "lrctl.sampled"]),

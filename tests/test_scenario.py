@@ -11,6 +11,7 @@ from __future__ import annotations
 import cmath
 import json
 import math
+import dataclasses
 import re
 
 import numpy as np
@@ -574,3 +575,33 @@ def test_new_simulation_fields_are_in_every_shipped_scenario():
     for path in (repo / "analysis" / "paper.toml", repo / "analysis" / "certifiable.toml"):
         sim = load(path).simulation
         assert (sim.position_tolerance, sim.angle_tolerance, sim.max_wall_s) == (0.1, 0.1, 300.0)
+
+
+# --------------------------------------------------------------------------- changes by path
+
+
+def test_replace_sets_one_element_of_a_list_by_index(default_sc):
+    """``[i]`` paths (as study axes write them) change one element and keep the rest, the
+    same scenario as giving the whole list."""
+    sc = default_sc.replace(**{"observer.poles[1]": -2.0, "disturbance.x[0].phase": 0.25,
+                               "simulation.initial_state.q1[2]": 0.1})
+    assert sc.observer.poles == (-1.0, -2.0, -1.0)
+    assert sc.disturbance.x[0].phase == 0.25 and sc.disturbance.x[0].omega == default_sc.disturbance.x[0].omega
+    assert sc.simulation.initial_state.q1 == (*default_sc.simulation.initial_state.q1[:2], 0.1)
+    assert sc == default_sc.with_(poles=(-1.0, -2.0, -1.0)).replace(
+        **{"disturbance.x": [dataclasses.replace(default_sc.disturbance.x[0], phase=0.25)],
+           "simulation.initial_state.q1": (*default_sc.simulation.initial_state.q1[:2], 0.1)})
+
+
+def test_replace_by_index_validates_like_the_loader(default_sc, shown_text):
+    with pytest.raises(ConfigError) as by_index:
+        default_sc.replace(**{"observer.poles[0]": 1.0})
+    with pytest.raises(ConfigError) as by_file:
+        loads(edit_toml(shown_text, "observer", "poles", "poles = [1.0, -1.0, -1.0]"))
+    assert str(by_index.value) == str(by_file.value)
+    with pytest.raises(ConfigError, match=r"^observer\.poles\[3\]: index 3 is out of range; allowed: 0 to 2"):
+        default_sc.replace(**{"observer.poles[3]": -1.0})
+    with pytest.raises(ConfigError, match=r"^observer\.eps\[0\]: is indexed, but observer\.eps is not a list"):
+        default_sc.replace(**{"observer.eps[0]": 0.1})
+    with pytest.raises(ConfigError, match=r"^observer\.poles: is given twice"):
+        default_sc.replace(**{"observer.poles": [-1.0, -1.0, -1.0], "observer.poles[0]": -2.0})
