@@ -221,3 +221,14 @@ def test_walker_sees_private_names():
     edges = edges_of("lrctl.stability.domain", "from .lyapunov import _check_square, solve\n",
                      _FAKE_MODULES)
     assert [e.name for e in private(edges)] == ["_check_square"]
+
+
+#: The most lines a module of the package may have (one concept a module; split by concept
+#: before it grows past this).
+MAX_MODULE_LINES = 600
+
+
+def test_no_module_is_over_the_line_limit():
+    lengths = {name: len(path.read_text(encoding="utf-8").splitlines()) for name, path in all_modules().items()}
+    assert max(lengths.values()) > MAX_MODULE_LINES / 2  # the walk found the real modules
+    assert {name: n for name, n in lengths.items() if n > MAX_MODULE_LINES} == {}
