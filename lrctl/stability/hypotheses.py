@@ -78,13 +78,13 @@ class Check:
     def __post_init__(self):
         if not isinstance(self.id, str) or not CHECK_ID.fullmatch(self.id):
             raise ValueError(f"Check.id: {self.id!r} is not allowed; allowed: a snake_case word")
-        for field in ("value", "threshold"):
-            v = getattr(self, field)
+        for attr in ("value", "threshold"):
+            v = getattr(self, attr)
             if v is not None and not math.isfinite(v):
-                object.__setattr__(self, field, None)
-                object.__setattr__(self, "note", f"{self.note}; {field} was {v!r}".lstrip("; "))
+                object.__setattr__(self, attr, None)
+                object.__setattr__(self, "note", f"{self.note}; {attr} was {v!r}".lstrip("; "))
             elif v is not None:
-                object.__setattr__(self, field, float(v))
+                object.__setattr__(self, attr, float(v))
         object.__setattr__(self, "passed", bool(self.passed))
 
 
