@@ -60,6 +60,7 @@ from lrctl.control import carrier_torque
 from lrctl.intervals import CommandSpace, ProofDomain, maximize, centred, thrust
 from lrctl.observer import fast_matrix, observer_coefficients
 from lrctl.reference import ReferenceTrajectory, disturbance_derivatives
+from lrctl.stability.bisection import log_bisect
 from lrctl.scenario import default_scenario
 from lrctl.simulation import lyapunov_weights, simulate
 
@@ -252,11 +253,8 @@ def hover_threshold(scenario, design, omega, grid=(0.01, 0.02, 0.05, 0.1, 0.2, 0
             continue
         if lo is None:
             return None
-        hi = eps
-        for _ in range(25):
-            mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if hover_spectrum(scenario, design, omega, mid) < 0 else (lo, mid)
-        return lo
+        return log_bisect(lambda e: hover_spectrum(scenario, design, omega, e) < 0, lo, eps,
+                          rtol=1e-7).lo
     return lo
 
 
