@@ -180,7 +180,7 @@ def build(sc: Scenario, name: str, *, rule: OmegaERule, c_beta: float, c_beta_fo
     samples = sampler(c_e, delta)
     ev = evaluate_domain(samples, sc)
     proven = None
-    if prove:
+    if prove and np.isfinite(c_e):  # a diverged level has no compact domain to search
         proven = proven_bounds(sc, ProofDomain(rule.P, c_e, delta), samples=samples,
                                max_evaluations=budget, max_seconds=VERIFY_SECONDS)
     ell_paper = lipschitz_from_thrust(u1_bound, sc)
