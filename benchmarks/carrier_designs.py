@@ -58,11 +58,11 @@ from scipy.integrate import solve_ivp
 from lrctl.closed_loop import FILTER_AT, StateFeedback, ehgo_args, ehgo_closed_loop, initial_state
 from lrctl.control import carrier_torque
 from lrctl.intervals import CommandSpace, ProofDomain, maximize, centred, thrust
-from lrctl.observer import fast_matrix, observer_coefficients
 from lrctl.reference import ReferenceTrajectory, disturbance_derivatives
 from lrctl.stability.bisection import log_bisect
 from lrctl.scenario import default_scenario
 from lrctl.simulation import lyapunov_weights, simulate
+from lrctl.stability.carrier import paper_coupling_ratio
 
 DESIGNS = ("paper", "beta", "filter")
 SETTLE = 1.0
@@ -209,15 +209,10 @@ def hover(scenario):
 
 
 def coupling_ratio(scenario, eps, u1_inf):
-    """``|rho| L_nu lambda_max(M) / (eps^2 ||A0||)``: the coupling of nu into the carrier
-    observer's scaled error against its own A0 (see the module docstring)."""
-    from lrctl.model import mass_terms
-
-    m, a, J = mass_terms(scenario.plant.as_array())
-    lam_M = float(np.linalg.eigvalsh(np.array([[m, -a], [-a, J]]))[-1])
-    rho = observer_coefficients(scenario.observer.poles)
-    L_nu = max(1.0, 1.0 / scenario.plant.L) / u1_inf
-    return float(np.linalg.norm(rho) * L_nu * lam_M / (eps**2 * np.linalg.norm(fast_matrix(rho), 2)))
+    """``|rho| L_nu lambda_max(M) / (eps^2 ||A0||)`` at ``eps``: the coupling of nu into the
+    carrier observer's scaled error against its own A0 (module docstring), as ``lrctl verify``
+    reports it (:func:`lrctl.stability.carrier.paper_coupling_ratio`)."""
+    return paper_coupling_ratio(scenario.with_(eps=eps), u1_inf)
 
 
 def hover_spectrum(scenario, design, omega, eps) -> float:

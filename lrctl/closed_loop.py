@@ -214,7 +214,7 @@ def ehgo_args(scenario: Scenario) -> EhgoArgs:
         table=np.ascontiguousarray(table[:3]),
         terms=sc.disturbance.as_array(),
         p_true=sc.actual_plant.as_array(),
-        carrier=CARRIER_CODES[sc.observer.carrier],
+        carrier=CARRIER_CODES[sc.observer.carrier or "paper"],  # absent: the paper's
         omega=float(sc.observer.carrier_bandwidth or 0.0),
     )
 

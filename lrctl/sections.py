@@ -246,15 +246,14 @@ class Observer:
     carrier_bandwidth: float | None = field(default=None, metadata=field_spec("rad/s", "bandwidth omega of the critically damped command filter (carrier = 'filter' only)"))
 
     def __post_init__(self):
-        object.__setattr__(self, "carrier", "paper" if self.carrier is None else self.carrier)  # absent: the paper's, as documented
-        if self.carrier not in CARRIERS:
+        if self.carrier is not None and self.carrier not in CARRIERS:  # None (absent): the paper's
             raise ConfigError("carrier", f"{show(self.carrier)} is not allowed; allowed: {', '.join(CARRIERS)}")
         lo, hi, w = *CARRIER_BANDWIDTH_RANGE, self.carrier_bandwidth
         if self.carrier == "filter" and w is None:
             raise ConfigError("carrier_bandwidth", "missing key; carrier = 'filter' needs the filter's bandwidth, a number [rad/s]")
         if self.carrier == "filter" and not (math.isfinite(w) and lo <= w <= hi):
             raise ConfigError("carrier_bandwidth", f"{show(w)} is not allowed; allowed: {lo:g} <= carrier_bandwidth <= {hi:g} rad/s")
-        if self.carrier == "paper" and w is not None:
+        if self.carrier != "filter" and w is not None:
             raise ConfigError("carrier_bandwidth", f"{show(w)} is not allowed with carrier = 'paper'; allowed: only with carrier = 'filter'")
         _positive("eps", self.eps, "s")
         if len(self.poles) != 3:

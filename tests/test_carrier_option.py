@@ -58,15 +58,16 @@ def test_bad_carrier_settings_name_the_field(default_sc, observer, field, words)
 
 
 def test_an_absent_key_is_the_papers_design_and_round_trips(default_sc):
-    data = to_dict(default_sc)
-    del data["observer"]["carrier"]
-    assert from_dict(data) == default_sc and default_sc.observer.carrier == "paper"
+    # Absent, the canonical text (and so every scenario's digest) is what it was before the key.
+    assert default_sc.observer.carrier is None and "carrier" not in dumps(default_sc)
+    explicit = default_sc.replace(**{"observer.carrier": "paper"})
+    assert loads(dumps(explicit)) == explicit and 'carrier = "paper"' in dumps(explicit)
     sc = filtered(default_sc, 20.0)
     assert loads(dumps(sc)) == sc and sc.observer.carrier_bandwidth == 20.0
 
 
 def test_cli_rejects_a_bad_carrier_with_exit_2(tmp_path, default_sc):
-    text = dumps(default_sc).replace('carrier = "paper"', 'carrier = "kalman"')
+    text = dumps(default_sc).replace('platform_force = "applied"', 'platform_force = "applied"\ncarrier = "kalman"')
     path = tmp_path / "bad.toml"
     path.write_text(text)
     proc = subprocess.run([sys.executable, "-m", "lrctl.cli", "simulate", str(path), "--no-plots"],
@@ -140,9 +141,7 @@ def test_filter_carrier_error_is_the_standard_ehgo_error_whatever_the_platform_e
 def test_the_papers_design_is_untouched_by_the_key(default_sc):
     """Absent and explicit ``carrier = "paper"`` give the same right-hand side, bit for bit,
     and the paper's carrier channel is still driven by beta - beta^c-hat."""
-    data = to_dict(default_sc)
-    del data["observer"]["carrier"]
-    a, b = ehgo_args(default_sc), ehgo_args(from_dict(data))
+    a, b = ehgo_args(default_sc), ehgo_args(default_sc.replace(**{"observer.carrier": "paper"}))
     rng = np.random.default_rng(5)
     for _ in range(5):
         x = initial_state(default_sc, "ehgo") + rng.normal(scale=0.2, size=20)

@@ -39,6 +39,7 @@ from ..observer import observer_coefficients
 from ..scenario import Scenario
 from .construction import (Construction, DomainFacts, Factor, Omega, domain_level, factors,
                            paper_construction, tight_construction)
+from .carrier import carrier_design
 from .document import document
 from .domain import DomainEvaluation, DomainSampler, lipschitz_from_thrust
 from .hypotheses import Lemma1, proof_checks
@@ -225,8 +226,10 @@ def caveats(plant: PlantEpsStar, sampled: tuple) -> tuple:
             "sampled constants are used as bounds", "eq. (14), Lemma 2",
             "the verdict uses sampled suprema as if they were bounds: " + ", ".join(sampled)
             + ". A sampled supremum is a lower estimate of the true one, so these are not proven "
-            f"(the beta^c''' parts over {plant.jerk.points} points, by central differences of the "
-            "exact beta^c'' along the state-feedback field; the rest as their checks say). Every "
+            + (f"(the beta^c''' parts over {plant.jerk.points} points, by central differences of the "
+               "exact beta^c'' along the state-feedback field; " if plant.jerk is not None else
+               "(the command filter's inf u1^c and sup |beta^c'|, lrctl.stability.carrier; ")
+            + "the rest as their checks say). Every "
             "other constant is analytic, interval-proven or an LMI's (provenance in --json)."))
     return tuple(out)
 
@@ -297,7 +300,7 @@ def verify(scenario: Scenario, *, delta: float | None = None, eps: float | None 
     lap("lyapunov_and_observer")
 
     grid = DomainSampler(sc, P_e.P).grid
-    tight = tight_construction(sc, P_e, P_beta, grid)
+    tight = carrier_design(sc, tight_construction(sc, P_e, P_beta, grid), P_beta.P)
     lap("tight")
     paper = paper_construction(sc, P_e, P_beta, grid)
     lap("paper")

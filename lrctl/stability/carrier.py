@@ -1,0 +1,306 @@
+"""The carrier channel in the certificate: the command filter's comparison system, and the
+paper's carrier coupling in numbers.
+
+``observer.carrier = "filter"`` (:mod:`lrctl.closed_loop`)
+------------------------------------------------------------
+The loop as built has a command filter ``beta_f'' = w^2 (beta^c-hat - beta_f) - 2 w beta_f'``,
+the carrier EHGO is driven by ``beta - beta_f``, and ``beta_f''`` is fed forward to its model
+and to ``u2 = I_Q (beta_f'' - k3 beta~1^ - k4 beta~2^ - sigma_beta^)``. Its comparison system
+has the slow state ``x = (s e, b, z)`` (10 entries) with
+
+- ``b = (beta - beta_f, beta_dot - beta_f')``: ``b2' = -k3 b1 - k4 b2 + (k3 x~1 + k4 x~2 +
+  x~3)_beta`` exactly (the feed-forward cancels ``beta_f''``), as the paper's ``beta~``;
+- ``z = (beta_f - beta^c, beta_f')``: ``z1' = z2 - beta^c'``, and with ``beta^c-hat - beta_f =
+  -z1 - nu``, ``nu = beta^c - beta^c-hat``, ``z2' = -w^2 z1 - 2 w z2 - w^2 nu``. Only
+  ``beta^c'`` appears, never ``beta^c''`` (which contains the derivative of the estimation
+  error, O(|eta|/eps)).
+
+The couplings, added to those of :func:`lrctl.stability.plant_eps.comparison_system`:
+
+- the platform sees ``beta - beta^c = b1 + z1``: ``|e_beta| <= ell |b1| + ell |z1|``;
+- ``w^2 nu`` into z2 (fast to slow, Lipschitz): ``beta^c`` is the angle of ``v = Pi(alpha)
+  tau^c`` and ``u1^c = |v|``, with ``||Pi|| = max(1, 1/L)`` (``Pi = [s; c](-s, c, 0) +
+  [c; -s](0, 0, 1/L)``, two orthogonal rank-one parts). The angle ``theta`` between ``v`` and
+  ``v + d`` has ``sin theta <= |d| / |v|`` and is below pi/2 when ``|d| < |v|``, so ``|nu| <=
+  (arcsin r / r) ||Pi|| |tau^c-hat - tau^c| / inf u1^c`` with ``r = ||Pi|| F / inf u1^c``,
+  ``F`` the largest force error the saturation allows (``pi`` in place of ``arcsin r / r``
+  when ``r >= 1``). ``|tau^c-hat - tau^c|`` is bounded as in the attitude terms of
+  :mod:`lrctl.stability.plant_eps` (``lambda_max(M) |k1 x~1 + k2 x~2 + x~3| + a (|w^| + |w|)
+  |w^ - w|``).
+- ``beta^c'`` into z1: ``beta^c' = beta^c'_sf + d beta^c / d q2 . (q2' - q2'_sf)`` exactly
+  (``beta^c(t, q1, q2)`` does not depend on q2'), where ``_sf`` is the state-feedback field
+  at the same state. ``|beta^c'_sf|`` is a non-vanishing input (sampled sup on the domain);
+  ``q2' - q2'_sf`` is the sum of the e2 perturbations of the plant's comparison system
+  other than e_beta (estimates in v, Coriolis, attitude allocation), each bounded there; and
+  ``|d beta^c / d q2| <= ||Pi|| (k2 lambda_max(M) + 2 a sup |alpha_dot|) / inf u1^c``
+  (``tau^c = M v + bias``, ``dv/dq2 = -k2 I``, ``d bias / d alpha_dot = 2 a alpha_dot (s, -c,
+  0)``).
+- The carrier channel's fast input is ``sigma_beta'`` alone (analytic): no ``beta^c'''``, no
+  sector gains.
+
+Omega: Omega_e as for the paper's design, ``Omega_b = {b^T P_beta b <= delta_b^2 /
+(P_beta^-1)_11}``, ``|z1| <= delta - delta_b`` (so ``|beta - beta^c| <= delta`` wherever the
+domain's constants were computed) and a loose ``|z2| <= 10 (sup |beta^c'_sf| + 1)``, which
+no bound needs (it conditions the LMI). The split ``delta_b`` is searched on a few values.
+
+The paper's design
+------------------
+:func:`paper_coupling_ratio`: the gain of ``-(rho / eps^2) nu`` in ``eps eta_beta'``
+against ``A0``, ``|rho| ||Pi|| lambda_max(M) / (eps^2 ||A0|| inf u1^c)``: it grows like
+``1/eps^2``, so no eps-uniform bound exists and the caveat stays, with this number in it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..closed_loop import FILTER_AT, initial_state
+from ..observer import fast_matrix, observer_coefficients
+from ..reference import disturbance_derivatives
+from ..scenario import CHANNELS, Scenario
+from ..simulation import StateFeedback
+from .construction import Construction
+from .domain import DomainSampler
+from .plant_eps import (EPS_HI, LMI_TOL, ExcludedTerm, InitialErrors, PlantEpsStar, comparison_system,
+                        constant_inputs, domain_factors, eta_index, excluded_terms, initial_condition,
+                        initial_errors)
+from .singular import (ConstantBound, DomainFactor, InitialCondition, NormBound, SingularSystem,
+                       khalil_eps_star, lmi_eps_star)
+
+__all__ = ["FILTER_SPLITS", "FilterConstants", "angle_lipschitz", "command_rate_gain", "filter_constants", "filter_system", "filter_initial",
+           "filter_eps_star", "paper_coupling_ratio", "carrier_design"]
+
+#: Fractions of delta given to ``|beta - beta_f|`` (the rest to ``|beta_f - beta^c|``).
+FILTER_SPLITS = (0.25, 0.5, 0.75)
+#: Domain points behind the sampled ``sup |beta^c'|``.
+RATE_POINTS = 4000
+N_SLOW_PAPER, N_SLOW = 8, 10
+_Z1, _Z2 = 8, 9
+_E2_ROWS = (3, 4, 5)
+#: Terms of the paper's comparison system whose sum bounds ``q2' - q2'_sf``.
+_ACCELERATION_TERMS = ("estimate_x_", "estimate_y_", "estimate_alpha_", "coriolis", "attitude_")
+#: The paper's carrier couplings (:func:`lrctl.stability.plant_eps.excluded_terms`) that the
+#: filter design removes.
+_PAPER_CARRIER_TERMS = ("varsigma_beta_rate", "beta_measurement")
+
+
+@dataclass(frozen=True)
+class FilterConstants:
+    """The constants of the filter's couplings (module docstring).
+
+    Attributes
+    ----------
+    omega : float
+        Filter bandwidth [rad/s].
+    pi_norm : float
+        ``||Pi|| = max(1, 1/L)``.
+    u1_inf : float
+        ``inf u1^c`` on the domain (sampled).
+    nu_gain : float
+        ``|nu| <= nu_gain |tau^c-hat - tau^c|``.
+    rate_gain : float
+        ``|d beta^c / d q2| <= rate_gain``.
+    rate_sup : float
+        Sampled ``sup |beta^c'|`` along the state-feedback field on the domain.
+    rate_points : int
+    """
+
+    omega: float
+    pi_norm: float
+    u1_inf: float
+    nu_gain: float
+    rate_gain: float
+    rate_sup: float
+    rate_points: int
+
+
+def angle_lipschitz(pi_norm: float, u1_inf: float, force_error_max: float) -> float:
+    """``|nu| / |tau^c-hat - tau^c|`` bound: ``(arcsin r / r) ||Pi|| / inf u1^c``, ``r =
+    ||Pi|| F / inf u1^c`` (``pi`` for ``arcsin r / r`` when ``r >= 1``), module docstring."""
+    r = pi_norm * force_error_max / u1_inf
+    factor = 1.0 if r == 0.0 else (math.asin(r) / r if r < 1.0 else math.pi)
+    return factor * pi_norm / u1_inf
+
+
+def command_rate_gain(pi_norm: float, k2: float, lambda_max_M: float, a: float, rate: float,
+                      u1_inf: float) -> float:
+    """``|d beta^c / d q2| <= ||Pi|| (k2 lambda_max(M) + 2 a |alpha_dot|) / u1^c`` (module
+    docstring) for ``|alpha_dot| <= rate`` and ``u1^c >= u1_inf``."""
+    return pi_norm * (k2 * lambda_max_M + 2.0 * a * rate) / u1_inf
+
+
+def filter_constants(scenario: Scenario, construction: Construction) -> FilterConstants:
+    """:class:`FilterConstants` on the domain of ``construction``."""
+    b = construction.plant.bounds
+    om = construction.omega
+    u1_inf = float(construction.domain.evaluation.u1_inf)
+    pi_norm = max(1.0, 1.0 / scenario.plant.L)
+    samples = DomainSampler(scenario, om.rule.P)(om.c_e, om.delta)
+    take = np.linspace(0, samples.n - 1, min(RATE_POINTS, samples.n)).astype(int)
+    loop = StateFeedback(scenario, disturbance_known=True)
+    X = np.zeros((8, take.size))
+    X[0:3], X[3:6] = samples.q1[take].T, samples.q2[take].T
+    t = samples.t[take].astype(float)
+    # beta^c does not depend on beta; beta^c' does (through q2'): place beta, then read it.
+    X[6] = loop.carrier_command(t, X)[2] + samples.beta_tilde1[take]
+    rate = np.abs(loop.carrier_command(t, X)[3])
+    return FilterConstants(
+        omega=float(scenario.observer.carrier_bandwidth), pi_norm=pi_norm, u1_inf=u1_inf,
+        nu_gain=angle_lipschitz(pi_norm, u1_inf, b.force_error_max),
+        rate_gain=command_rate_gain(pi_norm, b.k[1], b.lambda_max_M, b.a, b.rate_true, u1_inf),
+        rate_sup=float(rate.max()), rate_points=int(take.size))
+
+
+def _pad(M: np.ndarray, rows: int | None = None, cols: int | None = None) -> np.ndarray:
+    out = np.zeros((rows or M.shape[0], cols or M.shape[1]))
+    out[:M.shape[0], :M.shape[1]] = M
+    return out
+
+
+def _lifted(term: NormBound) -> NormBound:
+    """A term of the 8-state comparison system on the 10-state slow state (z appended)."""
+    G = _pad(term.input_matrix, rows=N_SLOW) if term.enters == "slow" else term.input_matrix
+    S = _pad(term.selector, cols=N_SLOW) if term.acts_on == "x" else term.selector
+    return dataclasses.replace(term, input_matrix=G, selector=S)
+
+
+def _unit(n: int, i: int) -> np.ndarray:
+    e = np.zeros((n, 1))
+    e[i, 0] = 1.0
+    return e
+
+
+def filter_initial(scenario: Scenario, weight: float) -> tuple[InitialErrors, InitialCondition]:
+    """The initial state in the filter's coordinates: ``b(0) = (beta - beta_f, beta_dot -
+    beta_f')``, ``z(0) = (beta_f - beta^c, beta_f')`` with the filter's initial state of
+    :func:`lrctl.closed_loop.initial_state`, and the carrier estimate's error against
+    ``(b, sigma_beta)``."""
+    paper = initial_errors(scenario)
+    x = initial_state(scenario, "ehgo")
+    f, f_dot = x[FILTER_AT], x[FILTER_AT + 1]
+    beta_c = x[6] - paper.beta_tilde0[0]
+    b0 = np.array([x[6] - f, x[7] - f_dot])
+    sigma_beta = disturbance_derivatives(0.0, scenario.disturbance.as_array(), 0)[0, 3]
+    chi0 = np.concatenate([paper.chi0[:9], b0, [sigma_beta]])
+    errors = InitialErrors(e0=paper.e0, beta_tilde0=b0, chi0=chi0, chi_hat0=paper.chi_hat0)
+    base = initial_condition(errors, weight)
+    x0 = np.concatenate([base.x0, [f - beta_c, f_dot]])
+    return errors, InitialCondition(x0=x0, eta0=base.eta0, labels=base.labels)
+
+
+def filter_system(scenario: Scenario, construction: Construction, P_beta: np.ndarray,
+                  consts: FilterConstants, split: float) -> SingularSystem:
+    """The filter design's comparison system (module docstring) with ``delta_b = split delta``."""
+    plant, om = construction.plant, construction.omega
+    b, s, w = plant.bounds, plant.weight, consts.omega
+    delta_b, delta_z = split * om.delta, (1.0 - split) * om.delta
+    c_b = delta_b**2 / float(np.linalg.inv(P_beta)[0, 0])
+    sigma_inputs = constant_inputs(scenario, 0.0)[:len(CHANNELS)]  # sigma' per channel, analytic
+    _, initial = filter_initial(scenario, s)
+    paper_domain = domain_factors(om.rule.P, om.c_e, P_beta, c_b, s)
+    base = comparison_system(scenario, b, weight=s)
+    A_x = _pad(base.A_x, rows=N_SLOW, cols=N_SLOW)
+    A_x[_Z1, _Z2], A_x[_Z2, _Z1], A_x[_Z2, _Z2] = 1.0, -w * w, -2.0 * w
+    e2_in = s * _pad(np.eye(N_SLOW_PAPER)[:, list(_E2_ROWS)], rows=N_SLOW)
+    z1_row, z2_row = _unit(N_SLOW, _Z1), _unit(N_SLOW, _Z2)
+    components = [np.eye(base.N)[[eta_index(ch, k) for ch in range(3)]] for k in range(3)]
+    alpha2 = np.eye(base.N)[[eta_index(2, 1)]]
+    nu = w * w * consts.nu_gain
+
+    def terms(eps_bar: float):
+        paper = base.terms_at(eps_bar)
+        out = [_lifted(t) for t in paper]
+        out.append(NormBound(
+            "e_beta_filter", "slow", e2_in, "x", z1_row.T, b.lipschitz,
+            "|e_beta| <= ell |beta - beta^c| <= ell |b1| + ell |z1|, z1 = beta_f - beta^c", "analytic"))
+        out += [NormBound(
+            f"rate_{t.label}", "slow", z1_row, t.acts_on, _lifted(t).selector, consts.rate_gain * t.gain,
+            f"z1' gets -(d beta^c/d q2)(q2' - q2'_sf), |d beta^c/d q2| <= {consts.rate_gain:.6g} "
+            f"(inf u1^c sampled) times [{t.formula}]", "sampled")
+            for t in paper if t.label.startswith(_ACCELERATION_TERMS)]
+        c = (b.k[0] * eps_bar**2, b.k[1] * eps_bar, 1.0)
+        how = (f"z2' gets -w^2 nu, |nu| <= {consts.nu_gain:.6g} |tau^c-hat - tau^c| (angle of the "
+               f"allocation, inf u1^c sampled), w = {w:g}")
+        out += [NormBound(f"nu_{k + 1}", "slow", z2_row, "eta", components[k], nu * b.lambda_max_M * c[k],
+                          f"{how}: lambda_max(M) {label} |eta_(x,y,alpha),{k + 1}|", "sampled")
+                for k, label in enumerate(("k1 eps^2", "k2 eps", "1"))]
+        out.append(NormBound("nu_coriolis", "slow", z2_row, "eta", alpha2,
+                             nu * b.a * (b.rate_hat + b.rate_true) * eps_bar,
+                             f"{how}: a (|w_hat| + |w|) eps |eta_alpha,2|", "sampled"))
+        return out
+
+    inputs = tuple(sigma_inputs) + (ConstantBound(
+        "b0_command_rate", "slow", z1_row, consts.rate_sup,
+        f"z1' gets -beta^c'_sf: sup |beta^c'| = {consts.rate_sup:.6g} along the state-feedback "
+        f"field on the domain (sampled, {consts.rate_points} points, jets)", "sampled"),)
+    z2_max = 10.0 * (consts.rate_sup + 1.0)
+    domain = tuple(DomainFactor(f.label, _pad(f.selector, cols=N_SLOW), f.weight, f.level)
+                   for f in paper_domain) + (
+        DomainFactor("Omega_z1", z1_row.T, np.eye(1), delta_z**2),
+        DomainFactor("Omega_z2", z2_row.T, np.eye(1), z2_max**2))
+    return SingularSystem(A_x=A_x, A_f=base.A_f, terms=terms, name=f"plant with the command filter (w = {w:g})",
+                          constant_inputs=inputs, domain=domain, initial=initial)
+
+
+def filter_eps_star(scenario: Scenario, construction: Construction, P_beta: np.ndarray, *,
+                    splits=FILTER_SPLITS, eps_hi: float = EPS_HI, tol: float = LMI_TOL) -> PlantEpsStar:
+    """eps* of the filter design's comparison system: the LMI's best over ``splits`` of delta,
+    Khalil's on that split. ``excluded`` keeps what the filter does not remove."""
+    consts = filter_constants(scenario, construction)
+    best = None
+    for split in splits:
+        system = filter_system(scenario, construction, P_beta, consts, split)
+        lmi = lmi_eps_star(system, eps_hi=eps_hi, tol=tol)
+        if best is None or (lmi.feasible and (not best[1].feasible or lmi.eps_star > best[1].eps_star)):
+            best = (system, lmi, split)
+    system, lmi, split = best
+    khalil = khalil_eps_star(system, eps_hi=eps_hi)
+    errors, initial = filter_initial(scenario, construction.plant.weight)
+    excluded = tuple(t for t in excluded_terms(scenario) if t.label not in _PAPER_CARRIER_TERMS)
+    return PlantEpsStar(khalil=khalil, lmi=lmi, bounds=construction.plant.bounds,
+                        weight=construction.plant.weight,
+                        terms=tuple(lmi.terms if lmi.feasible else khalil.terms), excluded=excluded,
+                        inputs=system.constant_inputs, domain=system.domain, initial=initial,
+                        errors=errors, jerk=None, system=system)
+
+
+def paper_coupling_ratio(scenario: Scenario, u1_inf: float) -> float:
+    """``|rho| ||Pi|| lambda_max(M) / (eps^2 ||A0|| inf u1^c)``: the gain of the paper's carrier
+    coupling ``-(rho / eps^2) nu`` (per unit of the platform's scaled error eta3) against the
+    carrier observer's own ``A0`` at the configured eps."""
+    from ..model import mass_terms
+
+    m, a, J = mass_terms(scenario.plant.as_array())
+    lam_M = float(np.linalg.eigvalsh(np.array([[m, -a], [-a, J]]))[-1])
+    rho = observer_coefficients(scenario.observer.poles)
+    pi_norm = max(1.0, 1.0 / scenario.plant.L)
+    eps = scenario.observer.eps
+    return float(np.linalg.norm(rho) * pi_norm * lam_M / (eps**2 * np.linalg.norm(fast_matrix(rho), 2) * u1_inf))
+
+
+def carrier_design(scenario: Scenario, construction: Construction, P_beta: np.ndarray) -> Construction:
+    """``construction`` with the comparison system of the scenario's carrier design: the
+    filter's (:func:`filter_eps_star`), or the paper's with the carrier-measurement caveat
+    stated in numbers (:func:`paper_coupling_ratio`)."""
+    if scenario.observer.carrier == "filter":
+        return dataclasses.replace(construction, plant=filter_eps_star(scenario, construction, P_beta))
+    u1_inf = float(construction.domain.evaluation.u1_inf)
+    ratio = paper_coupling_ratio(scenario, u1_inf)
+    eps = scenario.observer.eps
+
+    def numbered(t: ExcludedTerm) -> ExcludedTerm:
+        if t.label != "beta_measurement":
+            return t
+        return dataclasses.replace(t, reason=(
+            f"{t.reason}. In numbers: the coupling's gain against the carrier observer's A0, "
+            f"|rho| max(1, 1/L) lambda_max(M) / (eps^2 ||A0|| inf u1^c), is {ratio:.4g} at the "
+            f"configured eps = {eps:g} s (inf u1^c = {u1_inf:.4g} N, sampled) and grows like "
+            f"1/eps^2 ({ratio / 4:.4g} at 2 eps, {4 * ratio:.4g} at eps/2); a quadratic composite "
+            "Lyapunov function would need a weight ratio of order eps^2 to absorb it, which loses "
+            "the O(1) fast-to-slow terms. observer.carrier = 'filter' removes this coupling"))
+    plant = dataclasses.replace(construction.plant, excluded=tuple(numbered(t) for t in construction.plant.excluded))
+    return dataclasses.replace(construction, plant=plant)

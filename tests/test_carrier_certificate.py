@@ -1,0 +1,139 @@
+"""The carrier channel in the certificate (lrctl.stability.carrier).
+
+Checks: the allocation's ``||Pi|| = max(1, 1/L)`` against the SVD of the linear map
+``tau -> v``; the Lipschitz bound of the command angle ``nu`` and the bound on
+``d beta^c / d q2`` are never exceeded on dense random samples (and the angle bound tends
+to the local derivative as the force error vanishes); the filter's slow coordinates
+``z = (beta_f - beta^c, beta_f')`` obey ``z2' = -w^2 z1 - 2 w z2 - w^2 nu`` along a simulated
+filter run (a residual); the paper's coupling ratio scales like 1/eps^2 and its caveat
+carries the number; ``verify`` on the filter design puts the carrier coupling inside the
+comparison system (no caveat says the carrier channel is left out, the new couplings are
+terms, the LMI's verdict is reported).
+"""
+
+from __future__ import annotations
+
+
+import numpy as np
+import pytest
+
+from lrctl.control import allocate
+from lrctl.simulation import StateFeedback, simulate
+from lrctl.stability import carrier as C
+from lrctl.stability.certificate import verify
+from lrctl.stability.construction import Construction, DomainFacts
+from lrctl.stability.domain import DomainEvaluation
+from lrctl.stability.plant_eps import PlantEpsStar, excluded_terms
+
+
+def _v(tau, alpha, p):
+    u1, _, beta_c = allocate(*tau, alpha, p)
+    return np.array([u1 * np.sin(beta_c), u1 * np.cos(beta_c)])  # (num, den) of the allocation
+
+
+@pytest.mark.parametrize("L", [0.4, 1.0, 2.5])
+def test_allocation_map_norm_is_max_of_one_and_one_over_L(default_sc, L):
+    p = default_sc.plant.as_array().copy()
+    p[2] = L
+    for alpha in (0.0, 0.3, -1.1):
+        Pi = np.column_stack([_v(np.eye(3)[i], alpha, p) for i in range(3)])
+        assert np.allclose(_v(np.array([0.3, -1.2, 0.7]), alpha, p), Pi @ [0.3, -1.2, 0.7])  # linear
+        assert np.isclose(np.linalg.norm(Pi, 2), max(1.0, 1.0 / L))
+
+
+def test_command_angle_bound_is_never_exceeded(default_sc):
+    p = default_sc.plant.as_array()
+    rng = np.random.default_rng(7)
+    u1_inf, worst = 6.0, 0.0
+    for F in (0.5, 3.0, 20.0):
+        gain = C.angle_lipschitz(1.0, u1_inf, F)
+        for _ in range(3000):
+            alpha = rng.uniform(-1.0, 1.0)
+            tau = rng.normal(size=3) * 10.0
+            if allocate(*tau, alpha, p)[0] < u1_inf:
+                continue
+            d = rng.normal(size=3)
+            d *= F * rng.uniform() ** 0.3 / np.linalg.norm(d)
+            dbeta = allocate(*(tau + d), alpha, p)[2] - allocate(*tau, alpha, p)[2]
+            dbeta = abs((dbeta + np.pi) % (2 * np.pi) - np.pi)
+            ratio = dbeta / np.linalg.norm(d) / gain
+            assert ratio <= 1.0 + 1e-12
+            worst = max(worst, ratio)
+    assert worst > 0.5  # the bound is not vacuous
+    assert np.isclose(C.angle_lipschitz(1.0, 6.0, 1e-9), 1.0 / 6.0)
+    assert C.angle_lipschitz(1.0, 6.0, 100.0) == pytest.approx(np.pi / 6.0)
+
+
+def test_command_rate_gain_bounds_the_gradient_in_q2(default_sc):
+    sc = default_sc
+    loop = StateFeedback(sc, disturbance_known=True)
+    g, plant = sc.gains, sc.plant.as_array()
+    from lrctl.model import mass_terms
+
+    m, a, J = mass_terms(plant)
+    lam = float(np.linalg.eigvalsh(np.array([[m, -a], [-a, J]]))[-1])
+    rng = np.random.default_rng(11)
+    worst = 0.0
+    for _ in range(300):
+        t = rng.uniform(0.0, 10.0)
+        qd, sig = loop.signals(t)
+        q1 = qd[0] + rng.normal(scale=0.2, size=3)
+        q2 = qd[1] + rng.normal(scale=0.5, size=3)
+        u1 = loop.command(qd, sig, q1, q2, order=0)[0]
+        h = 1e-6
+        grad = np.array([(loop.command(qd, sig, q1, q2 + h * e, order=0)[2]
+                          - loop.command(qd, sig, q1, q2 - h * e, order=0)[2]) / (2 * h) for e in np.eye(3)])
+        bound = C.command_rate_gain(max(1.0, 1.0 / sc.plant.L), g.k2, lam, a, abs(q2[2]), u1)
+        worst = max(worst, np.linalg.norm(grad) / bound)
+    assert 0.2 < worst <= 1.0 + 1e-6
+
+
+def test_filter_slow_coordinates_along_a_run(default_sc):
+    """z2 = beta_f', z1 = beta_f - beta^c: z2' = -w^2 z1 - 2 w z2 - w^2 nu with nu = beta^c -
+    beta^c-hat, on the logged trajectory (derivative by central differences)."""
+    w = 60.0
+    run = simulate(default_sc.replace(**{"observer.carrier": "filter", "observer.carrier_bandwidth": w}), t_final=2.0)
+    s, t = run.series, run.t
+    z1, z2 = s["beta_f"] - s["beta_c_true"], s["beta_f_dot"]
+    nu = s["beta_c_true"] - s["beta_c"]
+    rhs = -w * w * z1 - 2 * w * z2 - w * w * nu
+    lhs = np.gradient(z2, t)
+    assert np.max(np.abs(lhs - rhs)[5:-5]) < 1e-2 * np.max(np.abs(rhs))
+
+
+def _paper_construction(sc, u1_inf):
+    """A stand-in with what :func:`carrier_design` reads for the paper's design."""
+    ev = DomainEvaluation(u1_sup=20.0, u1_inf=u1_inf, beta_c_sup=0.3, lipschitz=1.0, n=1, c_e=1.0, delta=0.1)
+    plant = PlantEpsStar(khalil=None, lmi=None, bounds=None, weight=1.0, terms=(), excluded=excluded_terms(sc))
+    return Construction("tight", None, DomainFacts(ev, 0.0, 1, (), (0.0, 0.0)), None, plant)
+
+
+def test_paper_caveat_carries_the_coupling_ratio(default_sc):
+    a = C.paper_coupling_ratio(default_sc, 12.57)
+    assert np.isclose(C.paper_coupling_ratio(default_sc.with_(eps=0.005), 12.57), 4 * a)
+    assert np.isclose(C.paper_coupling_ratio(default_sc, 2 * 12.57), a / 2)
+    assert 2400 < a < 2500  # |rho| lambda_max(M) / (eps^2 ||A0|| 12.57 N) at eps = 0.01
+    out = C.carrier_design(default_sc, _paper_construction(default_sc, 12.57), None)
+    text = {t.label: t.reason for t in out.plant.excluded}["beta_measurement"]
+    assert f"{a:.4g}" in text and "1/eps^2" in text and "observer.carrier = 'filter'" in text
+
+
+@pytest.fixture(scope="module")
+def filter_cert(default_sc):
+    return verify(default_sc.replace(**{"observer.carrier": "filter", "observer.carrier_bandwidth": 200.0}))
+
+
+def test_verify_puts_the_filter_coupling_inside_the_certificate(filter_cert):
+    plant = filter_cert.tight.plant
+    names = [c.name for c in filter_cert.caveats]
+    assert not any("varsigma_beta_rate" in n or "beta_measurement" in n for n in names)
+    labels = {t.label for t in plant.system.terms_at(1e-3)}
+    assert {"e_beta_filter", "nu_1", "nu_2", "nu_3", "nu_coriolis"} <= labels
+    assert any(label.startswith("rate_estimate_") for label in labels)
+    assert not any(label.startswith("command_jerk") for label in labels)
+    assert {c.label for c in plant.inputs} >= {"b0_beta", "b0_command_rate"}
+    assert plant.system.n == 10 and plant.jerk is None
+    check = next(c for c in filter_cert.checks if c.name == "eps <= certified eps* (LMI)")
+    assert check.passed == (plant.lmi.feasible and filter_cert.eps <= plant.lmi.eps_star)
+    sampled = next(c for c in filter_cert.caveats if c.name == "sampled constants are used as bounds")
+    assert "b0_command_rate" in sampled.detail and "command filter" in sampled.detail
