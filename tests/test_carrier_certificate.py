@@ -105,7 +105,7 @@ def _paper_construction(sc, u1_inf):
     """A stand-in with what :func:`carrier_design` reads for the paper's design."""
     ev = DomainEvaluation(u1_sup=20.0, u1_inf=u1_inf, beta_c_sup=0.3, lipschitz=1.0, n=1, c_e=1.0, delta=0.1)
     plant = PlantEpsStar(khalil=None, lmi=None, bounds=None, weight=1.0, terms=(), excluded=excluded_terms(sc))
-    return Construction("tight", None, DomainFacts(ev, 0.0, 1, (), (0.0, 0.0)), None, plant)
+    return Construction("tight", None, DomainFacts(ev, 0.0, 1, (), (0.0, 0.0), None), None, plant)
 
 
 def test_paper_caveat_carries_the_coupling_ratio(default_sc):

@@ -71,7 +71,7 @@ from .plant_eps import (EPS_HI, LMI_TOL, ExcludedTerm, InitialErrors, PlantEpsSt
 from .singular import (ConstantBound, DomainFactor, InitialCondition, NormBound, SingularSystem,
                        khalil_eps_star, lmi_eps_star)
 
-__all__ = ["FILTER_SPLITS", "FilterConstants", "angle_lipschitz", "command_rate_gain", "filter_constants", "filter_system", "filter_initial",
+__all__ = ["FILTER_SPLITS", "FilterConstants", "thrust_floor", "angle_lipschitz", "command_rate_gain", "filter_constants", "filter_system", "filter_initial",
            "filter_eps_star", "paper_coupling_ratio", "carrier_design"]
 
 #: Fractions of delta given to ``|beta - beta_f|`` (the rest to ``|beta_f - beta^c|``).
@@ -107,6 +107,8 @@ class FilterConstants:
     rate_sup : float
         Sampled ``sup |beta^c'|`` along the state-feedback field on the domain.
     rate_points : int
+    u1_method : str
+        ``"interval"`` or ``"sampled"``: how ``u1_inf`` was obtained.
     """
 
     omega: float
@@ -116,6 +118,7 @@ class FilterConstants:
     rate_gain: float
     rate_sup: float
     rate_points: int
+    u1_method: str = "sampled"
 
 
 def angle_lipschitz(pi_norm: float, u1_inf: float, force_error_max: float) -> float:
@@ -133,11 +136,20 @@ def command_rate_gain(pi_norm: float, k2: float, lambda_max_M: float, a: float, 
     return pi_norm * (k2 * lambda_max_M + 2.0 * a * rate) / u1_inf
 
 
+def thrust_floor(construction: Construction) -> tuple[float, str]:
+    """``(inf u1^c, how)`` on the domain: the interval bound when it is proven positive,
+    else the sampled infimum."""
+    proven = construction.domain.proven
+    if proven is not None and proven.u1_inf.value > 0.0:
+        return float(proven.u1_inf.value), "interval"
+    return float(construction.domain.evaluation.u1_inf), "sampled"
+
+
 def filter_constants(scenario: Scenario, construction: Construction) -> FilterConstants:
     """:class:`FilterConstants` on the domain of ``construction``."""
     b = construction.plant.bounds
     om = construction.omega
-    u1_inf = float(construction.domain.evaluation.u1_inf)
+    u1_inf, how = thrust_floor(construction)
     pi_norm = max(1.0, 1.0 / scenario.plant.L)
     samples = DomainSampler(scenario, om.rule.P)(om.c_e, om.delta)
     take = np.linspace(0, samples.n - 1, min(RATE_POINTS, samples.n)).astype(int)
@@ -152,7 +164,7 @@ def filter_constants(scenario: Scenario, construction: Construction) -> FilterCo
         omega=float(scenario.observer.carrier_bandwidth), pi_norm=pi_norm, u1_inf=u1_inf,
         nu_gain=angle_lipschitz(pi_norm, u1_inf, b.force_error_max),
         rate_gain=command_rate_gain(pi_norm, b.k[1], b.lambda_max_M, b.a, b.rate_true, u1_inf),
-        rate_sup=float(rate.max()), rate_points=int(take.size))
+        rate_sup=float(rate.max()), rate_points=int(take.size), u1_method=how)
 
 
 def _pad(M: np.ndarray, rows: int | None = None, cols: int | None = None) -> np.ndarray:
@@ -220,17 +232,19 @@ def filter_system(scenario: Scenario, construction: Construction, P_beta: np.nda
         out += [NormBound(
             f"rate_{t.label}", "slow", z1_row, t.acts_on, _lifted(t).selector, consts.rate_gain * t.gain,
             f"z1' gets -(d beta^c/d q2)(q2' - q2'_sf), |d beta^c/d q2| <= {consts.rate_gain:.6g} "
-            f"(inf u1^c sampled) times [{t.formula}]", "sampled")
+            f"(inf u1^c {consts.u1_method}) times [{t.formula}]",
+            "sampled" if "sampled" in (t.method, consts.u1_method) else "analytic")
             for t in paper if t.label.startswith(_ACCELERATION_TERMS)]
         c = (b.k[0] * eps_bar**2, b.k[1] * eps_bar, 1.0)
         how = (f"z2' gets -w^2 nu, |nu| <= {consts.nu_gain:.6g} |tau^c-hat - tau^c| (angle of the "
-               f"allocation, inf u1^c sampled), w = {w:g}")
+               f"allocation, inf u1^c {consts.u1_method}), w = {w:g}")
+        nu_method = "sampled" if consts.u1_method == "sampled" else "analytic"
         out += [NormBound(f"nu_{k + 1}", "slow", z2_row, "eta", components[k], nu * b.lambda_max_M * c[k],
-                          f"{how}: lambda_max(M) {label} |eta_(x,y,alpha),{k + 1}|", "sampled")
+                          f"{how}: lambda_max(M) {label} |eta_(x,y,alpha),{k + 1}|", nu_method)
                 for k, label in enumerate(("k1 eps^2", "k2 eps", "1"))]
         out.append(NormBound("nu_coriolis", "slow", z2_row, "eta", alpha2,
                              nu * b.a * (b.rate_hat + b.rate_true) * eps_bar,
-                             f"{how}: a (|w_hat| + |w|) eps |eta_alpha,2|", "sampled"))
+                             f"{how}: a (|w_hat| + |w|) eps |eta_alpha,2|", nu_method))
         return out
 
     inputs = tuple(sigma_inputs) + (ConstantBound(
@@ -288,7 +302,7 @@ def carrier_design(scenario: Scenario, construction: Construction, P_beta: np.nd
     stated in numbers (:func:`paper_coupling_ratio`)."""
     if scenario.observer.carrier == "filter":
         return dataclasses.replace(construction, plant=filter_eps_star(scenario, construction, P_beta))
-    u1_inf = float(construction.domain.evaluation.u1_inf)
+    u1_inf, how = thrust_floor(construction)
     ratio = paper_coupling_ratio(scenario, u1_inf)
     eps = scenario.observer.eps
 
@@ -298,7 +312,7 @@ def carrier_design(scenario: Scenario, construction: Construction, P_beta: np.nd
         return dataclasses.replace(t, reason=(
             f"{t.reason}. In numbers: the coupling's gain against the carrier observer's A0, "
             f"|rho| max(1, 1/L) lambda_max(M) / (eps^2 ||A0|| inf u1^c), is {ratio:.4g} at the "
-            f"configured eps = {eps:g} s (inf u1^c = {u1_inf:.4g} N, sampled) and grows like "
+            f"configured eps = {eps:g} s (inf u1^c = {u1_inf:.4g} N, {how}) and grows like "
             f"1/eps^2 ({ratio / 4:.4g} at 2 eps, {4 * ratio:.4g} at eps/2); a quadratic composite "
             "Lyapunov function would need a weight ratio of order eps^2 to absorb it, which loses "
             "the O(1) fast-to-slow terms. observer.carrier = 'filter' removes this coupling"))
