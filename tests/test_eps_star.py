@@ -418,3 +418,62 @@ def test_level_in_domain_matches_sampling():
     sampled = np.max(3.0 * (x @ np.array([1.0, 2.0])) ** 2)
     assert sampled <= r * (1 + 1e-9) and sampled >= 0.999 * r
     assert c_max == pytest.approx(0.7 / r)
+
+
+# --------------------------------------------------------------- the search over alpha
+
+def _rates(log_min, rho_min, *, edge=None, curvature=1.5):
+    """A RateSearch on a made-up rho: ``rho_min exp(curvature (s - log_min)^2)`` in
+    ``s = ln alpha``, infinite above ``edge`` (the infeasible rates)."""
+    from lrctl.stability.singular.bounded_lmi import RateSearch
+
+    def solve(s):
+        if edge is not None and s > edge:
+            return math.inf, ("infeasible", "", None)
+        return rho_min * math.exp(curvature * (s - log_min) ** 2), ("optimal", "", {})
+
+    return RateSearch(solve, math.log(4.0) - 7.0 * math.log(10.0), math.log(4.0))
+
+
+@pytest.mark.parametrize("points", [4, 6, 7, 9, 12])
+@pytest.mark.parametrize("log_min, edge, curvature",
+                         [(-3.3, None, 1.5), (-0.35, -1.6, 0.1), (-11.0, None, 1.5)])
+def test_rate_search_finds_the_minimum_whatever_the_grid(points, log_min, edge, curvature):
+    """Between grid points, or on the edge of the feasible rates (with the slope measured on
+    the default scenario, d ln rho / d ln alpha = -0.25): the refinement gets within
+    RATE_TOL of the best rate for every grid size, so a rho_min 10 % below 1 is certified
+    at every grid size (the old search stopped at the grid unless rho < 2 there)."""
+    from lrctl.stability.singular.bounded_lmi import RATE_TOL
+
+    s_best = log_min if edge is None else edge
+    scale = math.exp(curvature * (s_best - log_min) ** 2)   # rho at s_best is the given one
+    assert _rates(log_min, 0.9 / scale, edge=edge, curvature=curvature).global_(points)
+    above = _rates(log_min, 1.02 / scale, edge=edge, curvature=curvature)
+    assert not above.global_(points)
+    best, rho, _ = above.best()
+    assert abs(best - s_best) <= RATE_TOL and rho <= 1.02 * 1.06
+
+
+def test_rate_search_centre_only_saves_solves():
+    """The window around a neighbour's best rate gives the same answer as the whole cell,
+    and a wrong centre (at a local plateau far from the minimum) does not stop the search."""
+    plain = _rates(-3.3, 1.02)
+    assert not plain.global_(6)
+    near = _rates(-3.3, 1.02)
+    assert not near.global_(6, centre=-3.1)
+    assert len(near.tried) < len(plain.tried)
+    assert abs(near.best()[0] - plain.best()[0]) <= 0.2
+    assert _rates(-3.3, 0.98).global_(6, centre=-9.0)
+
+
+def test_bounded_eps_star_does_not_depend_on_the_rate_grid(bounded_pair):
+    """The converged search over alpha: two grid sizes give eps* within the outer tolerance
+    (plus the rate tolerance's share); each answer is a re-checked certificate."""
+    from lrctl.stability.singular.bounded_lmi import BoundedSearch
+
+    system, _, cert = bounded_pair
+    stars = [BoundedSearch(system, eps_hi=10.0, tol=0.01, eps_lo=1e-5, max_steps=25,
+                           rate_points=points).run().eps_star for points in (4, 9)]
+    assert all(s > 0 for s in stars)
+    assert max(stars) / min(stars) <= 1.02
+    assert abs(cert.eps_star / stars[1] - 1.0) <= 0.02

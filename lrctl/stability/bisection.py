@@ -4,6 +4,11 @@ Each bound lrctl computes (Khalil's and the LMI eps*, delta_max of the fixed poi
 exact eps* of the validation case, the empirical eps*) is the boundary of a set that is an
 interval ``(0, x*]``, found by a predicate that is true below the boundary and false above
 it. The quantities span many decades, so the midpoint is geometric, ``sqrt(lo hi)``.
+
+When the predicate comes with a score that crosses zero at the boundary (the LMI's
+``log rho``), :func:`log_illinois` uses it: a regula falsi in ``log x`` with the Illinois
+modification, which keeps the bracket of the bisection and needs far fewer evaluations
+when the score is smooth.
 """
 
 from __future__ import annotations
@@ -12,7 +17,7 @@ import math
 from dataclasses import dataclass
 from typing import Callable
 
-__all__ = ["Bracket", "log_bisect"]
+__all__ = ["Bracket", "log_bisect", "log_illinois"]
 
 
 @dataclass(frozen=True)
@@ -78,4 +83,70 @@ def log_bisect(accept: Callable[[float], bool], lo: float, hi: float, *, rtol: f
             lo = mid
         else:
             hi = mid
+    return Bracket(lo=lo, hi=hi, steps=steps, converged=hi / lo <= 1.0 + rtol)
+
+
+#: A regula falsi step is kept this far (as a share of the bracket, in log x) from its ends,
+#: so that every step shrinks the bracket even when the score is badly scaled.
+_SAFEGUARD = 0.1
+
+
+def log_illinois(score: Callable[[float], float], lo: float, hi: float, *, f_lo: float,
+                 f_hi: float, rtol: float, max_steps: int | None = None) -> Bracket:
+    """Shrink ``[lo, hi]`` around the zero of a score by Illinois steps in ``log x``.
+
+    ``score(x) < 0`` accepts ``x`` (the boundary is where it crosses zero); the bracket is
+    that of :func:`log_bisect` (``lo`` accepted, ``hi`` rejected), so the answer is as exact
+    as a bisection's whatever the score does, and only the number of steps depends on how
+    smooth it is. The next point is the zero of the line through ``(log lo, f_lo)`` and
+    ``(log hi, f_hi)`` (the Illinois variant halves the value of an end that was kept twice,
+    which stops the one-sided creep of a plain regula falsi), kept :data:`_SAFEGUARD` of the
+    bracket from its ends; a geometric midpoint when an end's score is not finite.
+
+    Parameters
+    ----------
+    score : callable
+        ``score(x) -> float`` (``+inf`` allowed for a rejected point); not evaluated at
+        ``lo`` or ``hi``.
+    lo, hi : float
+        ``0 < lo < hi``.
+    f_lo, f_hi : float
+        Their scores: ``f_lo < 0 <= f_hi``.
+    rtol, max_steps
+        As in :func:`log_bisect`.
+
+    Returns
+    -------
+    Bracket
+
+    Examples
+    --------
+    >>> b = log_illinois(lambda x: x**3 - 8.0, 1.0, 8.0, f_lo=-7.0, f_hi=504.0, rtol=1e-6)
+    >>> b.lo <= 2.0 < b.hi and b.converged and b.steps < 15
+    True
+    """
+    if not (0.0 < lo < hi and rtol > 0.0):
+        raise ValueError(f"need 0 < lo < hi and rtol > 0, got lo={lo}, hi={hi}, rtol={rtol}")
+    if not (f_lo < 0.0 <= f_hi):
+        raise ValueError(f"need f_lo < 0 <= f_hi, got {f_lo}, {f_hi}")
+    steps, kept = 0, None
+    while hi / lo > 1.0 + rtol and (max_steps is None or steps < max_steps):
+        a, b = math.log(lo), math.log(hi)
+        if math.isfinite(f_hi):
+            share = min(max(f_lo / (f_lo - f_hi), _SAFEGUARD), 1.0 - _SAFEGUARD)
+            mid = math.exp(a + share * (b - a))
+        else:
+            mid = math.sqrt(lo * hi)
+        steps += 1
+        f = score(mid)
+        if f < 0.0:
+            lo, f_lo = mid, f
+            if kept == "hi":
+                f_hi *= 0.5
+            kept = "hi"
+        else:
+            hi, f_hi = mid, f
+            if kept == "lo":
+                f_lo *= 0.5
+            kept = "lo"
     return Bracket(lo=lo, hi=hi, steps=steps, converged=hi / lo <= 1.0 + rtol)

@@ -88,9 +88,14 @@ eps, ``b_k`` and Omega do not depend on eps, and ``V(0)`` is a sup over the inte
 certificate covers ``(0, eps_bar]``, and the certified set is an interval (bisection is
 exact). ``alpha`` multiplies ``P`` (bilinear), so it is searched globally: a log grid over
 seven decades below ``alpha_max = 2 min(-Re eig(A_x))`` (necessary: the x block of
-``M <= 0`` makes ``A_x + alpha/2 I`` Hurwitz), then a refinement around the best grid
-point, after the last certified rate; Khalil's certificate, written as an LMI point, is
-tried first so that ``khalil <= lmi``.
+``M <= 0`` makes ``A_x + alpha/2 I`` Hurwitz), then a bounded Brent minimization of
+``rho = max(V(0), gamma_w/alpha)/c_max`` between the best grid point's neighbours, to a
+fixed width in ``ln alpha`` whatever the grid found (so "not certified" does not depend on
+the grid), after the rates known from the neighbouring candidates; Khalil's certificate,
+written as an LMI point, is tried first so that ``khalil <= lmi``. Over eps, ``ln rho``
+(smooth, growing like a power of eps near eps*) steers a regula falsi that keeps the
+bisection's bracket. A solver answer is kept whenever it passes the eigenvalue re-check,
+whatever status the solver gave it (CLARABEL calls many of these answers inaccurate).
 
 This contains the simpler form ``F(mu_bar) <= -diag(m_x I, mu_bar m_f I, 0)``,
 ``P_f A_f + A_f^T P_f <= -m_f I``, which gives

@@ -3,7 +3,8 @@ the rate alpha (see :mod:`lrctl.stability.singular` for the inequalities).
 
 :class:`RateSearch` searches ``log alpha`` at one candidate eps (each rate solved once);
 :class:`BoundedSearch` runs the search over eps: Khalil's certificate first, then an
-expansion by factors of :data:`EXPANSION` and a bisection.
+expansion by factors of :data:`EXPANSION` and a regula falsi on ``ln rho`` that keeps a
+bisection's bracket (:func:`~lrctl.stability.bisection.log_illinois`).
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import math
 import numpy as np
 
 from ...exceptions import SolverError
-from ..bisection import log_bisect
+from ..bisection import log_illinois
 from ..lmi import LMIOutcome, check_negative_definite, check_positive_definite, solve_lmi
 from ..lyapunov import lyapunov_solution
 from ..matrices import symmetric
@@ -32,15 +33,28 @@ LEVEL_MARGIN = 1e-6
 
 #: The search over log(alpha) spans this many decades below alpha_max.
 ALPHA_DECADES = 7.0
-#: Factor of the expansion of the certified eps before the bisection.
+#: Factor of the expansion of the certified eps before the bracket is shrunk: EXPANSION
+#: while rho is below NEAR (far from the boundary, where rho hardly moves with eps), else
+#: NEAR_EXPANSION (every candidate above eps* costs a full search over alpha).
 EXPANSION = 16.0
+NEAR = 0.1
+NEAR_EXPANSION = 4.0
 #: The global search over log(alpha): grid points over the ALPHA_DECADES, then golden steps
-#: between the neighbours of the best one.
+#: between the neighbours of the best one until the bracket is about RATE_TOL wide (in
+#: ln alpha). rho is smooth in ln alpha and its minimum lies where the feasible rates end
+#: or inside them; measured on the default scenario, a rate off by 0.1 in ln alpha raises
+#: the minimum of ln rho by about 0.01, and near eps* ln rho grows like 6 ln eps, so eps*
+#: moves by about 0.2 %, well under the outer search's 1 %.
 RATE_GRID_POINTS = 6
-RATE_REFINE_STEPS = 6
-#: The refinement runs only when the best grid point has rho below this (a rate between
-#: two grid points is unlikely to gain more; skipping only lowers eps*, never certifies).
-RATE_REFINE_BELOW = 2.0
+RATE_TOL = 0.2
+#: Half-width (in ln alpha) of the window around the best rate of the last candidate eps
+#: that :meth:`RateSearch.global_` refines first (the best rate moves slowly with eps).
+RATE_WINDOW = 0.5
+#: The statuses that prove the semidefinite part infeasible (an inaccurate one too: a
+#: pruning can only lower eps*, never certify).
+_PROVEN = ("infeasible", "infeasible_inaccurate")
+#: ``ln rho`` charged to a rate without a re-checked answer inside a minimization.
+_INFEASIBLE_COST = 50.0
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 
 
@@ -298,14 +312,17 @@ def _verify_bounded(system, terms, P_x, P_f, taus, sigmas, alpha, eps, margin, i
 
 
 
+class _Certified(Exception):
+    """Stops a minimization at the first re-checked rate with ``rho < 1``."""
+
+
 class RateSearch:
     """The search over ``log(alpha)`` at one candidate eps.
 
     ``solve(log_alpha) -> (rho, record)`` poses and re-checks the LMI at that rate; ``rho``
     is ``max(V(0), gamma_w / alpha) / c_max`` of the re-checked answer (infinite when there
-    is none), certified when ``rho < 1``. Each rate is solved once (:attr:`tried`). A
-    heuristic: any point it keeps is a re-checked certificate, and missing one only lowers
-    eps*.
+    is none), certified when ``rho < 1``. Each rate is solved once (:attr:`tried`). Any
+    point it keeps is a re-checked certificate, and a rate it misses only lowers eps*.
 
     Parameters
     ----------
@@ -329,18 +346,47 @@ class RateSearch:
         """True at the first of ``starts`` with ``rho < 1``."""
         return any(self.rho(s) < 1.0 for s in starts)
 
-    def global_(self, points: int = RATE_GRID_POINTS, refine: int = RATE_REFINE_STEPS) -> bool:
+    def minimize(self, a: float, b: float, tol: float = RATE_TOL) -> bool:
+        """The smallest ``rho`` on ``[a, b]`` (in ``ln alpha``) by bounded Brent
+        (:func:`scipy.optimize.minimize_scalar`) to ``tol``; True at the first ``rho < 1``.
+
+        ``ln rho`` is minimized (an infinite ``rho`` counts as a large finite value, so that
+        an interval of infeasible rates is a plateau that Brent's golden steps leave).
+        """
+        from scipy.optimize import minimize_scalar
+
+        a, b = max(a, self.lo), min(b, self.hi)
+        if not b > a:
+            return self.rho(a) < 1.0
+
+        def cost(s):
+            value = self.rho(s)
+            if value < 1.0:
+                raise _Certified
+            return math.log(value) if math.isfinite(value) else _INFEASIBLE_COST
+
+        try:
+            minimize_scalar(cost, bounds=(a, b), method="bounded", options={"xatol": tol})
+        except _Certified:
+            return True
+        return False
+
+    def global_(self, points: int = RATE_GRID_POINTS, tol: float = RATE_TOL,
+                centre: float | None = None) -> bool:
         """A global search: a log grid of ``points`` rates over ``[lo, hi]``, then
-        golden-section steps between the grid neighbours of the best grid point; stopped at
-        the first ``rho < 1``.
+        :meth:`minimize` between the grid neighbours of the best grid point; stopped at the
+        first ``rho < 1``.
 
         The grid is scanned downwards. The semidefinite part of the LMI only gets harder as
         alpha grows (``alpha P`` is added to ``M``), so the feasible rates are an interval
         ``(0, alpha_crit)``: the scan passes the infeasible top, then follows ``rho`` down
         while it decreases and stops when it grows again (the level ``gamma_w / alpha``
-        only grows as alpha shrinks). ``rho`` need not be unimodal over all rates, which is
-        why the scan covers the whole feasible range before the refinement, unlike a local
-        search from one feasible rate.
+        only grows as alpha shrinks). The refinement always runs to ``tol``, whatever
+        ``rho`` the grid found, so that the answer "not certified at this eps" does not
+        depend on where the grid points fall. ``centre`` (the best rate at a neighbouring
+        eps) only saves solves: when it lies in the best grid cell, the window of
+        half-width :data:`RATE_WINDOW` around it is searched first, and the whole cell only
+        if the minimum lies on that window's edge.
         """
         grid = np.linspace(self.lo, self.hi, points)[::-1]
         values = []
@@ -353,25 +399,19 @@ class RateSearch:
                 break
         finite = [i for i, v in enumerate(values) if math.isfinite(v)]
         if not finite:
+            # No point re-checked at any rate down to 1e-7 alpha_max: the semidefinite part
+            # is infeasible there, hence at every larger rate too.
             return False
         best = min(finite, key=lambda i: values[i])
-        if not values[best] < RATE_REFINE_BELOW:
-            return False
         a, b = grid[min(best + 1, points - 1)], grid[max(best - 1, 0)]
-        c, d = b - _GOLDEN * (b - a), a + _GOLDEN * (b - a)
-        fc, fd = self.rho(c), self.rho(d)
-        for _ in range(refine):
-            if min(fc, fd) < 1.0:
+        if centre is not None and a + RATE_WINDOW < centre < b - RATE_WINDOW:
+            w_lo, w_hi = centre - RATE_WINDOW, centre + RATE_WINDOW
+            if self.minimize(w_lo, w_hi, tol):
                 return True
-            if fc <= fd:
-                b, d, fd = d, c, fc
-                c = b - _GOLDEN * (b - a)
-                fc = self.rho(c)
-            else:
-                a, c, fc = c, d, fd
-                d = a + _GOLDEN * (b - a)
-                fd = self.rho(d)
-        return min(fc, fd) < 1.0
+            inside = self.best()[0]
+            if w_lo + 0.5 * tol < inside < w_hi - 0.5 * tol:
+                return False
+        return self.minimize(a, b, tol)
 
     def best(self):
         """``(log_alpha, rho, record)`` of the smallest ``rho`` tried."""
@@ -382,7 +422,9 @@ class RateSearch:
 class BoundedSearch:
     """:func:`~lrctl.stability.singular.lmi_eps_star` for a system with a domain.
 
-    The search is economical, because each solve costs 0.1-0.5 s on the plant:
+    The search is economical, because each solve costs 0.1-0.3 s on the plant (CLARABEL's
+    interior point on a 58x58 semidefinite block; the problem is canonicalized once per term
+    structure, every later solve only sets cvxpy Parameters):
 
     1. Khalil's bounded certificate (cheap, scalar) gives ``eps_K`` and its rate ``a``.
        Khalil's point is written as an LMI point (:func:`~.bridge.khalil_lmi_point`) and
@@ -390,25 +432,32 @@ class BoundedSearch:
        construction. Otherwise the LMI is solved at ``eps_K`` (Khalil's rate, then a
        golden-section search), and without a Khalil certificate at ``eps_lo``; if that
        fails, nothing is certified.
-    2. From the largest certified eps the bracket is expanded by factors of :data:`EXPANSION`,
-       then bisected
-       (geometrically) to ``tol``.
-    3. At each candidate eps the last certified rate is tried first, then the global search
-       over alpha (:meth:`RateSearch.global_`: a grid, then a refinement). Missing a better
-       alpha only lowers eps* (every candidate is a feasible point, re-checked by
+    2. From the largest certified eps the bracket is expanded by factors of :data:`EXPANSION`
+       (:data:`NEAR_EXPANSION` once rho is above :data:`NEAR`), then shrunk to ``tol`` by
+       :func:`~lrctl.stability.bisection.log_illinois` on the score ``ln rho``
+       (:meth:`score`): the bracket is a bisection's, the steps fewer.
+    3. At each candidate eps the last certified rate and the best rate of the last
+       candidate are tried first, then the global search over alpha
+       (:meth:`RateSearch.global_`: a grid, then a refinement to :data:`RATE_TOL`). Missing
+       a better alpha only lowers eps* (every candidate is a feasible point, re-checked by
        eigenvalues); it never certifies wrongly.
     """
 
     def __init__(self, system: SingularSystem, *, eps_hi: float, tol: float, eps_lo: float,
-                 max_steps: int):
+                 max_steps: int, rate_points: int = RATE_GRID_POINTS):
         self.system = system
         self.eps_hi, self.tol, self.eps_lo, self.max_steps = eps_hi, tol, eps_lo, max_steps
+        self.rate_points = rate_points
         self.margin = BOUNDED_MARGIN
         self.history: list = []
         self.family = None
         self.best = None
         self.log_alpha = None
         self.solves = 0
+        #: The rate of the smallest rho at the last candidate (the centre of the next
+        #: refinement) and that smallest rho.
+        self.track = None
+        self.last_rho = math.inf
         #: ``(eps, log alpha)`` the solver found infeasible (also "infeasible_inaccurate":
         #: a pruning can only lower eps*, never certify). The semidefinite part only gets harder
         #: as eps grows (larger gains, ``alpha eps Q`` in the fast block) and as alpha grows
@@ -450,10 +499,14 @@ class BoundedSearch:
             family.set(zsys, terms, eps, alpha)
             outcome = _solve_fast(family.problem, margin)
             self.solves += 1
-            if outcome.status in ("infeasible", "infeasible_inaccurate"):
+            if outcome.status in _PROVEN:
                 self.infeasible.append((eps, log_alpha))
             value, record = math.inf, (outcome.status, outcome.solver, None)
-            if outcome.feasible:
+            # The re-check below is the arbiter, not the solver's status: an answer CLARABEL
+            # calls inaccurate (its reduced tolerances, often at these conditionings) is
+            # kept when it passes the eigenvalue re-check like any other.
+            if outcome.feasible or (outcome.status == "optimal_inaccurate"
+                                    and family.P.value is not None):
                 P_z, P_f, taus, sigmas = family.point(zsys, terms)
                 ok, _, summary = _verify_bounded(zsys, terms, P_z, P_f, taus, sigmas, alpha, eps,
                                                  margin, impulse)
@@ -473,11 +526,17 @@ class BoundedSearch:
 
     def attempt(self, eps: float, starts, full: bool = True) -> bool:
         """Is ``eps`` certified? ``starts`` first, then the global search over alpha
-        (:meth:`RateSearch.global_`); ``full=False`` only for Khalil's warm point."""
+        (:meth:`RateSearch.global_`, centred on the best rate of the last candidate);
+        ``full=False`` only for Khalil's warm point. Sets :attr:`last_rho` (the smallest rho
+        tried)."""
         search = self.rates(eps)
-        found = search.any_certifies(starts) or (full and search.global_())
+        found = search.any_certifies(starts) or (
+            full and search.global_(self.rate_points, centre=self.track))
         best_log, value, (status, solver, point) = search.best()
         certified = found and point is not None and value < 1.0
+        if full and math.isfinite(value):
+            self.track = best_log
+        self.last_rho = value
         if certified:
             self.best, self.log_alpha = point, best_log
         self.history.append(BisectionStep(
@@ -485,6 +544,12 @@ class BoundedSearch:
             f"alpha = {math.exp(best_log):.4g}: max(V(0), gamma_w/alpha)/c_max = {value:.4g} "
             f"({len(search.tried)} rates tried)"))
         return certified
+
+    def score(self, eps: float) -> float:
+        """``ln rho`` at ``eps`` (:meth:`attempt`; ``< 0`` exactly when certified)."""
+        certified = self.attempt(eps, self.warm(eps))
+        value = math.log(self.last_rho) if math.isfinite(self.last_rho) else math.inf
+        return min(value, -1e-12) if certified else max(value, 0.0)
 
     def embed(self, eps: float) -> bool:
         """Khalil's certificate at eps as an LMI point, re-checked like a solver answer."""
@@ -507,16 +572,19 @@ class BoundedSearch:
                                  taus=taus, sigmas=sigmas, alpha=alpha, terms=k_terms,
                                  summary=summary)
                 self.log_alpha = math.log(alpha)
+                self.last_rho = summary["level"] / summary["c_max"]
                 break
         self.history.append(BisectionStep(eps, "optimal" if ok else "infeasible", "", ok, note))
         return ok
 
     def warm(self, eps: float) -> list:
-        """The rates to try first at ``eps``: the last certified one, then Khalil's."""
+        """The rates to try first at ``eps``: the last certified one, the best one of the
+        last candidate, then Khalil's."""
         k_point = self.khalil_model(eps)[0]
         out = [math.log(k_point["rate"])] if k_point is not None else []
-        if self.log_alpha is not None:
-            out.insert(0, self.log_alpha)
+        for known in (self.track, self.log_alpha):
+            if known is not None and known not in out:
+                out.insert(0, known)
         return out
 
     def run(self) -> LMICertificate:
@@ -535,23 +603,25 @@ class BoundedSearch:
                 f"not certified for any eps_bar >= {eps_lo:.3g}: no rate alpha made the LMI "
                 "feasible with V(0) and the ultimate bound inside Omega "
                 f"({history[-1].note if history else 'no candidate'})")
-        eps = lo
+        eps, f_lo, f_hi = lo, math.log(max(self.last_rho, 1e-300)), math.inf
         while len(history) < self.max_steps:
-            nxt = min(EXPANSION * eps, eps_hi)
+            factor = EXPANSION if f_lo < math.log(NEAR) else NEAR_EXPANSION
+            nxt = min(factor * eps, eps_hi)
             if nxt <= eps:
                 break
-            if self.attempt(nxt, self.warm(nxt)):
-                lo = eps = nxt
+            f = self.score(nxt)
+            if f < 0.0:
+                lo, eps, f_lo = nxt, nxt, f
                 if nxt >= eps_hi:
                     break
             else:
-                hi = nxt
+                hi, f_hi = nxt, f
                 break
         capped = hi is None and lo >= eps_hi
         converged = True
         if hi is not None:
-            bracket = log_bisect(lambda e: self.attempt(e, self.warm(e)), lo, hi,
-                                 rtol=tol, max_steps=self.max_steps - len(history))
+            bracket = log_illinois(self.score, lo, hi, f_lo=f_lo, f_hi=f_hi, rtol=tol,
+                                   max_steps=self.max_steps - len(history))
             lo, hi, converged = bracket.lo, bracket.hi, bracket.converged
         return self._certificate(capped, hi, lo, converged)
 
