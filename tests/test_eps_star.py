@@ -477,3 +477,33 @@ def test_bounded_eps_star_does_not_depend_on_the_rate_grid(bounded_pair):
     assert all(s > 0 for s in stars)
     assert max(stars) / min(stars) <= 1.02
     assert abs(cert.eps_star / stars[1] - 1.0) <= 0.02
+
+
+def test_negligible_input_bound_keeps_khalils_point_finite():
+    """Regression: a second input whose bound is negligible next to the first one (a
+    disturbance amplitude of 2.2e-309, found by the perturbed soundness test) gave Young's
+    multiplier sigma = t g / b ~ 1e308 in Khalil's LMI point, an overflow in the re-check and
+    a RuntimeWarning (the CLI's exit 1). The floored split stays finite, Khalil's point still
+    certifies his eps*, and the LMI's answer is re-verified independently."""
+    import dataclasses
+    import warnings
+
+    from lrctl.stability.singular.bounded_lmi import _verify_bounded
+
+    B2 = np.array([[0.0], [1.0], [0.0]])
+    for tiny in (2.225073858507203e-309, 1e-100):
+        system = dataclasses.replace(_bounded(1.0), constant_inputs=(
+            ConstantBound("w", "fast", B3, 1.0, "|w| <= 1", "analytic"),
+            ConstantBound("tiny", "fast", B2, tiny, "|w2| <= tiny", "analytic")))
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", RuntimeWarning)
+            khalil = khalil_eps_star(system, eps_hi=10.0)
+            cert = lmi_eps_star(system, eps_hi=10.0)
+        assert khalil.feasible and "verified" in cert.history[0].note
+        assert khalil.eps_star <= cert.eps_star * (1 + 0.01)
+        sigmas = np.array([s for _, s in cert.input_multipliers])
+        assert np.all(np.isfinite(sigmas)) and np.all(np.isfinite(cert.P_f))
+        taus = np.array([t for _, t in cert.multipliers])
+        ok, note, _ = _verify_bounded(system, cert.terms, cert.P_x, cert.P_f, taus, sigmas,
+                                      cert.rate, cert.eps_star, cert.margin)
+        assert ok, note

@@ -405,13 +405,20 @@ class RateSearch:
         best = min(finite, key=lambda i: values[i])
         a, b = grid[min(best + 1, points - 1)], grid[max(best - 1, 0)]
         if centre is not None and a + RATE_WINDOW < centre < b - RATE_WINDOW:
-            w_lo, w_hi = centre - RATE_WINDOW, centre + RATE_WINDOW
-            if self.minimize(w_lo, w_hi, tol):
-                return True
-            inside = self.best()[0]
-            if w_lo + 0.5 * tol < inside < w_hi - 0.5 * tol:
-                return False
+            answer = self.local(centre, tol=tol)
+            if answer is not None:
+                return answer
         return self.minimize(a, b, tol)
+
+    def local(self, centre: float, width: float = RATE_WINDOW,
+              tol: float = RATE_TOL) -> bool | None:
+        """:meth:`minimize` on ``centre +- width``: True when it certifies, False when the
+        window holds a minimum of ``rho`` (>= 1) inside it, None when the smallest ``rho``
+        lies on the window's edge (the minimum is outside: search wider)."""
+        if self.minimize(centre - width, centre + width, tol):
+            return True
+        inside = self.best()[0]
+        return False if centre - width + 0.5 * tol < inside < centre + width - 0.5 * tol else None
 
     def best(self):
         """``(log_alpha, rho, record)`` of the smallest ``rho`` tried."""
@@ -457,6 +464,8 @@ class BoundedSearch:
         #: The rate of the smallest rho at the last candidate (the centre of the next
         #: refinement) and that smallest rho.
         self.track = None
+        #: The rate of the minimum of rho at the last candidate the search did not certify.
+        self.minimum = None
         self.last_rho = math.inf
         #: ``(eps, log alpha)`` the solver found infeasible (also "infeasible_inaccurate":
         #: a pruning can only lower eps*, never certify). The semidefinite part only gets harder
@@ -525,17 +534,25 @@ class BoundedSearch:
         return RateSearch(solve, self.log_lo, self.log_hi)
 
     def attempt(self, eps: float, starts, full: bool = True) -> bool:
-        """Is ``eps`` certified? ``starts`` first, then the global search over alpha
-        (:meth:`RateSearch.global_`, centred on the best rate of the last candidate);
-        ``full=False`` only for Khalil's warm point. Sets :attr:`last_rho` (the smallest rho
-        tried)."""
+        """Is ``eps`` certified? ``starts`` first, then the search over alpha: the window
+        around the minimum of rho at the last uncertified candidate
+        (:meth:`RateSearch.local`), else the global search (:meth:`RateSearch.global_`,
+        centred on the best rate of the last candidate); ``full=False`` only for Khalil's
+        warm point. Sets :attr:`last_rho` (the smallest rho tried)."""
         search = self.rates(eps)
-        found = search.any_certifies(starts) or (
-            full and search.global_(self.rate_points, centre=self.track))
+        found = search.any_certifies(starts)
+        if not found and full:
+            # Next to a candidate whose global search ended at a minimum of rho, the window
+            # around that minimum decides, unless its own minimum lies on the edge.
+            answer = None if self.minimum is None else search.local(self.minimum)
+            found = answer if answer is not None else \
+                search.global_(self.rate_points, centre=self.track)
         best_log, value, (status, solver, point) = search.best()
         certified = found and point is not None and value < 1.0
         if full and math.isfinite(value):
             self.track = best_log
+            if not certified:
+                self.minimum = best_log
         self.last_rho = value
         if certified:
             self.best, self.log_alpha = point, best_log

@@ -18,21 +18,39 @@ from .problem import SingularSystem
 _KHALIL_RESERVE = 1e-3
 
 
-def _group_bound(P: np.ndarray, inputs) -> tuple[float, float, str]:
-    """``(X, Y, kind)`` with ``X Y = input_bound(P, inputs)^2``: the multipliers
-    ``sigma_k = t g_k / b_k`` (triangle, ``X = Y = sum g_k b_k``) or ``sigma_k = t`` (stacked,
-    ``X = ||P [M]||^2``, ``Y = |b|^2``) cost ``X / t`` in the quadratic form and ``t Y`` in
-    ``gamma_w``."""
+#: Each input's share of the triangle bound in Khalil's point is floored at this fraction of
+#: the group's total (see :func:`_group_bound`).
+_SHARE_FLOOR = 1e-9
+
+
+def _group_bound(P: np.ndarray, inputs) -> tuple[float, float, str, dict]:
+    """``(X, Y, kind, beta)``: Young's multipliers for a group of inputs, which cost
+    ``X / t`` in the quadratic form and ``t Y`` in ``gamma_w``.
+
+    Stacked: ``sigma_k = t``, ``X = ||P [M]||^2``, ``Y = |b|^2``. Triangle:
+    ``sigma_k = t g_k / beta_k`` (``beta`` maps an input's label to ``beta_k``), which costs
+    ``X = sum g_k beta_k`` and ``Y = sum g_k b_k^2 / beta_k``; with ``beta_k = b_k`` that is
+    ``X = Y = sum g_k b_k``, the triangle bound. ``beta_k`` is floored at
+    :data:`_SHARE_FLOOR` of the group's triangle bound (per unit ``g_k``): an input whose bound
+    is negligible next to the others' (a disturbance amplitude of 1e-309) would otherwise get
+    ``sigma_k ~ 1/b_k``, which overflows, or leaves the re-check's matrix a dynamic range
+    no eigenvalue computation resolves. The floor is still a Young split (sound), and raises
+    ``X Y`` above the triangle bound squared by a relative ``_SHARE_FLOOR`` per input at most.
+    """
     inputs = [c for c in inputs if c.bound > 0.0]
     if not inputs:
-        return 0.0, 0.0, "none"
-    g = [np.linalg.norm(P @ c.input_matrix, 2) for c in inputs]
+        return 0.0, 0.0, "none", {}
+    g = [float(np.linalg.norm(P @ c.input_matrix, 2)) for c in inputs]
     triangle = sum(gk * c.bound for gk, c in zip(g, inputs))
     stacked = np.linalg.norm(P @ np.hstack([c.input_matrix for c in inputs]), 2)
     b2 = sum(c.bound**2 for c in inputs)
     if triangle <= stacked * math.sqrt(b2):
-        return triangle, triangle, "triangle"
-    return stacked**2, b2, "stacked"
+        beta = {c.label: max(c.bound, _SHARE_FLOOR * triangle / gk) if gk > 0.0 else c.bound
+                for gk, c in zip(g, inputs)}
+        X = sum(gk * beta[c.label] for gk, c in zip(g, inputs))
+        Y = sum(gk * c.bound**2 / beta[c.label] for gk, c in zip(g, inputs))
+        return X, Y, "triangle", beta
+    return stacked**2, b2, "stacked", {}
 
 
 def khalil_lmi_point(system: SingularSystem, P_x: LyapunovSolution, P_f: LyapunovSolution,
@@ -64,8 +82,8 @@ def khalil_lmi_point(system: SingularSystem, P_x: LyapunovSolution, P_f: Lyapuno
     A11, A22 = A11 * (1.0 - reserve), A22 * (1.0 - reserve)
     slow = [c for c in system.constant_inputs if c.enters == "slow"]
     fast = [c for c in system.constant_inputs if c.enters == "fast"]
-    X_x, Y_x, kind_x = _group_bound(P_x.P, slow)
-    X_f, Y_f, kind_f = _group_bound(P_f.P, fast)
+    X_x, Y_x, kind_x, beta_x = _group_bound(P_x.P, slow)
+    X_f, Y_f, kind_f, beta_f = _group_bound(P_f.P, fast)
     g1sq, g2sq = (1.0 - d) ** 2 * X_x * Y_x, d**2 * X_f * Y_f
 
     def cost(log_rho):
@@ -108,8 +126,9 @@ def khalil_lmi_point(system: SingularSystem, P_x: LyapunovSolution, P_f: Lyapuno
     for k, c in enumerate(system.constant_inputs):
         if c.bound == 0.0:
             continue
-        P, t, kind = (P_x.P, t_x, kind_x) if c.enters == "slow" else (P_f.P, t_f, kind_f)
+        P, t, kind, beta = (P_x.P, t_x, kind_x, beta_x) if c.enters == "slow" else \
+            (P_f.P, t_f, kind_f, beta_f)
         g = np.linalg.norm(P @ c.input_matrix, 2)
-        sigmas[k] = t * g / c.bound if kind == "triangle" else t
+        sigmas[k] = t * g / beta[c.label] if kind == "triangle" else t
     scale = 1.0 / level
     return ((1.0 - d) * P_x.P * scale, d * P_f.P * scale, taus * scale, sigmas * scale, a)
