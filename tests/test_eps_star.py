@@ -425,7 +425,7 @@ def test_level_in_domain_matches_sampling():
 def _rates(log_min, rho_min, *, edge=None, curvature=1.5):
     """A RateSearch on a made-up rho: ``rho_min exp(curvature (s - log_min)^2)`` in
     ``s = ln alpha``, infinite above ``edge`` (the infeasible rates)."""
-    from lrctl.stability.singular.bounded_lmi import RateSearch
+    from lrctl.stability.singular.rate_search import RateSearch
 
     def solve(s):
         if edge is not None and s > edge:
@@ -443,7 +443,7 @@ def test_rate_search_finds_the_minimum_whatever_the_grid(points, log_min, edge, 
     the default scenario, d ln rho / d ln alpha = -0.25): the refinement gets within
     RATE_TOL of the best rate for every grid size, so a rho_min 10 % below 1 is certified
     at every grid size (the old search stopped at the grid unless rho < 2 there)."""
-    from lrctl.stability.singular.bounded_lmi import RATE_TOL
+    from lrctl.stability.singular.rate_search import RATE_TOL
 
     s_best = log_min if edge is None else edge
     scale = math.exp(curvature * (s_best - log_min) ** 2)   # rho at s_best is the given one
@@ -488,8 +488,6 @@ def test_negligible_input_bound_keeps_khalils_point_finite():
     import dataclasses
     import warnings
 
-    from lrctl.stability.singular.bounded_lmi import _verify_bounded
-
     B2 = np.array([[0.0], [1.0], [0.0]])
     for tiny in (2.225073858507203e-309, 1e-100):
         system = dataclasses.replace(_bounded(1.0), constant_inputs=(
@@ -504,6 +502,9 @@ def test_negligible_input_bound_keeps_khalils_point_finite():
         sigmas = np.array([s for _, s in cert.input_multipliers])
         assert np.all(np.isfinite(sigmas)) and np.all(np.isfinite(cert.P_f))
         taus = np.array([t for _, t in cert.multipliers])
-        ok, note, _ = _verify_bounded(system, cert.terms, cert.P_x, cert.P_f, taus, sigmas,
-                                      cert.rate, cert.eps_star, cert.margin)
-        assert ok, note
+        M = derivative_form(system, system.terms_at(cert.eps_star), cert.P_x, cert.P_f, taus,
+                            cert.eps_star, sigmas=sigmas, alpha=cert.rate)
+        assert np.linalg.eigvalsh(M)[-1] < 0
+        c_max, _ = level_in_domain(system.domain, cert.P_x)
+        gamma_w = sigmas[0] * 1.0**2 + sigmas[1] * tiny**2
+        assert max(X0 @ cert.P_x @ X0, gamma_w / cert.rate) < c_max

@@ -277,7 +277,7 @@ def verify(scenario: Scenario, *, delta: float | None = None, eps: float | None 
     >>> cert.passed
     False
     >>> [c.name for c in cert.failed]
-    ['saturation e1 inactive on the domain', 'eps <= certified eps* (LMI)']
+    ['saturation e1 inactive on the domain']
     >>> print(f"delta_max = {cert.omega.delta_max.value:.2g} rad (paper: "
     ...       f"{cert.paper.omega.delta_max.value:.2g} rad)")
     delta_max = 0.17 rad (paper: 0.00074 rad)

@@ -11,7 +11,9 @@ khalil
 global_lmi
     :func:`lmi_eps_star` (the global LMI; a bounded system goes to ``bounded_lmi``).
 bounded_lmi
-    The invariance LMI with the search over the rate alpha.
+    The invariance LMI and the search over eps.
+rate_search
+    The search over the rate alpha at one eps.
 bridge
     Khalil's bounded certificate as a point of the bounded LMI.
 lmi_form
