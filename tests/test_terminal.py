@@ -37,7 +37,7 @@ def test_counts_and_failed_list_agree_with_the_result(result):
     listed = text.partition(f"failed ({len(result.failed)}):")[2].partition("CAVEATS")[0]
     assert [line[4:] for line in listed.splitlines() if line.startswith("  - ")] == \
         [c.name for c in result.failed]
-    # The default's eps = 0.01 lies below the certified 1.03e-2 (the verdict fails on the e1
+    # The default's eps = 0.01 lies below the certified 1.01e-2 (the verdict fails on the e1
     # saturation level alone).
     assert result.eps < result.plant.lmi.eps_star
     assert f"configured eps = {terminal.number(result.eps)}: inside the certified interval" in text

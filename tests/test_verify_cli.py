@@ -88,7 +88,7 @@ def test_default_scenario_fails_and_names_its_failed_checks(capsys):
     named = {line[len("  - "):] for line in lines[start + 1:] if line.startswith("  - ")}
     # On the tight construction the fixed point converges, delta <= delta_max, Assumption 2
     # holds, the peaking is covered and the configured eps = 0.01 lies below the certified
-    # eps* (1.03e-2); what remains is the e1 saturation level (0.5 < the extent of Omega_e).
+    # eps* (1.01e-2); what remains is the e1 saturation level (0.5 < the extent of Omega_e).
     expected = {"saturation e1 inactive on the domain"}
     assert named == expected
     for name in named:
