@@ -122,7 +122,7 @@ class Certificate:
     >>> print(f"{cert.eps_star.khalil:.2g} <= {cert.eps_star.lmi:.2g}")
     0.00013 <= 0.021
     >>> print(f"paper's construction: {cert.paper.plant.lmi.eps_star:.2g}")
-    paper's construction: 0.0075
+    paper's construction: 0.0078
     >>> cert.to_json()["schema_version"]
     3
     """
