@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 import scipy.linalg
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from lrctl.exceptions import ConfigError
@@ -172,6 +172,10 @@ def test_gains_nondecreasing_in_eps_bar():
 @given(k1=st.floats(0.5, 10.0), k2=st.floats(0.5, 10.0),
        theta1=st.floats(-2.0, 2.0), theta2=st.floats(-2.0, 2.0),
        poles=st.lists(st.floats(-5.0, -0.5), min_size=3, max_size=3))
+# Found by hypothesis: no model error, so exact = inf and Khalil reaches its cap; near the
+# cap CLARABEL calls every answer inaccurate, and the LMI stopped at 9.04 < 10 while it
+# discarded them instead of re-checking them.
+@example(k1=4.0, k2=1.0, theta1=0.0, theta2=0.0, poles=[-0.5, -0.5, -0.5])
 def test_ordering_holds_for_random_cases(k1, k2, theta1, theta2, poles):
     b = benchmark(k1, k2, theta1, theta2, poles)
     assert b.hurwitz_small_eps

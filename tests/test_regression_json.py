@@ -41,8 +41,10 @@ CASES = {
     "simulate_certifiable": (["simulate", "analysis/certifiable.toml", "--json", "--no-plots"], 5e-6),
 }
 
-#: Keys never compared: wall-clock times, content hashes, where files were written.
-VOLATILE = {"timing", "timings", "lmi_seconds", "seconds", "scenario_sha256", "outputs", "sha256"}
+#: Keys never compared: wall-clock times, content hashes, where files were written, whether
+#: a proof was reused from the cache.
+VOLATILE = {"timing", "timings", "lmi_seconds", "seconds", "scenario_sha256", "outputs", "sha256",
+            "cached"}
 
 #: Leaves that are round-off by nature: both values must stay below ROUNDOFF.
 ROUNDOFF_KEYS = re.compile(r"residual")

@@ -28,7 +28,7 @@ bounds
 """
 
 from .arithmetic import HALF_PI, LIBM_ABS_ERROR, Interval, centred, intersect
-from .bounds import (MAX_EVALUATIONS, RTOL, VERIFY_EVALUATIONS, VERIFY_SECONDS, Bound, Bounds,
+from .bounds import (MAX_EVALUATIONS, RTOL, VERIFY_EVALUATIONS, Bound, Bounds,
                      cache_dir, compute_bounds, proven_bounds)
 from .branch_and_bound import Maximum, maximize
 from .constants import allocation_gain, attitude, attitude_direction, direction_factor, thrust
@@ -41,5 +41,5 @@ __all__ = [
     "TIME_PIECE", "IntervalReference",
     "ProofDomain", "COMMAND_VARIABLES", "CommandSpace",
     "thrust", "attitude", "attitude_direction", "direction_factor", "allocation_gain",
-    "MAX_EVALUATIONS", "RTOL", "VERIFY_EVALUATIONS", "VERIFY_SECONDS", "Bound", "Bounds", "compute_bounds", "cache_dir", "proven_bounds",
+    "MAX_EVALUATIONS", "RTOL", "VERIFY_EVALUATIONS", "Bound", "Bounds", "compute_bounds", "cache_dir", "proven_bounds",
 ]

@@ -28,11 +28,10 @@ from .domain import COMMAND_VARIABLES, CommandSpace, ProofDomain
 #: Branch-and-bound budget (boxes) and relative tolerance of each bound.
 MAX_EVALUATIONS = 30_000
 RTOL = 0.01
-#: The budget ``lrctl verify`` gives each bound: boxes (deterministic, binds first on an idle
-#: machine: about 0.5 s per bound on the default scenario's 8 variables) and a wall-clock
-#: safety net [s]. A bound that stops on either keeps ``converged = False``.
+#: The budget ``lrctl verify`` gives each bound, in boxes (about 0.5 s per bound on the
+#: default scenario's 8 variables). Boxes only, no wall clock: a certificate must not
+#: depend on how busy the machine is. A bound that stops on it keeps ``converged = False``.
 VERIFY_EVALUATIONS = 2_000
-VERIFY_SECONDS = 5.0
 _BALL = (1, 2, 3, 4)
 
 

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..intervals import VERIFY_EVALUATIONS, VERIFY_SECONDS, Bounds, ProofDomain, proven_bounds
+from ..intervals import VERIFY_EVALUATIONS, Bounds, ProofDomain, proven_bounds
 from ..scenario import Scenario
 from .command_derivatives import beta_c_ddot_sup, carrier_jerk
 from .domain import (DomainEvaluation, DomainSampler, ReferenceGrid, ThrustBound,
@@ -182,7 +182,7 @@ def build(sc: Scenario, name: str, *, rule: OmegaERule, c_beta: float, c_beta_fo
     proven = None
     if prove and np.isfinite(c_e):  # a diverged level has no compact domain to search
         proven = proven_bounds(sc, ProofDomain(rule.P, c_e, delta), samples=samples,
-                               max_evaluations=budget, max_seconds=VERIFY_SECONDS)
+                               max_evaluations=budget)
     ell_paper = lipschitz_from_thrust(u1_bound, sc)
     ell_direction = lipschitz_from_thrust(u1_bound, sc, direction=True)
     ell = ell_direction if direction else ell_paper

@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...exceptions import ConfigError
+from ...exceptions import ConfigError, SolverError
 from ..bisection import log_bisect
-from ..lmi import check_negative_definite, check_positive_definite, solve_lmi
+from ..lmi import SOLVER_ORDER, check_negative_definite, check_positive_definite, solve_lmi
 from ..matrices import symmetric
 from .bounded_lmi import BoundedSearch
 from .lmi_form import BisectionStep, LMICertificate, derivative_form, embedding, place_block, \
@@ -93,6 +93,14 @@ def _verify(system, terms, P_x, P_f, taus, eps, margin):
 
 
 
+def _recheckable(outcome, family) -> bool:
+    """Whether ``outcome`` left a point worth the eigenvalue re-check: "optimal", or
+    "optimal_inaccurate" with the variables set (reduced solver tolerances, common at
+    these conditionings; the re-check decides)."""
+    return outcome.feasible or (outcome.status == "optimal_inaccurate"
+                                and family.P_x.value is not None and family.Q_f.value is not None)
+
+
 def lmi_eps_star(system: SingularSystem, *, eps_hi: float = 1.0, tol: float = 0.01,
                  eps_lo: float | None = None, margin: float = 1.0,
                  max_steps: int = 25) -> LMICertificate:
@@ -150,8 +158,9 @@ def lmi_eps_star(system: SingularSystem, *, eps_hi: float = 1.0, tol: float = 0.
     -------
     LMICertificate
         Infeasibility is a result (``eps_star = 0.0`` with the reason), never an exception.
-        A step counts as certified only if the solver says "optimal" *and* the numpy
-        re-check of :func:`derivative_form` passes.
+        A step counts as certified only if the numpy re-check of :func:`derivative_form`
+        passes on the solver's point (an "optimal" one, or one the first solver called
+        "optimal_inaccurate"; the re-check, not the status, is what makes it sound).
 
     Raises
     ------
@@ -176,16 +185,31 @@ def lmi_eps_star(system: SingularSystem, *, eps_hi: float = 1.0, tol: float = 0.
             family = _Family(system, terms, margin)
         family.eps.value = eps
         family.gains_sq.value = np.array([t.gain**2 for t in terms])
-        outcome = solve_lmi(family.problem, margin=margin)
-        certified, note = False, outcome.message
-        if outcome.feasible:
-            P_x, P_f = symmetric(family.P_x.value), eps * symmetric(family.Q_f.value)
-            taus = np.asarray(family.taus.value, dtype=float).reshape(-1)
-            certified, check, summary = _verify(system, terms, P_x, P_f, taus, eps, margin)
-            note = f"{outcome.message}; {check}"
-            if certified:
-                best = dict(eps=eps, solver=outcome.solver, P_x=P_x, P_f=P_f, taus=taus,
-                            terms=terms, summary=summary)
+        # One solver at a time, so that a point the solver calls inaccurate is still there
+        # to be re-checked: the eigenvalue re-check is the arbiter, not the status (as in
+        # the bounded search). The next solver runs only when a point fails or is missing.
+        notes, certified = [], False
+        for solver in SOLVER_ORDER:
+            try:
+                outcome = solve_lmi(family.problem, margin=margin, solvers=(solver,))
+            except SolverError as exc:
+                notes.append(str(exc))
+                continue
+            notes.append(outcome.message)
+            if _recheckable(outcome, family):
+                P_x, P_f = symmetric(family.P_x.value), eps * symmetric(family.Q_f.value)
+                taus = np.asarray(family.taus.value, dtype=float).reshape(-1)
+                certified, check, summary = _verify(system, terms, P_x, P_f, taus, eps, margin)
+                notes.append(check)
+                if certified:
+                    best = dict(eps=eps, solver=outcome.solver, P_x=P_x, P_f=P_f, taus=taus,
+                                terms=terms, summary=summary)
+            if certified or outcome.status == "infeasible":
+                break
+        else:
+            if not notes or all(n.startswith("every SDP solver failed") for n in notes):
+                raise SolverError("; ".join(notes))
+        note = "; ".join(notes)
         history.append(BisectionStep(eps, outcome.status, outcome.solver, certified, note))
         return certified
 
