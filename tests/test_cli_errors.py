@@ -165,11 +165,13 @@ def test_numerical_warnings_are_one_line_and_fail_a_passing_command(capsys, monk
 # --------------------------------------------------------------------------- runs (items 6, 15)
 
 def test_a_run_over_its_wall_clock_budget_is_status_budget(tmp_path):
-    """Issue 12 item 6: runs went on for minutes with no limit. eps = 1e-5 (the smallest
-    accepted) needs far more than 2 s."""
+    """Issue 12 item 6: runs went on for minutes with no limit. The budget is 1 us, far
+    below what any run needs: the clock is read every ``CHECK_EVERY`` (64) step attempts,
+    and the run takes hundreds of steps. (A 2 s budget on eps = 1e-5 no longer binds: with
+    the observer in scaled error coordinates that run integrates in about 0.05 s.)"""
     out = tmp_path / "o"
     start = time.monotonic()
-    proc = run_lrctl("simulate", "--eps", "1e-5", "--timeout", "2", "--no-plots", "--json", "--out", out)
+    proc = run_lrctl("simulate", "--eps", "1e-5", "--timeout", "1e-6", "--no-plots", "--json", "--out", out)
     elapsed = time.monotonic() - start
     assert proc.returncode == 1, proc.stderr
     doc = json.loads(proc.stdout)
