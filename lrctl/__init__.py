@@ -29,7 +29,7 @@ Examples
 
 The modules follow the data flow of the paper, one way: ``scenario`` -> ``model`` /
 ``reference`` -> ``control`` / ``observer`` -> closed loop -> ``integrator`` /
-``simulation`` -> ``stability`` -> ``report`` -> ``cli`` (tests/test_import_graph.py).
+``simulation`` -> ``stability`` -> ``study`` / ``sweeping`` -> ``reporting`` -> ``cli`` (tests/test_import_graph.py).
 """
 
 from __future__ import annotations
@@ -50,9 +50,10 @@ _LAZY = {
     "Simulation": ("lrctl.simulation", "Simulation"),
     "verify": ("lrctl.stability.certificate", "verify"),
     "Certificate": ("lrctl.stability.certificate", "Certificate"),
-    "sweep": ("lrctl.sweep", "sweep"),
-    # The package lrctl.report is callable: lrctl.report(scenario, ...) is report.report.
-    "report": ("lrctl.report", None),
+    # The functions report and sweep live in modules named otherwise (reporting, sweeping):
+    # a submodule named like a public function would replace it on import (tests/test_api.py).
+    "sweep": ("lrctl.sweeping", "sweep"),
+    "report": ("lrctl.reporting", "report"),
 }
 
 __all__ = [
@@ -70,9 +71,7 @@ def __getattr__(name: str):
         module, attribute = _LAZY[name]
     except KeyError:
         raise AttributeError(f"module 'lrctl' has no attribute {name!r}") from None
-    value = importlib.import_module(module)
-    if attribute is not None:
-        value = getattr(value, attribute)
+    value = getattr(importlib.import_module(module), attribute)
     globals()[name] = value  # later accesses skip this function
     return value
 

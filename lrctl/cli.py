@@ -253,7 +253,7 @@ def verify(scenario, delta, eps, empirical, as_json):
     certified eps*), 2 for bad usage or config.
     """
     from .output import dumps_json
-    from .report.terminal import render_table, table_width
+    from .reporting.terminal import render_table, table_width
 
     sc = scenario_from(scenario, delta=delta, eps=eps)
     if empirical:
@@ -382,7 +382,7 @@ def sweep(spec, out_dir, workers, scheduler, as_json):
     option (including an unreachable scheduler).
     """
     from .output import dumps_json, writable_folder
-    from .sweep import sweep as run
+    from .sweeping import sweep as run
 
     writable_folder(out_dir, "--out")
     bar = {}

@@ -119,7 +119,7 @@ def test_bad_rate_limits_name_the_field(rates, message):
 
 
 def test_the_sweep_row_reports_it(tight, limit):
-    from lrctl.sweep import run_one
+    from lrctl.sweeping import run_one
 
     row = run_one(dumps(built(limit)), False)
     assert row["rate_limited_s"] == tight.rate_limited_s and row["saturated_s"] == tight.saturated_s

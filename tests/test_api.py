@@ -7,6 +7,8 @@ the TOML text of the default scenario and loaded, and both must give the same er
 from __future__ import annotations
 
 import dataclasses
+import subprocess
+import sys
 import tomllib
 from pathlib import Path
 
@@ -56,13 +58,45 @@ def test_exceptions_subclass_builtins():
     assert issubclass(lrctl.SolverError, RuntimeError)
 
 
-def test_report_is_callable_and_still_the_package():
-    import lrctl.report.build as build
-
-    assert callable(lrctl.report) and lrctl.report.build is build
+def test_report_rejects_an_unknown_format():
     with pytest.raises(ConfigError) as err:
         lrctl.report(lrctl.default_scenario(), out="unused", formats=["html", "docx"])
     assert err.value.field == "formats" and "html, pdf" in err.value.detail
+
+
+#: Every public function of the facade, and the module that defines it.
+PUBLIC_FUNCTIONS = {"simulate": "lrctl.simulation", "verify": "lrctl.stability.certificate",
+                    "report": "lrctl.reporting", "sweep": "lrctl.sweeping", "load_scenario": "lrctl.scenario",
+                    "default_scenario": "lrctl.scenario", "example_path": "lrctl.scenario"}
+
+
+def test_no_submodule_is_named_like_a_public_name():
+    """A submodule ``lrctl.X`` with X in ``__all__`` would replace the public ``lrctl.X`` as soon
+    as it is imported (``import lrctl.X`` binds the module as the package's attribute), so
+    ``lrctl.X`` would depend on import order."""
+    package = Path(lrctl.__file__).parent
+    submodules = {p.stem for p in package.glob("*.py")} | {p.parent.name for p in package.glob("*/__init__.py")}
+    assert not submodules & set(lrctl.__all__), sorted(submodules & set(lrctl.__all__))
+
+
+def test_modules_and_public_functions_are_what_they_say_whatever_the_import_order():
+    # A fresh interpreter per order: the clash this guards against appears only when the
+    # module is imported before (or after) the lazy name is first read.
+    check = ("import importlib, inspect, types, lrctl\n"
+             f"functions = {PUBLIC_FUNCTIONS!r}\n"
+             "for name, module in functions.items():\n"
+             "    mod = importlib.import_module(module)\n"
+             "    assert isinstance(mod, types.ModuleType), module\n"
+             "    assert inspect.isfunction(getattr(lrctl, name)), name\n"
+             "    assert getattr(lrctl, name).__module__ == module, (name, getattr(lrctl, name).__module__)\n")
+    for first in ("import lrctl.sweeping as m; import lrctl.reporting as r\n"
+                  "assert isinstance(m, types.ModuleType) and isinstance(r, types.ModuleType)\n",
+                  "import lrctl; lrctl.sweep, lrctl.report\n"
+                  "import lrctl.sweeping as m; import lrctl.reporting as r\n"
+                  "assert m.sweep is lrctl.sweep and r.report is lrctl.report\n"):
+        code = "import types\n" + first + check
+        proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+        assert proc.returncode == 0, proc.stderr
 
 
 def test_report_checks_the_folder_before_any_work(tmp_path):
@@ -225,7 +259,7 @@ def test_every_subpackage_is_installed():
 
 
 @pytest.mark.parametrize("module", ["lrctl", "lrctl.exceptions", "lrctl.scenario", "lrctl.sections",
-                                    "lrctl.report", "lrctl.cli"])
+                                    "lrctl.reporting", "lrctl.cli"])
 def test_every_name_in_all_exists(module):
     import importlib
 

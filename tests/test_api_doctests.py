@@ -21,7 +21,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: The modules that hold the public names, and the package itself.
 PUBLIC_MODULES = ["lrctl", "lrctl.exceptions", "lrctl.scenario", "lrctl.sections", "lrctl.as_built", "lrctl.simulation",
-                  "lrctl.stability.certificate", "lrctl.report", "lrctl.sweep"]
+                  "lrctl.stability.certificate", "lrctl.reporting", "lrctl.sweeping"]
 
 
 def _modules_with_examples() -> list[str]:
@@ -51,7 +51,7 @@ def _public_objects():
 
 @pytest.mark.parametrize(("name", "obj"), list(_public_objects()), ids=lambda v: v if isinstance(v, str) else "")
 def test_public_name_has_numpydoc_with_examples(name, obj):
-    function = obj.report if obj is lrctl.report else obj
+    function = obj
     doc = inspect.getdoc(function) or ""
     assert "\nExamples\n--------\n" in doc, f"{name}: no Examples section"
     assert ">>> " in doc.split("\nExamples\n--------\n", 1)[1], f"{name}: Examples without a doctest"

@@ -40,8 +40,8 @@ LAYERS = [
     # (beside the sampled ones of stability.domain)
     ("stability", ["lrctl.stability", "lrctl.empirical", "lrctl.intervals"]),
     # studies run simulate and verify over many scenarios
-    ("study", ["lrctl.study", "lrctl.sweep"]),
-    ("report", ["lrctl.report"]),
+    ("study", ["lrctl.study", "lrctl.sweeping"]),
+    ("report", ["lrctl.reporting"]),
     ("cli", ["lrctl.cli"]),
 ]
 
@@ -198,7 +198,7 @@ if KNOWN_UPWARD or KNOWN_PRIVATE:  # an empty list would be a vacuous test
 # --------------------------------------------------------------------------- the walker can fail
 
 _FAKE_MODULES = {"lrctl.scenario", "lrctl.simulation", "lrctl.stability", "lrctl.stability.domain",
-                 "lrctl.report", "lrctl.report.build", "lrctl.cli"}
+                 "lrctl.reporting", "lrctl.reporting.build", "lrctl.cli"}
 
 
 def test_walker_sees_a_function_level_upward_import():
@@ -212,9 +212,9 @@ def test_walker_resolves_relative_and_lazy_names():
             "from . import build\nimport lrctl\n\ndef g():\n    return lrctl.report\n")
     edges = edges_of("lrctl.stability.domain", text, _FAKE_MODULES)
     targets = sorted({e.target for e in edges})
-    assert targets == ["lrctl.exceptions", "lrctl.report", "lrctl.simulation",
+    assert targets == ["lrctl.exceptions", "lrctl.reporting", "lrctl.simulation",
                        "lrctl.stability", "lrctl.stability.certificate"]
-    assert {e.target for e in upward(edges)} == {"lrctl.report"}
+    assert {e.target for e in upward(edges)} == {"lrctl.reporting"}
 
 
 def test_walker_sees_private_names():

@@ -246,7 +246,7 @@ def test_concurrent_simulate_runs_into_one_folder(tmp_path):
 
 def test_report_names_keep_the_whole_scenario_name():
     """Issue 12 item 14: a scenario named paper.v2 wrote reports/paper.html."""
-    from lrctl.report.build import STEM_LIMIT, report_stem
+    from lrctl.reporting.build import STEM_LIMIT, report_stem
 
     names = ["paper", "paper.v2", "paper.v2.final", "a b", "a_b", "a%20b", "a/b", "a\\b", "ü", "u",
              ".hidden", "%2Ehidden", "x" * 120, "x" * 119 + "y", "é" * 120, "é" * 119 + "e"]

@@ -21,7 +21,7 @@ import pytest
 from markupsafe import escape
 
 from lrctl.exceptions import ConfigError
-from lrctl.report import build, presentation
+from lrctl.reporting import build, presentation
 from lrctl.scenario import dumps
 from lrctl.stability.hypotheses import Check
 

@@ -24,7 +24,7 @@ from lrctl.output import tracking_errors
 from lrctl.scenario import dumps
 from lrctl.simulation import simulate
 from lrctl.study import loads as load_study_text
-from lrctl.sweep import sweep
+from lrctl.sweeping import sweep
 
 SPEC = """\
 name = "small"
@@ -263,7 +263,7 @@ def test_workers_must_be_positive(folder, tmp_path):
 
 
 def test_dask_is_imported_only_when_asked_for():
-    code = ("import sys, lrctl.sweep, lrctl.cli; from lrctl.study import loads; "
+    code = ("import sys, lrctl.sweeping, lrctl.cli; from lrctl.study import loads; "
             "assert 'distributed' not in sys.modules and 'dask' not in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True)
 

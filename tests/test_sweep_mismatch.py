@@ -18,7 +18,7 @@ from lrctl.output import tracking_errors
 from lrctl.scenario import dumps, loads
 from lrctl.simulation import simulate
 from lrctl.study import loads as load_study_text
-from lrctl.sweep import sweep
+from lrctl.sweeping import sweep
 
 MC = """\
 name = "mismatch"

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from lrctl.report.study import StudyData, context, figures, left_omega, optimum, points
+from lrctl.reporting.study import StudyData, context, figures, left_omega, optimum, points
 from lrctl.scenario import dumps
 from lrctl.stability.certificate import EpsStar
 from lrctl.study import loads as load_study_text
@@ -92,7 +92,7 @@ def test_report_has_the_study_section(folder, tmp_path):
     body = section[section.rindex("<table>"):]
     assert len(re.findall(r"<tr><td class=\"num\">\d+</td>", body)) == 3
     med = table.groupby("point")["x_max_after_settle"].median()
-    from lrctl.report.build import fmt
+    from lrctl.reporting.build import fmt
 
     for value in med:
         assert fmt(value, "m") in body

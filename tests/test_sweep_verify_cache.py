@@ -10,7 +10,6 @@ model: a ``[true_plant]`` does not change what it computes.
 
 from __future__ import annotations
 
-import importlib
 import json
 import math
 from pathlib import Path
@@ -21,11 +20,8 @@ import pytest
 import lrctl.stability.certificate as certificate
 from lrctl.scenario import default_scenario, dumps, from_dict, to_dict
 from lrctl.study import loads as load_study_text
-from lrctl.sweep import certificate_key, sweep
-
-# The module itself: ``import lrctl.sweep as m`` can bind the ``lrctl.sweep`` function that
-# the package exports under the same name (it depends on what was imported first).
-sweep_module = importlib.import_module("lrctl.sweep")
+import lrctl.sweeping as sweep_module
+from lrctl.sweeping import certificate_key, sweep
 
 AS_BUILT = {
     "implementation": {"rate_hz": 1000.0},

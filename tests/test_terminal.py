@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from lrctl.report import terminal
+from lrctl.reporting import terminal
 from lrctl.stability.certificate import verify
 
 

@@ -226,7 +226,7 @@ def test_python_api_sees_the_table():
 
 
 def test_the_report_lists_the_true_plant_apart_from_the_model():
-    from lrctl.report.build import parameter_groups
+    from lrctl.reporting.build import parameter_groups
 
     groups = {g["title"]: g["rows"] for g in parameter_groups(default_scenario().replace(**{"true_plant.m_P": 0.4}))}
     (row,) = groups["The real plant, where it differs from the model"]

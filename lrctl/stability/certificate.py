@@ -22,7 +22,7 @@ Every verdict is a :class:`~lrctl.stability.hypotheses.Check`; :attr:`Certificat
 is their conjunction. What no check can express -- the couplings of the implemented loop
 that the comparison system (the paper's idealization) leaves out, and the constants taken
 from samples -- is a :class:`Caveat`: in the JSON under ``"caveats"`` and printed by
-:func:`lrctl.report.terminal.render_table` in a CAVEATS block under the table; they do not
+:func:`lrctl.reporting.terminal.render_table` in a CAVEATS block under the table; they do not
 enter ``passed``.
 :meth:`Certificate.to_json` gives the JSON document (:mod:`lrctl.stability.document`)
 without NaN or inf (such a number becomes null, with a message saying why).

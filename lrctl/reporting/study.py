@@ -1,6 +1,6 @@
 """The study section of the report (``lrctl report --study SPEC``): what a sweep found.
 
-The table is the one ``lrctl sweep SPEC`` writes (:func:`lrctl.sweep.sweep`, resumed from
+The table is the one ``lrctl sweep SPEC`` writes (:func:`lrctl.sweeping.sweep`, resumed from
 its index, so a sweep already run costs nothing here). This module only arranges it:
 
 - the eps trade-off: the post-settle max |x - x^d| against eps (median over the Monte Carlo
@@ -41,7 +41,7 @@ class StudyData:
 def gather_study(spec, out="sweep-out", *, log=None) -> StudyData:
     """Run (or resume) the sweep of ``spec`` and keep its table."""
     from ..study import load_study
-    from ..sweep import sweep
+    from ..sweeping import sweep
 
     study = load_study(spec)
     info: dict = {}

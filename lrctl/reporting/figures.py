@@ -4,7 +4,7 @@ The figures of a single run (the paper's Fig. 2 and the estimation errors) come 
 :mod:`lrctl.plots`, which also fixes the palette and the rcParams that make the SVG
 deterministic; this module adds the eps* bracket of the summary, the reference and
 disturbances, the Lyapunov levels, the eps sweep, the observer poles and a sketch of the
-system. Every function takes numbers that :mod:`lrctl.report.build` computed and returns a
+system. Every function takes numbers that :mod:`lrctl.reporting.build` computed and returns a
 matplotlib figure; :func:`inline_svg` turns one into an SVG fragment for the HTML.
 
 A mark that a caption names (an eps* value, say) is drawn as an artist with the SVG id

@@ -129,7 +129,7 @@ class ReportData:
     sweep: list | None
     fit: dict | None
     command_line: str
-    study: StudyData | None = None  # lrctl report --study SPEC (lrctl/report/study.py)
+    study: StudyData | None = None  # lrctl report --study SPEC (lrctl/reporting/study.py)
 
 
 # --------------------------------------------------------------------------- gathering
@@ -242,7 +242,7 @@ def report_stem(name: str) -> str:
 def _environment():
     from jinja2 import Environment, PackageLoader, StrictUndefined
 
-    env = Environment(loader=PackageLoader("lrctl.report", "templates"), autoescape=True,
+    env = Environment(loader=PackageLoader("lrctl.reporting", "templates"), autoescape=True,
                       undefined=StrictUndefined, trim_blocks=True, lstrip_blocks=True)
     env.filters["fmt"] = fmt
     env.filters["pole"] = fmt_pole
@@ -455,7 +455,7 @@ def build_report(scenario: Scenario, out_dir: Path, *, formats=FORMATS, empirica
         Receives one-line messages for stderr.
     study, study_out : optional
         A study file and the folder of its table: the sweep is run (or resumed) and shown
-        in a section of its own (:mod:`lrctl.report.study`).
+        in a section of its own (:mod:`lrctl.reporting.study`).
 
     Raises
     ------

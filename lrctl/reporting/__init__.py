@@ -1,15 +1,13 @@
 """Stability reports (HTML and PDF).
 
-The package is callable: ``lrctl.report(scenario, out=...)`` is :func:`report`, the public
-entry point (``lrctl report`` on the command line). The work is done by
-:func:`lrctl.report.build.build_report`; importing this package stays light (Jinja2,
-WeasyPrint and matplotlib are imported when a report is built).
+:func:`report` is the public entry point, ``lrctl.report(scenario, out=...)`` (``lrctl report``
+on the command line). The work is done by :func:`lrctl.reporting.build.build_report`;
+importing this package stays light (Jinja2, WeasyPrint and matplotlib are imported when a
+report is built).
 """
 
 from __future__ import annotations
 
-import sys
-import types
 from pathlib import Path
 
 __all__ = ["report"]
@@ -81,14 +79,3 @@ def report(scenario, out="reports", formats=None, *, empirical: bool = True,
     return build_report(scenario, writable_folder(out, "out"), formats=wanted, empirical=empirical,
                         progress=progress, command_line=command_line, log=log, study=study, study_out=study_out)
 
-
-class _CallableModule(types.ModuleType):
-    """``lrctl.report`` is both this package and the function :func:`report`: the public
-    API promises ``lrctl.report(scenario, ...)``, and a package attribute of that name would
-    otherwise be replaced by the package when it is first imported."""
-
-    def __call__(self, *args, **kwargs):
-        return report(*args, **kwargs)
-
-
-sys.modules[__name__].__class__ = _CallableModule
