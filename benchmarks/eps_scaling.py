@@ -109,7 +109,7 @@ def raw_args_class():
     """A NamedTuple class with the fields of ``EhgoArgs``, registered with the ehgo loop on
     the raw estimates (``ehgo_closed_loop``), as integrated before the scaled coordinates:
     the same arrays, another model for the integrator."""
-    from numba import njit
+    from lrctl.jit import njit
 
     from lrctl import integrator
     from lrctl.closed_loop import BETA_INDEX, EhgoArgs, domain_code, ehgo_closed_loop
@@ -126,7 +126,7 @@ def raw_args_class():
 
 def raw_run(sc):
     """A :class:`Run` of lrctl's Radau on the raw estimates, with the same tolerances on them."""
-    from numba import njit
+    from lrctl.jit import njit
 
     from lrctl import integrator, simulation
     from lrctl.closed_loop import ESTIMATE_LEVELS, absolute_tolerances, ehgo_args, initial_state
@@ -160,7 +160,7 @@ class Run(NamedTuple):
 
 def reference(sc, args, x0, t_out, atol):
     """``(name, samples)`` of the tight reference at this eps (see the module docstring)."""
-    from numba import njit
+    from lrctl.jit import njit
 
     from lrctl import integrator, simulation
     from lrctl.closed_loop import raw_state

@@ -71,8 +71,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
-from numba.extending import register_jitable
+from .jit import njit, register_jitable
 
 from .control import allocate, carrier_torque, commanded_force
 from .jets import Jet

@@ -20,7 +20,7 @@ Like :mod:`lrctl.model`, the functions are compiled on scalars and their ``.py_f
 from __future__ import annotations
 
 import numpy as np
-from numba.extending import register_jitable
+from .jit import register_jitable
 
 from .model import bias_force, mass_times
 

@@ -9,7 +9,7 @@ plain Python on the state-feedback loops, whose right-hand side is Python on Tay
 from __future__ import annotations
 
 import numpy as np
-from numba.extending import register_jitable
+from .jit import register_jitable
 
 from .integrator import (STATUS_OK, accepted_status, all_finite, attempt_status, fail_after, initial_step, rhs,
                          rms_scaled)

@@ -46,8 +46,9 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from numba import objmode, types
-from numba.extending import overload, register_jitable
+
+from . import jit
+from .jit import monotonic, overload, register_jitable
 
 
 STATUS_OK = 0
@@ -124,22 +125,24 @@ def register_model(args_class, compiled_rhs) -> None:
 _PROGRESS = threading.local()
 
 
-def _checkpoint(t: float, t_end: float) -> float:
-    """The clock, after reporting progress to this thread's callback (if any)."""
+def _checkpoint(t: float, t_end: float) -> None:
+    """Report progress to this thread's callback (if any)."""
     callback = getattr(_PROGRESS, "callback", None)
     if callback is not None:
         callback(t, t_end)
-    return time.perf_counter()
 
 
 @register_jitable
 def _out_of_time(attempts, t, t_end, deadline, report):
-    """Every :data:`CHECK_EVERY` attempts: report progress; whether ``deadline`` has passed."""
-    if attempts % CHECK_EVERY != 0 or not (report or deadline < np.inf):
+    """Every :data:`CHECK_EVERY` attempts: report progress; whether ``deadline`` (of
+    :func:`lrctl.jit.monotonic`'s clock) has passed. The clock is read without numba's
+    objmode, which only the progress callback needs."""
+    if attempts % CHECK_EVERY != 0:
         return False
-    with objmode(now="float64"):
-        now = _checkpoint(t, t_end)
-    return now > deadline
+    if report:
+        with jit.objmode():
+            _checkpoint(t, t_end)
+    return deadline < np.inf and monotonic() > deadline
 
 
 # --------------------------------------------------------------------------- shared pieces
@@ -256,15 +259,15 @@ def integrate(solver, args, x0, t_out, *, rtol, atol, max_step, max_steps, table
     -------
     Solution
     """
-    x0 = np.ascontiguousarray(x0, dtype=float)
-    atol = np.ascontiguousarray(np.broadcast_to(np.asarray(atol, dtype=float), x0.shape))
+    x0 = np.array(x0, dtype=float, order="C")
+    atol = np.array(np.broadcast_to(np.asarray(atol, dtype=float), x0.shape), order="C")  # writable, as compiled
     arrays = tableau.arrays()
     if hasattr(solver, "py_func"):  # compiled: compile (or load from numba's cache) before the clock starts
         solver(args, x0, t_out[:1], rtol, atol, max_step, max_steps, arrays, np.inf, False)
     _PROGRESS.callback = progress
     try:
         start = time.perf_counter()
-        deadline = np.inf if max_wall_s is None else start + float(max_wall_s)
+        deadline = np.inf if max_wall_s is None else monotonic() + float(max_wall_s)
         x_out, status, t_stop, counts = solver(args, x0, t_out, rtol, atol, max_step, max_steps,
                                                arrays, deadline, progress is not None)
         elapsed = time.perf_counter() - start

@@ -19,7 +19,7 @@ pure-Python original (``.py_func``) also runs on the Taylor jets of :mod:`lrctl.
 from __future__ import annotations
 
 import numpy as np
-from numba.extending import register_jitable
+from .jit import register_jitable
 
 
 @register_jitable

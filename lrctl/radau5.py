@@ -12,7 +12,7 @@ The tableau and its transformed form are :data:`lrctl.tableau.RADAU5`. Generic i
 from __future__ import annotations
 
 import numpy as np
-from numba.extending import register_jitable
+from .jit import register_jitable
 
 from .integrator import (STATUS_OK, accepted_status, all_finite, attempt_status, fail_after, initial_step, rhs,
                          rms_scaled)

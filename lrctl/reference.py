@@ -19,7 +19,7 @@ from __future__ import annotations
 from math import comb
 
 import numpy as np
-from numba import njit
+from .jit import njit
 from numpy.polynomial import polynomial as P
 
 #: Derivatives of q^d that are evaluated (the flatness map needs the 4th, beta^d''' the 5th).

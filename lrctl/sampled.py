@@ -35,8 +35,7 @@ import math
 import time
 
 import numpy as np
-from numba import njit
-from numba.extending import register_jitable
+from .jit import njit, register_jitable
 
 from typing import NamedTuple
 

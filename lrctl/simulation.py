@@ -31,15 +31,15 @@ from pathlib import Path
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit
 
-from . import integrator
+from . import aot, integrator
 from .dopri5 import dopri5
 from .radau5 import radau5
 from .closed_loop import (BETA_INDEX, DOMAIN_TEXT, ESTIMATE_STATES, FILTER_AT, FILTER_STATES, PLANT_STATES, EhgoArgs,  # noqa: F401
                           StateFeedback, absolute_tolerances, ehgo_args, ehgo_closed_loop, ehgo_controls,
                           ehgo_rhs, initial_state, integrated_state, raw_state)
-from .reference import ReferenceTrajectory
+from .jit import njit
+from .reference import ReferenceTrajectory, disturbance_series, reference_series
 from .sampled import simulate_sampled
 from .scenario import Scenario
 from .tableau import DOPRI5, RADAU5
@@ -98,6 +98,31 @@ drop_stale_kernels(Path(__file__).resolve().parent)
 def _ehgo_radau5(args, x0, t_out, rtol, atol, max_step, max_steps, tableau, deadline, report):
     """:func:`lrctl.radau5.radau5` compiled for the EHGO loop."""
     return radau5(args, x0, t_out, rtol, atol, max_step, max_steps, tableau, deadline, report)
+
+
+def _kernel_examples() -> dict:
+    """Arguments of the types :func:`simulate` passes to the kernels :mod:`lrctl.aot`
+    compiles (those of the default scenario; no kernel is called)."""
+    from .scenario import default_scenario
+
+    sc = default_scenario()
+    args = ehgo_args(sc)
+    n = FILTER_AT
+    ts = np.zeros(2)
+    return {
+        "ehgo_radau5": (args, np.zeros(n), ts, sc.simulation.rtol, np.ones(n), MAX_STEP, MAX_STEPS,
+                        RADAU5.arrays(), np.inf, False),
+        "ehgo_controls": (ts, np.zeros((2, n)), args),
+        "reference_series": (ts, *ReferenceTrajectory(sc.reference).arrays),
+        "disturbance_series": (ts, sc.disturbance.as_array(), 2),
+    }
+
+
+#: The kernels of one ehgo run, and those that log it, compiled ahead of time when they can
+#: be (:mod:`lrctl.aot`): a warm run imports no numba. ``KERNELS.ready()`` loads or builds
+#: them at once.
+KERNELS = aot.provide({"ehgo_radau5": _ehgo_radau5, "ehgo_controls": ehgo_controls, "reference_series": reference_series,
+             "disturbance_series": disturbance_series}, _kernel_examples, KERNEL_SOURCES + ("jit.py", "aot.py"))
 
 
 def solver_for(mode: str):
@@ -385,14 +410,17 @@ def lyapunov_weights(gains):
     """``(P_e, P_beta)`` solving ``P A + A^T P = -I`` for A_e and A_beta (eqs. (11), (12)).
 
     ``lrctl.stability.lyapunov`` solves the same equations two ways and reports residuals;
-    here they only weigh the logged V_e and V_beta.
+    here they only weigh the logged V_e and V_beta. For these 6x6 and 2x2 matrices the
+    Kronecker form ``(A^T (x) I + I (x) A^T) vec(P) = -vec(I)`` solved by numpy does it
+    without importing scipy.linalg (0.3 s of a 0.5 s run).
     """
-    from scipy.linalg import solve_continuous_lyapunov
-
-    return tuple(
-        solve_continuous_lyapunov(A.T, -np.eye(A.shape[0]))
-        for A in (gains.platform_matrix(), gains.carrier_matrix())
-    )
+    weights = []
+    for A in (gains.platform_matrix(), gains.carrier_matrix()):
+        n = A.shape[0]
+        eye = np.eye(n)
+        P = np.linalg.solve(np.kron(A.T, eye) + np.kron(eye, A.T), -eye.ravel()).reshape(n, n)
+        weights.append(0.5 * (P + P.T))
+    return tuple(weights)
 
 
 def _signals(scenario: Scenario, mode: str, t: np.ndarray, x: np.ndarray, args, controls=None) -> dict:

@@ -48,6 +48,15 @@ def edit_toml(text: str, section: str, key: str, new: str | None) -> str:
     return "\n".join(lines) + "\n"
 
 
+@pytest.fixture(scope="session", autouse=True)
+def simulation_kernels():
+    """Load (or, on a fresh machine, build) the ahead-of-time kernels before any test, so
+    that the build's note on stderr does not land in whichever CLI test runs first."""
+    from lrctl.simulation import KERNELS
+
+    KERNELS.ready()
+
+
 @pytest.fixture(scope="session")
 def default_sc():
     from lrctl.scenario import default_scenario

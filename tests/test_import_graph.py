@@ -28,13 +28,15 @@ PACKAGE = Path(lrctl.__file__).resolve().parent
 
 #: Layers from the bottom up. A module is named exactly or by its package (a prefix).
 LAYERS = [
-    ("base", ["lrctl.exceptions", "lrctl.errors"]),
+    # jit: numba's decorators, applied when something is first compiled
+    ("base", ["lrctl.exceptions", "lrctl.errors", "lrctl.jit"]),
     ("scenario", ["lrctl.sections", "lrctl.as_built", "lrctl.scenario_data", "lrctl.scenario"]),
     ("model/reference", ["lrctl.model", "lrctl.reference", "lrctl.jets"]),
     ("control/observer", ["lrctl.control", "lrctl.observer"]),
     ("closed loop", ["lrctl.closed_loop", "lrctl.sampled"]),
     # output: the simulation's results (errors, summary, files); plots: its figures.
-    ("integrator/simulation", ["lrctl.tableau", "lrctl.integrator", "lrctl.dopri5", "lrctl.radau5", "lrctl.simulation",
+    ("integrator/simulation", ["lrctl.tableau", "lrctl.integrator", "lrctl.dopri5", "lrctl.radau5", "lrctl.aot",
+                               "lrctl.simulation",
                                "lrctl.output", "lrctl.plots"]),
     # intervals (a package; its modules share this layer): the proven constants of the domain
     # (beside the sampled ones of stability.domain)

@@ -27,9 +27,10 @@ def test_import_lrctl_loads_no_heavy_dependency():
 
 
 def test_the_check_would_see_a_heavy_import():
-    """The test above must be able to fail: resolving a public name loads its module."""
-    loaded = _top_level(_modules_after("import lrctl; lrctl.simulate"))
-    assert "numba" in loaded
+    """The test above must be able to fail: resolving a public name loads its module
+    (``lrctl.verify`` loads scipy; ``lrctl.simulate`` no longer loads numba, see lrctl.aot)."""
+    loaded = _top_level(_modules_after("import lrctl; lrctl.verify"))
+    assert "scipy" in loaded
 
 
 @pytest.mark.parametrize("name", ["load_scenario", "default_scenario", "Scenario", "ConfigError", "__version__"])

@@ -7,7 +7,7 @@ from typing import NamedTuple
 
 import numpy as np
 import pytest
-from numba import njit
+from lrctl.jit import njit
 from numba.core.errors import TypingError
 from scipy.integrate import solve_ivp
 

@@ -512,8 +512,8 @@ def test_stale_kernels_are_dropped_when_any_of_their_sources_changes(tmp_path):
 
 def test_simulate_cli_without_plots_imports_no_plotting_table_or_solver_library(tmp_path):
     """A whole ``lrctl simulate --no-plots --json`` run, in a fresh interpreter, loads none of
-    the libraries it does not need (matplotlib, pandas, cvxpy, python-control, sympy, the
-    report's Jinja2 and WeasyPrint, Dask): the import set, not the time
+    the libraries it does not need (numba, scipy, matplotlib, pandas, cvxpy, python-control,
+    sympy, the report's Jinja2 and WeasyPrint, Dask): the import set, not the time
     (``benchmarks/simulate_latency.py`` measures that). The check can fail: the same
     interpreter with an explicit ``import pandas`` after the run reports pandas."""
     import json
@@ -538,8 +538,11 @@ def test_simulate_cli_without_plots_imports_no_plotting_table_or_solver_library(
         assert json.loads(proc.stdout)["status"] == "ok"
         return set(json.loads(listing.read_text()))
 
+    # With the ahead-of-time kernels (the session fixture built them) a run needs neither
+    # numba (its import and first call: 0.6-1.0 s) nor scipy (scipy.linalg: 0.3 s).
+    heavy |= {"numba", "llvmlite", "scipy"}
     modules = loaded()
-    assert "numba" in modules and not modules & heavy, sorted(modules & heavy)
+    assert "numpy" in modules and not modules & heavy, sorted(modules & heavy)
     assert "pandas" in loaded("import pandas\n")
 
 
