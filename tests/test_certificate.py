@@ -56,7 +56,7 @@ def _strict(doc):
 def test_json_schema_without_nan(result):
     doc = _strict(result.to_json())
     assert REQUIRED <= set(doc)
-    assert doc["schema_version"] == 3 and doc["construction"] == "tight"
+    assert doc["schema_version"] == 4 and doc["construction"] == "tight"
     # The paper's construction under "paper", with the same keys as the top level has.
     for key in ("P_e", "c_e", "c_beta", "lipschitz_e_beta", "fixed_point_converged",
                 "delta_max", "d_range", "fixed_point", "khalil", "lmi", "saturation"):
@@ -117,12 +117,42 @@ def test_the_causes_hold_the_facts_their_checks_are_about(result):
     fp = result.omega.fixed_point
     assert by_id["fixed_point_converges"].cause == {"iterations": len(fp.history), "delta": result.delta}
     for bound in result.domain.saturation:
-        assert by_id[f"saturation_{bound.name}"].cause == {"estimate": bound.name, "suggested": bound.suggested}
+        assert by_id[f"saturation_{bound.name}"].cause == {
+            "estimate": bound.name, "suggested": bound.suggested, "required": bound.sup}
     assert by_id["initial_estimation_covered"].cause == {"peaking": list(result.plant.initial.peaking)}
     lmi = result.plant.lmi
     assert by_id["eps_certified"].cause == {"lmi_feasible": lmi.feasible, "lmi_reason": lmi.reason}
     # The fixed point converges on this scenario: no check is marked as on the one-shot domain.
     assert fp.converged and not any("domain" in c.cause for c in result.checks)
+
+
+def test_joint_certificate_reported_beside_the_cascade(result):
+    """On the default the cascade converges at delta = 0.1, so the chain stays on it; the
+    joint certificate converges further and is reported with the domain the chain uses."""
+    doc = _strict(result.to_json())
+    j = doc["joint"]
+    assert j["domain_used_by_chain"] == "tight" == doc["construction"]
+    assert j["delta_max_cascade"] == doc["delta_max"] < j["delta_max"]["value"]
+    assert j["certifies_larger_delta"] is result.joint_certifies_larger_delta is True
+    assert j["ellipsoid"]["valid"] and j["ellipsoid"]["max_eig_derivative"] < 0
+    assert np.array(j["P_e"]).shape == (6, 6) and len(j["e_extent"]) == 2
+    assert not any(c.id.startswith("joint_") for c in result.checks)  # only when it is used
+    from lrctl.reporting.terminal import render_table
+    assert "joint (e, beta~) certificate: delta_max" in render_table(result, width=200)
+
+
+def test_a_saturation_level_below_omega_says_what_is_needed(result):
+    """The default's e1 clip level (0.5) lies below sup |e1| over the tight Omega_e: the
+    failure reason names the field, its value and the level the proof needs."""
+    bad = [c for c in result.checks if c.id.startswith("saturation_") and not c.passed]
+    for c in bad:
+        name = c.cause["estimate"]
+        assert c.cause["required"] == c.value > c.threshold
+        assert c.note.startswith(f"observer.saturation.{name} = {c.threshold:.6g} is below "
+                                 f"sup |{name}| over Omega = {c.value:.6g}, allowed: a level >= ")
+    from lrctl.reporting.terminal import render_table
+    text = render_table(result, width=400)
+    assert all(f"allowed: a level >= {c.value:.6g}" in text for c in bad)
 
 
 def test_paper_levels_against_their_definitions(result, scenario):

@@ -127,3 +127,27 @@ def test_default_joint_beats_the_cascade(default_joint):
     assert jc.initial_level < 1.0
     g = thrust_functionals(sc)
     assert len(g) == 3 and g[0].shape == (2, 6)
+
+
+def test_chain_domain_choice(default_joint, monkeypatch):
+    """tight_construction keeps the cascade where it converges and switches to the joint
+    domain (the projections' shapes, c_beta = delta^2) where it diverges; build is
+    replaced by a recorder (the chain itself is tested elsewhere)."""
+    import lrctl.stability.construction as construction
+
+    sc, grid, _ = default_joint
+    P_e = lyapunov_solution(sc.gains.platform_matrix(), name="A_e")
+    P_b = lyapunov_solution(sc.gains.carrier_matrix(), name="A_beta")
+    calls = []
+    monkeypatch.setattr(construction, "build", lambda sc, name, **kw: calls.append((name, kw)))
+    for delta in (0.1, 0.3):
+        s = sc.with_(certificate={"delta": delta})
+        er = initial_errors(s)
+        jc = joint_certificate(s, grid, np.concatenate([er.e0, er.beta_tilde0]))
+        construction.tight_construction(s, P_e, P_b, grid, joint=jc)
+    (first, kw1), (second, kw2) = calls
+    assert first == "tight" and kw1.get("beta_shape") is None
+    assert second == "joint" and kw2["rule"] is not None and kw2["rule"].name == "joint"
+    assert kw2["c_beta"] == pytest.approx(0.09)
+    assert np.array_equal(kw2["beta_shape"], jc.beta_shape)
+    assert kw2["cascade_delta_max"].value < 0.3 < jc.delta_max.value

@@ -224,6 +224,12 @@ CHECKS = {
                                    "V<sub>e</sub>(0) &lt; c<sub>e</sub>", "", "<"),
     "initial_beta_inside": CheckStyle("Initial attitude error inside Ω<sub>β</sub>",
                                       "V<sub>β</sub>(0) &lt; c<sub>β</sub>", "", "<"),
+    "joint_ellipsoid_valid": CheckStyle(
+        "Joint invariant ellipsoid re-checked",
+        "the S-procedure matrix of the joint (e, β̃) ellipsoid is negative definite (eigvalsh)",
+        "", "<"),
+    "initial_joint_inside": CheckStyle("Initial state inside the joint set",
+                                       "z(0)ᵀ P z(0) / δ² &lt; 1", "", "<"),
     **{f"saturation_{name}": _saturation_style(symbol, unit) for name, (symbol, unit) in SATURATED.items()},
     "lemma1_rate": CheckStyle("Composite Lyapunov function decreases",
                               "V = d V<sub>e</sub> + V<sub>β</sub> has V̇ ≤ −rate·V with rate &gt; 0", "1/s", ">"),

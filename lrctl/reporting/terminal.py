@@ -89,6 +89,19 @@ def _grid(header, rows, width: int) -> list[str]:
     return out
 
 
+def _joint_lines(result, para) -> list:
+    """The joint (e, beta~) certificate's line, when it certifies a larger delta."""
+    if not result.joint_certifies_larger_delta:
+        return []
+    j = result.joint
+    used = "joint" if result.tight.name == "joint" else "cascade (tight)"
+    return para(f"joint (e, beta~) certificate: delta_max = {number(j.delta_max.value)} "
+                f"(cascade {number(result.cascade_delta_max.value)}); at delta "
+                f"{'converged' if j.fixed_point.converged else 'diverged'}, sup |e1| = "
+                f"{number(j.e_extent[0])}, sup |e2| = {number(j.e_extent[1])}; "
+                f"the chain uses the {used} domain")
+
+
 def render_table(result, width: int = WIDTH) -> str:
     """The checks, the eps* bracket against the configured eps, and the caveats, as text.
 
@@ -118,6 +131,7 @@ def render_table(result, width: int = WIDTH) -> str:
         *para(f"Omega: c_e = {number(result.omega.c_e)}, c_beta = {number(result.omega.c_beta)}, "
               f"ell = {number(result.omega.lipschitz)} ({result.omega.domain_source}); "
               f"delta_max = {number(result.omega.delta_max.value)}"),
+        *_joint_lines(result, para),
         "",
         *_grid(header, rows, width),
         "",
@@ -132,7 +146,11 @@ def render_table(result, width: int = WIDTH) -> str:
     if result.failed:
         lines.append(f"failed ({len(result.failed)}):")
         for c in result.failed:
+            required = c.cause.get("required") if c.id.startswith("saturation_") else None
             lines += para(c.name, "  - ")
+            if required is not None:  # the level the proof needs, in one sentence
+                lines += textwrap.wrap(c.note.split("; ")[0], width, initial_indent="      ",
+                                       subsequent_indent="      ", break_on_hyphens=False)
     if result.caveats:
         lines += ["", *para(f"CAVEATS ({len(result.caveats)}): what this certificate does not cover. "
                             "They are not checks (no scenario can pass them) and do not enter "

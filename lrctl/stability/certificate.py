@@ -34,6 +34,8 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable
 
+import numpy as np
+
 from ..empirical import EmpiricalBracket, empirical_eps
 from ..observer import observer_coefficients
 from ..scenario import Scenario
@@ -45,9 +47,10 @@ from .domain import DomainEvaluation, DomainSampler, lipschitz_from_thrust
 from .hypotheses import Lemma1, proof_checks
 from .invariant import (DeltaMax, FixedPoint, c_beta as c_beta_level, delta_max, fixed_point,
                         paper_rule)
+from .joint import JointCertificate, joint_certificate
 from .lyapunov import LyapunovSolution, lyapunov_solution, sharpened_lyapunov
 from .observer_constants import ObserverConstants, observer_constants
-from .plant_eps import PlantEpsStar
+from .plant_eps import PlantEpsStar, initial_errors
 from .provenance import constants, sampled_in_verdict
 
 __all__ = ["Caveat", "Certificate", "Construction", "DomainFacts", "EpsStar", "Factor",
@@ -112,6 +115,10 @@ class Certificate:
         :attr:`passed` does not depend on them).
     timings : dict
         Wall time of each stage [s].
+    joint : JointCertificate or None
+        The joint (e, beta~) certificate (:mod:`lrctl.stability.joint`); ``tight`` is built on
+        its domain (``tight.name == "joint"``) when the cascade's fixed point diverges at
+        delta and the joint one converges.
 
     Examples
     --------
@@ -138,6 +145,7 @@ class Certificate:
     factors: tuple = ()
     caveats: tuple = ()
     timings: dict = field(default_factory=dict)
+    joint: JointCertificate | None = None
 
     @property
     def passed(self) -> bool:
@@ -160,6 +168,19 @@ class Certificate:
         """The certificate's constants, each with how it was obtained
         (:func:`~lrctl.stability.provenance.constants`)."""
         return constants(self.tight, self.eps_star, self.checks)
+
+    @property
+    def cascade_delta_max(self) -> DeltaMax:
+        """The cascade's delta_max (Boyd's Omega_e, then Omega_beta), whichever domain the
+        chain uses."""
+        om = self.tight.omega
+        return om.cascade_delta_max if om.cascade_delta_max is not None else om.delta_max
+
+    @property
+    def joint_certifies_larger_delta(self) -> bool:
+        """The joint certificate's delta_max exceeds the cascade's."""
+        return self.joint is not None and (self.joint.delta_max.value
+                                           > self.cascade_delta_max.value)
 
     @property
     def delta(self) -> float:
@@ -300,7 +321,10 @@ def verify(scenario: Scenario, *, delta: float | None = None, eps: float | None 
     lap("lyapunov_and_observer")
 
     grid = DomainSampler(sc, P_e.P).grid
-    tight = carrier_design(sc, tight_construction(sc, P_e, P_beta, grid), P_beta.P)
+    errors = initial_errors(sc)
+    joint = joint_certificate(sc, grid, np.concatenate([errors.e0, errors.beta_tilde0]))
+    lap("joint")
+    tight = carrier_design(sc, tight_construction(sc, P_e, P_beta, grid, joint=joint), P_beta.P)
     lap("tight")
     paper = paper_construction(sc, P_e, P_beta, grid)
     lap("paper")
@@ -322,10 +346,10 @@ def verify(scenario: Scenario, *, delta: float | None = None, eps: float | None 
         lap("empirical")
 
     checks = tuple(proof_checks(sc, eps=eps, P_e=P_e, P_beta=P_beta, obs=obs, cons=tight,
-                                bracket=bracket))
+                                bracket=bracket, joint=joint))
     return Certificate(
         scenario=sc, eps=eps, lyapunov=LyapunovConstants(P_e, P_beta, obs), tight=tight,
-        paper=paper, empirical=bracket, sharpened=sharp, checks=checks,
+        paper=paper, empirical=bracket, sharpened=sharp, checks=checks, joint=joint,
         factors=factors(sc, P_e, P_beta, tight, paper),
         caveats=caveats(tight.plant, sampled_in_verdict(checks, tight.plant)),
         timings=timings)

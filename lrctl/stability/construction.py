@@ -27,13 +27,14 @@ from .domain import (DomainEvaluation, DomainSampler, ReferenceGrid, ThrustBound
 from .hypotheses import Lemma1, lemma1
 from .invariant import (DeltaMax, FixedPoint, OmegaERule, c_beta as c_beta_paper, delta_max,
                         fixed_point, paper_rule)
+from .joint import JointCertificate
 from .lyapunov import LyapunovSolution
 from .plant_eps import LMI_TOL, PlantEpsStar, initial_errors, plant_eps_star
 from .tight import (Ellipsoid, c_beta_tight, invariant_ellipsoid, peak_to_peak,
                     platform_input_matrix)
 
 __all__ = ["Construction", "DomainFacts", "Factor", "Omega", "build", "domain_level", "factors",
-           "paper_construction", "tight_construction"]
+           "joint_construction", "paper_construction", "tight_construction"]
 
 #: Relative width of the LMI bisection for the paper's construction, which is reported for
 #: comparison only (the certificate's uses LMI_TOL): a coarser bracket halves its solves.
@@ -75,7 +76,11 @@ class Omega:
     lipschitz_paper, lipschitz_direction : float
         Both formulas on the same domain.
     ellipsoid : Ellipsoid or None
-        Boyd's ellipsoid behind a tight Omega_e.
+        Boyd's ellipsoid behind a tight Omega_e (for the joint Omega: the cascade's, kept for
+        the comparison of :func:`factors`).
+    cascade_delta_max : DeltaMax or None
+        The cascade's delta_max when this Omega is the joint one (built because the cascade's
+        fixed point diverged at delta); None otherwise.
     """
 
     delta: float
@@ -93,6 +98,7 @@ class Omega:
     lipschitz_paper: float
     lipschitz_direction: float
     ellipsoid: Ellipsoid | None = None
+    cascade_delta_max: DeltaMax | None = None
 
     def lipschitz_summary(self, evaluation: DomainEvaluation, scenario: Scenario) -> dict:
         """Every estimate of ell side by side (the ``lipschitz_e_beta`` block of the JSON)."""
@@ -167,11 +173,16 @@ def build(sc: Scenario, name: str, *, rule: OmegaERule, c_beta: float, c_beta_fo
           direction: bool, P_e: LyapunovSolution, P_beta: LyapunovSolution,
           grid: ReferenceGrid, ellipsoid: Ellipsoid | None = None,
           tol: float = LMI_TOL, prove: bool = False,
-          budget: int = VERIFY_EVALUATIONS) -> Construction:
+          budget: int = VERIFY_EVALUATIONS, beta_shape: np.ndarray | None = None,
+          cascade_delta_max: DeltaMax | None = None) -> Construction:
     """The chain of the proof on one construction (see the module docstring); ``tol`` is the
     relative width of the LMI's bisection; ``prove``: also bound the domain's suprema by
-    interval branch and bound, ``budget`` boxes per bound (:attr:`DomainFacts.proven`)."""
+    interval branch and bound, ``budget`` boxes per bound (:attr:`DomainFacts.proven`);
+    ``beta_shape``: the matrix of ``Omega_beta = {beta~^T beta_shape beta~ <= c_beta}``
+    (default ``P_beta.P``; Lemma 1 keeps the Lyapunov ``P_beta`` either way);
+    ``cascade_delta_max``: stored in :attr:`Omega.cascade_delta_max`."""
     delta = sc.certificate.delta
+    shape_beta = P_beta.P if beta_shape is None else np.asarray(beta_shape, dtype=float)
     sampler = DomainSampler(sc, rule.P)
     fp = fixed_point(sc, rule, delta, grid=grid, sampler=sampler, direction=direction)
     dmax = delta_max(sc, rule, grid=grid, direction=direction)
@@ -186,20 +197,20 @@ def build(sc: Scenario, name: str, *, rule: OmegaERule, c_beta: float, c_beta_fo
     ell_paper = lipschitz_from_thrust(u1_bound, sc)
     ell_direction = lipschitz_from_thrust(u1_bound, sc, direction=True)
     ell = ell_direction if direction else ell_paper
-    bcdd, bcdd_n = beta_c_ddot_sup(sc, samples, P_beta.P, c_beta)
-    sat = saturation_bounds(sc, rule.P, c_e, P_beta.P, c_beta, bcdd,
+    bcdd, bcdd_n = beta_c_ddot_sup(sc, samples, shape_beta, c_beta)
+    sat = saturation_bounds(sc, rule.P, c_e, shape_beta, c_beta, bcdd,
                             f"sampled ({bcdd_n} points, jets)")
     errors = initial_errors(sc)
     levels = (float(errors.e0 @ rule.P @ errors.e0),
-              float(errors.beta_tilde0 @ P_beta.P @ errors.beta_tilde0))
-    jerk = carrier_jerk(sc, samples, rule.P, c_e, P_beta.P, c_beta)
-    plant = plant_eps_star(sc, rule.P, c_e, ell, samples, P_beta=P_beta.P, c_beta=c_beta,
+              float(errors.beta_tilde0 @ shape_beta @ errors.beta_tilde0))
+    jerk = carrier_jerk(sc, samples, rule.P, c_e, shape_beta, c_beta)
+    plant = plant_eps_star(sc, rule.P, c_e, ell, samples, P_beta=shape_beta, c_beta=c_beta,
                            jerk=jerk, tol=tol, grid=grid)
     omega = Omega(delta=delta, rule=rule, c_e=c_e, c_beta=c_beta, c_beta_formula=c_beta_formula,
                   domain_source=source, fixed_point=fp, delta_max=dmax,
                   delta_max_direction=dmax_dir, u1_bound=u1_bound, direction=direction,
                   lipschitz=ell, lipschitz_paper=ell_paper, lipschitz_direction=ell_direction,
-                  ellipsoid=ellipsoid)
+                  ellipsoid=ellipsoid, cascade_delta_max=cascade_delta_max)
     return Construction(name, omega, DomainFacts(ev, bcdd, bcdd_n, sat, levels, proven),
                         lemma1(P_e, P_beta, ell), plant)
 
@@ -230,13 +241,17 @@ def tight_rule(sc: Scenario, grid: ReferenceGrid, lipschitz: float) -> tuple[Ome
 
 
 def tight_construction(sc: Scenario, P_e: LyapunovSolution, P_beta: LyapunovSolution,
-                       grid: ReferenceGrid, *, budget: int = VERIFY_EVALUATIONS) -> Construction:
+                       grid: ReferenceGrid, *, budget: int = VERIFY_EVALUATIONS,
+                       joint: JointCertificate | None = None) -> Construction:
     """The tight one: Boyd's Omega_e, ``delta^2 / (P_beta^-1)_11``, direction-exact ell; its
     domain's suprema also by interval branch and bound (``budget`` boxes per bound).
 
     The ellipsoid's rate is chosen for the first iterate's ell (e = 0) and chosen again for
     the fixed point's ell when that converges (the shape that is best at the level it is
     used at); the second choice is kept only if its fixed point converges too.
+
+    When this cascade's fixed point diverges at delta and the ``joint`` certificate's
+    converges, the chain runs on the joint domain instead (:func:`joint_construction`).
     """
     delta = sc.certificate.delta
     c_beta = c_beta_tight(P_beta.P, delta)
@@ -247,9 +262,27 @@ def tight_construction(sc: Scenario, P_e: LyapunovSolution, P_beta: LyapunovSolu
         again, again_ellipsoid = tight_rule(sc, grid, fp.lipschitz)
         if fixed_point(sc, again, delta, grid=grid, direction=True).converged:
             rule, ellipsoid = again, again_ellipsoid
+    elif joint is not None and joint.fixed_point.converged:
+        return joint_construction(sc, P_e, P_beta, grid, joint, budget=budget, ellipsoid=ellipsoid,
+                                  cascade_delta_max=delta_max(sc, rule, grid=grid, direction=True))
     return build(sc, "tight", rule=rule, direction=True, P_e=P_e, P_beta=P_beta,
                  c_beta=c_beta, c_beta_formula="delta^2 / (P_beta^-1)_11", grid=grid,
                  ellipsoid=ellipsoid, prove=True, budget=budget)
+
+
+def joint_construction(sc: Scenario, P_e: LyapunovSolution, P_beta: LyapunovSolution,
+                       grid: ReferenceGrid, joint: JointCertificate, *,
+                       budget: int = VERIFY_EVALUATIONS, ellipsoid: Ellipsoid | None = None,
+                       cascade_delta_max: DeltaMax | None = None) -> Construction:
+    """The chain on the joint certificate's domain (:mod:`lrctl.stability.joint`): the
+    product of the joint ellipsoid's projections, ``{e^T (Q_ee)^-1 e <= (ell delta)^2}`` and
+    ``{beta~^T (Q_bb)^-1 beta~ <= delta^2}``, which contains the joint invariant set;
+    ``ellipsoid`` and ``cascade_delta_max`` are the cascade's, kept for the comparison."""
+    delta = sc.certificate.delta
+    return build(sc, "joint", rule=joint.rule, direction=True, P_e=P_e, P_beta=P_beta,
+                 c_beta=delta**2, c_beta_formula="delta^2, beta~ projection of the joint ellipsoid",
+                 grid=grid, prove=True, budget=budget, beta_shape=joint.beta_shape,
+                 ellipsoid=ellipsoid, cascade_delta_max=cascade_delta_max)
 
 
 @dataclass(frozen=True)

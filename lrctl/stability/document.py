@@ -22,6 +22,7 @@ from ..output import json_clean
 from .domain import SaturationBound
 from .hypotheses import Check, Lemma1
 from .invariant import DeltaMax, FixedPoint
+from .joint import JointCertificate, JointEllipsoid
 from .lyapunov import LyapunovSolution
 from .observer_constants import ObserverConstants
 from .provenance import METHODS, method_tag
@@ -40,7 +41,11 @@ __all__ = ["SCHEMA_VERSION", "VIEWS", "View", "document", "to_plain"]
 #: values beside them); ``comparison_system.bounds.attitude_gain`` is the analytic K_c, its
 #: sampled ratio ``attitude_gain_sampled``; each check's stable ``id`` and its structured
 #: ``cause``.
-SCHEMA_VERSION = 3
+#: 4: ``joint``, the joint (e, beta~) certificate (:mod:`lrctl.stability.joint`): its
+#: ellipsoid's re-check, fixed point, ``delta_max`` and e extents, with
+#: ``delta_max_cascade``, ``certifies_larger_delta`` and ``domain_used_by_chain``
+#: (``"tight"``, the cascade, or ``"joint"``; the top-level ``construction`` says the same).
+SCHEMA_VERSION = 4
 
 
 def _complex(z) -> list:
@@ -96,6 +101,9 @@ VIEWS = {
     NormBound: View(omit=("input_matrix", "selector")),
     ConstantBound: View(omit=("input_matrix",)),
     DomainFactor: View(omit=("selector", "weight")),
+    JointEllipsoid: View(omit=("Q", "n_e"), extra=lambda j: {"valid": j.valid, "P": j.P}),
+    JointCertificate: View(omit=("rule",), extra=lambda j: {"formula": j.rule.formula,
+                                                            "P_e": j.rule.P}),
 }
 
 
@@ -194,6 +202,10 @@ def document(cert) -> dict:
         "observer": cert.lyapunov.observer,
         "empirical": cert.empirical,
         "sharpened": dict(to_plain(cert.sharpened), delta_max=cert.sharpened.delta_max.value),
+        "joint": None if cert.joint is None else dict(
+            to_plain(cert.joint), delta_max_cascade=cert.cascade_delta_max.value,
+            certifies_larger_delta=cert.joint_certifies_larger_delta,
+            domain_used_by_chain=cert.tight.name),
         "timings": cert.timings,
     })
     plain = to_plain(doc)

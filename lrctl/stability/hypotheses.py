@@ -59,7 +59,7 @@ class Check:
         Structured facts behind the verdict, by name, for the checks whose reason needs
         more than value and threshold (plain numbers, strings, bools and lists; empty for
         the others). The keys per ``id``: ``fixed_point_converges``: ``iterations``,
-        ``delta``; ``saturation_*``: ``estimate``, ``suggested``;
+        ``delta``; ``saturation_*``: ``estimate``, ``suggested``, ``required``;
         ``initial_estimation_covered``: ``peaking``; ``eps_certified``: ``lmi_feasible``,
         ``lmi_reason``. A check evaluated on the one-shot domain (the fixed point diverged)
         also has ``domain`` (the domain's source, as in its note).
@@ -154,15 +154,32 @@ def consistency_check(proven, plant_bounds) -> Check:
                  id="proven_bounds_consistent")
 
 
+def saturation_reason(b: SaturationBound) -> str:
+    """The one-line failure reason of a clip level below what the proof needs (no ``"; "``
+    in it: it is the first part of the check's note)."""
+    return (f"observer.saturation.{b.name} = {b.level:.6g} is below sup |{b.name}| over Omega = "
+            f"{b.sup:.6g}, allowed: a level >= {b.sup:.6g} (the saturation must be inactive on "
+            f"Omega once the estimates have converged, suggested {b.suggested:.6g})")
+
+
 def saturation_checks(bounds: Sequence[SaturationBound]) -> list[Check]:
-    """One check per clip level: ``sup over the domain <= level``."""
+    """One check per clip level: ``sup over the domain <= level``.
+
+    The proof (Khalil and Praly's saturation argument, Remark 1) needs each level above the
+    supremum over Omega of the true value of the quantity it clips: after the peaking
+    interval the estimates are within O(eps) of the true values, and a level below the
+    supremum would clip them inside Omega, where the comparison system assumes it does not.
+    A failed check says which level is needed (``cause["required"]``, and the note's first
+    sentence, :func:`saturation_reason`).
+    """
     out = []
     for b in bounds:
+        note = f"sup = {b.formula}; suggested level (margin x sup) = {b.suggested:.6g}"
         out.append(Check(
             f"saturation {b.name} inactive on the domain", "§III-C (peaking)", b.sup, b.level,
-            b.inactive, b.method,
-            f"sup = {b.formula}; suggested level (margin x sup) = {b.suggested:.6g}",
-            id=f"saturation_{b.name}", cause={"estimate": b.name, "suggested": b.suggested}))
+            b.inactive, b.method, note if b.inactive else f"{saturation_reason(b)}; {note}",
+            id=f"saturation_{b.name}",
+            cause={"estimate": b.name, "suggested": b.suggested, "required": b.sup}))
     return out
 
 
@@ -238,9 +255,27 @@ def _lmi_method(plant) -> str:
     return f"LMI ({plant.lmi.solver})" if plant.lmi.solver else "LMI (no certificate)"
 
 
-def proof_checks(sc, *, eps, P_e, P_beta, obs, cons, bracket) -> list[Check]:
+def joint_checks(joint) -> list[Check]:
+    """The joint (e, beta~) certificate's own checks, when the chain runs on its domain: the
+    eigenvalue re-check of its ellipsoid and the initial state inside the joint set (the
+    projections' checks do not imply it)."""
+    ell = joint.ellipsoid
+    return [
+        Check("joint (e, beta~) ellipsoid re-checked", "§IV-A (joint certificate)",
+              ell.max_eig_derivative, 0.0, ell.valid, f"LMI (CLARABEL, status {ell.status})",
+              f"max eig of [[A^T P + P A + tau C^T C, P B], [B^T P, -tau I]] < 0 by eigvalsh, "
+              f"min eig(Q) = {ell.min_eig_Q:.3g} > 0", id="joint_ellipsoid_valid"),
+        Check("initial (e, beta~) in the joint set", "Theorem 1", joint.initial_level, 1.0,
+              joint.initial_level < 1.0, "analytic",
+              "z(0)^T P z(0) / delta^2 < 1 with P of Omega_joint(ell, delta) at the fixed point's ell",
+              id="initial_joint_inside"),
+    ]
+
+
+def proof_checks(sc, *, eps, P_e, P_beta, obs, cons, bracket, joint=None) -> list[Check]:
     """Every check of ``lrctl verify`` on one construction (``cons``, a
-    :class:`~lrctl.stability.construction.Construction`), in the order of the proof.
+    :class:`~lrctl.stability.construction.Construction`), in the order of the proof; with
+    :func:`joint_checks` of ``joint`` when ``cons`` is built on the joint domain.
 
     When the fixed point diverged, the checks evaluated on the one-shot domain say so in
     their note (``[domain: ...]``).
@@ -283,6 +318,8 @@ def proof_checks(sc, *, eps, P_e, P_beta, obs, cons, bracket) -> list[Check]:
               "analytic (jets for beta^c')",
               f"V_beta(0) < c_beta = {om.c_beta_formula} (the interior of Omega)", id="initial_beta_inside"),
     ]
+    if cons.name == "joint" and joint is not None:
+        checks += joint_checks(joint)
     checks += [_annotated(c, source, fp.converged) for c in saturation_checks(sat)]
     checks.append(lemma1_check(lem))
 
