@@ -42,7 +42,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cvxpy as cp
 import numpy as np
 
 from ..scenario import Scenario
@@ -169,6 +168,8 @@ def joint_ellipsoid(A_e, A_beta, B_e, functionals, *, margin: float = MARGIN) ->
     ValueError
         When the solver returned no point at all (``status`` says why).
     """
+    import cvxpy as cp  # here only: importing the stability package stays light
+
     A_e = check_matrix(A_e, "A_e", hurwitz=True)
     A_beta = check_matrix(A_beta, "A_beta", hurwitz=True)
     B_e = np.asarray(B_e, dtype=float)
