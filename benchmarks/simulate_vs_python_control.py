@@ -97,12 +97,13 @@ def run(repeat: int) -> dict:
     # --- the same right-hand side, called from Python
     def rhs(t, x):
         dx = np.empty(20)
-        ehgo_integrated_loop(t, x, args, dx)
+        ehgo_integrated_loop.dispatcher(t, x, args, dx)
         return dx
 
     # Two right-hand sides for python-control: the compiled dispatcher of
-    # ehgo_integrated_loop called from Python, and its pure-Python original (.py_func).
-    variants = {"compiled": ehgo_integrated_loop, "python": ehgo_integrated_loop.py_func}
+    # ehgo_integrated_loop called from Python (numba's own, not lrctl.jit's Kernel around it,
+    # whose checks would add to every call), and its pure-Python original (.py_func).
+    variants = {"compiled": ehgo_integrated_loop.dispatcher, "python": ehgo_integrated_loop.py_func}
     pc = {}
     for variant, fn in variants.items():
         calls = [0]
