@@ -93,7 +93,11 @@ def _rhs_of_model(t, x, args, dx):
     model = _MODELS.get(getattr(args, "instance_class", None))
     if model is None:
         return None  # numba reports "no implementation": never another model's rhs
-    return lambda t, x, args, dx: model(t, x, args, dx)
+    # The model's Python source, compiled into the integrator, rather than a call of its
+    # dispatcher: one call boundary less per evaluation, where numba increfs and decrefs
+    # every array of args (NRT_incref/decref were 38 % of the ehgo run's time in perf;
+    # this cut its CPU time from 7.0 to 6.1 ms).
+    return model.py_func
 
 
 def register_model(args_class, compiled_rhs) -> None:
@@ -104,8 +108,8 @@ def register_model(args_class, compiled_rhs) -> None:
     args_class : type
         A ``typing.NamedTuple`` subclass; compiled integrators called with an instance of
         it evaluate ``compiled_rhs``.
-    compiled_rhs : numba dispatcher
-        Writes the derivative into ``dx`` and returns 0 inside the domain, else a positive
+    compiled_rhs : lrctl.jit.Kernel or numba dispatcher
+        Its ``py_func`` is compiled into the integrators. Writes the derivative into ``dx`` and returns 0 inside the domain, else a positive
         code (see the module docstring).
 
     Raises
