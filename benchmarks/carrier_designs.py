@@ -43,8 +43,18 @@ angle of the thrust vector ``Pi(alpha) tau``); so the coupling's gain relative t
 equilibrium is still Hurwitz, per design (the one-way cascade platform observer -> carrier
 observer does not move the spectrum; the filter's own dynamics do).
 
-Usage: ``python benchmarks/carrier_designs.py [--eps 0.01,0.005] [--omega 20,60,200]``.
-Exit 0 when every run finished and the ``paper`` rows match lrctl.simulate.
+With ``--certify W1,W2,..``, last, the filter design's certificate on the default scenario at
+each bandwidth (:func:`lrctl.stability.carrier.filter_eps_star` on one tight construction):
+the lag ``2 sup |beta^c'| / w`` against the room ``(1 - min split) delta``, and the LMI's and
+Khalil's eps* with their reasons (about 100 s per bandwidth).
+
+The ``paper`` and ``filter`` rows are :func:`lrctl.reporting.carrier.design_run`, the
+numbers of ``lrctl report``'s carrier section; ``beta`` is this study's own loop, and so is
+a second ``paper`` run that checks the harness against lrctl's.
+
+Usage: ``python benchmarks/carrier_designs.py [--eps 0.01,0.005] [--omega 20,60,200]
+[--certify 60,150,400]``. Exit 0 when every run finished and the harness's ``paper`` run
+matches lrctl's.
 """
 
 from __future__ import annotations
@@ -59,13 +69,16 @@ from lrctl.closed_loop import FILTER_AT, StateFeedback, ehgo_args, ehgo_closed_l
 from lrctl.control import carrier_torque
 from lrctl.intervals import CommandSpace, ProofDomain, maximize, centred, thrust
 from lrctl.reference import ReferenceTrajectory, disturbance_derivatives
+from lrctl.reporting.carrier import design_run, design_scenario, hover
 from lrctl.stability.bisection import log_bisect
 from lrctl.scenario import default_scenario
-from lrctl.simulation import lyapunov_weights, simulate
-from lrctl.stability.carrier import paper_coupling_ratio
+from lrctl.simulation import lyapunov_weights
+from lrctl.stability.carrier import FILTER_SPLITS, filter_constants, filter_eps_star, filter_lag, paper_coupling_ratio
+from lrctl.stability.construction import tight_construction
+from lrctl.stability.domain import DomainSampler
+from lrctl.stability.lyapunov import lyapunov_solution
 
 DESIGNS = ("paper", "beta", "filter")
-SETTLE = 1.0
 
 
 class EstimatedModel(StateFeedback):
@@ -81,11 +94,6 @@ class EstimatedModel(StateFeedback):
         sig = np.zeros((3, 4))
         sig[0, :3] = self.sigma_hat
         return qd, sig
-
-
-def with_filter(scenario, omega):
-    """``scenario`` with lrctl's command-filter carrier at bandwidth ``omega`` [rad/s]."""
-    return scenario.replace(**{"observer.carrier": "filter", "observer.carrier_bandwidth": float(omega)})
 
 
 class Loop:
@@ -147,12 +155,28 @@ class Loop:
         return bc, bc_d, bc_dd
 
 
-def run(scenario, design, omega, t_final):
+def run(scenario, design, omega):
     """One run's numbers (tracking after the settle time, peaks of u2, of the carrier
-    estimates and of nu); ``filter`` is ``lrctl.simulate`` of the built option."""
-    if design == "filter":
-        return run_filter(with_filter(scenario, omega).with_(t_final=t_final))
+    estimates and of nu): ``beta`` by this study's loop, the others by
+    :func:`lrctl.reporting.carrier.design_run` (``lrctl.simulate``)."""
+    if design == "beta":
+        return study_run(scenario, design)
+    start = time.perf_counter()
+    r = design_run(scenario, omega, "benchmark")
+    wall = time.perf_counter() - start
+    if r.errors is None:
+        return {"design": design, "ok": False, "message": r.run.message, "wall_s": wall}
+    e = r.errors
+    return {"design": design, "ok": True, "wall_s": wall, "t": r.run.t, "x": r.run.states[:, 0],
+            "err_after": np.array([e["x"], e["y"], e["alpha"]]), "beta_err_after": e["beta"],
+            "u2_peak": r.u2_peak, "est_peak": np.array(r.estimate_peaks), "nu_peak": r.nu_peak}
+
+
+def study_run(scenario, design):
+    """:func:`run` of this study's own loop (:class:`Loop`: ``beta``, or ``paper`` as the
+    harness check)."""
     loop = Loop(scenario, design)
+    t_final = scenario.simulation.t_final
     t_out = np.arange(0.0, t_final + 1e-12, 0.002)
     start = time.perf_counter()
     sol = solve_ivp(loop, (0.0, t_final), loop.x0(), method="LSODA", t_eval=t_out,
@@ -165,47 +189,16 @@ def run(scenario, design, omega, t_final):
     truth = StateFeedback(scenario, disturbance_known=True)
     u = np.array([(loop(ti, X[:, i]), loop.last)[1] for i, ti in enumerate(sol.t)])
     _, _, bc_true, _, _ = truth.carrier_command(sol.t, X[:8])
-    after = sol.t >= min(SETTLE, t_final / 2)
+    after = sol.t >= scenario.simulation.settle_time
     err = np.abs(X[0:3].T - qd[:, 0, :])
     return {
-        "design": design, "ok": True, "wall_s": wall, "t": sol.t, "X": X, "u": u,
-        "err_after": err[after].max(axis=0), "err_all": err.max(axis=0),
+        "design": design, "ok": True, "wall_s": wall, "t": sol.t, "x": X[0],
+        "err_after": err[after].max(axis=0),
         "u2_peak": float(np.max(np.abs(u[:, 1]))),
         "est_peak": np.max(np.abs(X[17:20]), axis=1),
         "nu_peak": float(np.max(np.abs(bc_true - u[:, 3]))),
         "beta_err_after": float(np.max(np.abs(X[6] - bc_true)[after])),
     }
-
-
-def run_filter(scenario):
-    """:func:`run`'s numbers from ``lrctl.simulate`` (carrier = "filter")."""
-    start = time.perf_counter()
-    res = simulate(scenario)
-    wall = time.perf_counter() - start
-    if not res.ok:
-        return {"design": "filter", "ok": False, "message": res.message, "wall_s": wall}
-    s, t = res.series, res.t
-    after = t >= min(SETTLE, t[-1] / 2)
-    err = np.column_stack([np.abs(s[a] - s[f"{a}_d"]) for a in ("x", "y", "alpha")])
-    X = np.column_stack([res.states, res.estimates, s["beta_f"], s["beta_f_dot"]]).T
-    return {
-        "design": "filter", "ok": True, "wall_s": wall, "t": t, "X": X,
-        "u": np.column_stack([s["u1"], s["u2"], s["u3"], s["beta_c"]]),
-        "err_after": err[after].max(axis=0), "err_all": err.max(axis=0),
-        "u2_peak": float(np.max(np.abs(s["u2"]))),
-        "est_peak": np.max(np.abs(X[17:20]), axis=1),
-        "nu_peak": float(np.max(np.abs(s["beta_c_true"] - s["beta_c"]))),
-        "beta_err_after": float(np.max(np.abs(s["beta"] - s["beta_c_true"])[after])),
-    }
-
-
-def hover(scenario):
-    """The reference held at the origin, no disturbance, sigma_q^(0) off by (0.5, 0.5, 0)."""
-    none = []
-    return scenario.with_(
-        reference={"segments": [{"target": [0.0, 0.0, 0.0], "duration": 5.0}]},
-        disturbance={"x": none, "y": none, "alpha": none, "beta": none},
-        simulation={"initial_estimate": {"sigma_q": [-0.5, -0.5, 0.0]}})
 
 
 def coupling_ratio(scenario, eps, u1_inf):
@@ -220,7 +213,7 @@ def hover_spectrum(scenario, design, omega, eps) -> float:
     (central differences of the right-hand side; ``scenario`` must be :func:`hover`-like)."""
     sc = scenario.with_(eps=eps)
     if design == "filter":
-        args = ehgo_args(with_filter(sc, omega))
+        args = ehgo_args(design_scenario(sc, omega))
 
         def loop(t, x):
             dx = np.zeros_like(x)
@@ -253,11 +246,30 @@ def hover_threshold(scenario, design, omega, grid=(0.01, 0.02, 0.05, 0.1, 0.2, 0
     return lo
 
 
+def certify(scenario, omegas) -> None:
+    """Print the filter design's certificate at each bandwidth (module docstring)."""
+    P_e = lyapunov_solution(scenario.gains.platform_matrix(), name="A_e")
+    P_beta = lyapunov_solution(scenario.gains.carrier_matrix(), name="A_beta")
+    construction = tight_construction(scenario, P_e, P_beta, DomainSampler(scenario, P_e.P).grid)
+    room = (1.0 - min(FILTER_SPLITS)) * construction.omega.delta
+    print(f"\nthe filter design's certificate on {scenario.name} (room for the lag: {room:.4g} rad):")
+    for w in omegas:
+        sc = design_scenario(scenario, w)
+        consts = filter_constants(sc, construction)
+        start = time.perf_counter()
+        result = filter_eps_star(sc, construction, P_beta.P)
+        print(f"  w = {w:g} rad/s: lag 2 sup|beta^c'|/w = {filter_lag(consts.rate_sup, w):.4g} rad "
+              f"(sup |beta^c'| = {consts.rate_sup:.4g} rad/s, sampled); eps*_LMI = {result.lmi.eps_star:.4g} "
+              f"({result.lmi.reason}); eps*_Khalil = {result.khalil.eps_star:.4g} ({result.khalil.message}); "
+              f"{time.perf_counter() - start:.0f} s")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--eps", default="0.01,0.005", help="comma-separated eps values [s]")
     parser.add_argument("--omega", default="20,60,200", help="comma-separated command filter bandwidths [rad/s]")
     parser.add_argument("--t-final", type=float, default=10.0)
+    parser.add_argument("--certify", default="", help="comma-separated bandwidths [rad/s] to certify the filter design at")
     args = parser.parse_args()
     eps_values = [float(e) for e in args.eps.split(",")]
     omegas = [float(w) for w in args.omega.split(",")]
@@ -275,14 +287,14 @@ def main() -> int:
               f"{'max|a-ad|':>10s} {'max|b-bc|':>10s} {'peak u2':>9s} {'peak est1':>10s} "
               f"{'peak est2':>10s} {'peak est3':>10s} {'peak nu':>8s} {'wall s':>7s}")
     for case, make in (("default", lambda s: s), ("hover", hover)):
-        print(f"\n{case}: errors are max after t = {SETTLE} s; est = the carrier observer's 3 states"
+        print(f"\n{case}: errors are max after t = {base.simulation.settle_time} s; est = the carrier observer's 3 states"
               f" (paper: beta~1^, beta~2^, varsigma^; filter: (beta - beta_f)^, its rate, sigma_beta^;"
               f" beta: beta^, beta_dot^, sigma_beta^)")
         print(header)
         for eps in eps_values:
             sc = make(base).with_(eps=eps, t_final=args.t_final)
             for design, omega in runs:
-                r = run(sc, design, omega, args.t_final)
+                r = run(sc, design, omega)
                 name = design if omega is None else f"filter {omega:g}"
                 if not r["ok"]:
                     print(f"{case:7s} {eps:7.4g} {name:11s} FAILED: {r['message']}")
@@ -293,10 +305,10 @@ def main() -> int:
                       f"{r['beta_err_after']:10.3e} {r['u2_peak']:9.3g} {est[0]:10.3g} {est[1]:10.3g} "
                       f"{est[2]:10.3g} {r['nu_peak']:8.3g} {r['wall_s']:7.1f}")
                 if design == "paper":
-                    ref = simulate(sc, mode="ehgo")
-                    gap = float(np.max(np.abs(np.interp(r["t"], ref.t, ref.series["x"]) - r["X"][0])))
-                    ok &= gap < 1e-4
-                    print(f"{'':7s} {'':7s} (lrctl.simulate, same loop: max |x - x_lrctl| = {gap:.1e})")
+                    own = study_run(sc, "paper")
+                    gap = float(np.max(np.abs(np.interp(own["t"], r["t"], r["x"]) - own["x"])))
+                    ok &= own["ok"] and gap < 1e-4
+                    print(f"{'':7s} {'':7s} (this study's harness, same loop: max |x - x_lrctl| = {gap:.1e})")
     print(f"\nscaling of the paper's coupling (inf u1^c on e = 0 proven by lrctl.intervals: {u1_inf:.4g} N):")
     for eps in sorted(set(eps_values + [0.02, 0.01, 0.005, 0.0025])):
         print(f"  eps = {eps:<7g} |rho| L_nu lambda_max(M) / (eps^2 ||A0||) = {coupling_ratio(base, eps, u1_inf):10.4g}")
@@ -307,6 +319,8 @@ def main() -> int:
         text = "not even at 0.01" if eps is None else (f">= {eps:g} (the whole grid)" if eps == grid[-1] else f"{eps:.4g}")
         name = design if omega is None else f"filter {omega:g}"
         print(f"  {name:11s} {text}")
+    if args.certify:
+        certify(base, [float(w) for w in args.certify.split(",")])
     print("PASS" if ok else "FAIL")
     return 0 if ok else 1
 

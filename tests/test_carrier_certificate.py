@@ -137,3 +137,41 @@ def test_verify_puts_the_filter_coupling_inside_the_certificate(filter_cert):
     assert check.passed == (plant.lmi.feasible and filter_cert.eps <= plant.lmi.eps_star)
     sampled = next(c for c in filter_cert.caveats if c.name == "sampled constants are used as bounds")
     assert "b0_command_rate" in sampled.detail and "command filter" in sampled.detail
+
+
+# --------------------------------------------------------------------------- the filter's lag
+
+
+def test_filter_lag_is_the_filters_peak_to_peak_gain():
+    """``2 sup |beta^c'| / w``: the DC gain of ``(s + 2w)/(s + w)^2`` equals the L1 norm of its
+    impulse response (sympy), a ramp command settles at that lag in the filter's own ODE, and
+    no bounded rate drives the lag past it (sampled)."""
+    import sympy as sp
+    from scipy.integrate import solve_ivp
+
+    s, t, w = sp.symbols("s t w", positive=True)
+    h = sp.inverse_laplace_transform((s + 2 * w) / (s + w) ** 2, s, t)
+    assert sp.simplify(h - (1 + w * t) * sp.exp(-w * t)) == 0
+    assert sp.simplify(sp.integrate(h, (t, 0, sp.oo)) - 2 / w) == 0
+    assert C.filter_lag(1.0, 2.0) == 1.0
+
+    omega, rate = 60.0, 2.5
+
+    def filt(time, x, command_rate):  # beta_f'' = w^2 (beta^c - beta_f) - 2 w beta_f', beta^c' given
+        beta_c, f, f_dot = x
+        return [command_rate(time), f_dot, omega**2 * (beta_c - f) - 2 * omega * f_dot]
+
+    ramp = solve_ivp(filt, (0, 1.0), [0, 0, 0], args=(lambda _: rate,), rtol=1e-10, atol=1e-12)
+    assert np.isclose(ramp.y[0, -1] - ramp.y[1, -1], C.filter_lag(rate, omega), rtol=1e-6)
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        levels = rng.uniform(-rate, rate, 40)
+        run = solve_ivp(filt, (0, 1.0), [0, 0, 0], args=(lambda tt: levels[min(int(tt * 40), 39)],),
+                        max_step=1e-3, rtol=1e-9, atol=1e-12)
+        assert np.max(np.abs(run.y[0] - run.y[1])) <= C.filter_lag(rate, omega) * (1 + 1e-6)
+
+
+def test_lag_bandwidth_is_where_the_lag_fills_the_room():
+    w = C.lag_bandwidth(2.4877, 0.075)
+    assert np.isclose(C.filter_lag(2.4877, w), 0.075)
+    assert C.filter_lag(2.4877, 0.99 * w) > 0.075 > C.filter_lag(2.4877, 1.01 * w)

@@ -33,10 +33,10 @@ NAME = "paper <script>alert(1)</script>"
 GRID = [0.005, 0.01, 0.02]
 CERTIFIABLE_GRID = [0.001, 0.002, 0.004]
 KINDS = ("default", "certifiable")
-SECTIONS = ("summary", "contents", "scenario", "model", "certificate", "figures", "errata",
+SECTIONS = ("summary", "contents", "scenario", "model", "certificate", "figures", "carrier", "errata",
             "reproducibility")
 FIGURES = ("fig-bracket", "fig-reference", "fig-tracking-ehgo", "fig-tracking-nominal",
-           "fig-estimation", "fig-lyapunov", "fig-sketch", "fig-eps-sweep", "fig-poles")
+           "fig-estimation", "fig-lyapunov", "fig-sketch", "fig-eps-sweep", "fig-poles", "fig-carrier")
 VOID = {"meta", "br", "col", "img", "hr", "link", "input", "source", "wbr"}
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 CERTIFIABLE = Path(__file__).resolve().parents[1] / "analysis" / "certifiable.toml"
@@ -494,6 +494,32 @@ def test_a_failed_check_reads_its_reason_from_its_cause(short_data):
     (view,) = [v for v in presentation.present_checks(cert.checks) if v.id == "saturation_e1"]
     assert f"a level of {presentation.fmt(bound.suggested, 'm, rad')} would contain it" in str(view.reason)
     assert str(view.note) == ""  # the reason says it; the ASCII note is not repeated
+
+
+def test_the_carrier_section_shows_the_designs_side_by_side(short_data, short_html):
+    from lrctl.reporting.carrier import compare, runs_needed
+    from lrctl.stability.carrier import filter_lag, lag_bandwidth
+
+    c, fmt = short_data.carrier, presentation.fmt
+    scenario_runs = c.case("scenario")
+    assert [r.omega for r in scenario_runs] == [None, *c.bandwidths]
+    # The paper row is the report's own ehgo run (the scenario flies the paper's design).
+    assert scenario_runs[0].errors["x"] == short_data.ehgo.errors["x"].max_after_settle
+    assert c.hover_eps == [short_data.scenario.observer.eps, short_data.scenario.observer.eps / 2]
+    assert c.lag.room == pytest.approx(0.75 * short_data.certificate.delta)
+    assert c.lag.needed == lag_bandwidth(c.lag.rate_sup, c.lag.room)
+    assert all(lag == filter_lag(c.lag.rate_sup, w) for w, lag in c.lag.lags)
+    section = short_html[short_html.index('<section id="carrier">'):]
+    section = section[:section.index("</section>")]
+    assert 'id="fig-carrier"' in section and "<svg" in section
+    assert section.count("<tr data-design=") == len(c.runs)
+    for text in (fmt(c.coupling_ratio), fmt(c.coupling_ratio * 4), fmt(scenario_runs[0].errors["x"], "m", 3),
+                 fmt(c.lag.needed, "rad/s", 3), fmt(c.lag.rate_sup, "rad/s")):
+        assert str(escape(text)) in section, text
+    ticks = []
+    again = compare(short_data.scenario, short_data.certificate, tick=lambda: ticks.append(1))
+    assert len(ticks) == runs_needed(short_data.scenario) == len(again.runs)
+    assert [r.u2_peak for r in again.runs] == [r.u2_peak for r in c.runs]  # deterministic
 
 
 def test_without_empirical_the_sweep_is_said_to_be_missing(short_html):

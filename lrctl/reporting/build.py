@@ -9,7 +9,8 @@ prints), the runs come from :func:`lrctl.simulation.simulate` and their errors f
 
 :func:`build_report` is two stages, so that nothing is written before everything is ready:
 
-1. :func:`gather` computes (verify, the ehgo and nominal runs, the eps sweep);
+1. :func:`gather` computes (verify, the ehgo and nominal runs, the carrier designs side by
+   side (:mod:`lrctl.reporting.carrier`), the eps sweep);
 2. :func:`write_report` draws the figures and renders the Jinja2 template
    (:func:`render_html`: autoescaping on, only our own SVG marked safe), prints that HTML
    with WeasyPrint (:func:`render_pdf`, imported lazily), and only then writes the files,
@@ -39,6 +40,8 @@ from ..output import atomic_write_bytes, atomic_write_text, json_clean, tracking
 from ..scenario import Scenario, dumps, field_table
 from ..simulation import Simulation, simulate
 from ..stability.certificate import Certificate, verify
+from .carrier import FIGURE_ID as CARRIER_FIGURE
+from .carrier import CarrierComparison, carrier_figure, compare, runs_needed
 from .study import FIGURE_IDS as STUDY_FIGURES
 from .study import StudyData, gather_study
 from .study import context as study_context
@@ -72,11 +75,12 @@ DISTURBANCE_CHANNELS = (("x", "σ<sub>x</sub>", "m/s^2"), ("y", "σ<sub>y</sub>"
                         ("alpha", "σ<sub>α</sub>", "rad/s^2"), ("beta", "σ<sub>β</sub>", "rad/s^2"))
 #: The figures in the order they appear, numbered from 1.
 FIGURE_ORDER = ("fig-bracket", "fig-reference", "fig-tracking-ehgo", "fig-tracking-nominal",
-                "fig-estimation", "fig-lyapunov", "fig-sketch", "fig-eps-sweep", "fig-poles",
+                "fig-estimation", "fig-lyapunov", "fig-sketch", "fig-eps-sweep", "fig-poles", CARRIER_FIGURE,
                 *STUDY_FIGURES)
 #: Numbered sections: (id, title), for the headings and the table of contents.
 SECTIONS = (("summary", "Summary"), ("scenario", "Scenario"), ("model", "Model"),
             ("certificate", "Certificate"), ("figures", "Figures"),
+            ("carrier", "The carrier observer: the paper’s design and the command filter"),
             ("errata", "Errata of the paper and how lrctl handles them"),
             ("reproducibility", "Reproducibility"))
 #: The groups of the parameter table, by concern: (title, dotted prefixes).
@@ -118,6 +122,8 @@ class ReportData:
     fit : dict or None
         Least-squares slope of ``log`` post-settle max |x error| against ``log eps``.
     command_line : str
+    carrier : CarrierComparison
+        The carrier designs side by side (:func:`lrctl.reporting.carrier.compare`).
     study : StudyData or None
         The sweep of ``--study SPEC``, shown in its own section.
     """
@@ -129,6 +135,7 @@ class ReportData:
     sweep: list | None
     fit: dict | None
     command_line: str
+    carrier: CarrierComparison
     study: StudyData | None = None  # lrctl report --study SPEC (lrctl/reporting/study.py)
 
 
@@ -139,8 +146,8 @@ def gather(scenario: Scenario, *, empirical: bool = True, command_line: str = ""
            tick: Callable[[], None] | None = None) -> ReportData:
     """Run verify, the ehgo and nominal simulations and (with ``empirical``) the eps sweep.
 
-    ``tick()`` is called once per unit of work: each simulation, and verify (plus once per
-    empirical run of verify).
+    ``tick()`` is called once per unit of work: each simulation (those of the carrier
+    designs too), and verify (plus once per empirical run of verify).
     """
     tick = tick or (lambda: None)
     certificate = verify(scenario, empirical=empirical, progress=lambda *_: tick())
@@ -149,15 +156,16 @@ def gather(scenario: Scenario, *, empirical: bool = True, command_line: str = ""
     tick()
     nominal = simulate(scenario, mode="nominal")
     tick()
+    carrier = compare(scenario, certificate, tick=tick)
     sweep = eps_sweep(certificate) if empirical else None
     return ReportData(scenario=scenario, certificate=certificate, ehgo=ehgo, nominal=nominal,
                       sweep=sweep, fit=fit_slope(sweep) if sweep else None,
-                      command_line=command_line)
+                      command_line=command_line, carrier=carrier)
 
 
 def work_units(scenario: Scenario, empirical: bool) -> int:
     """How many times :func:`gather` ticks (the computing part of the progress bar)."""
-    return 3 + (len(scenario.certificate.eps_grid) if empirical else 0)
+    return 3 + runs_needed(scenario) + (len(scenario.certificate.eps_grid) if empirical else 0)
 
 
 def eps_sweep(certificate: Certificate) -> list[dict]:
@@ -277,6 +285,7 @@ def figures(data: ReportData) -> dict:
     }
     if data.sweep is not None:
         drawn["fig-eps-sweep"] = fg.eps_sweep_figure(data.sweep, data.fit, cert.eps_star, sc.observer.eps)
+    drawn[CARRIER_FIGURE] = carrier_figure(data.carrier)
     if data.study is not None:
         drawn.update(study_figures(data.study, cert))
     # Our own SVG, from matplotlib: the only markup the template does not escape.
@@ -343,6 +352,7 @@ def render_html(data: ReportData, *, generated: str | None = None) -> str:
         "sections": {key: (i, title) for i, (key, title)
                      in enumerate(SECTIONS + ((("study", "Study"),) if data.study else ()), start=1)},
         "study": study_context(data.study, cert) if data.study else None,
+        "carrier": data.carrier,
         "figno": figure_numbers(drawn),
         "exact_values": [(key, value(cert)) for key, value in EXACT_VALUES],
         "groups": parameter_groups(sc),

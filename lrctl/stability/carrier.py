@@ -38,6 +38,12 @@ The couplings, added to those of :func:`lrctl.stability.plant_eps.comparison_sys
 - The carrier channel's fast input is ``sigma_beta'`` alone (analytic): no ``beta^c'''``, no
   sector gains.
 
+The lag: ``z1`` from ``-beta^c'`` is ``(s + 2 w) / (s + w)^2``, impulse response ``(1 + w t)
+e^{-w t} >= 0``, so its peak-to-peak gain is its DC gain ``2 / w`` and ``|z1| <= 2 sup |beta^c'| / w``
+is reached by a constant rate (:func:`filter_lag`). A certificate whose domain asks ``|z1| <=
+delta - delta_b`` therefore needs ``w > 2 sup |beta^c'| / (delta - delta_b)``
+(:func:`lag_bandwidth`): necessary, not sufficient.
+
 Omega: Omega_e as for the paper's design, ``Omega_b = {b^T P_beta b <= delta_b^2 /
 (P_beta^-1)_11}``, ``|z1| <= delta - delta_b`` (so ``|beta - beta^c| <= delta`` wherever the
 domain's constants were computed) and a loose ``|z2| <= 10 (sup |beta^c'_sf| + 1)``, which
@@ -72,7 +78,7 @@ from .singular import (ConstantBound, DomainFactor, InitialCondition, NormBound,
                        khalil_eps_star, lmi_eps_star)
 
 __all__ = ["FILTER_SPLITS", "FilterConstants", "thrust_floor", "angle_lipschitz", "command_rate_gain", "filter_constants", "filter_system", "filter_initial",
-           "filter_eps_star", "paper_coupling_ratio", "carrier_design"]
+           "filter_eps_star", "filter_lag", "lag_bandwidth", "paper_coupling_ratio", "carrier_design"]
 
 #: Fractions of delta given to ``|beta - beta_f|`` (the rest to ``|beta_f - beta^c|``).
 FILTER_SPLITS = (0.25, 0.5, 0.75)
@@ -280,6 +286,18 @@ def filter_eps_star(scenario: Scenario, construction: Construction, P_beta: np.n
                         terms=tuple(lmi.terms if lmi.feasible else khalil.terms), excluded=excluded,
                         inputs=system.constant_inputs, domain=system.domain, initial=initial,
                         errors=errors, jerk=None, system=system)
+
+
+def filter_lag(rate_sup: float, omega: float) -> float:
+    """``2 sup |beta^c'| / w`` [rad]: the largest ``|beta_f - beta^c|`` the command rate alone
+    drives (the filter's peak-to-peak gain, module docstring), reached by a constant rate."""
+    return 2.0 * rate_sup / omega
+
+
+def lag_bandwidth(rate_sup: float, room: float) -> float:
+    """The bandwidth [rad/s] below which the lag :func:`filter_lag` exceeds ``room`` [rad]
+    (``delta - delta_b``): no certificate of the filter design exists below it."""
+    return 2.0 * rate_sup / room
 
 
 def paper_coupling_ratio(scenario: Scenario, u1_inf: float) -> float:
