@@ -141,6 +141,22 @@ def test_joint_certificate_reported_beside_the_cascade(result):
     assert "joint (e, beta~) certificate: delta_max" in render_table(result, width=200)
 
 
+def test_khalil_praly_interval_beside_the_impulse_bound(result):
+    """The default's carrier x~2 error peaks: the impulse bound decides the check, and the
+    Khalil-Praly condition is reported beside it with all six clip levels it needs."""
+    pk = result.peaking
+    assert set(pk.levels) == {"e1", "e2", "sigma_q", "beta1", "beta2", "varsigma_beta"}
+    assert all(level == getattr(result.scenario.observer.saturation, n)
+               for n, (level, _) in pk.levels.items())
+    assert 0.0 < pk.T0 == min(pk.T0_platform, pk.T0_carrier)
+    assert pk.holds == (pk.T_eps <= pk.T0)
+    assert 0.0 < pk.eps_max < result.eps and not pk.holds   # T(0.01) ~ 0.58 s > T0 ~ 3 ms
+    check = next(c for c in result.checks if c.id == "initial_estimation_covered")
+    assert check.passed and pk.note in check.note
+    doc = _strict(result.to_json())
+    assert doc["peaking"]["eps_max"] == pk.eps_max and doc["peaking"]["note"] == pk.note
+
+
 def test_a_saturation_level_below_omega_says_what_is_needed(result):
     """The default's e1 clip level (0.5) lies below sup |e1| over the tight Omega_e: the
     failure reason names the field, its value and the level the proof needs."""

@@ -50,6 +50,7 @@ from .invariant import (DeltaMax, FixedPoint, c_beta as c_beta_level, delta_max,
 from .joint import JointCertificate, joint_certificate
 from .lyapunov import LyapunovSolution, lyapunov_solution, sharpened_lyapunov
 from .observer_constants import ObserverConstants, observer_constants
+from .peaking import PeakingInterval, peaking_interval
 from .plant_eps import PlantEpsStar, initial_errors
 from .provenance import constants, sampled_in_verdict
 
@@ -119,6 +120,9 @@ class Certificate:
         The joint (e, beta~) certificate (:mod:`lrctl.stability.joint`); ``tight`` is built on
         its domain (``tight.name == "joint"``) when the cascade's fixed point diverges at
         delta and the joint one converges.
+    peaking : PeakingInterval or None
+        Khalil and Praly's peaking interval T(eps) against T0 (:mod:`lrctl.stability.peaking`),
+        reported beside the impulse bound.
 
     Examples
     --------
@@ -146,6 +150,7 @@ class Certificate:
     caveats: tuple = ()
     timings: dict = field(default_factory=dict)
     joint: JointCertificate | None = None
+    peaking: PeakingInterval | None = None
 
     @property
     def passed(self) -> bool:
@@ -325,6 +330,8 @@ def verify(scenario: Scenario, *, delta: float | None = None, eps: float | None 
     joint = joint_certificate(sc, grid, np.concatenate([errors.e0, errors.beta_tilde0]))
     lap("joint")
     tight = carrier_design(sc, tight_construction(sc, P_e, P_beta, grid, joint=joint), P_beta.P)
+    peaking = peaking_interval(sc, tight, tight.plant.initial.eta0,
+                               eps_hi=max(eps, tight.plant.lmi.eps_star))
     lap("tight")
     paper = paper_construction(sc, P_e, P_beta, grid)
     lap("paper")
@@ -346,10 +353,11 @@ def verify(scenario: Scenario, *, delta: float | None = None, eps: float | None 
         lap("empirical")
 
     checks = tuple(proof_checks(sc, eps=eps, P_e=P_e, P_beta=P_beta, obs=obs, cons=tight,
-                                bracket=bracket, joint=joint))
+                                bracket=bracket, joint=joint, peaking=peaking))
     return Certificate(
         scenario=sc, eps=eps, lyapunov=LyapunovConstants(P_e, P_beta, obs), tight=tight,
         paper=paper, empirical=bracket, sharpened=sharp, checks=checks, joint=joint,
+        peaking=peaking,
         factors=factors(sc, P_e, P_beta, tight, paper),
         caveats=caveats(tight.plant, sampled_in_verdict(checks, tight.plant)),
         timings=timings)

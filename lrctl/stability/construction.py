@@ -78,6 +78,8 @@ class Omega:
     ellipsoid : Ellipsoid or None
         Boyd's ellipsoid behind a tight Omega_e (for the joint Omega: the cascade's, kept for
         the comparison of :func:`factors`).
+    beta_shape : ndarray (2, 2) or None
+        The matrix of ``Omega_beta`` (``P_beta`` or the joint ellipsoid's projection).
     cascade_delta_max : DeltaMax or None
         The cascade's delta_max when this Omega is the joint one (built because the cascade's
         fixed point diverged at delta); None otherwise.
@@ -99,6 +101,7 @@ class Omega:
     lipschitz_direction: float
     ellipsoid: Ellipsoid | None = None
     cascade_delta_max: DeltaMax | None = None
+    beta_shape: np.ndarray | None = None
 
     def lipschitz_summary(self, evaluation: DomainEvaluation, scenario: Scenario) -> dict:
         """Every estimate of ell side by side (the ``lipschitz_e_beta`` block of the JSON)."""
@@ -210,7 +213,8 @@ def build(sc: Scenario, name: str, *, rule: OmegaERule, c_beta: float, c_beta_fo
                   domain_source=source, fixed_point=fp, delta_max=dmax,
                   delta_max_direction=dmax_dir, u1_bound=u1_bound, direction=direction,
                   lipschitz=ell, lipschitz_paper=ell_paper, lipschitz_direction=ell_direction,
-                  ellipsoid=ellipsoid, cascade_delta_max=cascade_delta_max)
+                  ellipsoid=ellipsoid, cascade_delta_max=cascade_delta_max,
+                  beta_shape=shape_beta)
     return Construction(name, omega, DomainFacts(ev, bcdd, bcdd_n, sat, levels, proven),
                         lemma1(P_e, P_beta, ell), plant)
 

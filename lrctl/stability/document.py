@@ -44,7 +44,8 @@ __all__ = ["SCHEMA_VERSION", "VIEWS", "View", "document", "to_plain"]
 #: 4: ``joint``, the joint (e, beta~) certificate (:mod:`lrctl.stability.joint`): its
 #: ellipsoid's re-check, fixed point, ``delta_max`` and e extents, with
 #: ``delta_max_cascade``, ``certifies_larger_delta`` and ``domain_used_by_chain``
-#: (``"tight"``, the cascade, or ``"joint"``; the top-level ``construction`` says the same).
+#: (``"tight"``, the cascade, or ``"joint"``; the top-level ``construction`` says the same);
+#: ``peaking``, Khalil and Praly's T(eps) against T0 (:mod:`lrctl.stability.peaking`).
 SCHEMA_VERSION = 4
 
 
@@ -206,6 +207,8 @@ def document(cert) -> dict:
             to_plain(cert.joint), delta_max_cascade=cert.cascade_delta_max.value,
             certifies_larger_delta=cert.joint_certifies_larger_delta,
             domain_used_by_chain=cert.tight.name),
+        "peaking": None if cert.peaking is None else dict(to_plain(cert.peaking),
+                                                           note=cert.peaking.note),
         "timings": cert.timings,
     })
     plain = to_plain(doc)

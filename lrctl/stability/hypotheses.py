@@ -272,10 +272,13 @@ def joint_checks(joint) -> list[Check]:
     ]
 
 
-def proof_checks(sc, *, eps, P_e, P_beta, obs, cons, bracket, joint=None) -> list[Check]:
+def proof_checks(sc, *, eps, P_e, P_beta, obs, cons, bracket, joint=None,
+                 peaking=None) -> list[Check]:
     """Every check of ``lrctl verify`` on one construction (``cons``, a
     :class:`~lrctl.stability.construction.Construction`), in the order of the proof; with
-    :func:`joint_checks` of ``joint`` when ``cons`` is built on the joint domain.
+    :func:`joint_checks` of ``joint`` when ``cons`` is built on the joint domain; the note of
+    ``initial_estimation_covered`` ends with Khalil and Praly's condition from ``peaking``
+    (:class:`~lrctl.stability.peaking.PeakingInterval`) when something peaks.
 
     When the fixed point diverged, the checks evaluated on the one-shot domain say so in
     their note (``[domain: ...]``).
@@ -323,25 +326,27 @@ def proof_checks(sc, *, eps, P_e, P_beta, obs, cons, bracket, joint=None) -> lis
     checks += [_annotated(c, source, fp.converged) for c in saturation_checks(sat)]
     checks.append(lemma1_check(lem))
 
-    peaking = plant.initial.peaking
+    peaking_ = plant.initial.peaking
     kick = plant.lmi.impulse_kick
-    covered = not peaking or (plant.lmi.feasible and kick is not None)
-    if not peaking:
+    covered = not peaking_ or (plant.lmi.feasible and kick is not None)
+    if not peaking_:
         note = "x~1 and x~2 exact at t = 0 in every channel, so eta(0) does not depend on eps"
     elif covered:
-        note = ("eta(0) grows like 1/eps in " + ", ".join(peaking) + ", but what the "
+        note = ("eta(0) grows like 1/eps in " + ", ".join(peaking_) + ", but what the "
                 "homogeneous fast solution injects through the couplings has an L1 norm bounded "
                 f"uniformly in eps (Remark 1); the LMI level includes its kick {kick:.4g} on "
                 "sqrt(V). No saturation level is needed for it beyond the domain-containment "
                 "levels checked above")
     else:
-        note = ("eta(0) grows like 1/eps^k in " + ", ".join(peaking) + " and the impulse bound "
+        note = ("eta(0) grows like 1/eps^k in " + ", ".join(peaking_) + " and the impulse bound "
                 "does not certify it (an error in x~1 gives an L1 injection that grows like "
-                "1/eps; the paper's saturation argument of Remark 1 is not implemented)")
+                "1/eps)")
+    if peaking_ and peaking is not None:
+        note += "; reported beside it (not the verdict), " + peaking.note
     checks.append(Check(
-        "initial estimation error covered", "Theorem 1 / Remark 1", float(len(peaking)), 0.0,
+        "initial estimation error covered", "Theorem 1 / Remark 1", float(len(peaking_)), 0.0,
         covered, "analytic (jets for beta^c, beta^c', beta^c''; impulse L1 bound)", note,
-        id="initial_estimation_covered", cause={"peaking": list(peaking)}))
+        id="initial_estimation_covered", cause={"peaking": list(peaking_)}))
     k, l = plant.khalil.eps_star, plant.lmi.eps_star
     checks.append(Check(
         "eps* order: Khalil <= LMI", "Theorem 1", k, l, k <= l * (1.0 + LMI_TOL), _lmi_method(plant),

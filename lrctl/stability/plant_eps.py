@@ -184,6 +184,16 @@ class PlantBounds:
     force_error_max: float
 
 
+def saturated_command_error(scenario: Scenario, E1, E2) -> float:
+    """``k1 |sat_e1 + E1| + k2 |sat_e2 + E2| + |sat_sigma_q + sigma|`` (norms over the three
+    channels): a bound on ``|(k1 x~1 + k2 x~2 + x~3)_j|_j`` with the clipped estimates, while
+    the true ``|e1_j| <= E1_j``, ``|e2_j| <= E2_j`` (the extents of Omega_e) and
+    ``|sigma_j|`` its declared bound, whatever the raw estimates do (peaking included)."""
+    g, sat = scenario.gains, scenario.observer.saturation
+    return float(g.k1 * np.linalg.norm(sat.e1 + np.asarray(E1)) + g.k2 * np.linalg.norm(sat.e2 + np.asarray(E2))
+                 + np.linalg.norm(sat.sigma_q + sigma_bounds(scenario)))
+
+
 def plant_bounds(scenario: Scenario, P_e: np.ndarray, c_e: float, lipschitz: float,
                  samples: DomainSamples, grid: ReferenceGrid | None = None) -> PlantBounds:
     """Evaluate the constants of the comparison system on the domain ``(P_e, c_e)``.
@@ -206,9 +216,7 @@ def plant_bounds(scenario: Scenario, P_e: np.ndarray, c_e: float, lipschitz: flo
     E2 = ellipsoid_extent(P_e, c_e, eye[3:])
     rate_hat = sat.e2 + alpha_dot_d
     rate_true = alpha_dot_d + float(E2[2])
-    sigma = sigma_bounds(scenario)
-    worst = (g.k1 * np.linalg.norm(sat.e1 + E1) + g.k2 * np.linalg.norm(sat.e2 + E2)
-             + np.linalg.norm(sat.sigma_q + sigma))
+    worst = saturated_command_error(scenario, E1, E2)
     force_max = lam_M * worst + a * (rate_hat + rate_true) * (sat.e2 + float(E2[2]))
     K_sampled, n = attitude_allocation_gain(samples, scenario, force_max)
     return PlantBounds(lipschitz=float(lipschitz), k=(g.k1, g.k2, g.k3, g.k4), lambda_max_M=lam_M,
