@@ -458,16 +458,52 @@ def test_rate_search_finds_the_minimum_whatever_the_grid(points, log_min, edge, 
     assert abs(best - s_best) <= RATE_TOL and rho <= 1.02 * 1.06
 
 
-def test_rate_search_centre_only_saves_solves():
-    """The window around a neighbour's best rate gives the same answer as the whole cell,
-    and a wrong centre (at a local plateau far from the minimum) does not stop the search."""
-    plain = _rates(-3.3, 1.02)
-    assert not plain.global_(6)
-    near = _rates(-3.3, 1.02)
-    assert not near.global_(6, centre=-3.1)
-    assert len(near.tried) < len(plain.tried)
-    assert abs(near.best()[0] - plain.best()[0]) <= 0.2
-    assert _rates(-3.3, 0.98).global_(6, centre=-9.0)
+@pytest.mark.parametrize("centre", [-3.3, -3.0, -4.5, -1.0, -9.0])
+@pytest.mark.parametrize("log_min, edge, curvature",
+                         [(-3.3, None, 1.5), (-3.3, None, 6.0), (-0.35, -1.6, 0.1)])
+def test_local_rate_search_finds_the_minimum_from_any_centre(centre, log_min, edge, curvature):
+    """From a predicted rate near the minimum or far from it (on either side, or above the
+    infeasible edge): certified when rho_min is 10 % below 1; otherwise not, with the
+    smallest rho tried within RHO_TOL of the true minimum (in ln rho), and few solves when
+    the prediction is close."""
+    from lrctl.stability.singular.rate_search import RHO_TOL
+
+    s_best = log_min if edge is None else edge
+    scale = math.exp(curvature * (s_best - log_min) ** 2)
+    assert _rates(log_min, 0.9 / scale, edge=edge, curvature=curvature).around(centre)
+    above = _rates(log_min, 1.02 / scale, edge=edge, curvature=curvature)
+    assert above.around(centre) is False
+    _, rho, _ = above.best()
+    assert math.log(rho / 1.02) <= 1.5 * RHO_TOL
+    if abs(centre - s_best) <= 0.3:
+        assert len(above.tried) <= 7
+
+
+def test_local_rate_search_infeasible_and_unknown_rates():
+    """Every rate infeasible: two solves prove it (the centre, then the bottom, by the
+    monotonicity in alpha); a solver failure at both is "not certified" too. A failure at
+    the centre alone, with an answer at the bottom, is no proof of anything: the global
+    search takes over (None). A centre proven infeasible sends the search down."""
+    from lrctl.stability.singular.rate_search import RateSearch
+
+    none = _rates(-3.3, 1.02, edge=-20.0)
+    assert none.around(-3.0) is False and len(none.tried) == 2
+    errors = RateSearch(lambda s: (math.inf, ("solver_error", "", None)), -15.0, 1.4)
+    assert errors.around(-3.0) is False and len(errors.tried) == 2
+
+    def centre_fails(s):
+        return (math.inf, ("solver_error", "", None)) if s == -3.0 else (2.0, ("optimal", "", {}))
+
+    assert RateSearch(centre_fails, -15.0, 1.4).around(-3.0) is None
+    down = _rates(-3.3, 0.98, edge=-2.0)
+    assert down.around(0.5) and min(down.tried) > -15.0
+
+
+def test_global_rate_search_stops_when_top_and_bottom_are_infeasible():
+    """Top two rates proven infeasible: the bottom decides, proven infeasible too every
+    rate is (three solves instead of the grid's six)."""
+    none = _rates(-3.3, 1.02, edge=-20.0)
+    assert not none.global_(6) and len(none.tried) == 3
 
 
 def test_bounded_eps_star_does_not_depend_on_the_rate_grid(bounded_pair):
@@ -481,6 +517,28 @@ def test_bounded_eps_star_does_not_depend_on_the_rate_grid(bounded_pair):
     assert all(s > 0 for s in stars)
     assert max(stars) / min(stars) <= 1.02
     assert abs(cert.eps_star / stars[1] - 1.0) <= 0.02
+
+
+def test_bounded_eps_star_matches_a_dense_rate_grid(bounded_pair):
+    """The local search over alpha against an exhaustive one: a dense grid of rates (1.0
+    apart in ln alpha over all seven decades, then 0.1 apart around the best) certifies
+    the search's eps* and nothing at 1.02 eps* (twice the outer tolerance above it), so the
+    dense reference's eps* lies in [eps*, 1.02 eps*): the local search lost at most the
+    tolerance."""
+    from lrctl.stability.singular.bounded_lmi import BoundedSearch
+
+    system, _, cert = bounded_pair
+    search = BoundedSearch(system, eps_hi=10.0, tol=0.01, eps_lo=1e-5, max_steps=25)
+
+    def dense_min(eps):
+        rates = search.rates(eps)
+        best = min(np.arange(rates.lo, rates.hi, 1.0), key=rates.rho)
+        for s in best + np.arange(-1.0, 1.01, 0.1):
+            rates.rho(s)
+        return rates.best()[1]
+
+    assert dense_min(cert.eps_star) < 1.0
+    assert dense_min(cert.eps_star * 1.02) >= 1.0
 
 
 def test_negligible_input_bound_keeps_khalils_point_finite():

@@ -101,7 +101,12 @@ def log_illinois(score: Callable[[float], float], lo: float, hi: float, *, f_lo:
     smooth it is. The next point is the zero of the line through ``(log lo, f_lo)`` and
     ``(log hi, f_hi)`` (the Illinois variant halves the value of an end that was kept twice,
     which stops the one-sided creep of a plain regula falsi), kept :data:`_SAFEGUARD` of the
-    bracket from its ends; a geometric midpoint when an end's score is not finite.
+    bracket, and at least the tolerance ``ln(1 + rtol)``, from its ends; a geometric
+    midpoint when an end's score is not finite. Once the bracket is within twice the
+    tolerance, the point is kept within the tolerance of both ends, so that the step
+    closes the bracket whichever way it goes (a score that overstates how far an accepted
+    end is from zero, as a first rate that certifies does, would otherwise creep by tenths
+    of the bracket).
 
     Parameters
     ----------
@@ -130,13 +135,17 @@ def log_illinois(score: Callable[[float], float], lo: float, hi: float, *, f_lo:
     if not (f_lo < 0.0 <= f_hi):
         raise ValueError(f"need f_lo < 0 <= f_hi, got {f_lo}, {f_hi}")
     steps, kept = 0, None
+    # Just under the tolerance, so that a bracket closed by one such step passes the test.
+    close = 0.999 * math.log1p(rtol)
     while hi / lo > 1.0 + rtol and (max_steps is None or steps < max_steps):
         a, b = math.log(lo), math.log(hi)
-        if math.isfinite(f_hi):
-            share = min(max(f_lo / (f_lo - f_hi), _SAFEGUARD), 1.0 - _SAFEGUARD)
-            mid = math.exp(a + share * (b - a))
+        share = f_lo / (f_lo - f_hi) if math.isfinite(f_hi) else 0.5
+        guard = max(_SAFEGUARD * (b - a), close)
+        if b - a <= 2.0 * close:
+            low, high = b - close, a + close
         else:
-            mid = math.sqrt(lo * hi)
+            low, high = a + guard, b - guard
+        mid = math.exp(min(max(a + share * (b - a), low), high))
         steps += 1
         f = score(mid)
         if f < 0.0:

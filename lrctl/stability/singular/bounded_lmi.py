@@ -27,6 +27,14 @@ from .rate_search import RATE_GRID_POINTS, RateSearch
 #: Margin of the strict inequalities of the bounded LMI (posed in coordinates where Omega is
 #: O(1) and in the normalized variables phi_i / k_i, w_k / b_k), re-checked at half.
 BOUNDED_MARGIN = 1e-6
+#: The margin the solver is asked for: ten times the certificate's. CLARABEL ends most of
+#: these solves "optimal_inaccurate" (its reduced tolerances); posed at BOUNDED_MARGIN,
+#: about one answer in six missed the re-check's BOUNDED_MARGIN / 2 by a few 1e-7, which
+#: made rho(alpha) ragged (a failed re-check counts as rho >= 1) and cost solves; posed at
+#: 1e-5, none of 63 measured on the default did. The re-check is unchanged; the extra
+#: 9e-6 (in coordinates where the entries are of order one) moves rho by less than the
+#: solver's own scatter (about 0.3 %).
+POSED_MARGIN = 1e-5
 #: The levels are posed as V(0) <= 1 - m and gamma_w <= alpha (1 - m); the re-check asks
 #: for max(V(0), gamma_w / alpha) < c_max computed from the returned P_x.
 LEVEL_MARGIN = 1e-6
@@ -316,12 +324,13 @@ class BoundedSearch:
        (:data:`NEAR_EXPANSION` once rho is above :data:`NEAR`), then shrunk to ``tol`` by
        :func:`~lrctl.stability.bisection.log_illinois` on the score ``ln rho``
        (:meth:`score`): the bracket is a bisection's, the steps fewer.
-    3. At each candidate eps the last certified rate and the best rate of the last
-       candidate are tried first, then the global search over alpha
-       (:meth:`RateSearch.global_`: a grid, then a refinement to
-       :data:`~.rate_search.RATE_TOL`). Missing
-       a better alpha only lowers eps* (every candidate is a feasible point, re-checked by
-       eigenvalues); it never certifies wrongly.
+    3. At each candidate eps the search over alpha starts from a predicted rate
+       (:meth:`predict`: the best rates of the neighbouring candidates, interpolated in
+       ``ln eps``) and stays local (:meth:`RateSearch.around`); without a
+       prediction, or when it finds no finite ``rho``, it is global
+       (:meth:`RateSearch.global_`). Missing a better alpha only lowers eps* (every
+       candidate is a feasible point, re-checked by eigenvalues); it never certifies
+       wrongly.
     """
 
     def __init__(self, system: SingularSystem, *, eps_hi: float, tol: float, eps_lo: float,
@@ -335,11 +344,12 @@ class BoundedSearch:
         self.best = None
         self.log_alpha = None
         self.solves = 0
-        #: The rate of the smallest rho at the last candidate (the centre of the next
-        #: refinement) and that smallest rho.
-        self.track = None
-        #: The rate of the minimum of rho at the last candidate the search did not certify.
-        self.minimum = None
+        #: ``ln eps -> ln alpha`` of the smallest rho at each candidate (the minimum where
+        #: the candidate was not certified, the certifying rate where it was): the good
+        #: rates move smoothly with eps, see :meth:`predict`.
+        self.ridge: dict = {}
+        #: The sign of (best rate - predicted rate) at the last candidate where they differed.
+        self.side = 1.0
         self.last_rho = math.inf
         #: ``(eps, log alpha)`` the solver found infeasible (also "infeasible_inaccurate":
         #: a pruning can only lower eps*, never certify). The semidefinite part only gets harder
@@ -371,7 +381,7 @@ class BoundedSearch:
         zsys, margin = self.zsys, self.margin
         terms = zsys.terms_at(eps)
         if self.family is None or self.family.key != _bounded_key(terms):
-            self.family = _BoundedFamily(zsys, terms, margin, LEVEL_MARGIN, self.impulse)
+            self.family = _BoundedFamily(zsys, terms, POSED_MARGIN, LEVEL_MARGIN, self.impulse)
         family = self.family
         impulse = impulse_gains(zsys, terms, eps) if self.impulse else None
 
@@ -380,7 +390,7 @@ class BoundedSearch:
                 return math.inf, ("skipped", "", None)
             alpha = math.exp(log_alpha)
             family.set(zsys, terms, eps, alpha)
-            outcome = _solve_fast(family.problem, margin)
+            outcome = _solve_fast(family.problem, POSED_MARGIN)
             self.solves += 1
             if outcome.status in _PROVEN:
                 self.infeasible.append((eps, log_alpha))
@@ -407,26 +417,41 @@ class BoundedSearch:
 
         return RateSearch(solve, self.log_lo, self.log_hi)
 
-    def attempt(self, eps: float, starts, full: bool = True) -> bool:
-        """Is ``eps`` certified? ``starts`` first, then the search over alpha: the window
-        around the minimum of rho at the last uncertified candidate
-        (:meth:`RateSearch.local`), else the global search (:meth:`RateSearch.global_`,
-        centred on the best rate of the last candidate); ``full=False`` only for Khalil's
-        warm point. Sets :attr:`last_rho` (the smallest rho tried)."""
+    def predict(self, eps: float) -> float | None:
+        """The rate to start the search at ``eps`` from: the ridge (:attr:`ridge`)
+        interpolated linearly in ``ln eps`` between its nearest points below and above
+        ``eps``, or its nearest point when ``eps`` is outside it (no extrapolation: the
+        certifying rates are not minima, and two of them close in eps give a wild slope);
+        else the rate of Khalil's certificate (:meth:`embed`); else Khalil's rate at
+        ``eps``; else None."""
+        x = math.log(eps)
+        below = [k for k in self.ridge if k <= x]
+        above = [k for k in self.ridge if k > x]
+        if below and above:
+            x1, x2 = max(below), min(above)
+            s1, s2 = self.ridge[x1], self.ridge[x2]
+            return s1 + (s2 - s1) * (x - x1) / (x2 - x1)
+        if below or above:
+            return self.ridge[max(below) if below else min(above)]
+        if self.log_alpha is not None:
+            return self.log_alpha
+        k_point = self.khalil_model(eps)[0]
+        return math.log(k_point["rate"]) if k_point is not None else None
+
+    def attempt(self, eps: float) -> bool:
+        """Is ``eps`` certified? The local search from :meth:`predict`, else the global
+        one. Sets :attr:`last_rho` (the smallest rho tried)."""
         search = self.rates(eps)
-        found = search.any_certifies(starts)
-        if not found and full:
-            # Next to a candidate whose global search ended at a minimum of rho, the window
-            # around that minimum decides, unless its own minimum lies on the edge.
-            answer = None if self.minimum is None else search.local(self.minimum)
-            found = answer if answer is not None else \
-                search.global_(self.rate_points, centre=self.track)
+        centre = self.predict(eps)
+        found = None if centre is None else search.around(centre, side=self.side)
+        if found is None:
+            found = search.global_(self.rate_points)
         best_log, value, (status, solver, point) = search.best()
+        if centre is not None and best_log != centre:
+            self.side = math.copysign(1.0, best_log - centre)
         certified = found and point is not None and value < 1.0
-        if full and math.isfinite(value):
-            self.track = best_log
-            if not certified:
-                self.minimum = best_log
+        if math.isfinite(value):
+            self.ridge[math.log(eps)] = best_log
         self.last_rho = value
         if certified:
             self.best, self.log_alpha = point, best_log
@@ -438,7 +463,7 @@ class BoundedSearch:
 
     def score(self, eps: float) -> float:
         """``ln rho`` at ``eps`` (:meth:`attempt`; ``< 0`` exactly when certified)."""
-        certified = self.attempt(eps, self.warm(eps))
+        certified = self.attempt(eps)
         value = math.log(self.last_rho) if math.isfinite(self.last_rho) else math.inf
         return min(value, -1e-12) if certified else max(value, 0.0)
 
@@ -468,26 +493,25 @@ class BoundedSearch:
         self.history.append(BisectionStep(eps, "optimal" if ok else "infeasible", "", ok, note))
         return ok
 
-    def warm(self, eps: float) -> list:
-        """The rates to try first at ``eps``: the last certified one, the best one of the
-        last candidate, then Khalil's."""
-        k_point = self.khalil_model(eps)[0]
-        out = [math.log(k_point["rate"])] if k_point is not None else []
-        for known in (self.track, self.log_alpha):
-            if known is not None and known not in out:
-                out.insert(0, known)
-        return out
-
     def run(self) -> LMICertificate:
+        from threadpoolctl import threadpool_limits
+
+        # The search's own linear algebra (re-checks, levels, impulse bounds) is on 8x8 to
+        # 58x58 matrices, where a second BLAS thread only waits: on this 2-core machine,
+        # shared, OpenBLAS's threads spun for about a quarter of verify's CPU time.
+        with threadpool_limits(limits=1, user_api="blas"):
+            return self._run()
+
+    def _run(self) -> LMICertificate:
         history = self.history
         eps_hi, eps_lo, tol = self.eps_hi, self.eps_lo, self.tol
         khalil = self.khalil
         lo = hi = None
         if khalil.feasible and self.embed(khalil.eps_star):
             lo = khalil.eps_star
-        elif khalil.feasible and self.attempt(khalil.eps_star, self.warm(khalil.eps_star)):
+        elif khalil.feasible and self.attempt(khalil.eps_star):
             lo = khalil.eps_star
-        elif self.attempt(eps_lo, self.warm(eps_lo)):
+        elif self.attempt(eps_lo):
             lo = eps_lo
         if lo is None:
             return self.failed(
