@@ -193,7 +193,7 @@ QUOTED = [
     ("c_e = 4.64", "verify_paper", "c_e"),
     ("c_β̃ = 2.62·10⁻²", "verify_paper", "c_beta"),
     ("δ_max = 0.168", "verify_paper", "delta_max"),
-    ("LMI ε\\* = 1.01·10⁻²", "verify_paper", "eps_star.lmi"),
+    ("LMI ε\\* = 1.00·10⁻²", "verify_paper", "eps_star.lmi"),
     ("δ_max = 0.183", "verify_certifiable", "delta_max"),
     ("Khalil 1.3·10⁻⁴", "verify_certifiable", "eps_star.khalil"),
     ("LMI 2.1·10⁻²", "verify_certifiable", "eps_star.lmi"),

@@ -89,6 +89,8 @@ def log_bisect(accept: Callable[[float], bool], lo: float, hi: float, *, rtol: f
 #: A regula falsi step is kept this far (as a share of the bracket, in log x) from its ends,
 #: so that every step shrinks the bracket even when the score is badly scaled.
 _SAFEGUARD = 0.1
+#: Below this many tolerances of width the bracket's end game starts (see log_illinois).
+_NARROW = 4.0
 
 
 def log_illinois(score: Callable[[float], float], lo: float, hi: float, *, f_lo: float,
@@ -101,12 +103,13 @@ def log_illinois(score: Callable[[float], float], lo: float, hi: float, *, f_lo:
     smooth it is. The next point is the zero of the line through ``(log lo, f_lo)`` and
     ``(log hi, f_hi)`` (the Illinois variant halves the value of an end that was kept twice,
     which stops the one-sided creep of a plain regula falsi), kept :data:`_SAFEGUARD` of the
-    bracket, and at least the tolerance ``ln(1 + rtol)``, from its ends; a geometric
-    midpoint when an end's score is not finite. Once the bracket is within twice the
-    tolerance, the point is kept within the tolerance of both ends, so that the step
-    closes the bracket whichever way it goes (a score that overstates how far an accepted
-    end is from zero, as a first rate that certifies does, would otherwise creep by tenths
-    of the bracket).
+    bracket from its ends; a geometric midpoint when an end's score is not finite. Once the
+    bracket is within :data:`_NARROW` tolerances ``ln(1 + rtol)``, the steps are placed for
+    the end: a tenth of a tolerance below the interpolated zero (so that the accepted end
+    comes to lie just under it), or, when the zero is interpolated within a fifth of a
+    tolerance of an end, one tolerance from that end, which closes the bracket if the
+    interpolation was right (a regula falsi would creep there by tenths of the bracket,
+    and a bisection would leave the accepted end anywhere in the last bracket).
 
     Parameters
     ----------
@@ -140,12 +143,16 @@ def log_illinois(score: Callable[[float], float], lo: float, hi: float, *, f_lo:
     while hi / lo > 1.0 + rtol and (max_steps is None or steps < max_steps):
         a, b = math.log(lo), math.log(hi)
         share = f_lo / (f_lo - f_hi) if math.isfinite(f_hi) else 0.5
-        guard = max(_SAFEGUARD * (b - a), close)
-        if b - a <= 2.0 * close:
-            low, high = b - close, a + close
+        guess, width = a + share * (b - a), b - a
+        if width > _NARROW * close or not math.isfinite(f_hi):
+            guess = min(max(guess, a + _SAFEGUARD * width), b - _SAFEGUARD * width)
+        elif guess - a < 0.2 * close:
+            guess = a + close               # the zero just above lo: close the bracket up
+        elif b - guess < 0.2 * close:
+            guess = b - close               # just below hi: close it down
         else:
-            low, high = a + guard, b - guard
-        mid = math.exp(min(max(a + share * (b - a), low), high))
+            guess -= 0.1 * close            # just below the zero, so lo ends close under it
+        mid = math.exp(min(max(guess, a + 0.05 * close), b - 0.05 * close))
         steps += 1
         f = score(mid)
         if f < 0.0:

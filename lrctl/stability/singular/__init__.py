@@ -88,16 +88,19 @@ It is still affine in ``mu`` with ``M(mu) = M0 + mu M1``, ``M1 = diag(0, P_f A_f
 ``M(mu) <= M(mu_bar)`` for every ``eps <= eps_bar``; ``terms(eps_bar)`` bounds every such
 eps, ``b_k`` and Omega do not depend on eps, and ``V(0)`` is a sup over the interval. One
 certificate covers ``(0, eps_bar]``, and the certified set is an interval (bisection is
-exact). ``alpha`` multiplies ``P`` (bilinear), so it is searched globally: a log grid over
-seven decades below ``alpha_max = 2 min(-Re eig(A_x))`` (necessary: the x block of
-``M <= 0`` makes ``A_x + alpha/2 I`` Hurwitz), then a bounded Brent minimization of
-``rho = max(V(0), gamma_w/alpha)/c_max`` between the best grid point's neighbours, to a
-fixed width in ``ln alpha`` whatever the grid found (so "not certified" does not depend on
-the grid), after the rates known from the neighbouring candidates; Khalil's certificate,
+exact). ``alpha`` multiplies ``P`` (bilinear), so it is searched over seven decades below
+``alpha_max = 2 min(-Re eig(A_x))`` (necessary: the x block of ``M <= 0`` makes
+``A_x + alpha/2 I`` Hurwitz) on ``rho = max(V(0), gamma_w/alpha)/c_max``: locally from the
+rate the neighbouring candidates predict (parabolas in ``ln rho``, until the predicted
+gain is below a fixed tolerance, so "not certified" does not depend on where the search
+started), globally (a log grid, then a bounded Brent minimization) without a
+prediction; Khalil's certificate,
 written as an LMI point, is tried first so that ``khalil <= lmi``. Over eps, ``ln rho``
 (smooth, growing like a power of eps near eps*) steers a regula falsi that keeps the
 bisection's bracket. A solver answer is kept whenever it passes the eigenvalue re-check,
-whatever status the solver gave it (CLARABEL calls many of these answers inaccurate).
+whatever status the solver gave it (CLARABEL calls many of these answers inaccurate); the
+solver is asked for ten times the margin the re-check demands, so that its reduced
+accuracy does not fail the re-check.
 
 This contains the simpler form ``F(mu_bar) <= -diag(m_x I, mu_bar m_f I, 0)``,
 ``P_f A_f + A_f^T P_f <= -m_f I``, which gives
