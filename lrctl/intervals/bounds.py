@@ -19,6 +19,7 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from ..aot import user_cache_dir
 from ..scenario import Scenario
 from .arithmetic import centred
 from .branch_and_bound import maximize
@@ -234,12 +235,9 @@ def compute_bounds(scenario: Scenario, domain: ProofDomain, *,
 
 
 def cache_dir() -> Path:
-    """Where proven bounds are cached: ``$LRCTL_CACHE_DIR``, else
-    ``$XDG_CACHE_HOME/lrctl``, else ``~/.cache/lrctl``."""
-    if os.environ.get("LRCTL_CACHE_DIR"):
-        return Path(os.environ["LRCTL_CACHE_DIR"])
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "lrctl"
+    """Where proven bounds are cached: lrctl's cache (:func:`lrctl.aot.user_cache_dir`:
+    ``$LRCTL_CACHE_DIR``, else ``$XDG_CACHE_HOME/lrctl``, else ``~/.cache/lrctl``)."""
+    return user_cache_dir()
 
 
 def _cache_key(scenario: Scenario, domain: ProofDomain, max_evaluations: int, rtol: float,
