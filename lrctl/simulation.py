@@ -58,9 +58,9 @@ integrator.register_model(EhgoArgs, ehgo_rhs)
 
 #: The sources compiled into the EHGO kernels (:func:`_ehgo_radau5`, the sampled-data loop
 #: of :mod:`lrctl.sampled`, and :func:`lrctl.closed_loop.ehgo_closed_loop` with the laws
-#: it inlines).
+#: it inlines, and the compiled clock of :mod:`lrctl.jit`).
 KERNEL_SOURCES = ("tableau.py", "integrator.py", "radau5.py", "closed_loop.py", "sampled.py", "control.py",
-                  "model.py", "observer.py", "reference.py", "simulation.py")
+                  "model.py", "observer.py", "reference.py", "simulation.py", "jit.py")
 
 
 def drop_stale_kernels(package: Path, sources=KERNEL_SOURCES,
@@ -122,7 +122,7 @@ def _kernel_examples() -> dict:
 #: be (:mod:`lrctl.aot`): a warm run imports no numba. ``KERNELS.ready()`` loads or builds
 #: them at once.
 KERNELS = aot.provide({"ehgo_radau5": _ehgo_radau5, "ehgo_controls": ehgo_controls, "reference_series": reference_series,
-             "disturbance_series": disturbance_series}, _kernel_examples, KERNEL_SOURCES + ("jit.py", "aot.py"))
+             "disturbance_series": disturbance_series}, _kernel_examples, KERNEL_SOURCES + ("aot.py",))
 
 
 def solver_for(mode: str):
