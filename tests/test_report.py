@@ -485,14 +485,16 @@ def test_a_missing_attribute_of_the_certificate_fails_the_render(short_data):
 
 
 def test_a_failed_check_reads_its_reason_from_its_cause(short_data):
-    """The failing saturation of the default scenario says which level would contain the
-    estimate: the number comes from the check's cause, the same as the domain's bound."""
+    """The failing saturation of the default scenario says which level the proof needs: the
+    numbers come from the check's cause, the same as the domain's bound."""
     cert = short_data.certificate
     (check,) = [c for c in cert.checks if c.id == "saturation_e1"]
     (bound,) = [b for b in cert.domain.saturation if b.name == "e1"]
     assert not check.passed and check.cause["suggested"] == bound.suggested
     (view,) = [v for v in presentation.present_checks(cert.checks) if v.id == "saturation_e1"]
-    assert f"a level of {presentation.fmt(bound.suggested, 'm, rad')} would contain it" in str(view.reason)
+    assert check.cause["required"] == bound.sup
+    assert (f"the proof needs a level of at least {presentation.fmt(bound.sup, 'm, rad')} "
+            f"(suggested {presentation.fmt(bound.suggested, 'm, rad')})") in str(view.reason)
     assert str(view.note) == ""  # the reason says it; the ASCII note is not repeated
 
 
@@ -638,3 +640,15 @@ def test_typeset_leaves_no_ascii_math_in_the_certificates_own_words(default_sc):
     for text in strings:
         html = str(presentation.typeset(text))
         assert not [t for t in ASCII_MATH if t.replace("<", "&lt;").replace(">", "&gt;") in html], text
+
+
+def test_joint_certificate_and_peaking_interval_are_reported(short_data, short_html):
+    """The default's joint certificate reaches a larger delta and its carrier error peaks: the
+    report says both, with the certificate's numbers."""
+    cert = short_data.certificate
+    assert cert.joint_certifies_larger_delta and cert.plant.initial.peaking
+    assert "The joint (e, β̃) certificate" in short_html
+    assert presentation.fmt(cert.joint.delta_max.value, "rad") in short_html
+    assert "the rest of the chain runs on the cascade’s domain" in short_html
+    assert "Khalil and Praly’s saturation argument" in short_html
+    assert presentation.fmt(cert.peaking.eps_max, "s") in short_html

@@ -319,8 +319,9 @@ def _reason(style: CheckStyle, check, unit: str) -> Markup:
         return Markup(f"sup |β<sup>c</sup>| reaches {escape(v)} &gt; π/2 − δ = {escape(t)}: on Ω the "
                       "commanded carrier attitude can reach (or pass) horizontal thrust")
     if key.startswith("saturation_"):
-        return Markup(f"on Ω the estimate can reach {escape(v)}, above its clip level {escape(t)}; a level "
-                      f"of {escape(fmt(cause['suggested'], unit))} would contain it")
+        return Markup(f"on Ω the true value reaches {escape(v)}, above its clip level {escape(t)}: the "
+                      f"proof needs a level of at least {escape(fmt(cause['required'], unit))} "
+                      f"(suggested {escape(fmt(cause['suggested'], unit))})")
     if key == "initial_estimation_covered":
         which = ", ".join(str(typeset(p)) for p in cause["peaking"]) or escape(v)
         return Markup(f"at t = 0 the scaled estimation error grows as ε → 0: {which}; V(0) is "
