@@ -19,6 +19,13 @@ construction
 tight
     The tight constants: Boyd's invariant ellipsoid, the peak-to-peak bound, the tight
     ``c_beta``.
+joint
+    The joint (e, beta~) certificate: one invariant ellipsoid of the reduced system under
+    the sector ``|e_beta| <= ell |beta~1|`` (S-procedure SDP), its fixed point and
+    ``delta_max``; the chain runs on its domain where the cascade's fixed point diverges.
+peaking
+    Khalil and Praly's peaking interval: the time ``T0`` the slow state needs to leave Omega
+    with every estimate clipped, against ``T(eps)``, reported beside the impulse bound.
 singular
     (a package) The generic ``eps*`` engine for a singularly perturbed comparison system with
     norm-bounded couplings: Khalil's composite-Lyapunov bound and an LMI certificate that
