@@ -268,6 +268,8 @@ def integrate(solver, args, x0, t_out, *, rtol, atol, max_step, max_steps, table
     arrays = tableau.arrays()
     if hasattr(solver, "py_func"):  # compiled: compile (or load from numba's cache) before the clock starts
         solver(args, x0, t_out[:1], rtol, atol, max_step, max_steps, arrays, np.inf, False)
+    else:  # a Python model: its first evaluation may load the compiled helpers it calls (and numba)
+        args.rhs(t_out[0], x0.copy(), np.empty_like(x0))
     _PROGRESS.callback = progress
     try:
         start = time.perf_counter()
