@@ -9,6 +9,7 @@ bisection's bracket (:func:`~lrctl.stability.bisection.log_illinois`).
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -53,6 +54,15 @@ NEAR_EXPANSION = 4.0
 _PROVEN = ("infeasible", "infeasible_inaccurate")
 
 
+@functools.cache
+def _clarabel_installed() -> bool:
+    # cvxpy probes every solver it knows on each call (about 10 ms); the answer cannot
+    # change within a process.
+    import cvxpy as cp
+
+    return "CLARABEL" in cp.installed_solvers()
+
+
 def _solve_fast(problem, margin):
     """One solve inside the search over alpha: CLARABEL alone when it is installed.
 
@@ -61,9 +71,7 @@ def _solve_fast(problem, margin):
     is re-checked by eigenvalues anyway), so a solver failure is returned as an outcome with
     status "solver_error" instead of raising. Without CLARABEL the usual order is used.
     """
-    import cvxpy as cp
-
-    solvers = ("CLARABEL",) if "CLARABEL" in cp.installed_solvers() else None
+    solvers = ("CLARABEL",) if _clarabel_installed() else None
     try:
         if solvers is None:
             return solve_lmi(problem, margin=margin)

@@ -159,9 +159,9 @@ class RateSearch:
         None when the predicted rate has no answer without a proof of infeasibility but
         the bottom of the range has one (the caller then searches globally).
 
-        ``centre``, ``centre + side step`` and ``centre - side step`` first (``side``: where
-        the last candidate's best rate lay from its prediction, which saves a solve when a
-        step that way certifies), then one rate at a time
+        ``centre``, ``centre + side step`` and, unless that was lower, ``centre - side step``
+        first (``side``: where the last candidate's best rate lay from its prediction, which
+        saves a solve when a step that way certifies), then one rate at a time
         (:meth:`_next_rate`): parabolas in ``ln rho`` through the best rate and its
         neighbours, golden steps downhill while the minimum is not bracketed, bisection of
         the edge of the feasible rates when the best rate lies next to it, until the gain a
@@ -187,7 +187,8 @@ class RateSearch:
                 if not self.proven_infeasible(c):
                     return None
                 c = self._walk_down(c, step, cost)
-            cost(c + math.copysign(step, side)), cost(c - math.copysign(step, side))
+            if cost(c + math.copysign(step, side)) >= cost(c):
+                cost(c - math.copysign(step, side))   # else downhill is known already
             for _ in range(_LOCAL_STEPS):
                 s = self._next_rate(step, tol)
                 if s is None:
