@@ -62,6 +62,8 @@ certificate
     express.
 document
     The certificate's ``--json`` document: one systematic mapping of its typed parts.
+threads
+    One BLAS thread while ``verify`` runs: its matrices are too small for more to help.
 
 Importing this package does not import cvxpy; the modules that solve LMIs import it
 inside the functions that need it.

@@ -53,6 +53,7 @@ from .observer_constants import ObserverConstants, observer_constants
 from .peaking import PeakingInterval, peaking_interval
 from .plant_eps import PlantEpsStar, initial_errors
 from .provenance import constants, sampled_in_verdict
+from .threads import one_blas_thread
 
 __all__ = ["Caveat", "Certificate", "Construction", "DomainFacts", "EpsStar", "Factor",
            "LyapunovConstants", "Omega", "Sharpened", "verify"]
@@ -266,6 +267,7 @@ def _validated(scenario: Scenario, delta, eps) -> Scenario:
     return scenario.replace(**changes) if changes else scenario
 
 
+@one_blas_thread
 def verify(scenario: Scenario, *, delta: float | None = None, eps: float | None = None,
            empirical: bool = False,
            progress: Callable | None = None) -> Certificate:

@@ -19,6 +19,7 @@ from ..bisection import log_illinois
 from ..lmi import LMIOutcome, check_negative_definite, check_positive_definite, solve_lmi
 from ..lyapunov import lyapunov_solution
 from ..matrices import symmetric
+from ..threads import one_blas_thread
 from .bridge import khalil_lmi_point
 from .khalil import KhalilBoundedModel, khalil_bounded
 from .lmi_form import BisectionStep, LMICertificate, derivative_form, place_block, structure_key
@@ -501,16 +502,8 @@ class BoundedSearch:
         self.history.append(BisectionStep(eps, "optimal" if ok else "infeasible", "", ok, note))
         return ok
 
+    @one_blas_thread
     def run(self) -> LMICertificate:
-        from threadpoolctl import threadpool_limits
-
-        # The search's own linear algebra (re-checks, levels, impulse bounds) is on 8x8 to
-        # 58x58 matrices, where a second BLAS thread only waits: on this 2-core machine,
-        # shared, OpenBLAS's threads spun for about a quarter of verify's CPU time.
-        with threadpool_limits(limits=1, user_api="blas"):
-            return self._run()
-
-    def _run(self) -> LMICertificate:
         history = self.history
         eps_hi, eps_lo, tol = self.eps_hi, self.eps_lo, self.tol
         khalil = self.khalil

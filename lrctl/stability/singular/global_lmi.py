@@ -147,12 +147,14 @@ def lmi_eps_star(system: SingularSystem, *, eps_hi: float = 1.0, tol: float = 0.
         Cap on the number of LMI solves.
 
     With a domain (``system.bounded``) the certificate is the invariance LMI of the module
-    docstring instead, with a search over the rate alpha (:class:`~.bounded_lmi.RateSearch`:
-    the rates known from Khalil and from the neighbouring candidates first, then a log grid
-    and a bounded Brent minimization of ``rho`` on ``log alpha``) and a regula falsi on
-    ``ln rho`` over ``log eps`` (:func:`~lrctl.stability.bisection.log_illinois`) instead of
-    the bisection; ``margin`` is then :data:`BOUNDED_MARGIN`, since the level
-    normalization removes the homogeneity. ``max_steps`` counts candidate eps, not solves.
+    docstring instead, with a search over the rate alpha (:class:`~.rate_search.RateSearch`:
+    local from the rate the neighbouring candidates, or Khalil's certificate, predict; a log
+    grid and a bounded Brent minimization of ``rho`` on ``log alpha`` without one) and a
+    regula falsi on ``ln rho`` over ``log eps``
+    (:func:`~lrctl.stability.bisection.log_illinois`) instead of the bisection; ``margin``
+    is then :data:`BOUNDED_MARGIN` (re-checked at half; the solver is asked for
+    :data:`~.bounded_lmi.POSED_MARGIN`), since the level normalization removes the
+    homogeneity. ``max_steps`` counts candidate eps, not solves.
 
     Returns
     -------

@@ -35,8 +35,9 @@ class LMICertificate:
         True when ``eps_hi`` itself was certified.
     reason : str
     margin : float
-        The margin ``m`` of the posed inequalities, in ``P_x`` and ``Q_f = P_f / eps_star``
-        (re-checked with ``m/2``).
+        The margin ``m`` of the inequalities, in ``P_x`` and ``Q_f = P_f / eps_star``,
+        re-checked with ``m/2`` (the bounded search poses them with ten times ``m``, see
+        :data:`~.bounded_lmi.POSED_MARGIN`).
     solver : str
         Solver of the kept certificate ("" when none).
     P_x, P_f : ndarray or None
