@@ -184,7 +184,7 @@ def test_branch_and_bound_on_the_unit_ball():
     f = lambda v: v[0] + 2.0 * v[1]
     feasible = lambda a, b: np.einsum("ij,ij->i", np.clip(0.0, a, b), np.clip(0.0, a, b)) <= 1.0
     project = lambda x: x / np.maximum(np.linalg.norm(x, axis=1), 1.0)[:, None]
-    m = maximize(lambda x: centred(f, x, ball=(0, 1)), [-1.0, -1.0], [1.0, 1.0],
+    m = maximize(lambda x: centred(f, x, balls=((0, 1),)), [-1.0, -1.0], [1.0, 1.0],
                  feasible=feasible, project=project, rtol=1e-6, max_evaluations=100_000)
     assert m.lower <= math.sqrt(5.0) <= m.upper
     assert m.upper - math.sqrt(5.0) < 1e-5

@@ -2,16 +2,20 @@
 
 A sampled supremum is a lower estimate of the true one. The constants of the proof that are
 suprema over the domain (``sup u1^c``, ``inf u1^c``, ``sup |beta^c|``, the Lipschitz
-constant ell of (14), the attitude allocation's K_c, ``sup |beta^c''|``) are bounded here from
-above by interval arithmetic, and the bound is refined by branch and bound over the few
-variables each one depends on. The reference time is one of those variables: the bound
-covers every ``t`` in ``[0, t_final]``, not the points of a grid.
+constant ell of (14), the attitude allocation's K_c, ``sup |beta^c''|`` and the three parts
+of ``beta^c'''``) are bounded here from above by interval arithmetic, and the bound is
+refined by branch and bound over the few variables each one depends on. The reference time
+is one of those variables: the bound covers every ``t`` in ``[0, t_final]``, not the points
+of a grid.
 
 Modules
 -------
 arithmetic
-    :class:`Interval`, its outward-rounded primitives, :func:`intersect` and the mean-value
-    enclosure :func:`centred`.
+    :class:`Interval`, its outward-rounded primitives, :func:`intersect`, the mean-value
+    enclosure :func:`centred` and :func:`partial`.
+dual
+    :class:`Dual`: first-order forward differentiation with levels (a derivative of a
+    computation that itself differentiates).
 branch_and_bound
     :func:`maximize` and its result :class:`Maximum`.
 reference
@@ -22,24 +26,32 @@ constants
     The functions whose suprema are the constants (:func:`thrust`, :func:`attitude`,
     :func:`attitude_direction`, :func:`direction_factor`) and the analytic
     :func:`allocation_gain`.
+carrier
+    :class:`CarrierSpace` and :class:`IntervalLoop`: the carrier command's second and third
+    derivatives along the state-feedback loop over boxes of ``(t, e, beta~)``.
 bounds
-    :func:`proven_bounds`, :func:`compute_bounds`, :class:`Bounds`, :class:`Bound` and the
-    cache (:func:`cache_dir`).
+    :func:`proven_bounds`, :func:`compute_bounds`, :func:`carrier_bounds`, :class:`Bounds`,
+    :class:`Bound` and the cache (:func:`cache_dir`).
 """
 
-from .arithmetic import HALF_PI, LIBM_ABS_ERROR, Interval, centred, intersect
-from .bounds import (MAX_EVALUATIONS, RTOL, VERIFY_EVALUATIONS, Bound, Bounds,
-                     cache_dir, compute_bounds, proven_bounds)
+from .arithmetic import HALF_PI, LIBM_ABS_ERROR, Interval, centred, intersect, partial
+from .bounds import (CARRIER_EVALUATIONS, MAX_EVALUATIONS, RTOL, VERIFY_EVALUATIONS, Bound,
+                     Bounds, cache_dir, carrier_bounds, compute_bounds, proven_bounds)
 from .branch_and_bound import Maximum, maximize
+from .carrier import CARRIER_VARIABLES, CarrierSpace, IntervalLoop
 from .constants import allocation_gain, attitude, attitude_direction, direction_factor, thrust
 from .domain import COMMAND_VARIABLES, CommandSpace, ProofDomain
+from .dual import FLOW, MEAN_VALUE, Dual
 from .reference import TIME_PIECE, IntervalReference
 
 __all__ = [
-    "Interval", "LIBM_ABS_ERROR", "HALF_PI", "intersect", "centred",
+    "Interval", "LIBM_ABS_ERROR", "HALF_PI", "intersect", "centred", "partial",
+    "Dual", "MEAN_VALUE", "FLOW",
     "Maximum", "maximize",
     "TIME_PIECE", "IntervalReference",
     "ProofDomain", "COMMAND_VARIABLES", "CommandSpace",
     "thrust", "attitude", "attitude_direction", "direction_factor", "allocation_gain",
-    "MAX_EVALUATIONS", "RTOL", "VERIFY_EVALUATIONS", "Bound", "Bounds", "compute_bounds", "cache_dir", "proven_bounds",
+    "CARRIER_VARIABLES", "CarrierSpace", "IntervalLoop",
+    "MAX_EVALUATIONS", "RTOL", "VERIFY_EVALUATIONS", "CARRIER_EVALUATIONS", "Bound", "Bounds",
+    "compute_bounds", "carrier_bounds", "cache_dir", "proven_bounds",
 ]

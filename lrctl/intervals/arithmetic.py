@@ -25,11 +25,14 @@ from typing import Callable, Sequence
 import numpy as np
 
 from ..jets import Jet
+from .dual import MEAN_VALUE, Dual
 
 #: Absolute widening of sin, cos and arctan2 results: about 8 ulps of 1 (numpy's SIMD sin/cos
 #: are documented to within 4 ulps; glibc's within 1).
 LIBM_ABS_ERROR = 2e-15
 _INF = np.inf
+#: The types that wrap intervals (an operation with one of them is theirs to do).
+_WRAPPERS = (Jet, Dual)
 
 
 #: Outward rounding step: ``x -/+ (|x| 2^-51 + 2 * 2^-1074)`` is at least one ulp of the
@@ -88,7 +91,7 @@ class Interval:
     # ------------------------------------------------------------------ arithmetic
 
     def __add__(self, o):
-        if isinstance(o, Jet):
+        if isinstance(o, _WRAPPERS):
             return NotImplemented
         o = Interval.lift(o)
         return Interval(_down(self.lo + o.lo), _up(self.hi + o.hi))
@@ -102,7 +105,7 @@ class Interval:
         return self
 
     def __sub__(self, o):
-        if isinstance(o, Jet):
+        if isinstance(o, _WRAPPERS):
             return NotImplemented
         o = Interval.lift(o)
         return Interval(_down(self.lo - o.hi), _up(self.hi - o.lo))
@@ -111,7 +114,7 @@ class Interval:
         return Interval.lift(o) - self
 
     def __mul__(self, o):
-        if isinstance(o, Jet):
+        if isinstance(o, _WRAPPERS):
             return NotImplemented
         if o is self:  # the same variable: x * x is a square, never negative
             return self.square()
@@ -153,7 +156,7 @@ class Interval:
         return Interval(np.where(zero, -_INF, lo), np.where(zero, _INF, hi))
 
     def __truediv__(self, o):
-        if isinstance(o, Jet):
+        if isinstance(o, _WRAPPERS):
             return NotImplemented
         return self * Interval.lift(o).reciprocal()
 
@@ -188,7 +191,7 @@ class Interval:
     def __array_ufunc__(self, ufunc, method, *inputs, **kwargs):
         if method != "__call__" or kwargs:
             return NotImplemented
-        if any(isinstance(x, Jet) for x in inputs):
+        if any(isinstance(x, _WRAPPERS) for x in inputs):
             return NotImplemented
         rule = _UFUNCS.get(ufunc)
         if rule is None:
@@ -256,30 +259,32 @@ def intersect(a: Interval, b: Interval) -> Interval:
 
 
 def centred(f: Callable[[list], Interval], x: Sequence[Interval], *,
-            ball: Sequence[int] = ()) -> tuple:
+            balls: Sequence[Sequence[int]] = ()) -> tuple:
     """Natural enclosure of ``f`` over the boxes ``x``, intersected with its mean-value form.
 
     ``f(X) subset f(m) + sum_i D_i f(X) (X_i - m_i)`` (mean value theorem, ``m`` the box
     centre), where the partial derivatives ``D_i f(X)`` are enclosed by running ``f`` on a
-    :class:`~lrctl.jets.Jet` of intervals seeded in direction i: forward differentiation of
-    the same formulas, one pass per variable of non-zero width. (One pass with the
-    derivative parts stacked, shape (d, n), measured 3x slower: the jets' second-derivative
-    parts then become stacked intervals too.) The mean-value form shrinks quadratically with
-    the box, the natural one linearly. ``f`` must be differentiable on the box wherever its
-    derivative enclosure is finite (the kernels are; a jump such as atan2's branch cut is
-    the caller's to exclude).
+    :class:`~lrctl.intervals.dual.Dual` (level :data:`~lrctl.intervals.dual.MEAN_VALUE`) of
+    intervals seeded in direction i: forward differentiation of the same formulas, one pass
+    per variable of non-zero width. (One pass with the derivative parts stacked, shape
+    (d, n), measured 3x slower: the jets' second-derivative parts then become stacked
+    intervals too.) The mean-value form shrinks quadratically with the box, the natural one
+    linearly. ``f`` must be differentiable on the box wherever its derivative enclosure is
+    finite (the kernels are; a jump such as atan2's branch cut is the caller's to exclude).
+    ``f`` may differentiate internally (time jets, duals of a higher level): the seeds are
+    of their own level.
 
     Parameters
     ----------
     f : callable
-        As for :func:`maximize`; it must also accept jets of intervals.
+        As for :func:`maximize`; it must also accept duals of intervals.
     x : list of Interval
-    ball : sequence of int
-        Variables constrained to the unit ball ``|w| <= 1`` (besides their box). Their part
-        of the mean-value form, ``sum D_i (w_i - m_i)`` with ``D_i = c_i + [-r_i, r_i]``, is
-        bounded by ``min(|c| -+ c.m, sum |c_i| h_i) + sum r_i h_i`` (``h_i`` the half widths):
-        the linear part exactly over the ball, so a box that straddles the sphere is not
-        charged for its corners outside it.
+    balls : sequence of sequences of int
+        Groups of variables each constrained to its unit ball ``|w| <= 1`` (besides their
+        box). A group's part of the mean-value form, ``sum D_i (w_i - m_i)`` with
+        ``D_i = c_i + [-r_i, r_i]``, is bounded by ``min(|c| -+ c.m, sum |c_i| h_i) +
+        sum r_i h_i`` (``h_i`` the half widths): the linear part exactly over the ball, so a
+        box that straddles the sphere is not charged for its corners outside it.
 
     Returns
     -------
@@ -298,40 +303,54 @@ def centred(f: Callable[[list], Interval], x: Sequence[Interval], *,
     n = natural.lo.size
     smear = np.zeros((n, len(x)))
     slope = np.full((2, n, len(x)), np.nan)
-    ball = tuple(ball)
-    c = np.zeros((n, len(ball)))
-    r = np.zeros((n, len(ball)))
+    grouped = {i for group in balls for i in group}
     for i, xi in enumerate(x):
         if not np.any(xi.width > 0):
             continue
-        seeded = list(x)
-        seeded[i] = Jet(xi, 1.0, 0.0)
-        d = f(seeded)
-        if not isinstance(d, Jet):
+        d = partial(f, x, i)
+        if d is None:
             continue
-        d = Interval.lift(d.d1)
         smear[:, i] = np.maximum(np.abs(d.lo), np.abs(d.hi)) * xi.width
         slope[0, :, i], slope[1, :, i] = d.lo, d.hi
-        if i in ball:
-            k = ball.index(i)
-            c[:, k] = d.mid
-            r[:, k] = _up(np.maximum(d.hi - c[:, k], c[:, k] - d.lo))
-        else:
+        if i not in grouped:
             form = form + d * (xi - mid[i])
-    if ball:
-        h = [Interval(_up(0.5 * x[i].width)) for i in ball]
-        ci = [Interval(c[:, k]) for k in range(len(ball))]
-        norm = sum((ck.square() for ck in ci[1:]), ci[0].square()).sqrt()
-        dot = sum((ck * mid[i] for ck, i in zip(ci[1:], ball[1:])), ci[0] * mid[ball[0]])
-        box = sum((abs(ck) * hk for ck, hk in zip(ci[1:], h[1:])), abs(ci[0]) * h[0])
-        spread = sum((Interval(r[:, k]) * h[k] for k in range(1, len(ball))), Interval(r[:, 0]) * h[0])
-        top = np.minimum((norm - dot).hi, box.hi) + spread.hi
-        bottom = np.minimum((norm + dot).hi, box.hi) + spread.hi
-        form = form + Interval(-bottom, top)
+    for group in balls:
+        form = form + _ball_part([x[i] for i in group], [mid[i] for i in group],
+                                 slope[:, :, list(group)])
     bad = ~np.isfinite(form.lo) | ~np.isfinite(form.hi)
     smear[bad] = np.nan  # no derivative bound: the caller bisects the widest side
     return Interval(np.where(bad, natural.lo, np.maximum(natural.lo, form.lo)),
                     np.where(bad, natural.hi, np.minimum(natural.hi, form.hi))), smear, slope
+
+
+def partial(f: Callable[[list], Interval], x: Sequence[Interval], i: int) -> Interval | None:
+    """Enclosure of ``D_i f`` over the boxes ``x``: ``f`` on a dual of level
+    :data:`~lrctl.intervals.dual.MEAN_VALUE` seeded in variable i; None when ``f`` does not
+    depend on it."""
+    seeded = list(x)
+    seeded[i] = Dual(x[i], 1.0, MEAN_VALUE)
+    d = f(seeded)
+    if not (isinstance(d, Dual) and d.level == MEAN_VALUE):
+        return None
+    return Interval.lift(d.d) if not np.isscalar(d.d) else Interval(np.full(x[i].lo.shape, float(d.d)))
+
+
+def _ball_part(x, mid, slope) -> Interval:
+    """``sum_i D_i (w_i - m_i)`` over the part of the boxes inside the unit ball, ``D_i``
+    in ``slope`` (2, n, k) (nan: not computed, i.e. 0)."""
+    lo, hi = (np.where(np.isnan(v), 0.0, v) for v in slope)
+    k = len(x)
+    c = 0.5 * (lo + hi)
+    r = _up(np.maximum(hi - c, c - lo))
+    h = [Interval(_up(0.5 * xi.width)) for xi in x]
+    ci = [Interval(c[:, j]) for j in range(k)]
+    norm = sum((cj.square() for cj in ci[1:]), ci[0].square()).sqrt()
+    dot = sum((cj * mj for cj, mj in zip(ci[1:], mid[1:])), ci[0] * mid[0])
+    box = sum((abs(cj) * hj for cj, hj in zip(ci[1:], h[1:])), abs(ci[0]) * h[0])
+    spread = sum((Interval(r[:, j]) * h[j] for j in range(1, k)), Interval(r[:, 0]) * h[0])
+    top = np.minimum((norm - dot).hi, box.hi) + spread.hi
+    bottom = np.minimum((norm + dot).hi, box.hi) + spread.hi
+    return Interval(-_up(bottom), _up(top))
 
 
 #: pi/2 enclosed: ``tau(u1, 0, beta + pi/2, alpha) = d tau / d beta`` (the thrust direction

@@ -19,10 +19,13 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+import numpy as np
+
 from ..aot import user_cache_dir
 from ..scenario import Scenario
-from .arithmetic import centred
-from .branch_and_bound import maximize
+from .arithmetic import Interval, centred, partial
+from .branch_and_bound import Maximum, maximize
+from .carrier import CARRIER_BALLS, CARRIER_VARIABLES, CarrierSpace
 from .constants import allocation_gain, attitude, direction_factor, thrust
 from .domain import COMMAND_VARIABLES, CommandSpace, ProofDomain
 
@@ -33,7 +36,15 @@ RTOL = 0.01
 #: default scenario's 8 variables). Boxes only, no wall clock: a certificate must not
 #: depend on how busy the machine is. A bound that stops on it keeps ``converged = False``.
 VERIFY_EVALUATIONS = 2_000
+#: The budget of each bound on the carrier command's derivatives, in boxes: an evaluation
+#: runs the whole derivative chain once per variable (:mod:`lrctl.intervals.carrier`), tens
+#: of times the cost of a box of the allocation's bounds.
+CARRIER_EVALUATIONS = 400
+#: Relative tolerance of the carrier bounds.
+CARRIER_RTOL = 0.05
 _BALL = (1, 2, 3, 4)
+#: The modules of lrctl whose laws the bounds run on intervals (part of the cache key).
+_LAWS = ("model.py", "control.py", "closed_loop.py", "reference.py")
 
 
 @dataclass(frozen=True)
@@ -114,6 +125,11 @@ class Bounds:
     attitude_gain : Bound
         K_c of the attitude allocation: (m/s^2, m/s^2, rad/s^2) of e_beta per unit of force
         error.
+    beta_c_ddot_sup, jerk_reference, jerk_sector_e, jerk_sector_beta : Bound or None
+        ``sup |beta^c''|`` [rad/s^2] and the three parts of ``beta^c'''`` of
+        :class:`lrctl.stability.command_derivatives.CarrierJerk` [rad/s^3] (its reference
+        part and its two sector gains), by :func:`carrier_bounds`; None when the domain has
+        no Omega_beta.
     scenario_sha256 : str
     domain : dict
     seconds : float
@@ -130,11 +146,17 @@ class Bounds:
     domain: dict
     seconds: float
     cached: bool = False
+    beta_c_ddot_sup: Bound | None = None
+    jerk_reference: Bound | None = None
+    jerk_sector_e: Bound | None = None
+    jerk_sector_beta: Bound | None = None
 
-    NAMES = ("u1_sup", "u1_inf", "beta_c_sup", "lipschitz", "attitude_gain")
+    NAMES = ("u1_sup", "u1_inf", "beta_c_sup", "lipschitz", "attitude_gain", "beta_c_ddot_sup",
+             "jerk_reference", "jerk_sector_e", "jerk_sector_beta")
 
     def items(self):
-        return [(n, getattr(self, n)) for n in self.NAMES]
+        """``(name, Bound)`` of every bound computed (the carrier ones may be absent)."""
+        return [(n, getattr(self, n)) for n in self.NAMES if getattr(self, n) is not None]
 
     def to_json(self) -> dict:
         return {"scenario_sha256": self.scenario_sha256, "domain": self.domain,
@@ -157,7 +179,7 @@ def _bound_json(b: Bound) -> dict:
 def _interval_bound(name, sense, fn, space, lo, hi, *, sampled, formula, variables,
                     max_evaluations, rtol, max_seconds=None, enough=None) -> Bound:
     sign = 1.0 if sense == "sup" else -1.0
-    m = maximize(lambda x: centred(lambda y: sign * fn(space, y), x, ball=_BALL), lo, hi,
+    m = maximize(lambda x: centred(lambda y: sign * fn(space, y), x, balls=(_BALL,)), lo, hi,
                  feasible=space.feasible, project=space.project, collapsible=space.collapsible,
                  scale=space.scale(), rtol=rtol, max_evaluations=max_evaluations,
                  max_seconds=max_seconds, enough=None if enough is None else sign * enough)
@@ -165,6 +187,101 @@ def _interval_bound(name, sense, fn, space, lo, hi, *, sampled, formula, variabl
     return Bound(name=name, sense=sense, value=sign * m.upper, attained=attained,
                  sampled=sampled, method="interval", evaluations=m.evaluations,
                  converged=m.converged, variables=variables, formula=formula, stopped=m.stopped)
+
+
+def _sup_abs(fn, lo, hi, balls, **opts) -> Maximum:
+    """``sup |fn|`` by branch and bound on both signs, mean-value form (:func:`centred`);
+    the second sign stops once it is proven below the first."""
+    top = maximize(lambda x: centred(fn, x, balls=balls), lo, hi, **opts)
+    low = maximize(lambda x: centred(lambda y: -fn(y), x, balls=balls), lo, hi,
+                   enough=top.upper, **opts)
+    best = top if top.lower >= low.lower else low
+    return Maximum(upper=max(top.upper, low.upper), lower=best.lower, argmax=best.argmax,
+                   evaluations=top.evaluations + low.evaluations,
+                   converged=top.converged and low.converged,
+                   stopped=top.stopped if top.stopped != "converged" else low.stopped)
+
+
+def _gradient_norm(fn, group):
+    """``x -> |(D_i fn)_{i in group}|`` enclosed over boxes (natural enclosures of the
+    partials, :func:`partial`)."""
+    def norm(x):
+        total = Interval(np.zeros_like(x[0].lo))
+        for i in group:
+            d = partial(fn, x, i)
+            if d is not None:
+                total = total + d.square()
+        return total.sqrt()
+    return norm
+
+
+def carrier_bounds(scenario: Scenario, domain: ProofDomain, *, sampled=None,
+                   max_evaluations: int = CARRIER_EVALUATIONS,
+                   rtol: float = CARRIER_RTOL) -> dict:
+    """The bounds on the carrier command's derivatives over a domain with Omega_beta.
+
+    - ``beta_c_ddot_sup``: ``sup |beta^c''|`` over ``(t, w_e, w_b)``, mean-value form;
+    - ``jerk_reference``: ``sup_t |beta^c'''(t, 0, 0)|``, mean-value form in t;
+    - ``jerk_sector_e``: ``sup |d beta^c''' / d w_e|`` over ``(t, w_e, w_b = 0)``, so
+      ``|beta^c'''(t, e, 0) - beta^c'''(t, 0, 0)| <= it |zeta_e|`` (mean value theorem along
+      the segment from 0, ``|w_e| = |zeta_e|``);
+    - ``jerk_sector_beta``: ``sup |d beta^c''' / d w_b|`` over ``(t, w_e, w_b)``.
+
+    The gradient norms are natural enclosures of the dual partials (first order in the
+    box), bisected blindly, time first (:meth:`CarrierSpace.scale`).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    domain : ProofDomain
+        With ``P_beta``.
+    sampled : dict, optional
+        Sampled values of the same names, to go beside the proven ones.
+    max_evaluations : int
+        Boxes per branch and bound (per sign for the first two).
+    rtol : float
+
+    Returns
+    -------
+    dict of str to Bound
+    """
+    sampled = sampled or {}
+    space = CarrierSpace(scenario, domain.P_e, domain.c_e, domain.P_beta, domain.c_beta)
+    opts = dict(feasible=space.feasible, project=space.project, scale=space.scale(),
+                rtol=rtol, max_evaluations=max_evaluations)
+
+    def fixed(columns):
+        lo, hi = space.lo.copy(), space.hi.copy()
+        lo[:, columns] = hi[:, columns] = 0.0
+        return lo, hi
+
+    runs = {
+        "beta_c_ddot_sup": (
+            _sup_abs(space.second, space.lo, space.hi, CARRIER_BALLS,
+                     collapsible=space.collapsible, **opts), CARRIER_VARIABLES,
+            "sup |beta^c''| of the state-feedback loop in error coordinates (jets), mean-value "
+            "form over (t, w_e, w_b)"),
+        "jerk_reference": (
+            _sup_abs(space.third, *fixed(slice(1, None)), (), **opts), ("t",),
+            "sup_t |beta^c'''(t, 0, 0)|: d/dt beta^c'' along the vector field (duals), "
+            "mean-value form in t"),
+        "jerk_sector_e": (
+            maximize(_gradient_norm(space.third, CARRIER_BALLS[0]), *fixed(slice(7, None)), **opts),
+            CARRIER_VARIABLES[:7],
+            "sup |d beta^c'''(t, w_e, 0) / d w_e| over t and |w_e| <= 1 (w_e = zeta_e; natural "
+            "enclosures of the dual partials)"),
+        "jerk_sector_beta": (
+            maximize(_gradient_norm(space.third, CARRIER_BALLS[1]), space.lo, space.hi, **opts),
+            CARRIER_VARIABLES,
+            "sup |d beta^c'''(t, w_e, w_b) / d w_b| over the domain (w_b = zeta_beta; natural "
+            "enclosures of the dual partials)"),
+    }
+    return {name: Bound(name=name, sense="sup", value=m.upper,
+                        attained=m.lower if math.isfinite(m.lower) else None,
+                        sampled=sampled.get(name), method="interval", evaluations=m.evaluations,
+                        converged=m.converged, variables=variables, formula=formula,
+                        stopped=m.stopped)
+            for name, (m, variables, formula) in runs.items()}
 
 
 def _max_abs(a: Bound, b: Bound, name: str, formula: str, sampled) -> Bound:
@@ -180,11 +297,14 @@ def _max_abs(a: Bound, b: Bound, name: str, formula: str, sampled) -> Bound:
 
 def compute_bounds(scenario: Scenario, domain: ProofDomain, *,
                    max_evaluations: int = MAX_EVALUATIONS, rtol: float = RTOL,
-                   max_seconds: float | None = None, samples=None) -> Bounds:
+                   max_seconds: float | None = None, samples=None, carrier_sampled=None,
+                   carrier_evaluations: int = CARRIER_EVALUATIONS) -> Bounds:
     """:class:`Bounds` by branch and bound, without the cache (see :func:`proven_bounds`).
 
     ``samples``: the :class:`lrctl.stability.domain.DomainSamples` whose sampled values go
-    beside the proven ones; default, the scenario's own sampler on ``domain``.
+    beside the proven ones; default, the scenario's own sampler on ``domain``. When
+    ``domain`` has an Omega_beta, the carrier bounds (:func:`carrier_bounds`) are computed
+    too, ``carrier_evaluations`` boxes each, with ``carrier_sampled`` beside them.
     """
     # Imported here: lrctl.stability's certificate is meant to import this package.
     from ..stability.domain import DomainSampler, evaluate_domain
@@ -226,9 +346,13 @@ def compute_bounds(scenario: Scenario, domain: ProofDomain, *,
     gain = Bound(name="attitude_gain", sense="sup", value=K_c, attained=None, sampled=sampled_K,
                  method="analytic", evaluations=0, converged=True, variables=("alpha", "tau", "beta"),
                  formula="K_c <= 2 ||M^-1 W|| ||Pi||, for every force error (allocation_gain)")
+    carrier = {}
+    if domain.P_beta is not None:
+        carrier = carrier_bounds(scenario, domain, sampled=carrier_sampled,
+                                 max_evaluations=carrier_evaluations)
     return Bounds(u1_sup=u1_sup, u1_inf=u1_inf, beta_c_sup=beta_c_sup, lipschitz=ell,
                   attitude_gain=gain, scenario_sha256=scenario.digest(), domain=domain.key(),
-                  seconds=time.perf_counter() - start)
+                  seconds=time.perf_counter() - start, **carrier)
 
 
 # --------------------------------------------------------------------------- the cache
@@ -242,9 +366,10 @@ def cache_dir() -> Path:
 
 def _cache_key(scenario: Scenario, domain: ProofDomain, max_evaluations: int, rtol: float,
                samples) -> str:
-    # The package's own source is part of the key: a change of method (in any of its
-    # modules) invalidates the cache.
-    sources = sorted(Path(__file__).parent.glob("*.py"))
+    # The package's own source, and the laws it runs, are part of the key: a change of
+    # method (in any of these modules) invalidates the cache.
+    package = Path(__file__).parent
+    sources = sorted(package.glob("*.py")) + [package.parent / name for name in _LAWS]
     code = hashlib.sha256(b"".join(source.read_bytes() for source in sources)).hexdigest()
     drawn = None if samples is None else [samples.n, samples.seed, samples.c_e, samples.delta]
     doc = {"scenario": scenario.digest(), "domain": domain.key(), "budget": max_evaluations,
@@ -254,7 +379,8 @@ def _cache_key(scenario: Scenario, domain: ProofDomain, max_evaluations: int, rt
 
 def proven_bounds(scenario: Scenario, domain: ProofDomain, *, cache: bool = True,
                   max_evaluations: int = MAX_EVALUATIONS, rtol: float = RTOL,
-                  max_seconds: float | None = None, samples=None) -> Bounds:
+                  max_seconds: float | None = None, samples=None,
+                  carrier_sampled=None) -> Bounds:
     """The domain's constants of the proof, proven, with the sampled values beside them.
 
     Parameters
@@ -278,9 +404,12 @@ def proven_bounds(scenario: Scenario, domain: ProofDomain, *, cache: bool = True
     samples : lrctl.stability.domain.DomainSamples, optional
         The points whose sampled values go beside the proven ones (``verify`` passes its
         own); default, the scenario's sampler on ``domain``.
+    carrier_sampled : dict, optional
+        The sampled values beside the carrier bounds (:func:`carrier_bounds`), computed on
+        ``samples``.
     """
     opts = dict(max_evaluations=max_evaluations, rtol=rtol, max_seconds=max_seconds,
-                samples=samples)
+                samples=samples, carrier_sampled=carrier_sampled)
     if not cache:
         return compute_bounds(scenario, domain, **opts)
     key = _cache_key(scenario, domain, max_evaluations, rtol, samples)

@@ -10,28 +10,28 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..jets import Jet
 from ..model import generalized_force, mass_solve
 from ..scenario import Scenario
 from .arithmetic import HALF_PI, Interval, centred
 from .branch_and_bound import Maximum, maximize
 from .domain import CommandSpace
+from .dual import Dual
 
 
 def _cut_guard(beta, x):
     """Mark the derivative of ``beta^c`` unknown on boxes where atan2 may jump.
 
     The interval atan2 returns ``[-pi, pi]`` exactly on boxes that touch its branch cut or
-    the origin, where the jet's derivative (finite) would not bound the jump.
+    the origin, where the dual's derivative (finite) would not bound the jump.
     """
-    if not isinstance(beta, Jet):
+    if not isinstance(beta, Dual):
         return beta
     value = Interval.lift(beta.v)
     jump = (value.lo <= -np.pi) | (value.hi >= np.pi)
     if not jump.any():
         return beta
-    d1 = Interval.lift(beta.d1)
-    return Jet(beta.v, Interval(np.where(jump, -np.inf, d1.lo), np.where(jump, np.inf, d1.hi)), beta.d2)
+    d = Interval.lift(beta.d)
+    return Dual(beta.v, Interval(np.where(jump, -np.inf, d.lo), np.where(jump, np.inf, d.hi)), beta.level)
 
 
 def thrust(space: CommandSpace, x):

@@ -13,9 +13,9 @@ import numpy as np
 
 from ..control import allocate, commanded_force
 from ..exceptions import ConfigError
-from ..jets import Jet
 from ..scenario import Scenario
 from .arithmetic import Interval
+from .dual import innermost
 from .reference import TIME_PIECE, IntervalReference
 
 
@@ -38,12 +38,20 @@ class ProofDomain:
     force_error_max : float or None
         Largest ``|tau^c-hat - tau^c|`` the saturation allows [N, N, N m]: the range of the
         attitude allocation's K_c. None: K_c is not bounded.
+    P_beta : ndarray (2, 2) or None
+        ``Omega_beta = {beta~^T P_beta beta~ <= c_beta}``, symmetric positive definite: the
+        domain of the carrier command's derivatives (:mod:`lrctl.intervals.carrier`). None:
+        they are not bounded.
+    c_beta : float
+        Level of Omega_beta, >= 0.
     """
 
     P_e: np.ndarray
     c_e: float
     delta: float
     force_error_max: float | None = None
+    P_beta: np.ndarray | None = None
+    c_beta: float = 0.0
 
     def __post_init__(self):
         P = np.array(self.P_e, dtype=float)
@@ -62,10 +70,22 @@ class ProofDomain:
                               "allowed: a finite number >= 0 (N) or None")
         object.__setattr__(self, "c_e", float(self.c_e))
         object.__setattr__(self, "delta", float(self.delta))
+        if self.P_beta is not None:
+            Pb = np.array(self.P_beta, dtype=float)
+            if Pb.shape != (2, 2) or not np.allclose(Pb, Pb.T, rtol=1e-10, atol=0.0) \
+                    or np.linalg.eigvalsh(0.5 * (Pb + Pb.T))[0] <= 0:
+                raise ConfigError("P_beta", "is not a symmetric positive definite 2x2 matrix")
+            object.__setattr__(self, "P_beta", 0.5 * (Pb + Pb.T))
+        if not (math.isfinite(self.c_beta) and self.c_beta >= 0):
+            raise ConfigError("c_beta", f"{self.c_beta!r} is not allowed; allowed: a finite number >= 0")
+        object.__setattr__(self, "c_beta", float(self.c_beta))
 
     def key(self) -> dict:
-        return {"P_e": self.P_e.tolist(), "c_e": self.c_e, "delta": self.delta,
-                "force_error_max": self.force_error_max}
+        key = {"P_e": self.P_e.tolist(), "c_e": self.c_e, "delta": self.delta,
+               "force_error_max": self.force_error_max}
+        if self.P_beta is not None:
+            key.update(P_beta=self.P_beta.tolist(), c_beta=self.c_beta)
+        return key
 
 
 #: Names of the branch-and-bound variables of the attitude allocation's inputs.
@@ -152,7 +172,7 @@ class CommandSpace:
         q = self.reference(t, 2)
         alpha = q[0][2] + e1a
         alpha_dot = q[1][2] + e2a
-        zero = Interval(np.zeros_like((t.v if isinstance(t, Jet) else t).lo))
+        zero = Interval(np.zeros_like(innermost(t).lo))
         tau = commanded_force(alpha, alpha_dot, zero, zero, e1a, zero, zero, e2a, dx, dy, sa,
                               q[2][0], q[2][1], q[2][2], self.k1, self.k2, self.p)
         return alpha, alpha_dot, tau, allocate(*tau, alpha, self.p)

@@ -11,9 +11,9 @@ import math
 
 import numpy as np
 
-from ..jets import Jet
 from ..reference import ReferenceTrajectory
 from .arithmetic import Interval
+from .dual import Dual
 
 #: Longest time box a branch and bound starts from [s]: the reference moves on a ~1 s scale,
 #: and a box without a derivative bound (its u1 enclosure touching 0) is bisected blindly.
@@ -54,14 +54,16 @@ class IntervalReference:
     def __call__(self, t, order: int) -> list:
         """``out[k][j]``: enclosure of ``d^k q^d_j / dt^k`` over ``t`` for ``k <= order``.
 
-        ``t`` is an :class:`Interval`, or a :class:`~lrctl.jets.Jet` of one (its ``d1`` the
-        rate of the time variable): then each entry is a jet whose ``d1`` is the next
-        derivative of the reference times ``t.d1``, which is what a mean-value enclosure in
-        the time direction needs.
+        ``t`` is an :class:`Interval`, or a :class:`~lrctl.intervals.dual.Dual` of one (its
+        ``d`` the rate of the time variable; a dual of duals for several directions): then
+        each entry is a dual whose ``d`` is the next derivative of the reference times
+        ``t.d``, which is what a mean-value enclosure in the time direction, or a derivative
+        along the flow, needs.
         """
-        if isinstance(t, Jet):
+        if isinstance(t, Dual):
             q = self(t.v, order + 1)
-            return [[Jet(q[k][j], q[k + 1][j] * t.d1, 0.0) for j in range(3)] for k in range(order + 1)]
+            return [[Dual(q[k][j], q[k + 1][j] * t.d, t.level) for j in range(3)]
+                    for k in range(order + 1)]
         seg = np.searchsorted(self.t0, t.mid, side="right") - 1
         held = seg >= self._n
         seg = np.clip(seg, 0, self._n - 1)

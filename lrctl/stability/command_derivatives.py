@@ -3,18 +3,28 @@
 simulator's jets, along the state-feedback vector field, at points of
 :class:`lrctl.stability.domain.DomainSampler`.
 
-These are sampled suprema (lower estimates); ``lrctl verify`` marks them ``sampled``.
+These are sampled suprema (lower estimates), marked ``sampled``; ``lrctl verify`` uses the
+interval bounds of :func:`lrctl.intervals.carrier_bounds` in their place and keeps them
+beside those as a check.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from ..scenario import Scenario
 from ..simulation import StateFeedback
 from .domain import KIND_REFERENCE, DomainSamples, ellipsoid_root
+
+#: How the beta^c''' bounds of a :class:`CarrierJerk` were obtained, by the method of each part.
+JERK_HOW = {
+    "sampled": "sampled over {points} points of the domain, central differences of the exact "
+               "beta^c'' of the jets along the state-feedback vector field",
+    "interval": "interval branch and bound over the domain, time included: d/dt beta^c'' along "
+                "the vector field by dual numbers (lrctl.intervals.carrier_bounds)",
+}
 
 #: Points at which beta^c'' and beta^c''' are evaluated with jets (vectorized over points).
 JET_POINTS = 1000
@@ -109,8 +119,12 @@ class CarrierJerk:
         ``sup |Delta_e| / |zeta_e|`` and ``sup |Delta_beta| / |zeta_beta|`` over the points.
     domain : float
         ``sup |beta^c'''|`` over the points (the constant bound one would get without the
-        split, for comparison).
+        split, for comparison; always sampled).
     points : int
+    methods : tuple of str
+        How ``reference``, ``sector_e`` and ``sector_beta`` (in that order) were obtained:
+        ``"sampled"`` (over the points) or ``"interval"``
+        (:func:`lrctl.intervals.carrier_bounds`, see :meth:`proven`).
     """
 
     reference: float
@@ -118,6 +132,30 @@ class CarrierJerk:
     sector_beta: float
     domain: float
     points: int
+    methods: tuple = ("sampled", "sampled", "sampled")
+
+    PARTS = ("reference", "sector_e", "sector_beta")
+
+    def method(self, part: str) -> str:
+        """The provenance tag of one part (a name of :attr:`PARTS`)."""
+        return self.methods[self.PARTS.index(part)]
+
+    def proven(self, bounds) -> "CarrierJerk":
+        """The same split with each part whose interval bound in ``bounds``
+        (:class:`lrctl.intervals.Bounds` with the carrier bounds) is finite taken from it;
+        the others, ``domain`` and ``points`` stay the sampled ones."""
+        values, methods = {}, []
+        for part, method in zip(self.PARTS, self.methods):
+            bound = getattr(bounds, f"jerk_{part}")
+            if bound is not None and np.isfinite(bound.value):
+                values[part], method = bound.value, "interval"
+            methods.append(method)
+        return replace(self, **values, methods=tuple(methods))
+
+    def sampled_values(self) -> dict:
+        """The three parts by the names of :func:`lrctl.intervals.carrier_bounds`."""
+        return {"jerk_reference": self.reference, "jerk_sector_e": self.sector_e,
+                "jerk_sector_beta": self.sector_beta}
 
 
 def carrier_jerk(scenario: Scenario, samples: DomainSamples, P_e, c_e: float, P_beta,

@@ -125,8 +125,9 @@ class DomainFacts:
     ----------
     evaluation : DomainEvaluation
     beta_c_ddot : float
-        Sampled ``sup |beta^c''|``.
+        ``sup |beta^c''|``: the interval bound when ``proven`` has it, else sampled.
     beta_c_ddot_points : int
+        Points of the sampled value.
     saturation : tuple of SaturationBound
     initial_levels : (float, float)
         ``e(0)^T P e(0)`` (P of Omega_e) and ``V_beta(0)``.
@@ -143,6 +144,19 @@ class DomainFacts:
     saturation: tuple
     initial_levels: tuple
     proven: Bounds | None = None
+
+    @property
+    def beta_c_ddot_bound(self):
+        """The interval :class:`~lrctl.intervals.Bound` on ``sup |beta^c''|`` when it is
+        finite (then it is the value used), else None."""
+        b = None if self.proven is None else self.proven.beta_c_ddot_sup
+        return b if b is not None and np.isfinite(b.value) else None
+
+    @property
+    def beta_c_ddot_sampled(self) -> float:
+        """The sampled ``sup |beta^c''|`` (over ``beta_c_ddot_points`` points)."""
+        b = self.beta_c_ddot_bound
+        return self.beta_c_ddot if b is None else b.sampled
 
 
 @dataclass(frozen=True)
@@ -193,20 +207,30 @@ def build(sc: Scenario, name: str, *, rule: OmegaERule, c_beta: float, c_beta_fo
     c_e, u1_bound, source = domain_level(sc, fp, rule, grid)
     samples = sampler(c_e, delta)
     ev = evaluate_domain(samples, sc)
+    bcdd, bcdd_n = beta_c_ddot_sup(sc, samples, shape_beta, c_beta)
+    bcdd_method = f"sampled ({bcdd_n} points, jets)"
+    jerk = carrier_jerk(sc, samples, rule.P, c_e, shape_beta, c_beta)
     proven = None
     if prove and np.isfinite(c_e):  # a diverged level has no compact domain to search
-        proven = proven_bounds(sc, ProofDomain(rule.P, c_e, delta), samples=samples,
-                               max_evaluations=budget)
+        proven = proven_bounds(sc, ProofDomain(rule.P, c_e, delta, P_beta=shape_beta, c_beta=c_beta),
+                               samples=samples, max_evaluations=budget,
+                               carrier_sampled={"beta_c_ddot_sup": bcdd, **jerk.sampled_values()})
+        # A finite interval bound is used in the proof; the samples stay beside it, held
+        # against it by the check proven_bounds_consistent. An unbounded enclosure (a box
+        # whose thrust may vanish, or beta^c at atan2's cut) leaves the sampled value in use.
+        second = proven.beta_c_ddot_sup
+        if second is not None and np.isfinite(second.value):
+            bcdd = second.value
+            bcdd_method = (f"interval (branch and bound, {second.evaluations} boxes; "
+                           f"sampled {second.sampled:.6g})")
+        jerk = jerk.proven(proven)
     ell_paper = lipschitz_from_thrust(u1_bound, sc)
     ell_direction = lipschitz_from_thrust(u1_bound, sc, direction=True)
     ell = ell_direction if direction else ell_paper
-    bcdd, bcdd_n = beta_c_ddot_sup(sc, samples, shape_beta, c_beta)
-    sat = saturation_bounds(sc, rule.P, c_e, shape_beta, c_beta, bcdd,
-                            f"sampled ({bcdd_n} points, jets)")
+    sat = saturation_bounds(sc, rule.P, c_e, shape_beta, c_beta, bcdd, bcdd_method)
     errors = initial_errors(sc)
     levels = (float(errors.e0 @ rule.P @ errors.e0),
               float(errors.beta_tilde0 @ shape_beta @ errors.beta_tilde0))
-    jerk = carrier_jerk(sc, samples, rule.P, c_e, shape_beta, c_beta)
     plant = plant_eps_star(sc, rule.P, c_e, ell, samples, P_beta=shape_beta, c_beta=c_beta,
                            jerk=jerk, tol=tol, grid=grid)
     omega = Omega(delta=delta, rule=rule, c_e=c_e, c_beta=c_beta, c_beta_formula=c_beta_formula,

@@ -164,7 +164,7 @@ def construction_document(cons, scenario) -> dict:
         "domain": {"samples": ev.n, "seed": scenario.certificate.seed, "c_e": omega.c_e,
                    "delta": omega.delta, "u1_sup_sampled": ev.u1_sup,
                    "u1_sup_bound": omega.u1_bound, "u1_inf_sampled": ev.u1_inf,
-                   "beta_c_sup_sampled": ev.beta_c_sup, "beta_c_ddot_sup_sampled": dom.beta_c_ddot,
+                   "beta_c_sup_sampled": ev.beta_c_sup, "beta_c_ddot_sup_sampled": dom.beta_c_ddot_sampled,
                    "beta_c_ddot_points": dom.beta_c_ddot_points,
                    "proven": None if dom.proven is None else dom.proven.to_json()},
         "saturation": dom.saturation,

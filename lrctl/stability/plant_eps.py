@@ -111,7 +111,7 @@ from ..observer import fast_matrix, observer_coefficients
 from ..reference import ReferenceTrajectory, disturbance_derivatives
 from ..scenario import CHANNELS, Scenario
 from ..simulation import StateFeedback, initial_state
-from .command_derivatives import CarrierJerk, carrier_jerk
+from .command_derivatives import JERK_HOW, CarrierJerk, carrier_jerk
 from .domain import (DomainSamples, ReferenceGrid, attitude_coupling, attitude_rate_sup,
                      ellipsoid_extent, sigma_bounds)
 from .lyapunov import lyapunov_solution
@@ -262,11 +262,14 @@ def slow_weight(scenario: Scenario, lipschitz: float) -> float:
 
 
 def constant_inputs(scenario: Scenario, command_jerk: float,
-                    command_jerk_method: str = "sampled") -> tuple[ConstantBound, ...]:
+                    command_jerk_method: str = "sampled",
+                    command_jerk_how: str = JERK_HOW["sampled"].format(points="the")
+                    ) -> tuple[ConstantBound, ...]:
     """The non-vanishing inputs of the fast equation, one per source (module docstring).
 
-    ``command_jerk`` is the sampled ``sup_t |beta^c'''(t, 0, 0)|`` on the reference
-    (:attr:`~lrctl.stability.command_derivatives.CarrierJerk.reference`).
+    ``command_jerk`` is ``sup_t |beta^c'''(t, 0, 0)|`` on the reference
+    (:attr:`~lrctl.stability.command_derivatives.CarrierJerk.reference`), obtained by
+    ``command_jerk_method`` (a provenance tag) as ``command_jerk_how`` says.
     """
     dist = scenario.disturbance
     out = []
@@ -279,8 +282,7 @@ def constant_inputs(scenario: Scenario, command_jerk: float,
     out.append(ConstantBound(
         "b0_beta_command", "fast", _rows(N_FAST, [eta_index(3, 2)]), command_jerk,
         f"varsigma_beta' = sigma_beta' - beta^c''': sup_t |beta^c'''(t, e = 0, beta~ = 0)| = "
-        f"{command_jerk:.6g} on the reference ({command_jerk_method}; central differences of "
-        "the exact beta^c'' of the jets along the state-feedback vector field)", "sampled"))
+        f"{command_jerk:.6g} on the reference ({command_jerk_how})", command_jerk_method))
     return tuple(out)
 
 
@@ -305,14 +307,16 @@ def command_jerk_terms(jerk: CarrierJerk, P_e: np.ndarray, c_e: float,
     S_b = np.zeros((2, N_SLOW))
     S_b[:, 6:] = root(P_beta) / np.sqrt(c_beta)
     row = _rows(N_FAST, [eta_index(3, 2)])
-    how = f"sampled ratio over {jerk.points} points of the domain, central differences of the jets"
+    how = {part: JERK_HOW[jerk.method(part)].format(points=jerk.points)
+           for part in ("sector_e", "sector_beta")}
     return (
         NormBound("command_jerk_e", "fast", row, "x", S_e, jerk.sector_e,
                   f"|beta^c'''(t, e, 0) - beta^c'''(t, 0, 0)| <= {jerk.sector_e:.6g} |zeta_e|, "
-                  f"zeta_e = P_e^1/2 e / sqrt(c_e) ({how})", "sampled"),
+                  f"zeta_e = P_e^1/2 e / sqrt(c_e) ({how['sector_e']})", jerk.method("sector_e")),
         NormBound("command_jerk_beta", "fast", row, "x", S_b, jerk.sector_beta,
                   f"|beta^c'''(t, e, beta~) - beta^c'''(t, e, 0)| <= {jerk.sector_beta:.6g} "
-                  f"|zeta_beta|, zeta_beta = P_beta^1/2 beta~ / sqrt(c_beta) ({how})", "sampled"),
+                  f"|zeta_beta|, zeta_beta = P_beta^1/2 beta~ / sqrt(c_beta) ({how['sector_beta']})",
+                  jerk.method("sector_beta")),
     )
 
 
@@ -580,7 +584,8 @@ def plant_eps_star(scenario: Scenario, P_e: np.ndarray, c_e: float, lipschitz: f
     weight = slow_weight(scenario, lipschitz)
     if jerk is None:
         jerk = carrier_jerk(scenario, samples, P_e, c_e, P_beta, c_beta)
-    inputs = constant_inputs(scenario, jerk.reference, f"sampled, {jerk.points} points")
+    inputs = constant_inputs(scenario, jerk.reference, jerk.method("reference"),
+                             JERK_HOW[jerk.method("reference")].format(points=jerk.points))
     domain = domain_factors(P_e, c_e, P_beta, c_beta, weight)
     errors = initial_errors(scenario)
     initial = initial_condition(errors, weight)

@@ -100,7 +100,8 @@ class Constant:
 
 
 def _interval(proven, name):
-    return None if proven is None else getattr(proven, name).value
+    bound = None if proven is None else getattr(proven, name)
+    return None if bound is None else bound.value
 
 
 def constants(construction, eps_star, checks) -> tuple:
@@ -143,9 +144,13 @@ def constants(construction, eps_star, checks) -> tuple:
                  "largest |tau^c-hat - tau^c| the saturation allows"),
         Constant("rate_hat", b.rate_hat, "analytic", "sat_e2 + sup |alpha_dot^d|"),
         Constant("rate_true", b.rate_true, "analytic", "sup |alpha_dot^d| + sup_Omega_e |e2_alpha|"),
-        Constant("beta_c_ddot_sup", dom.beta_c_ddot, "sampled",
-                 f"sup |beta^c''| over {dom.beta_c_ddot_points} points (jets), behind the "
-                 "varsigma_beta saturation level"),
+        Constant("beta_c_ddot_sup", dom.beta_c_ddot,
+                 "sampled" if dom.beta_c_ddot_bound is None else "interval",
+                 (f"sup |beta^c''| over {dom.beta_c_ddot_points} points (jets)"
+                  if dom.beta_c_ddot_bound is None else
+                  "sup |beta^c''| by interval branch and bound over the domain, time included")
+                 + ", behind the varsigma_beta saturation level", dom.beta_c_ddot_sampled,
+                 _interval(proven, "beta_c_ddot_sup")),
         Constant("lemma1_rate", construction.lemma1.rate, "analytic",
                  "Lemma 1: rate of V = d V_e + V_beta"),
         Constant("initial_V_e", dom.initial_levels[0], "analytic", "e(0)^T P e(0)"),
@@ -159,6 +164,14 @@ def constants(construction, eps_star, checks) -> tuple:
     if jerk is not None:
         out.append(Constant("carrier_jerk_domain", jerk.domain, "sampled",
                             f"sup |beta^c'''| over {jerk.points} points (reported, not used)"))
+        for part in jerk.PARTS:
+            bound = None if proven is None else getattr(proven, f"jerk_{part}")
+            method = jerk.method(part)
+            out.append(Constant(
+                f"carrier.jerk_{part}", getattr(jerk, part), method,
+                (bound.formula if method == "interval" else f"sampled over {jerk.points} "
+                 "points (central differences of the jets)"),
+                None if bound is None else bound.sampled, None if bound is None else bound.value))
     for s in dom.saturation:
         out.append(Constant(f"saturation.{s.name}", s.sup, method_tag(s.method), s.formula))
     for t in plant.terms:

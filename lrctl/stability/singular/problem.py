@@ -15,7 +15,7 @@ from ..tight import impulse_response, l1_of_response
 
 _ENTERS = ("slow", "fast")
 _ACTS_ON = ("x", "eta")
-_METHODS = ("analytic", "sampled")
+_METHODS = ("analytic", "interval", "sampled")
 
 
 def _check_term(term, *, acts_on: bool) -> None:
@@ -56,7 +56,7 @@ class NormBound:
         ``k_i >= 0``.
     formula : str
         The bound in words, for the report.
-    method : {"analytic", "sampled"}
+    method : {"analytic", "interval", "sampled"}
         How the gain was obtained.
     """
 
@@ -91,7 +91,7 @@ class ConstantBound:
         ``b_k >= 0``, a bound on the Euclidean norm of ``w`` valid on the domain and for
         every eps.
     formula : str
-    method : {"analytic", "sampled"}
+    method : {"analytic", "interval", "sampled"}
     """
 
     label: str

@@ -1,0 +1,174 @@
+"""First-order forward differentiation with levels, for derivative chains over intervals
+(part of :mod:`lrctl.intervals`).
+
+:class:`Dual` ``(v, d)`` carries a value and its derivative in one direction, by the chain
+rule, through arithmetic and the ufuncs the kernels use. Unlike :class:`lrctl.jets.Jet`
+(time derivatives along a trajectory, which the simulator's laws build internally), a dual
+number has a *level*: duals of different levels are independent directions, so a
+derivative can be taken of a computation that itself differentiates, without mistaking one
+direction for the other ("perturbation confusion"). A dual of a higher level wraps those of
+lower levels (its ``v`` and ``d`` may be duals of lower level); a :class:`~lrctl.jets.Jet`
+wraps every dual (a dual returns ``NotImplemented`` against a jet), and a dual wraps
+intervals (an :class:`~lrctl.intervals.Interval` returns ``NotImplemented`` against it).
+
+Levels used by :mod:`lrctl.intervals`: :data:`MEAN_VALUE` for the partial derivatives of
+the mean-value form (:func:`~lrctl.intervals.centred`), :data:`FLOW` for the derivative of
+a state function along the closed-loop vector field (:mod:`lrctl.intervals.carrier`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..jets import Jet
+
+#: The level of the mean-value form's directions.
+MEAN_VALUE = 1
+#: The level of the closed-loop flow direction (wraps the mean-value one).
+FLOW = 2
+
+
+class Dual:
+    """``v + d dx`` in the direction of level ``level`` (``v``, ``d``: numbers, arrays,
+    intervals or duals of a lower level)."""
+
+    __slots__ = ("v", "d", "level")
+    __array_priority__ = 150
+
+    def __init__(self, v, d=0.0, level: int = MEAN_VALUE):
+        self.v, self.d, self.level = v, d, level
+
+    def __repr__(self):
+        return f"Dual({self.v!r}, {self.d!r}, level={self.level})"
+
+    def _split(self, o):
+        """``(v, d)`` of ``o`` at this level, or None when ``o`` must take the operation
+        (a jet, or a dual of a higher level)."""
+        if isinstance(o, Jet) or (isinstance(o, Dual) and o.level > self.level):
+            return None
+        if isinstance(o, Dual) and o.level == self.level:
+            return o.v, o.d
+        return o, 0.0
+
+    def __add__(self, o):
+        s = self._split(o)
+        if s is None:
+            return NotImplemented
+        return Dual(self.v + s[0], self.d + s[1], self.level)
+
+    __radd__ = __add__
+
+    def __neg__(self):
+        return Dual(-self.v, -self.d, self.level)
+
+    def __pos__(self):
+        return self
+
+    def __sub__(self, o):
+        s = self._split(o)
+        if s is None:
+            return NotImplemented
+        return Dual(self.v - s[0], self.d - s[1], self.level)
+
+    def __rsub__(self, o):
+        s = self._split(o)
+        if s is None:
+            return NotImplemented
+        return Dual(s[0] - self.v, s[1] - self.d, self.level)
+
+    def __mul__(self, o):
+        s = self._split(o)
+        if s is None:
+            return NotImplemented
+        if o is self:
+            return self.square()
+        return Dual(self.v * s[0], self.d * s[0] + self.v * s[1], self.level)
+
+    __rmul__ = __mul__
+
+    def square(self) -> "Dual":
+        """``x^2`` with the value squared as one operation (an interval square is never
+        negative, a product of an interval with itself may be)."""
+        return Dual(_square(self.v), 2.0 * self.v * self.d, self.level)
+
+    def reciprocal(self) -> "Dual":
+        r = 1.0 / self.v
+        return Dual(r, -self.d * _square(r), self.level)
+
+    def __truediv__(self, o):
+        s = self._split(o)
+        if s is None:
+            return NotImplemented
+        if isinstance(o, Dual):
+            return self * o.reciprocal()
+        return Dual(self.v / o, self.d / o, self.level)
+
+    def __rtruediv__(self, o):
+        s = self._split(o)
+        if s is None:
+            return NotImplemented
+        return s[0] * self.reciprocal()
+
+    def __pow__(self, n):
+        if not (isinstance(n, (int, np.integer)) and n >= 1):
+            raise ValueError("Dual supports positive integer powers only")
+        if n == 1:
+            return self
+        if n % 2 == 0:
+            return (self ** (n // 2)).square()
+        return self * self ** (n - 1)
+
+    def __array_ufunc__(self, ufunc, method, *inputs, **kwargs):
+        if method != "__call__" or kwargs or any(isinstance(x, Jet) for x in inputs):
+            return NotImplemented
+        # numpy calls this once per type, so the dual of the highest level among the
+        # inputs is handled here whichever operand this is.
+        level = max(x.level for x in inputs if isinstance(x, Dual))
+        rule = _UFUNCS.get(ufunc)
+        if rule is None:
+            return NotImplemented
+        return rule(*(x if isinstance(x, Dual) and x.level == level else Dual(x, 0.0, level)
+                      for x in inputs))
+
+
+def innermost(x):
+    """The value inside duals of duals (an interval, for duals of intervals)."""
+    while isinstance(x, Dual):
+        x = x.v
+    return x
+
+
+def _square(x):
+    return x.square() if hasattr(x, "square") else x * x
+
+
+def _sin(x: Dual) -> Dual:
+    return Dual(np.sin(x.v), np.cos(x.v) * x.d, x.level)
+
+
+def _cos(x: Dual) -> Dual:
+    return Dual(np.cos(x.v), -np.sin(x.v) * x.d, x.level)
+
+
+def _sqrt(x: Dual) -> Dual:
+    r = np.sqrt(x.v)
+    return Dual(r, x.d / (2.0 * r), x.level)
+
+
+def _arctan2(y: Dual, x: Dual) -> Dual:
+    return Dual(np.arctan2(y.v, x.v), (x.v * y.d - y.v * x.d) / (_square(x.v) + _square(y.v)),
+                x.level)
+
+
+_UFUNCS = {
+    np.sin: _sin,
+    np.cos: _cos,
+    np.sqrt: _sqrt,
+    np.arctan2: _arctan2,
+    np.add: lambda a, b: a + b,
+    np.subtract: lambda a, b: a - b,
+    np.multiply: lambda a, b: a * b,
+    np.true_divide: lambda a, b: a / b,
+    np.negative: lambda a: -a,
+    np.square: Dual.square,
+}
