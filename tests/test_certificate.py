@@ -75,9 +75,9 @@ def test_json_schema_without_nan(result):
     assert doc["passed"] == all(c["passed"] for c in doc["checks"])
     assert {"sharpened", "fixed_point", "observer", "comparison_system", "lemma1"} <= set(doc)
     for term in doc["comparison_system"]["terms"]:
-        assert term["formula"] and term["method"] in ("analytic", "sampled")
+        assert term["formula"] and term["method"] in ("analytic", "interval", "sampled")
     for c in doc["comparison_system"]["constant_inputs"]:
-        assert c["formula"] and c["method"] in ("analytic", "sampled") and c["bound"] >= 0
+        assert c["formula"] and c["method"] in ("analytic", "interval", "sampled") and c["bound"] >= 0
     assert [f["label"] for f in doc["comparison_system"]["domain"]] == ["Omega_e", "Omega_beta"]
     assert doc["caveats"] and all(set(c) == {"name", "reference", "detail"} for c in doc["caveats"])
     # The caveats are not checks: passed reflects the checks alone.

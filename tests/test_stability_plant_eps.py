@@ -86,7 +86,7 @@ def test_terms_are_labelled_and_nondecreasing(scenario, setup):
     assert [t.label for t in small] == [t.label for t in large]
     for a, b in zip(small, large):
         assert a.gain <= b.gain
-        assert a.formula and a.method in ("analytic", "sampled")
+        assert a.formula and a.method in ("analytic", "interval", "sampled")
     # K_c is the analytic bound now: no term of the vanishing part is sampled.
     assert {t.label for t in small if t.method == "sampled"} == set()
     assert bounds.attitude_points == samples.n

@@ -129,7 +129,7 @@ class Bounds:
         ``sup |beta^c''|`` [rad/s^2] and the three parts of ``beta^c'''`` of
         :class:`lrctl.stability.command_derivatives.CarrierJerk` [rad/s^3] (its reference
         part and its two sector gains), by :func:`carrier_bounds`; None when the domain has
-        no Omega_beta.
+        no Omega_beta or the enclosure is unbounded there.
     scenario_sha256 : str
     domain : dict
     seconds : float
@@ -348,8 +348,11 @@ def compute_bounds(scenario: Scenario, domain: ProofDomain, *,
                  formula="K_c <= 2 ||M^-1 W|| ||Pi||, for every force error (allocation_gain)")
     carrier = {}
     if domain.P_beta is not None:
-        carrier = carrier_bounds(scenario, domain, sampled=carrier_sampled,
-                                 max_evaluations=carrier_evaluations)
+        # An unbounded enclosure (a box where the thrust may vanish, or beta^c at atan2's
+        # cut) proves nothing: that bound is left out, and its sampled value stays in use.
+        carrier = {name: b for name, b in carrier_bounds(
+            scenario, domain, sampled=carrier_sampled,
+            max_evaluations=carrier_evaluations).items() if math.isfinite(b.value)}
     return Bounds(u1_sup=u1_sup, u1_inf=u1_inf, beta_c_sup=beta_c_sup, lipschitz=ell,
                   attitude_gain=gain, scenario_sha256=scenario.digest(), domain=domain.key(),
                   seconds=time.perf_counter() - start, **carrier)

@@ -142,12 +142,12 @@ class CarrierJerk:
 
     def proven(self, bounds) -> "CarrierJerk":
         """The same split with each part whose interval bound in ``bounds``
-        (:class:`lrctl.intervals.Bounds` with the carrier bounds) is finite taken from it;
+        (:class:`lrctl.intervals.Bounds` with the carrier bounds) was proven taken from it;
         the others, ``domain`` and ``points`` stay the sampled ones."""
         values, methods = {}, []
         for part, method in zip(self.PARTS, self.methods):
             bound = getattr(bounds, f"jerk_{part}")
-            if bound is not None and np.isfinite(bound.value):
+            if bound is not None:
                 values[part], method = bound.value, "interval"
             methods.append(method)
         return replace(self, **values, methods=tuple(methods))

@@ -147,10 +147,9 @@ class DomainFacts:
 
     @property
     def beta_c_ddot_bound(self):
-        """The interval :class:`~lrctl.intervals.Bound` on ``sup |beta^c''|`` when it is
-        finite (then it is the value used), else None."""
-        b = None if self.proven is None else self.proven.beta_c_ddot_sup
-        return b if b is not None and np.isfinite(b.value) else None
+        """The interval :class:`~lrctl.intervals.Bound` on ``sup |beta^c''|`` (the value used
+        when there is one), or None."""
+        return None if self.proven is None else self.proven.beta_c_ddot_sup
 
     @property
     def beta_c_ddot_sampled(self) -> float:
@@ -215,11 +214,11 @@ def build(sc: Scenario, name: str, *, rule: OmegaERule, c_beta: float, c_beta_fo
         proven = proven_bounds(sc, ProofDomain(rule.P, c_e, delta, P_beta=shape_beta, c_beta=c_beta),
                                samples=samples, max_evaluations=budget,
                                carrier_sampled={"beta_c_ddot_sup": bcdd, **jerk.sampled_values()})
-        # A finite interval bound is used in the proof; the samples stay beside it, held
-        # against it by the check proven_bounds_consistent. An unbounded enclosure (a box
-        # whose thrust may vanish, or beta^c at atan2's cut) leaves the sampled value in use.
+        # An interval bound is used in the proof; the samples stay beside it, held against
+        # it by the check proven_bounds_consistent. A bound the intervals could not give
+        # (None: unbounded on this domain) leaves the sampled value in use.
         second = proven.beta_c_ddot_sup
-        if second is not None and np.isfinite(second.value):
+        if second is not None:
             bcdd = second.value
             bcdd_method = (f"interval (branch and bound, {second.evaluations} boxes; "
                            f"sampled {second.sampled:.6g})")

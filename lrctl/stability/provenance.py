@@ -99,6 +99,10 @@ class Constant:
             raise ValueError(f"Constant {self.name}: method {self.method!r}; allowed: {sorted(METHODS)}")
 
 
+#: Said of a sampled constant whose interval bound was attempted on the domain.
+_UNPROVEN = "; its interval enclosure is unbounded on this domain"
+
+
 def _interval(proven, name):
     bound = None if proven is None else getattr(proven, name)
     return None if bound is None else bound.value
@@ -149,6 +153,7 @@ def constants(construction, eps_star, checks) -> tuple:
                  (f"sup |beta^c''| over {dom.beta_c_ddot_points} points (jets)"
                   if dom.beta_c_ddot_bound is None else
                   "sup |beta^c''| by interval branch and bound over the domain, time included")
+                 + _UNPROVEN * (proven is not None and dom.beta_c_ddot_bound is None)
                  + ", behind the varsigma_beta saturation level", dom.beta_c_ddot_sampled,
                  _interval(proven, "beta_c_ddot_sup")),
         Constant("lemma1_rate", construction.lemma1.rate, "analytic",
@@ -170,7 +175,7 @@ def constants(construction, eps_star, checks) -> tuple:
             out.append(Constant(
                 f"carrier.jerk_{part}", getattr(jerk, part), method,
                 (bound.formula if method == "interval" else f"sampled over {jerk.points} "
-                 "points (central differences of the jets)"),
+                 "points (central differences of the jets)" + _UNPROVEN * (proven is not None)),
                 None if bound is None else bound.sampled, None if bound is None else bound.value))
     for s in dom.saturation:
         out.append(Constant(f"saturation.{s.name}", s.sup, method_tag(s.method), s.formula))
