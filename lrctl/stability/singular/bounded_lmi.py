@@ -31,9 +31,10 @@ from .rate_search import RATE_GRID_POINTS, RateSearch
 BOUNDED_MARGIN = 1e-6
 #: The margin the solver is asked for: ten times the certificate's. CLARABEL ends most of
 #: these solves "optimal_inaccurate" (its reduced tolerances); posed at BOUNDED_MARGIN,
-#: about one answer in six missed the re-check's BOUNDED_MARGIN / 2 by a few 1e-7, which
-#: made rho(alpha) ragged (a failed re-check counts as rho >= 1) and cost solves; posed at
-#: 1e-5, none of 63 measured on the default did. The re-check is unchanged; the extra
+#: 5 of 22 answers with rho < 1 (rates scanned at four eps on the default) missed the
+#: re-check's BOUNDED_MARGIN / 2 by a few 1e-7, which made rho(alpha) ragged (a failed
+#: re-check counts as rho >= 1) and cost solves; posed at 1e-5, none of 21 did (41
+#: solves at the same points). The re-check is unchanged; the extra
 #: 9e-6 (in coordinates where the entries are of order one) moves rho by less than the
 #: solver's own scatter (about 0.3 %).
 POSED_MARGIN = 1e-5
