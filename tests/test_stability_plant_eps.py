@@ -180,3 +180,120 @@ def test_khalil_below_lmi_on_the_plant(certifiable):
     # levels lie below the level that keeps x in Omega.
     assert np.linalg.eigvalsh(plant.lmi.P_x)[0] > 0.0
     assert max(plant.lmi.initial_level, plant.lmi.ultimate_level) < plant.lmi.level
+
+
+def test_exact_linear_part_is_the_sympy_jacobian(certifiable):
+    """The exact couplings of the tight construction are the linear maps of an independent
+    derivation: x = (s e, beta~), e2_j' gets k1 x~1 + k2 x~2 + x~3 and beta~2' gets
+    k3 x~1 + k4 x~2 + x~3 with x~ = (eps^2 eta1, eps eta2, eta3) per channel, and eta3 of the
+    carrier channel gets -h0 beta~ (varsigma_beta' = sigma_beta' - beta^c'''); checked at
+    eps_bar and inside the interval (the eps-power of each term). The k eps^2 eta1 parts are
+    norm bounds whose gain covers them."""
+    import sympy as sp
+
+    plant, g = certifiable.plant, certifiable.scenario.gains
+    eps, s = sp.symbols("eps s", positive=True)
+    eta = sp.symbols("eta0:12")
+    bt = sp.symbols("bt1 bt2")
+    h = sp.symbols("h1 h2")
+
+    def xt(ch, k):
+        return (eps**2, eps, 1)[k] * eta[3 * ch + k]
+
+    slow = [0] * 8
+    for ch in range(3):
+        slow[3 + ch] = s * (g.k1 * xt(ch, 0) + g.k2 * xt(ch, 1) + xt(ch, 2))
+    slow[7] = g.k3 * xt(3, 0) + g.k4 * xt(3, 1) + xt(3, 2)
+    fast = [0] * 12
+    fast[11] = -(h[0] * bt[0] + h[1] * bt[1])
+    J_slow = sp.Matrix(slow).jacobian(eta)
+    J_fast = sp.Matrix(fast).jacobian(bt)
+    h0 = plant.jerk_linear.jacobian
+    eps_bar = 0.05
+    terms = plant.system.terms_at(eps_bar)
+    exact = [t for t in terms if t.exact]
+    assert {t.label for t in exact} == {f"estimate_{c}_{k}" for c in ("x", "y", "alpha", "beta")
+                                        for k in (2, 3)} | {"command_jerk_beta_linear"}
+    first = [t for t in terms if t.label.startswith("estimate_") and t.label.endswith("_1")]
+    assert len(first) == 4 and not any(t.exact for t in first)
+    for value in (eps_bar, eps_bar / 3):
+        subs = {eps: value, s: plant.weight, h[0]: h0[0], h[1]: h0[1]}
+        expected_slow = np.array(J_slow.subs(subs), dtype=float)
+        expected_fast = np.zeros((12, 8))
+        expected_fast[:, 6:] = np.array(J_fast.subs(subs), dtype=float)
+        slow_map, fast_map = np.zeros((8, 12)), np.zeros((12, 8))
+        for t in exact:
+            M = (value / eps_bar) ** t.eps_power * t.gain * t.input_matrix @ t.selector
+            if t.enters == "slow":
+                slow_map += M
+            else:
+                fast_map += M
+        eta1 = [3 * ch for ch in range(4)]
+        rest = [i for i in range(12) if i not in eta1]
+        assert np.allclose(slow_map[:, rest], expected_slow[:, rest], rtol=1e-12, atol=1e-12)
+        assert not slow_map[:, eta1].any()
+        assert np.allclose(fast_map, expected_fast, rtol=1e-12, atol=1e-12)
+        for t in first:
+            column = 3 * ("x", "y", "alpha", "beta").index(t.label.split("_")[1])
+            assert np.max(np.abs(expected_slow[:, column])) <= \
+                t.gain * np.max(np.abs(t.input_matrix)) * (1 + 1e-12)
+
+
+def _carrier_jerk_points(scenario, t, q1, q2, tilde):
+    """The carrier jerk at states with beta = beta^c + tilde_1, beta_dot = beta^c' + tilde_2,
+    placed here independently of lrctl.stability.command_derivatives."""
+    from lrctl.simulation import StateFeedback
+    from lrctl.stability.command_derivatives import carrier_jerk_at
+
+    loop = StateFeedback(scenario.with_(true_plant=None), disturbance_known=True)
+    X = np.zeros((8, t.size))
+    X[0:3], X[3:6] = q1, q2
+    X[6] = loop.carrier_command(t, X)[2] + tilde[:, 0]
+    X[7] = loop.carrier_command(t, X)[3] + tilde[:, 1]
+    return carrier_jerk_at(loop, t, X)
+
+
+def test_jerk_jacobian_is_the_least_squares_gradient(certifiable):
+    """h0 by central differences agrees with a least-squares fit of the jerk over random
+    small beta~ around the start of the reference."""
+    from lrctl.stability.command_derivatives import FD_STEP
+
+    sc = certifiable.scenario
+    ref = ReferenceTrajectory(sc.reference)(FD_STEP)
+    rng = np.random.default_rng(3)
+    tilde = rng.normal(scale=2e-5, size=(40, 2))
+    t = np.full(41, FD_STEP)
+    q1, q2 = np.repeat(ref[0][:, None], 41, axis=1), np.repeat(ref[1][:, None], 41, axis=1)
+    J = _carrier_jerk_points(sc, t, q1, q2, np.vstack([tilde, np.zeros((1, 2))]))
+    grad = np.linalg.lstsq(tilde, J[:40] - J[40], rcond=None)[0]
+    assert np.allclose(grad, certifiable.plant.jerk_linear.jacobian, rtol=1e-4)
+
+
+def test_jerk_residual_bound_holds_on_dense_samples(certifiable):
+    """|Delta_beta - h0 beta~| <= sector |zeta_beta| at 4000 points drawn here (uniform in
+    time, half on the boundaries of Omega_e and Omega_beta), independently of the sampler
+    the bound was computed on."""
+    sc, om, lin = certifiable.scenario, certifiable.omega, certifiable.plant.jerk_linear
+    from lrctl.stability.command_derivatives import FD_STEP
+
+    P_beta = lyapunov_solution(sc.gains.carrier_matrix(), name="A_beta").P
+    rng = np.random.default_rng(123)
+    n = 4000
+
+    def draw(P, c, dim, boundary):
+        z = rng.standard_normal((n // 2, dim))
+        z /= np.linalg.norm(z, axis=1, keepdims=True)
+        r = np.ones(n // 2) if boundary else rng.random(n // 2) ** (1.0 / dim)
+        w, V = np.linalg.eigh(P)
+        return np.sqrt(c) * (z * r[:, None]) @ ((V / np.sqrt(w)) @ V.T)
+
+    t = rng.uniform(FD_STEP, sc.simulation.t_final - FD_STEP, n)
+    e = np.vstack([draw(om.rule.P, om.c_e, 6, True), draw(om.rule.P, om.c_e, 6, False)])
+    bt = np.vstack([draw(P_beta, om.c_beta, 2, True), draw(P_beta, om.c_beta, 2, False)])
+    ref = ReferenceTrajectory(sc.reference)
+    qd = np.array([ref(ti) for ti in t])
+    q1, q2 = (qd[:, 0] + e[:, :3]).T, (qd[:, 1] + e[:, 3:]).T
+    delta = _carrier_jerk_points(sc, t, q1, q2, bt) - _carrier_jerk_points(sc, t, q1, q2, 0 * bt)
+    zeta = np.sqrt(np.einsum("ij,jk,ik->i", bt, P_beta, bt) / om.c_beta)
+    assert np.max(np.abs(delta - bt @ lin.jacobian) / zeta) <= lin.sector
+    assert lin.sector == pytest.approx(lin.linear + lin.remainder)

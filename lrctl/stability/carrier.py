@@ -71,7 +71,8 @@ from ..scenario import CHANNELS, Scenario
 from ..simulation import StateFeedback
 from .construction import Construction
 from .domain import DomainSampler
-from .plant_eps import (EPS_HI, LMI_TOL, ExcludedTerm, InitialErrors, PlantEpsStar, comparison_system,
+from .excluded import ExcludedTerm
+from .plant_eps import (EPS_HI, LMI_TOL, InitialErrors, PlantEpsStar, comparison_system,
                         constant_inputs, domain_factors, eta_index, excluded_terms, initial_condition,
                         initial_errors)
 from .singular import (ConstantBound, DomainFactor, InitialCondition, NormBound, SingularSystem,

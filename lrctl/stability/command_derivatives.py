@@ -14,6 +14,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..reference import ReferenceTrajectory
 from ..scenario import Scenario
 from ..simulation import StateFeedback
 from .domain import KIND_REFERENCE, DomainSamples, ellipsoid_root
@@ -176,11 +177,7 @@ def carrier_jerk(scenario: Scenario, samples: DomainSamples, P_e, c_e: float, P_
     X_e = _place_carrier(loop, t, X[0:3], X[3:6], np.zeros_like(tilde))
 
     def jerk(states):
-        dX = np.empty_like(states)
-        loop.closed_loop(t, states, dX)
-        plus = loop.carrier_command(t + step, states + step * dX)[4]
-        minus = loop.carrier_command(t - step, states - step * dX)[4]
-        return (plus - minus) / (2.0 * step)
+        return carrier_jerk_at(loop, t, states, step)
 
     at, at_e, on_reference = jerk(X), jerk(X_e), jerk(X_ref)
     e = samples.e[chosen]
@@ -196,3 +193,108 @@ def carrier_jerk(scenario: Scenario, samples: DomainSamples, P_e, c_e: float, P_
                        sector_e=ratio(at_e - on_reference, zeta_e),
                        sector_beta=ratio(at - at_e, zeta_b),
                        domain=float(np.max(np.abs(at))), points=int(t.size))
+
+
+#: Steps of the central differences behind :func:`jerk_jacobian` (in beta~, rad and rad/s)
+#: and behind its derivative in e (m, rad, m/s, rad/s).
+JACOBIAN_STEP = 1e-5
+E_STEP = 1e-3
+
+
+def carrier_jerk_at(loop, t, states, step: float = FD_STEP) -> np.ndarray:
+    """The carrier command's jerk at the points ``(t, states)`` (vectorized): the central
+    difference of the exact second derivative of the jets along the state-feedback vector
+    field (see :func:`carrier_jerk`)."""
+    dX = np.empty_like(states)
+    loop.closed_loop(t, states, dX)
+    plus = loop.carrier_command(t + step, states + step * dX)[4]
+    minus = loop.carrier_command(t - step, states - step * dX)[4]
+    return (plus - minus) / (2.0 * step)
+
+
+def jerk_jacobian(loop, t, q1, q2, step: float = FD_STEP, h: float = JACOBIAN_STEP) -> np.ndarray:
+    """The gradient in ``beta~`` of the carrier command's jerk at ``(t, q1, q2, beta~ = 0)``,
+    shape (k, 2) for ``t`` (k,), ``q1``, ``q2`` (3, k): central differences of
+    :func:`carrier_jerk_at` in ``beta~ = (beta - beta^c, beta_dot - beta^c')``, placed as on
+    the domain (:func:`_place_carrier`)."""
+    t = np.atleast_1d(np.asarray(t, dtype=float))
+    k = t.size
+    offsets = np.array([[h, 0.0], [-h, 0.0], [0.0, h], [0.0, -h]])
+    tilde = np.repeat(offsets, k, axis=0)
+    T = np.tile(t, 4)
+    X = _place_carrier(loop, T, np.tile(q1, 4), np.tile(q2, 4), tilde)
+    J = carrier_jerk_at(loop, T, X, step).reshape(4, k)
+    return np.stack([(J[0] - J[1]) / (2.0 * h), (J[2] - J[3]) / (2.0 * h)], axis=1)
+
+
+@dataclass(frozen=True)
+class JerkLinearPart:
+    """``Delta_beta = h0 beta~ + r``: the linear part of the carrier jerk's dependence on
+    ``beta~`` (kept exactly by the comparison system) and a bound on the residual ``r``.
+
+    With ``h(t, e)`` the gradient in ``beta~`` at ``(t, e, 0)`` (:func:`jerk_jacobian`) and
+    ``H(t) = dh/de`` at ``e = 0``, ``r = (h(t, 0) + H(t) e - h0) beta~ + q`` with ``q`` of
+    second order in ``(e, beta~)``, and on Omega (``|P_e^1/2 e| <= sqrt(c_e)``,
+    ``|P_beta^1/2 beta~| = sqrt(c_beta) |zeta_beta|``) ::
+
+        |r| <= sqrt(c_beta) (|P_beta^-1/2 (h(t, 0) - h0)|
+                             + sqrt(c_e) ||P_beta^-1/2 H(t) P_e^-1/2||) |zeta_beta| + |q|
+
+    exact in the directions of ``e`` and ``beta~`` (no sampling of them). The first part is
+    evaluated at the sample times, the second-order rest ``|q| / |zeta_beta|`` at the
+    sample points: both sampled, ``sector = linear + remainder``.
+
+    Attributes
+    ----------
+    jacobian : ndarray (2,)
+        ``h0``: the gradient at the start of the reference (``t = FD_STEP``, ``e = 0``).
+        Any ``h0`` is sound (the residual carries the rest); this one is the gradient where
+        the manoeuvre starts.
+    sector : float
+        The bound on ``|r| / |zeta_beta|``.
+    linear, remainder : float
+        Its two parts.
+    points : int
+    """
+
+    jacobian: np.ndarray
+    sector: float
+    linear: float
+    remainder: float
+    points: int
+
+
+def jerk_linear_part(scenario: Scenario, samples: DomainSamples, P_e, c_e: float, P_beta,
+                     c_beta: float, *, points: int = JET_POINTS,
+                     step: float = FD_STEP) -> JerkLinearPart:
+    """:class:`JerkLinearPart` on the points of :func:`_carrier_points`."""
+    loop, t, X, chosen, tilde = _carrier_points(scenario, samples, P_beta, c_beta, points)
+    t = np.clip(t, step, max(scenario.simulation.t_final - step, step))
+    q_d = samples.q_d[chosen]
+    ref = ReferenceTrajectory(scenario.reference)(step)
+    h0 = jerk_jacobian(loop, [step], ref[0][:, None], ref[1][:, None], step)[0]
+    q1, q2 = q_d[:, 0].T, q_d[:, 1].T
+    h = jerk_jacobian(loop, t, q1, q2, step)
+    H = np.zeros((t.size, 2, 6))
+    for j in range(6):
+        d = np.zeros((6, 1))
+        d[j] = E_STEP
+        plus = jerk_jacobian(loop, t, q1 + d[:3], q2 + d[3:], step)
+        minus = jerk_jacobian(loop, t, q1 - d[:3], q2 - d[3:], step)
+        H[:, :, j] = (plus - minus) / (2.0 * E_STEP)
+    Pb_inv_root = np.linalg.inv(ellipsoid_root(np.asarray(P_beta, dtype=float)))
+    Pe_inv_root = np.linalg.inv(ellipsoid_root(np.asarray(P_e, dtype=float)))
+    shift = np.linalg.norm((h - h0) @ Pb_inv_root.T, axis=1)
+    growth = np.linalg.norm(np.einsum("ij,kjl,lm->kim", Pb_inv_root, H, Pe_inv_root), ord=2,
+                            axis=(1, 2))
+    linear = float(np.sqrt(c_beta) * np.max(shift + np.sqrt(c_e) * growth))
+    X_e = _place_carrier(loop, t, X[0:3], X[3:6], np.zeros_like(tilde))
+    delta = carrier_jerk_at(loop, t, X, step) - carrier_jerk_at(loop, t, X_e, step)
+    e = samples.e[chosen]
+    q = delta - np.einsum("ki,ki->k", h + np.einsum("kij,kj->ki", H, e), tilde)
+    zeta_b = np.sqrt(np.einsum("ij,jk,ik->i", tilde, np.asarray(P_beta, dtype=float), tilde)
+                     / c_beta)
+    moved = zeta_b > 1e-9
+    remainder = float(np.max(np.abs(q[moved]) / zeta_b[moved])) if moved.any() else 0.0
+    return JerkLinearPart(jacobian=h0, sector=linear + remainder, linear=linear,
+                          remainder=remainder, points=int(t.size))

@@ -8,7 +8,9 @@ and eps* of the comparison system on that domain. ``lrctl verify`` builds two:
 - ``paper``: (16) with the Lyapunov ``P_e``, ``c_beta = lambda_min(P_beta) delta^2`` and
   ell of (14) (``sup u1 sqrt(1 + L^2) / lambda_min(M)``);
 - ``tight`` (:mod:`lrctl.stability.tight`): Boyd's invariant ellipsoid for Omega_e,
-  ``c_beta = delta^2 / (P_beta^-1)_11`` and the direction-exact ell.
+  ``c_beta = delta^2 / (P_beta^-1)_11``, the direction-exact ell, and a comparison system
+  that keeps its exact linear couplings in the LMI's linear part
+  (:mod:`lrctl.stability.singular.exact`).
 
 Both are sound; the tight one is the certificate, the paper's is reported beside it.
 """
@@ -190,13 +192,15 @@ def build(sc: Scenario, name: str, *, rule: OmegaERule, c_beta: float, c_beta_fo
           grid: ReferenceGrid, ellipsoid: Ellipsoid | None = None,
           tol: float = LMI_TOL, prove: bool = False,
           budget: int = VERIFY_EVALUATIONS, beta_shape: np.ndarray | None = None,
-          cascade_delta_max: DeltaMax | None = None) -> Construction:
+          cascade_delta_max: DeltaMax | None = None, exact: bool = False) -> Construction:
     """The chain of the proof on one construction (see the module docstring); ``tol`` is the
     relative width of the LMI's bisection; ``prove``: also bound the domain's suprema by
     interval branch and bound, ``budget`` boxes per bound (:attr:`DomainFacts.proven`);
     ``beta_shape``: the matrix of ``Omega_beta = {beta~^T beta_shape beta~ <= c_beta}``
     (default ``P_beta.P``; Lemma 1 keeps the Lyapunov ``P_beta`` either way);
-    ``cascade_delta_max``: stored in :attr:`Omega.cascade_delta_max`."""
+    ``cascade_delta_max``: stored in :attr:`Omega.cascade_delta_max`; ``exact``: the
+    comparison system keeps its exact linear couplings
+    (:func:`~lrctl.stability.plant_eps.plant_eps_star`)."""
     delta = sc.certificate.delta
     shape_beta = P_beta.P if beta_shape is None else np.asarray(beta_shape, dtype=float)
     sampler = DomainSampler(sc, rule.P)
@@ -231,7 +235,7 @@ def build(sc: Scenario, name: str, *, rule: OmegaERule, c_beta: float, c_beta_fo
     levels = (float(errors.e0 @ rule.P @ errors.e0),
               float(errors.beta_tilde0 @ shape_beta @ errors.beta_tilde0))
     plant = plant_eps_star(sc, rule.P, c_e, ell, samples, P_beta=shape_beta, c_beta=c_beta,
-                           jerk=jerk, tol=tol, grid=grid)
+                           jerk=jerk, tol=tol, grid=grid, exact=exact)
     omega = Omega(delta=delta, rule=rule, c_e=c_e, c_beta=c_beta, c_beta_formula=c_beta_formula,
                   domain_source=source, fixed_point=fp, delta_max=dmax,
                   delta_max_direction=dmax_dir, u1_bound=u1_bound, direction=direction,
@@ -294,7 +298,7 @@ def tight_construction(sc: Scenario, P_e: LyapunovSolution, P_beta: LyapunovSolu
                                   cascade_delta_max=delta_max(sc, rule, grid=grid, direction=True))
     return build(sc, "tight", rule=rule, direction=True, P_e=P_e, P_beta=P_beta,
                  c_beta=c_beta, c_beta_formula="delta^2 / (P_beta^-1)_11", grid=grid,
-                 ellipsoid=ellipsoid, prove=True, budget=budget)
+                 ellipsoid=ellipsoid, prove=True, budget=budget, exact=True)
 
 
 def joint_construction(sc: Scenario, P_e: LyapunovSolution, P_beta: LyapunovSolution,
@@ -309,7 +313,7 @@ def joint_construction(sc: Scenario, P_e: LyapunovSolution, P_beta: LyapunovSolu
     return build(sc, "joint", rule=joint.rule, direction=True, P_e=P_e, P_beta=P_beta,
                  c_beta=delta**2, c_beta_formula="delta^2, beta~ projection of the joint ellipsoid",
                  grid=grid, prove=True, budget=budget, beta_shape=joint.beta_shape,
-                 ellipsoid=ellipsoid, cascade_delta_max=cascade_delta_max)
+                 ellipsoid=ellipsoid, cascade_delta_max=cascade_delta_max, exact=True)
 
 
 @dataclass(frozen=True)

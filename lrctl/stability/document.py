@@ -46,7 +46,14 @@ __all__ = ["SCHEMA_VERSION", "VIEWS", "View", "document", "to_plain"]
 #: ``delta_max_cascade``, ``certifies_larger_delta`` and ``domain_used_by_chain``
 #: (``"tight"``, the cascade, or ``"joint"``; the top-level ``construction`` says the same);
 #: ``peaking``, Khalil and Praly's T(eps) against T0 (:mod:`lrctl.stability.peaking`).
-SCHEMA_VERSION = 4
+#: 5: exact linear couplings. Each term of ``comparison_system.terms`` (and of
+#: ``lmi.terms`` where listed) carries ``exact`` (the coupling is known and substituted in
+#: the LMI's linear part, not bounded; its ``gain`` is then its size at eps*) and
+#: ``eps_power`` (it scales with ``eps^eps_power``); ``comparison_system.carrier_jerk_linear``
+#: (``jacobian`` h0, ``sector``, ``linear``, ``remainder``, ``points``; null for the paper's
+#: construction) and the terms ``command_jerk_beta_linear`` and
+#: ``command_jerk_beta_residual`` replace ``command_jerk_beta`` in the tight construction.
+SCHEMA_VERSION = 5
 
 
 def _complex(z) -> list:
@@ -226,5 +233,6 @@ def _comparison_system(plant) -> dict:
         "initial_condition": {"x0": initial.x0, "eta0_by_power": initial.eta0,
                               "eta_labels": initial.labels, "peaking": initial.peaking,
                               "chi0": plant.errors.chi0, "chi_hat0": plant.errors.chi_hat0},
-        "carrier_jerk": plant.jerk, "excluded": plant.excluded,
+        "carrier_jerk": plant.jerk, "carrier_jerk_linear": plant.jerk_linear,
+        "excluded": plant.excluded,
     }

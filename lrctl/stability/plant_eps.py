@@ -111,9 +111,11 @@ from ..observer import fast_matrix, observer_coefficients
 from ..reference import ReferenceTrajectory, disturbance_derivatives
 from ..scenario import CHANNELS, Scenario
 from ..simulation import StateFeedback, initial_state
-from .command_derivatives import JERK_HOW, CarrierJerk, carrier_jerk
+from .command_derivatives import (JERK_HOW, CarrierJerk, JerkLinearPart, carrier_jerk,
+                                   jerk_linear_part)
 from .domain import (DomainSamples, ReferenceGrid, attitude_coupling, attitude_rate_sup,
                      ellipsoid_extent, sigma_bounds)
+from .excluded import excluded_terms
 from .lyapunov import lyapunov_solution
 from .singular import (ConstantBound, DomainFactor, InitialCondition, KhalilBound,
                        LMICertificate, NormBound, SingularSystem, khalil_eps_star, lmi_eps_star)
@@ -287,7 +289,8 @@ def constant_inputs(scenario: Scenario, command_jerk: float,
 
 
 def command_jerk_terms(jerk: CarrierJerk, P_e: np.ndarray, c_e: float,
-                       P_beta: np.ndarray, c_beta: float, weight: float) -> tuple:
+                       P_beta: np.ndarray, c_beta: float, weight: float, *,
+                       linear: JerkLinearPart | None = None) -> tuple:
     """The sector bounds of :class:`~lrctl.stability.command_derivatives.CarrierJerk` as fast
     terms on x.
 
@@ -297,6 +300,11 @@ def command_jerk_terms(jerk: CarrierJerk, P_e: np.ndarray, c_e: float,
     the eta3 row of the carrier channel (with the minus sign of ``varsigma_beta' =
     sigma_beta' - beta^c'''``, immaterial for a norm bound): the only terms that couple the
     slow state into the fast one.
+
+    ``linear`` (:func:`~lrctl.stability.command_derivatives.jerk_linear_part`):
+    ``Delta_beta`` is split once more, into its linear part ``h0 beta~`` (``h0 =
+    linear.jacobian``), an exact coupling (:mod:`lrctl.stability.singular.exact`) that enters
+    the eta3 row as ``-h0 beta~``, and the residual, bounded by ``linear.sector |zeta_beta|``.
     """
     def root(P):
         w, V = np.linalg.eigh(P)
@@ -313,10 +321,33 @@ def command_jerk_terms(jerk: CarrierJerk, P_e: np.ndarray, c_e: float,
         NormBound("command_jerk_e", "fast", row, "x", S_e, jerk.sector_e,
                   f"|beta^c'''(t, e, 0) - beta^c'''(t, 0, 0)| <= {jerk.sector_e:.6g} |zeta_e|, "
                   f"zeta_e = P_e^1/2 e / sqrt(c_e) ({how['sector_e']})", jerk.method("sector_e")),
+    ) + (_jerk_beta_exact(linear, row, S_b) if linear is not None else (
         NormBound("command_jerk_beta", "fast", row, "x", S_b, jerk.sector_beta,
                   f"|beta^c'''(t, e, beta~) - beta^c'''(t, e, 0)| <= {jerk.sector_beta:.6g} "
                   f"|zeta_beta|, zeta_beta = P_beta^1/2 beta~ / sqrt(c_beta) ({how['sector_beta']})",
-                  jerk.method("sector_beta")),
+                  jerk.method("sector_beta")),))
+
+
+def _jerk_beta_exact(linear: JerkLinearPart, row: np.ndarray, S_b: np.ndarray) -> tuple:
+    """``Delta_beta = h0 beta~ + r``: the exact term ``-h0 beta~`` and the residual's sector
+    (see :func:`command_jerk_terms`)."""
+    h0 = np.asarray(linear.jacobian, dtype=float)
+    size = float(np.linalg.norm(h0))
+    selector = np.zeros((1, N_SLOW))
+    if size > 0.0:
+        selector[0, 6:] = -h0 / size
+    return (
+        NormBound("command_jerk_beta_linear", "fast", row, "x", selector, size,
+                  f"varsigma_beta' gets -h0 beta~ exactly, h0 = d beta^c'''/d beta~ = "
+                  f"({h0[0]:.6g}, {h0[1]:.6g}) at the start of the reference (central differences "
+                  "of the jets; any h0 is sound, the residual's bound carries the sampling)",
+                  "analytic", exact=True),
+        NormBound("command_jerk_beta_residual", "fast", row, "x", S_b, linear.sector,
+                  f"|beta^c'''(t, e, beta~) - beta^c'''(t, e, 0) - h0 beta~| <= "
+                  f"{linear.sector:.6g} |zeta_beta|: {linear.linear:.6g} from the gradient's "
+                  f"change over time and Omega_e (worst directions of e and beta~, at "
+                  f"{linear.points} sample times) + {linear.remainder:.6g} second order (sampled "
+                  "at the same points)", "sampled"),
     )
 
 
@@ -394,13 +425,18 @@ def initial_condition(errors: InitialErrors, weight: float) -> InitialCondition:
 def comparison_system(scenario: Scenario, bounds: PlantBounds, *, weight: float,
                       inputs: tuple = (), domain: tuple = (),
                       initial: InitialCondition | None = None,
-                      extra_terms: tuple = ()) -> SingularSystem:
+                      extra_terms: tuple = (), exact: bool = False) -> SingularSystem:
     """The comparison system of the module docstring, slow state ``(weight e, beta~)``.
 
     ``inputs``, ``domain`` and ``initial`` (:func:`constant_inputs`, :func:`domain_factors`,
     :func:`initial_condition`) turn on the bounded mode; without them it is the vanishing
     part alone, certified as if the bounds held everywhere. ``extra_terms`` (eps-independent,
-    e.g. :func:`command_jerk_terms`) are appended to the terms.
+    e.g. :func:`command_jerk_terms`) are appended to the terms. ``exact``: the estimate
+    injections ``k2 eps eta2 + eta3`` into e2' (``k4 eps eta2 + eta3`` into beta~2') are exact
+    linear couplings (:mod:`lrctl.stability.singular.exact`), not norm bounds. The
+    ``k1 eps^2 eta1`` part stays a norm bound: exact too, it would need a third vertex in
+    eps (1.5x the solves, each of a 3x larger problem) for 0.4 % of eps* on
+    ``analysis/certifiable.toml`` (0.0886 against 0.0882).
     """
     g = scenario.gains
     rho = observer_coefficients(scenario.observer.poles)
@@ -431,7 +467,8 @@ def comparison_system(scenario: Scenario, bounds: PlantBounds, *, weight: float,
                 out.append(NormBound(
                     f"estimate_{names[ch]}_{k + 1}", "slow", s * _rows(N_SLOW, [_E2_ROWS[ch]]), "eta",
                     _select(N_FAST, [eta_index(ch, k)]), c[k],
-                    f"e2_{names[ch]}' gets {label} exactly (k1 x~1 + k2 x~2 + x~3)", "analytic"))
+                    f"e2_{names[ch]}' gets {label} exactly (k1 x~1 + k2 x~2 + x~3)", "analytic",
+                    exact and k > 0, int(exact and k == 1)))
         out.append(NormBound(
             "coriolis", "slow", s * _rows(N_SLOW, _E2_ROWS[:2]), "eta", alpha2, eps_bar * coriolis,
             "|M^-1 (bias(w_hat) - bias(w))| = (a/m)|w_hat^2 - w^2| <= (a/m)(|w_hat| + |w|) eps |eta_alpha,2|",
@@ -451,7 +488,8 @@ def comparison_system(scenario: Scenario, bounds: PlantBounds, *, weight: float,
             out.append(NormBound(
                 f"estimate_beta_{k + 1}", "slow", _rows(N_SLOW, [_BETA2_ROW]), "eta",
                 _select(N_FAST, [eta_index(3, k)]), c_beta[k],
-                f"beta~2' gets {label} exactly (u2 of (10d))", "analytic"))
+                f"beta~2' gets {label} exactly (u2 of (10d))", "analytic",
+                exact and k > 0, int(exact and k == 1)))
         out.append(NormBound(
             "observer_model", "fast", _rows(N_FAST, [eta_index(0, 1), eta_index(1, 1)]), "eta",
             alpha2, coriolis,
@@ -462,67 +500,6 @@ def comparison_system(scenario: Scenario, bounds: PlantBounds, *, weight: float,
 
     return SingularSystem(A_x=A_x, A_f=A_f, terms=terms, name="plant (paper's idealization)",
                           constant_inputs=tuple(inputs), domain=tuple(domain), initial=initial)
-
-
-@dataclass(frozen=True)
-class ExcludedTerm:
-    """A coupling of the real loop that the comparison system leaves out.
-
-    Attributes
-    ----------
-    label, formula, reason : str
-    bound : float or None
-        Its constant bound when it has one, else None.
-    covered_by : str
-        ``"not covered"`` (state-dependent, no eps-uniform bound).
-    reference : str
-        Where in the paper the idealization sits.
-    """
-
-    label: str
-    formula: str
-    reason: str
-    bound: float | None
-    covered_by: str
-    reference: str = ""
-
-
-def excluded_terms(scenario: Scenario) -> tuple[ExcludedTerm, ...]:
-    """The couplings of the implemented loop left out of :func:`comparison_system`.
-
-    (The disturbance derivatives are not among them any more: they are the constant inputs
-    of :func:`constant_inputs`, held to Omega by the bounded certificate.)
-    """
-    out = [ExcludedTerm(
-        "varsigma_beta_rate",
-        "w_beta = sigma_beta' - beta^c''', and under output feedback beta^c''' contains eta'' ~ |eta|/eps^2",
-        "varsigma_beta = sigma_beta - beta^c'' is not a slow signal under output feedback: q2' "
-        "contains the platform estimation errors the control uses (k1 x~1 + k2 x~2 + x~3 = "
-        "k1 eps^2 eta1 + k2 eps eta2 + eta3, of order |eta|), so q2'' and beta^c'' contain "
-        "eta' ~ |eta|/eps, and q2''' and beta^c''' contain eta'' ~ |eta|/eps^2. Hence w_beta = "
-        "varsigma_beta' has a part of order |eta|/eps^2, which in eta_beta' = A0 eta_beta/eps + "
-        "B w_beta exceeds the observer's own stabilizing term A0 eta_beta/eps by a factor 1/eps: a "
-        "fast-to-fast coupling that grows as eps -> 0, so no bound uniform in eps exists and the "
-        "singular-perturbation argument of Theorem 1 does not apply to the carrier channel as "
-        "implemented. The comparison system bounds beta^c''' along the state-feedback vector field "
-        "only (b0_beta_command, command_jerk_e, command_jerk_beta)", None, "not covered",
-        "eq. (8) / Lemma 2")]
-    out.append(ExcludedTerm(
-        "beta_measurement", "eps eta_beta' gets -rho nu / eps^2, nu = beta^c - beta^c-hat = O(|eta|)",
-        "the implemented carrier observer is driven by beta - beta^c-hat (eq. (10c) with the "
-        "estimates), not by beta~1 = beta - beta^c as (8)-(9) assume: the difference nu = beta^c - "
-        "beta^c-hat is Lipschitz in the force error, hence O(|eta|), and enters the scaled carrier "
-        "error through the gains rho_i/eps^i, i.e. eps eta_beta' gets -rho nu/eps^2: in eta_beta' a "
-        "coupling of order |eta|/eps^3 from the platform channels, against the observer's own "
-        "A0 eta_beta/eps, that no eps-uniform bound covers", None, "not covered",
-        "eq. (9) / (10c)"))
-    if scenario.observer.platform_force != "applied":
-        out.append(ExcludedTerm(
-            "commanded_force", "sigma_q-hat tracks sigma_q + M^-1 (tau - tau^c-hat) + ...",
-            "with the commanded force fed to the platform observer its extended state contains "
-            "beta^c-hat, whose derivative is of order |eta|/eps; the derivation is for 'applied'",
-            None, "not covered", "eq. (9)"))
-    return tuple(out)
 
 
 @dataclass(frozen=True)
@@ -547,6 +524,9 @@ class PlantEpsStar:
     jerk : CarrierJerk
         Sampled bounds on ``beta^c'''`` (reference part and sector gain).
     system : SingularSystem
+    jerk_linear : JerkLinearPart or None
+        With exact couplings: the linear part of ``beta^c'''`` in ``beta~`` and its
+        residual's bound.
     """
 
     khalil: KhalilBound
@@ -561,12 +541,14 @@ class PlantEpsStar:
     errors: InitialErrors | None = None
     jerk: CarrierJerk | None = None
     system: SingularSystem | None = None
+    jerk_linear: JerkLinearPart | None = None
 
 
 def plant_eps_star(scenario: Scenario, P_e: np.ndarray, c_e: float, lipschitz: float,
                    samples: DomainSamples, *, P_beta: np.ndarray, c_beta: float,
                    jerk: CarrierJerk | None = None, eps_hi: float = EPS_HI,
-                   tol: float = LMI_TOL, grid: ReferenceGrid | None = None) -> PlantEpsStar:
+                   tol: float = LMI_TOL, grid: ReferenceGrid | None = None,
+                   exact: bool = False) -> PlantEpsStar:
     """Build the comparison system on the domain and run both eps* engines on it.
 
     Parameters
@@ -579,6 +561,9 @@ def plant_eps_star(scenario: Scenario, P_e: np.ndarray, c_e: float, lipschitz: f
         :func:`~lrctl.stability.command_derivatives.carrier_jerk` on ``samples`` (computed if None).
     grid : ReferenceGrid, optional
         For ``sup |alpha_dot^d|`` over every time (:func:`plant_bounds`).
+    exact : bool, optional
+        Keep the estimate injections and the linear part of the carrier command's jerk as
+        exact linear couplings (:func:`comparison_system`, :func:`command_jerk_terms`).
     """
     bounds = plant_bounds(scenario, P_e, c_e, lipschitz, samples, grid)
     weight = slow_weight(scenario, lipschitz)
@@ -589,12 +574,14 @@ def plant_eps_star(scenario: Scenario, P_e: np.ndarray, c_e: float, lipschitz: f
     domain = domain_factors(P_e, c_e, P_beta, c_beta, weight)
     errors = initial_errors(scenario)
     initial = initial_condition(errors, weight)
-    extra = command_jerk_terms(jerk, P_e, c_e, P_beta, c_beta, weight)
+    linear = jerk_linear_part(scenario, samples, P_e, c_e, P_beta, c_beta) if exact else None
+    extra = command_jerk_terms(jerk, P_e, c_e, P_beta, c_beta, weight, linear=linear)
     system = comparison_system(scenario, bounds, weight=weight, inputs=inputs, domain=domain,
-                               initial=initial, extra_terms=extra)
+                               initial=initial, extra_terms=extra, exact=exact)
     khalil = khalil_eps_star(system, eps_hi=eps_hi)
     lmi = lmi_eps_star(system, eps_hi=eps_hi, tol=tol)
     terms = lmi.terms if lmi.feasible else khalil.terms
     return PlantEpsStar(khalil=khalil, lmi=lmi, bounds=bounds, weight=weight, terms=tuple(terms),
                         excluded=excluded_terms(scenario), inputs=inputs, domain=domain,
-                        initial=initial, errors=errors, jerk=jerk, system=system)
+                        initial=initial, errors=errors, jerk=jerk, system=system,
+                        jerk_linear=linear)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import functools
 import math
+import warnings
 
 import numpy as np
 
@@ -23,6 +24,7 @@ from ..threads import one_blas_thread
 from .bridge import khalil_lmi_point
 from .khalil import KhalilBoundedModel, khalil_bounded
 from .lmi_form import BisectionStep, LMICertificate, derivative_form, place_block, structure_key
+from .exact import restrict, vertices
 from .problem import SingularSystem, in_coordinates, level_in_domain, preconditioner
 from .rate_search import RATE_GRID_POINTS, RateSearch
 
@@ -79,7 +81,31 @@ def _solve_fast(problem, margin):
             return solve_lmi(problem, margin=margin)
         return solve_lmi(problem, margin=margin, solvers=solvers)
     except SolverError as exc:
-        return LMIOutcome("solver_error", "CLARABEL", False, None, str(exc), margin)
+        return _solve_unequilibrated(problem, margin, str(exc))
+
+
+def _solve_unequilibrated(problem, margin, note: str):
+    """CLARABEL once more without its equilibration, after it failed with it.
+
+    With exact couplings at small eps (coefficients ``k eps^2`` next to O(1) ones) CLARABEL's
+    equilibration can stall at the first step ("NumericalError"), while the same problem
+    unequilibrated solves to optimality; the answer is re-checked by eigenvalues like any
+    other. A failure here is still only "not certified at this alpha".
+    """
+    import cvxpy as cp
+
+    try:
+        with warnings.catch_warnings():
+            # cvxpy warns about inaccurate solutions; the status below says the same.
+            warnings.simplefilter("ignore", UserWarning)
+            problem.solve(solver="CLARABEL", max_threads=1, equilibrate_enable=False)
+    except cp.error.SolverError as exc:
+        return LMIOutcome("solver_error", "CLARABEL", False, None, f"{note}; {exc}", margin)
+    status = problem.status
+    if status not in ("optimal", "optimal_inaccurate", "infeasible", "infeasible_inaccurate"):
+        return LMIOutcome("solver_error", "CLARABEL", False, None, f"{note}; {status}", margin)
+    return LMIOutcome(status, "CLARABEL (unequilibrated)", status == "optimal",
+                      float(problem.value) if status == "optimal" else None, note, margin)
 
 
 def _block_scales(system: SingularSystem, terms, eps: float):
@@ -141,7 +167,11 @@ class _BoundedFamily:
         n, N = system.n, system.N
         self.key = _bounded_key(terms)
         self.margin = margin
-        self.active = [i for i, t in enumerate(terms) if t.gain > 0.0]
+        self.active = [i for i, t in enumerate(terms) if t.gain > 0.0 and not t.exact]
+        # Exact linear couplings are substituted, one constraint per vertex in eps (exact.py).
+        self.exact = [i for i, t in enumerate(terms) if t.gain > 0.0 and t.exact]
+        self.lams = vertices(terms)
+        self.coefs = cp.Parameter((len(self.lams), len(self.exact))) if self.exact else None
         self.inputs = [k for k, c in enumerate(system.constant_inputs) if c.bound > 0.0]
         used = [terms[i] for i in self.active]
         consts = [system.constant_inputs[k] for k in self.inputs]
@@ -191,6 +221,17 @@ class _BoundedFamily:
             M = M + input_block(c, idx, self.sigmas[k])
             start += m
         M = 0.5 * (M + M.T)
+        vertex_forms = []
+        for v in range(len(self.lams)):
+            M_v = M
+            for j, i in enumerate(self.exact):
+                t = terms[i]
+                v_idx = x_idx if t.acts_on == "x" else eta_idx
+                B = (self.P if t.enters == "slow" else self.Q) @ (t.input_matrix @ t.selector)
+                rows = x_idx if t.enters == "slow" else eta_idx
+                cross = place(B, rows, v_idx)
+                M_v = M_v + self.coefs[v, j] * (cross + cross.T)
+            vertex_forms.append(M_v)
         # With the impulse split (Remark 1) zeta(0) = 0: the fast state starts at the origin.
         x0 = system.initial.x0
         eta0 = np.zeros(N) if impulse else system.initial.eta0[0]
@@ -198,7 +239,7 @@ class _BoundedFamily:
         # Omega; certified when rho < 1. Minimizing it (rather than asking rho <= 1) tells
         # the search over alpha how far each candidate is.
         constraints = [self.P >> margin * np.eye(n), self.Q >> margin * np.eye(N),
-                       M + cp.diag(self.margins) << 0]
+                       *[M_v + cp.diag(self.margins) << 0 for M_v in vertex_forms]]
         constraints += [self.P >> f.matrix for f in system.domain]
         if np.any(x0) or np.any(eta0):
             constraints.append(x0 @ self.P @ x0 + self.eps * (eta0 @ self.Q @ eta0)
@@ -223,6 +264,11 @@ class _BoundedFamily:
         for k in self.inputs:
             margins += [1.0 / max(1.0, scales[len(terms) + k][2] ** 2)] * scales[len(terms) + k][3]
         self.margins.value = self.margin * np.array(margins)
+        # phi_i = lam g_i S_i v; a fast one enters the eta rows as P_f = eps_bar Q.
+        if self.exact:
+            self.coefs.value = np.array([[lam[i] * terms[i].gain * (1.0 if terms[i].enters == "slow"
+                                                                    else eps) for i in self.exact]
+                                         for lam in self.lams])
 
     def point(self, system: SingularSystem, terms):
         """``(P_x, P_f, taus, sigmas)`` of the solver answer, multipliers in the physical
@@ -241,7 +287,8 @@ class _BoundedFamily:
 
 
 def _bounded_key(terms) -> tuple:
-    return structure_key(terms), tuple(t.gain > 0.0 for t in terms)
+    return (structure_key(terms), tuple(t.gain > 0.0 for t in terms),
+            tuple((t.exact, t.eps_power) for t in terms))
 
 
 def impulse_gains(system: SingularSystem, terms, eps: float) -> tuple:
@@ -286,10 +333,16 @@ def _verify_bounded(system, terms, P_x, P_f, taus, sigmas, alpha, eps, margin, i
     ok_f, min_f = check_positive_definite(P_f / eps, half)
     ok_fast, max_fast = check_negative_definite((P_f @ system.A_f + system.A_f.T @ P_f) / eps, half)
     ok_mult = bool(np.all(taus >= 0.0) and np.all(sigmas >= 0.0))
+    # Exact couplings: no S-procedure term (exact.py), substituted at every vertex in eps.
+    taus = np.where([t.exact for t in terms], 0.0, taus) if len(terms) else taus
     M = derivative_form(system, terms, P_x, P_f, taus, eps, sigmas=sigmas, alpha=alpha)
     keep, scale = _recheck_scale(system, terms, eps)
-    M = (M * scale[:, None] * scale[None, :])[np.ix_(keep, keep)]
-    ok_M, max_M = check_negative_definite(M, half)
+    ok_M, max_M = True, -math.inf
+    for lam in vertices(terms):
+        M_v, rows = restrict(M, terms, system.n, system.N, lam)
+        M_v = (M_v * scale[rows][:, None] * scale[rows][None, :])[np.ix_(keep[rows], keep[rows])]
+        ok_v, max_v = check_negative_definite(M_v, half)
+        ok_M, max_M = ok_M and ok_v, max(max_M, max_v)
     summary = dict(max_M=max_M, max_fast=eps * max_fast, min_P=min(min_x, eps * min_f))
     if not (ok_x and ok_f):
         return False, f"re-check failed: lambda_min(P_x)={min_x:.3g}, lambda_min(P_f/eps)={min_f:.3g}", summary

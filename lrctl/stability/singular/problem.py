@@ -16,6 +16,8 @@ from ..tight import impulse_response, l1_of_response
 _ENTERS = ("slow", "fast")
 _ACTS_ON = ("x", "eta")
 _METHODS = ("analytic", "interval", "sampled")
+#: The powers of eps an exact coupling may scale with (:class:`NormBound`).
+EPS_POWERS = (0, 1)
 
 
 def _check_term(term, *, acts_on: bool) -> None:
@@ -58,6 +60,14 @@ class NormBound:
         The bound in words, for the report.
     method : {"analytic", "interval", "sampled"}
         How the gain was obtained.
+    exact : bool, optional
+        The coupling is known exactly, ``phi = (eps / eps_bar)^eps_power gain selector @ v``
+        at every ``eps`` in ``(0, eps_bar]`` (``gain`` is its value at ``eps_bar``): a
+        linear part of the system, not a norm bound. The bounded LMI substitutes it instead
+        of bounding it (:mod:`lrctl.stability.singular.exact`); every other engine uses the
+        norm bound it implies, ``|phi| <= gain |selector @ v|``, which is true as well.
+    eps_power : {0, 1}, optional
+        The power of ``eps`` an exact coupling scales with (0 unless ``exact``).
     """
 
     label: str
@@ -68,10 +78,16 @@ class NormBound:
     gain: float
     formula: str
     method: str
+    exact: bool = False
+    eps_power: int = 0
 
     def __post_init__(self):
         _check_term(self, acts_on=True)
         object.__setattr__(self, "gain", _nonnegative(self.label, "gain", self.gain))
+        if self.eps_power not in EPS_POWERS or (self.eps_power and not self.exact):
+            raise ValueError(f"{self.label}: eps_power must be one of {EPS_POWERS}, and 0 "
+                             f"unless exact; got {self.eps_power}")
+        object.__setattr__(self, "exact", bool(self.exact))
         object.__setattr__(self, "selector",
                            frozen_matrix(self.selector, f"{self.label}: selector"))
 
@@ -373,7 +389,7 @@ def in_coordinates(system: SingularSystem, R: np.ndarray) -> SingularSystem:
         G = R_inv @ term.input_matrix if term.enters == "slow" else term.input_matrix
         S = term.selector @ R if term.acts_on == "x" else term.selector
         return NormBound(term.label, term.enters, G, term.acts_on, S, term.gain, term.formula,
-                         term.method)
+                         term.method, term.exact, term.eps_power)
 
     consts = tuple(ConstantBound(c.label, c.enters,
                                  R_inv @ c.input_matrix if c.enters == "slow" else c.input_matrix,
