@@ -51,8 +51,10 @@ __all__ = ["SCHEMA_VERSION", "VIEWS", "View", "document", "to_plain"]
 #: the LMI's linear part, not bounded; its ``gain`` is then its size at eps*) and
 #: ``eps_power`` (it scales with ``eps^eps_power``); ``comparison_system.carrier_jerk_linear``
 #: (``jacobian`` h0, ``sector``, ``linear``, ``remainder``, ``points``; null for the paper's
-#: construction) and the terms ``command_jerk_beta_linear`` and
-#: ``command_jerk_beta_residual`` replace ``command_jerk_beta`` in the tight construction.
+#: construction); ``comparison_system.lmi_eps_star_norm_bounds`` (the LMI's eps* with every
+#: coupling a norm bound, when the exact system was tried; null otherwise). Where the exact
+#: system is kept, the terms ``command_jerk_beta_linear`` and ``command_jerk_beta_residual``
+#: replace ``command_jerk_beta``.
 SCHEMA_VERSION = 5
 
 
@@ -234,5 +236,6 @@ def _comparison_system(plant) -> dict:
                               "eta_labels": initial.labels, "peaking": initial.peaking,
                               "chi0": plant.errors.chi0, "chi_hat0": plant.errors.chi_hat0},
         "carrier_jerk": plant.jerk, "carrier_jerk_linear": plant.jerk_linear,
+        "lmi_eps_star_norm_bounds": plant.lmi_norm_bounds,
         "excluded": plant.excluded,
     }

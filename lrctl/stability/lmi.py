@@ -128,6 +128,31 @@ def solve_lmi(problem, *, margin: float, solvers=SOLVER_ORDER) -> LMIOutcome:
                       "no solver returned an accurate answer: " + "; ".join(notes), margin)
 
 
+def solve_unequilibrated(problem, margin: float, note: str) -> LMIOutcome:
+    """CLARABEL once more without its equilibration, after it failed with it.
+
+    With exact couplings at small eps (coefficients ``k eps^2`` next to O(1) ones) CLARABEL's
+    equilibration can stall at the first step ("NumericalError"), while the same problem
+    unequilibrated solves to optimality; the answer is re-checked by eigenvalues like any
+    other. A failure here is still only "not certified at this alpha". ``note`` (what the
+    first attempt said) goes into the outcome's message.
+    """
+    import cvxpy as cp
+
+    try:
+        with warnings.catch_warnings():
+            # cvxpy warns about inaccurate solutions; the status below says the same.
+            warnings.simplefilter("ignore", UserWarning)
+            problem.solve(solver="CLARABEL", max_threads=1, equilibrate_enable=False)
+    except cp.error.SolverError as exc:
+        return LMIOutcome("solver_error", "CLARABEL", False, None, f"{note}; {exc}", margin)
+    status = problem.status
+    if status not in ("optimal", "optimal_inaccurate", "infeasible", "infeasible_inaccurate"):
+        return LMIOutcome("solver_error", "CLARABEL", False, None, f"{note}; {status}", margin)
+    return LMIOutcome(status, "CLARABEL (unequilibrated)", status == "optimal",
+                      float(problem.value) if status == "optimal" else None, note, margin)
+
+
 def _eigenvalues(M) -> np.ndarray | None:
     # The quadratic form of M is that of its symmetric part, so that is what is checked.
     M = np.asarray(getattr(M, "value", M), dtype=float)

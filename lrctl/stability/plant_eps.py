@@ -433,10 +433,8 @@ def comparison_system(scenario: Scenario, bounds: PlantBounds, *, weight: float,
     part alone, certified as if the bounds held everywhere. ``extra_terms`` (eps-independent,
     e.g. :func:`command_jerk_terms`) are appended to the terms. ``exact``: the estimate
     injections ``k2 eps eta2 + eta3`` into e2' (``k4 eps eta2 + eta3`` into beta~2') are exact
-    linear couplings (:mod:`lrctl.stability.singular.exact`), not norm bounds. The
-    ``k1 eps^2 eta1`` part stays a norm bound: exact too, it would need a third vertex in
-    eps (1.5x the solves, each of a 3x larger problem) for 0.4 % of eps* on
-    ``analysis/certifiable.toml`` (0.0886 against 0.0882).
+    linear couplings (:mod:`lrctl.stability.singular.exact`); the ``k1 eps^2 eta1`` part stays
+    a norm bound (exact, it needs a third vertex in eps: 0.4 % of eps* on certifiable.toml).
     """
     g = scenario.gains
     rho = observer_coefficients(scenario.observer.poles)
@@ -526,7 +524,10 @@ class PlantEpsStar:
     system : SingularSystem
     jerk_linear : JerkLinearPart or None
         With exact couplings: the linear part of ``beta^c'''`` in ``beta~`` and its
-        residual's bound.
+        residual's bound (used by the terms only when the bound is below ``jerk.sector_beta``).
+    lmi_norm_bounds : float or None
+        When the exact couplings were tried: the LMI's eps* with every coupling a norm
+        bound (the system without them), beside ``lmi`` (the larger of the two).
     """
 
     khalil: KhalilBound
@@ -542,6 +543,7 @@ class PlantEpsStar:
     jerk: CarrierJerk | None = None
     system: SingularSystem | None = None
     jerk_linear: JerkLinearPart | None = None
+    lmi_norm_bounds: float | None = None
 
 
 def plant_eps_star(scenario: Scenario, P_e: np.ndarray, c_e: float, lipschitz: float,
@@ -562,8 +564,9 @@ def plant_eps_star(scenario: Scenario, P_e: np.ndarray, c_e: float, lipschitz: f
     grid : ReferenceGrid, optional
         For ``sup |alpha_dot^d|`` over every time (:func:`plant_bounds`).
     exact : bool, optional
-        Keep the estimate injections and the linear part of the carrier command's jerk as
-        exact linear couplings (:func:`comparison_system`, :func:`command_jerk_terms`).
+        Also try exact linear couplings (:func:`comparison_system`, :func:`command_jerk_terms`)
+        when the jerk's residual bound is below the sector it replaces; kept when their LMI
+        certifies more (:attr:`PlantEpsStar.lmi_norm_bounds`: the other eps*).
     """
     bounds = plant_bounds(scenario, P_e, c_e, lipschitz, samples, grid)
     weight = slow_weight(scenario, lipschitz)
@@ -575,13 +578,23 @@ def plant_eps_star(scenario: Scenario, P_e: np.ndarray, c_e: float, lipschitz: f
     errors = initial_errors(scenario)
     initial = initial_condition(errors, weight)
     linear = jerk_linear_part(scenario, samples, P_e, c_e, P_beta, c_beta) if exact else None
-    extra = command_jerk_terms(jerk, P_e, c_e, P_beta, c_beta, weight, linear=linear)
-    system = comparison_system(scenario, bounds, weight=weight, inputs=inputs, domain=domain,
-                               initial=initial, extra_terms=extra, exact=exact)
-    khalil = khalil_eps_star(system, eps_hi=eps_hi)
-    lmi = lmi_eps_star(system, eps_hi=eps_hi, tol=tol)
+
+    def engines(split):
+        extra = command_jerk_terms(jerk, P_e, c_e, P_beta, c_beta, weight, linear=split)
+        system = comparison_system(scenario, bounds, weight=weight, inputs=inputs, domain=domain,
+                                   initial=initial, extra_terms=extra, exact=split is not None)
+        return system, khalil_eps_star(system, eps_hi=eps_hi), lmi_eps_star(system, eps_hi=eps_hi,
+                                                                             tol=tol)
+
+    system, khalil, lmi = engines(None)
+    norm_bounds = None
+    if linear is not None and linear.sector < jerk.sector_beta:
+        candidate = engines(linear)
+        norm_bounds = lmi.eps_star
+        if candidate[2].eps_star > lmi.eps_star:
+            system, khalil, lmi = candidate
     terms = lmi.terms if lmi.feasible else khalil.terms
     return PlantEpsStar(khalil=khalil, lmi=lmi, bounds=bounds, weight=weight, terms=tuple(terms),
                         excluded=excluded_terms(scenario), inputs=inputs, domain=domain,
                         initial=initial, errors=errors, jerk=jerk, system=system,
-                        jerk_linear=linear)
+                        jerk_linear=linear, lmi_norm_bounds=norm_bounds)

@@ -11,20 +11,19 @@ from __future__ import annotations
 
 import functools
 import math
-import warnings
 
 import numpy as np
 
 from ...exceptions import SolverError
 from ..bisection import log_illinois
-from ..lmi import LMIOutcome, check_negative_definite, check_positive_definite, solve_lmi
+from ..lmi import check_negative_definite, check_positive_definite, solve_lmi, solve_unequilibrated
 from ..lyapunov import lyapunov_solution
 from ..matrices import symmetric
 from ..threads import one_blas_thread
 from .bridge import khalil_lmi_point
 from .khalil import KhalilBoundedModel, khalil_bounded
+from .exact import restrict, substituted_forms, vertices
 from .lmi_form import BisectionStep, LMICertificate, derivative_form, place_block, structure_key
-from .exact import restrict, vertices
 from .problem import SingularSystem, in_coordinates, level_in_domain, preconditioner
 from .rate_search import RATE_GRID_POINTS, RateSearch
 
@@ -81,31 +80,7 @@ def _solve_fast(problem, margin):
             return solve_lmi(problem, margin=margin)
         return solve_lmi(problem, margin=margin, solvers=solvers)
     except SolverError as exc:
-        return _solve_unequilibrated(problem, margin, str(exc))
-
-
-def _solve_unequilibrated(problem, margin, note: str):
-    """CLARABEL once more without its equilibration, after it failed with it.
-
-    With exact couplings at small eps (coefficients ``k eps^2`` next to O(1) ones) CLARABEL's
-    equilibration can stall at the first step ("NumericalError"), while the same problem
-    unequilibrated solves to optimality; the answer is re-checked by eigenvalues like any
-    other. A failure here is still only "not certified at this alpha".
-    """
-    import cvxpy as cp
-
-    try:
-        with warnings.catch_warnings():
-            # cvxpy warns about inaccurate solutions; the status below says the same.
-            warnings.simplefilter("ignore", UserWarning)
-            problem.solve(solver="CLARABEL", max_threads=1, equilibrate_enable=False)
-    except cp.error.SolverError as exc:
-        return LMIOutcome("solver_error", "CLARABEL", False, None, f"{note}; {exc}", margin)
-    status = problem.status
-    if status not in ("optimal", "optimal_inaccurate", "infeasible", "infeasible_inaccurate"):
-        return LMIOutcome("solver_error", "CLARABEL", False, None, f"{note}; {status}", margin)
-    return LMIOutcome(status, "CLARABEL (unequilibrated)", status == "optimal",
-                      float(problem.value) if status == "optimal" else None, note, margin)
+        return solve_unequilibrated(problem, margin, str(exc))
 
 
 def _block_scales(system: SingularSystem, terms, eps: float):
@@ -221,17 +196,8 @@ class _BoundedFamily:
             M = M + input_block(c, idx, self.sigmas[k])
             start += m
         M = 0.5 * (M + M.T)
-        vertex_forms = []
-        for v in range(len(self.lams)):
-            M_v = M
-            for j, i in enumerate(self.exact):
-                t = terms[i]
-                v_idx = x_idx if t.acts_on == "x" else eta_idx
-                B = (self.P if t.enters == "slow" else self.Q) @ (t.input_matrix @ t.selector)
-                rows = x_idx if t.enters == "slow" else eta_idx
-                cross = place(B, rows, v_idx)
-                M_v = M_v + self.coefs[v, j] * (cross + cross.T)
-            vertex_forms.append(M_v)
+        vertex_forms = substituted_forms(M, [terms[i] for i in self.exact], self.coefs,
+                                         self.P, self.Q, place, n, N, len(self.lams))
         # With the impulse split (Remark 1) zeta(0) = 0: the fast state starts at the origin.
         x0 = system.initial.x0
         eta0 = np.zeros(N) if impulse else system.initial.eta0[0]

@@ -34,7 +34,7 @@ import numpy as np
 
 from .lmi_form import embedding
 
-__all__ = ["exact_indices", "restrict", "vertices"]
+__all__ = ["exact_indices", "restrict", "substituted_forms", "vertices"]
 
 
 def vertices(terms) -> tuple:
@@ -82,3 +82,21 @@ def restrict(M: np.ndarray, terms, n: int, N: int, lam) -> tuple[np.ndarray, np.
         cols = [position[int(i)] for i in v]
         T[start:start + t.input_matrix.shape[1], cols] = scale * t.gain * t.selector
     return T.T @ M @ T, rows
+
+
+def substituted_forms(M, exact_terms, coefs, P, Q, place, n: int, N: int, count: int) -> list:
+    """The cvxpy forms ``M + sum_j coefs[v, j] sym(X_j)`` of the bounded LMI, one per vertex
+    ``v < count``: ``X_j = P G_j S_j`` in the x rows of a slow exact term, ``Q G_j S_j`` in
+    the eta rows of a fast one, in the columns of the state it acts on (``coefs`` holds
+    ``lam g_j``, times ``eps_bar`` for a fast term, since ``P_f = eps_bar Q``)."""
+    x_idx, eta_idx = np.arange(n), np.arange(n, n + N)
+    forms = []
+    for v in range(count):
+        M_v = M
+        for j, t in enumerate(exact_terms):
+            B = (P if t.enters == "slow" else Q) @ (t.input_matrix @ t.selector)
+            cross = place(B, x_idx if t.enters == "slow" else eta_idx,
+                          x_idx if t.acts_on == "x" else eta_idx)
+            M_v = M_v + coefs[v, j] * (cross + cross.T)
+        forms.append(M_v)
+    return forms
