@@ -23,7 +23,7 @@ from markupsafe import escape
 from lrctl.exceptions import ConfigError
 from lrctl.reporting import build, presentation
 from lrctl.scenario import dumps
-from lrctl.stability.hypotheses import Check
+from lrctl.stability.hypotheses import Check, saturation_checks
 
 from conftest import run_lrctl
 
@@ -485,13 +485,14 @@ def test_a_missing_attribute_of_the_certificate_fails_the_render(short_data):
 
 
 def test_a_failed_check_reads_its_reason_from_its_cause(short_data):
-    """The failing saturation of the default scenario says which level the proof needs: the
-    numbers come from the check's cause, the same as the domain's bound."""
-    cert = short_data.certificate
-    (check,) = [c for c in cert.checks if c.id == "saturation_e1"]
-    (bound,) = [b for b in cert.domain.saturation if b.name == "e1"]
+    """A clip level below what the proof needs (the default's e1 bound with its level set
+    under the supremum) says which level the proof needs: the numbers come from the check's
+    cause, the same as the domain's bound."""
+    (ok,) = [b for b in short_data.certificate.domain.saturation if b.name == "e1"]
+    bound = dataclasses.replace(ok, level=0.5 * ok.sup)
+    (check,) = saturation_checks([bound])
     assert not check.passed and check.cause["suggested"] == bound.suggested
-    (view,) = [v for v in presentation.present_checks(cert.checks) if v.id == "saturation_e1"]
+    (view,) = presentation.present_checks([check])
     assert check.cause["required"] == bound.sup
     assert (f"the proof needs a level of at least {presentation.fmt(bound.sup, 'm, rad')} "
             f"(suggested {presentation.fmt(bound.suggested, 'm, rad')})") in str(view.reason)

@@ -543,6 +543,10 @@ def test_verify_answers_at_the_ends_of_the_tested_ranges(default_sc, edit):
         warnings.simplefilter("error", RuntimeWarning)
         doc = verify(sc, empirical=False).to_json()
     assert isinstance(doc["passed"], bool)
+    # The joint SDP is optional: where the solver finds no point (k = 1e-3 and 1e6) the
+    # certificate says so in a caveat instead of raising.
+    said = any(c["name"] == "joint (e, beta~) certificate not available" for c in doc["caveats"])
+    assert said == (doc["joint"] is None)
 
 
 def test_output_sample_cap_names_the_fields_and_the_numbers(default_sc, tmp_path):

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 
 from lrctl.reporting import terminal
+from lrctl.stability.hypotheses import saturation_checks
 from lrctl.stability.certificate import verify
 
 
@@ -30,17 +33,32 @@ def test_names_every_check_with_its_verdict_under_a_header(result):
         assert row[verdict_col:].strip() == ("PASS" if check.passed else "FAIL")
 
 
-def test_counts_and_failed_list_agree_with_the_result(result):
+@pytest.fixture(scope="module")
+def failing(result):
+    """The default's certificate with its e1 clip level set below sup |e1| over Omega."""
+    (ok,) = [b for b in result.domain.saturation if b.name == "e1"]
+    (low,) = saturation_checks([dataclasses.replace(ok, level=0.5 * ok.sup)])
+    checks = tuple(low if c.id == low.id else c for c in result.checks)
+    return dataclasses.replace(result, checks=checks)
+
+
+def test_the_default_passes_with_the_configured_eps_inside_the_certified_interval(result):
     text = terminal.render_table(result)
-    passed = len(result.checks) - len(result.failed)
-    assert f"{passed} of {len(result.checks)} checks passed: FAIL" in text
-    listed = text.partition(f"failed ({len(result.failed)}):")[2].partition("CAVEATS")[0]
-    assert [line[4:] for line in listed.splitlines() if line.startswith("  - ")] == \
-        [c.name for c in result.failed]
-    # The default's eps = 0.01 lies below the certified 1.01e-2 (the verdict fails on the e1
-    # saturation level alone).
+    assert result.passed
+    assert f"{len(result.checks)} of {len(result.checks)} checks passed: PASS" in text
+    assert "failed (" not in text
     assert result.eps < result.plant.lmi.eps_star
     assert f"configured eps = {terminal.number(result.eps)}: inside the certified interval" in text
+
+
+def test_counts_and_failed_list_agree_with_the_result(failing):
+    text = terminal.render_table(failing)
+    assert [c.id for c in failing.failed] == ["saturation_e1"]
+    passed = len(failing.checks) - len(failing.failed)
+    assert f"{passed} of {len(failing.checks)} checks passed: FAIL" in text
+    listed = text.partition(f"failed ({len(failing.failed)}):")[2].partition("CAVEATS")[0]
+    assert [line[4:] for line in listed.splitlines() if line.startswith("  - ")] == \
+        [c.name for c in failing.failed]
 
 
 def test_caveats_follow_the_table_in_full(result):

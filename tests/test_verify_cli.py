@@ -1,5 +1,5 @@
-"""``lrctl verify`` end to end: a scenario the certificate certifies, the default that it
-does not, a scenario built to break Assumption 2, and the order of the eps* estimates."""
+"""``lrctl verify`` end to end: the two shipped scenarios, a clip level below what the proof
+needs, a scenario built to break Assumption 2, and the order of the eps* estimates."""
 
 import contextlib
 import io
@@ -80,21 +80,32 @@ def test_caveats_are_reported_not_checked(certifiable_doc, capsys):
     assert "varsigma_beta_rate" in block and "beta_measurement" in block
 
 
-def test_default_scenario_fails_and_names_its_failed_checks(capsys):
+def test_default_scenario_passes_and_still_prints_its_caveats(capsys):
+    """On the tight construction the fixed point converges, delta <= delta_max, Assumption 2
+    holds, the peaking is covered, every clip level lies above what it clips on Omega and
+    the configured eps = 0.01 lies below the certified eps* (1.00e-2). Exit 0 is the
+    comparison system's verdict: the caveats (the carrier channel) are still printed."""
     code, out, _ = _run(capsys)
-    assert code == 1
-    lines = out.splitlines()
-    start = next(i for i, line in enumerate(lines) if line.startswith("failed ("))
-    named = {line[len("  - "):] for line in lines[start + 1:] if line.startswith("  - ")}
-    # On the tight construction the fixed point converges, delta <= delta_max, Assumption 2
-    # holds, the peaking is covered and the configured eps = 0.01 lies below the certified
-    # eps* (1.01e-2); what remains is the e1 saturation level (0.5 < the extent of Omega_e).
-    expected = {"saturation e1 inactive on the domain"}
-    assert named == expected
-    for name in named:
-        assert any(line.startswith(name) and line.rstrip().endswith("FAIL")
-                   for line in out.splitlines())
+    assert code == 0
+    assert not any(line.startswith("failed (") for line in out.splitlines())
     assert "CAVEATS" in out
+
+
+def test_a_clip_level_below_its_supremum_fails_with_the_level_it_needs(tmp_path, capsys):
+    """The e1 level of certifiable.toml lowered below sup |e1| over its Omega: exit 1, and the
+    check names the field, its value and the level the proof needs."""
+    low = load(CERTIFIABLE).replace(**{"name": "low-e1-level", "observer.saturation.e1": 1e-6})
+    path = tmp_path / "low.toml"
+    path.write_text(dumps(low))
+    code, out, _ = _run(capsys, path, "--json")
+    doc = json.loads(out)
+    assert code == 1 and doc["passed"] is False
+    assert [c["id"] for c in doc["checks"] if not c["passed"]] == ["saturation_e1"]
+    (check,) = [c for c in doc["checks"] if c["id"] == "saturation_e1"]
+    assert check["threshold"] == 1e-6 < check["value"] == check["cause"]["required"]
+    assert check["note"].startswith(
+        f"observer.saturation.e1 = 1e-06 is below sup |e1| over Omega = {check['value']:.6g}, "
+        f"allowed: a level >= {check['value']:.6g}")
 
 
 def test_breaking_assumption_2_fails_that_check(tmp_path, capsys):

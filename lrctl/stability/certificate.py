@@ -242,12 +242,16 @@ class Caveat:
     detail: str
 
 
-def caveats(plant: PlantEpsStar, sampled: tuple) -> tuple:
+def caveats(plant: PlantEpsStar, sampled: tuple, joint_failure: str | None = None) -> tuple:
     """What the certificate does not cover: the couplings of the implemented loop that the
-    comparison system leaves out (:func:`~lrctl.stability.plant_eps.excluded_terms`), and the
-    sampled constants the verdict uses (``sampled``, :func:`sampled_in_verdict`)."""
+    comparison system leaves out (:func:`~lrctl.stability.plant_eps.excluded_terms`), the
+    sampled constants the verdict uses (``sampled``, :func:`sampled_in_verdict`), and why the
+    joint (e, beta~) certificate is missing when its SDP had no answer (``joint_failure``)."""
     out = [Caveat(f"comparison system leaves out {t.label}", t.reference or "Theorem 1",
                   f"{t.reason}. [{t.formula}]") for t in plant.excluded]
+    if joint_failure is not None:
+        out.append(Caveat("joint (e, beta~) certificate not available", "§IV-A",
+                          f"{joint_failure}; the cascade construction is used alone"))
     if sampled:
         out.append(Caveat(
             "sampled constants are used as bounds", "eq. (14), Lemma 2",
@@ -298,14 +302,13 @@ def verify(scenario: Scenario, *, delta: float | None = None, eps: float | None 
 
     Examples
     --------
-    The default scenario fails, and says why (docs/theory.md explains each finding):
+    The default scenario passes every check of the comparison system (docs/theory.md
+    explains each finding; the caveats say what the certificate does not cover):
 
     >>> import lrctl
     >>> cert = lrctl.verify(lrctl.default_scenario())
-    >>> cert.passed
-    False
-    >>> [c.name for c in cert.failed]
-    ['saturation e1 inactive on the domain']
+    >>> cert.passed, cert.failed
+    (True, ())
     >>> print(f"delta_max = {cert.omega.delta_max.value:.2g} rad (paper: "
     ...       f"{cert.paper.omega.delta_max.value:.2g} rad)")
     delta_max = 0.17 rad (paper: 0.00074 rad)
@@ -329,7 +332,11 @@ def verify(scenario: Scenario, *, delta: float | None = None, eps: float | None 
 
     grid = DomainSampler(sc, P_e.P).grid
     errors = initial_errors(sc)
-    joint = joint_certificate(sc, grid, np.concatenate([errors.e0, errors.beta_tilde0]))
+    try:
+        joint = joint_certificate(sc, grid, np.concatenate([errors.e0, errors.beta_tilde0]))
+        joint_failure = None
+    except ValueError as exc:  # the joint certificate is optional: the cascade stands alone
+        joint, joint_failure = None, str(exc)
     lap("joint")
     tight = carrier_design(sc, tight_construction(sc, P_e, P_beta, grid, joint=joint), P_beta.P)
     peaking = peaking_interval(sc, tight, tight.plant.initial.eta0,
@@ -361,5 +368,5 @@ def verify(scenario: Scenario, *, delta: float | None = None, eps: float | None 
         paper=paper, empirical=bracket, sharpened=sharp, checks=checks, joint=joint,
         peaking=peaking,
         factors=factors(sc, P_e, P_beta, tight, paper),
-        caveats=caveats(tight.plant, sampled_in_verdict(checks, tight.plant)),
+        caveats=caveats(tight.plant, sampled_in_verdict(checks, tight.plant), joint_failure),
         timings=timings)

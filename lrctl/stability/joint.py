@@ -183,7 +183,12 @@ def joint_ellipsoid(A_e, A_beta, B_e, functionals, *, margin: float = MARGIN) ->
     prob = cp.Problem(cp.Minimize(sum(extents)),
                       [0.5 * (M + M.T) << -margin * np.eye(N + 1), Q >> margin * np.eye(N),
                        Q[n, n] == 1.0])
-    prob.solve(solver=JOINT_SOLVER)
+    try:
+        prob.solve(solver=JOINT_SOLVER)
+    except cp.error.SolverError as exc:
+        # Feasible in exact arithmetic for any Hurwitz pair, but at gains near the ends of the
+        # tested ranges (1e-3, 1e6) the SDP is too ill-conditioned for the solver.
+        raise ValueError(f"joint (e, beta~) SDP: {JOINT_SOLVER} found no point ({exc})") from exc
     if prob.status not in _ACCEPTED or Q.value is None:
         raise ValueError(f"joint (e, beta~) SDP: solver status {prob.status!r}; allowed: "
                          f"{', '.join(_ACCEPTED)} (a Hurwitz A_e, A_beta is always feasible)")
