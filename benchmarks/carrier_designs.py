@@ -192,7 +192,7 @@ def study_run(scenario, design):
     after = sol.t >= scenario.simulation.settle_time
     err = np.abs(X[0:3].T - qd[:, 0, :])
     return {
-        "design": design, "ok": True, "wall_s": wall, "t": sol.t, "x": X[0],
+        "design": design, "ok": True, "wall_s": wall, "t": sol.t, "x": X[0], "X": X[:8],
         "err_after": err[after].max(axis=0),
         "u2_peak": float(np.max(np.abs(u[:, 1]))),
         "est_peak": np.max(np.abs(X[17:20]), axis=1),

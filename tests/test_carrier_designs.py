@@ -27,9 +27,11 @@ def study():
     return module
 
 
-def test_the_paper_design_is_lrctls_loop(study):
+def test_the_harness_paper_loop_is_lrctls_loop(study):
+    """The study's own loop (which also runs the ``beta`` design) in its ``paper`` form
+    against ``lrctl.simulate``: the harness is checked before it measures anything."""
     sc = default_scenario().with_(t_final=1.5)
-    r = study.run(sc, "paper", 20.0, 1.5)
+    r = study.study_run(sc, "paper")
     ref = simulate(sc, mode="ehgo")
     for j, name in enumerate(("x", "y", "alpha", "x_dot", "y_dot", "alpha_dot", "beta", "beta_dot")):
         assert np.max(np.abs(np.interp(r["t"], ref.t, ref.series[name]) - r["X"][j])) < 1e-6, name
@@ -37,7 +39,8 @@ def test_the_paper_design_is_lrctls_loop(study):
 
 def test_only_the_papers_carrier_estimate_peaks_like_one_over_eps_squared(study):
     base = study.hover(default_scenario())
-    runs = {design: [study.run(base.with_(eps=eps, t_final=0.5, settle_time=0.25), design, 20.0, 0.5)
+    runs = {design: [study.run(base.with_(eps=eps, t_final=0.5, settle_time=0.25), design,
+                               None if design == "paper" else 20.0)
                      for eps in (0.01, 0.005)] for design in study.DESIGNS}
     peaks = {design: [r["est_peak"][2] for r in rs] for design, rs in runs.items()}
     u2 = {design: [r["u2_peak"] for r in rs] for design, rs in runs.items()}
