@@ -91,21 +91,21 @@ def test_default_scenario_passes_and_still_prints_its_caveats(capsys):
     assert "CAVEATS" in out
 
 
-def test_a_clip_level_below_its_supremum_fails_with_the_level_it_needs(tmp_path, capsys):
-    """The e1 level of certifiable.toml lowered below sup |e1| over its Omega: exit 1, and the
-    check names the field, its value and the level the proof needs."""
-    low = load(CERTIFIABLE).replace(**{"name": "low-e1-level", "observer.saturation.e1": 1e-6})
-    path = tmp_path / "low.toml"
-    path.write_text(dumps(low))
-    code, out, _ = _run(capsys, path, "--json")
-    doc = json.loads(out)
-    assert code == 1 and doc["passed"] is False
-    assert [c["id"] for c in doc["checks"] if not c["passed"]] == ["saturation_e1"]
-    (check,) = [c for c in doc["checks"] if c["id"] == "saturation_e1"]
-    assert check["threshold"] == 1e-6 < check["value"] == check["cause"]["required"]
-    assert check["note"].startswith(
-        f"observer.saturation.e1 = 1e-06 is below sup |e1| over Omega = {check['value']:.6g}, "
-        f"allowed: a level >= {check['value']:.6g}")
+def test_a_clip_level_below_its_supremum_fails_with_the_level_it_needs(certifiable_doc):
+    """certifiable.toml's e1 bound with its level lowered below sup |e1| over its Omega: the
+    check fails and names the field, its value and the level the proof needs (the exit code
+    of a failed check is the Assumption 2 test's, below)."""
+    from lrctl.stability.domain import SaturationBound
+    from lrctl.stability.hypotheses import saturation_checks
+
+    _, doc = certifiable_doc
+    (e1,) = [b for b in doc["saturation"] if b["name"] == "e1"]
+    fields = {k: e1[k] for k in ("name", "sup", "suggested", "formula", "method")}
+    (check,) = saturation_checks([SaturationBound(**fields, level=1e-6)])
+    assert not check.passed and check.threshold == 1e-6 < check.value == check.cause["required"]
+    assert check.note.startswith(
+        f"observer.saturation.e1 = 1e-06 is below sup |e1| over Omega = {e1['sup']:.6g}, "
+        f"allowed: a level >= {e1['sup']:.6g}")
 
 
 def test_breaking_assumption_2_fails_that_check(tmp_path, capsys):
