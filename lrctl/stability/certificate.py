@@ -37,6 +37,7 @@ from typing import Callable
 import numpy as np
 
 from ..empirical import EmpiricalBracket, empirical_eps
+from ..exceptions import SolverError
 from ..observer import observer_coefficients
 from ..scenario import Scenario
 from .construction import (Construction, DomainFacts, Factor, Omega, domain_level, factors,
@@ -335,7 +336,7 @@ def verify(scenario: Scenario, *, delta: float | None = None, eps: float | None 
     try:
         joint = joint_certificate(sc, grid, np.concatenate([errors.e0, errors.beta_tilde0]))
         joint_failure = None
-    except ValueError as exc:  # the joint certificate is optional: the cascade stands alone
+    except SolverError as exc:  # the joint certificate is optional: the cascade stands alone
         joint, joint_failure = None, str(exc)
     lap("joint")
     tight = carrier_design(sc, tight_construction(sc, P_e, P_beta, grid, joint=joint), P_beta.P)

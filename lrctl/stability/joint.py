@@ -44,6 +44,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..exceptions import SolverError
 from ..scenario import Scenario
 from .domain import ReferenceGrid, ellipsoid_extent
 from .invariant import DeltaMax, FixedPoint, OmegaERule, delta_max, fixed_point
@@ -165,8 +166,8 @@ def joint_ellipsoid(A_e, A_beta, B_e, functionals, *, margin: float = MARGIN) ->
 
     Raises
     ------
-    ValueError
-        When the solver returned no point at all (``status`` says why).
+    lrctl.exceptions.SolverError
+        When the solver returned no point at all (the message gives its status or error).
     """
     import cvxpy as cp  # here only: importing the stability package stays light
 
@@ -188,9 +189,9 @@ def joint_ellipsoid(A_e, A_beta, B_e, functionals, *, margin: float = MARGIN) ->
     except cp.error.SolverError as exc:
         # Feasible in exact arithmetic for any Hurwitz pair, but at gains near the ends of the
         # tested ranges (1e-3, 1e6) the SDP is too ill-conditioned for the solver.
-        raise ValueError(f"joint (e, beta~) SDP: {JOINT_SOLVER} found no point ({exc})") from exc
+        raise SolverError(f"joint (e, beta~) SDP: {JOINT_SOLVER} found no point ({exc})") from exc
     if prob.status not in _ACCEPTED or Q.value is None:
-        raise ValueError(f"joint (e, beta~) SDP: solver status {prob.status!r}; allowed: "
+        raise SolverError(f"joint (e, beta~) SDP: solver status {prob.status!r}; allowed: "
                          f"{', '.join(_ACCEPTED)} (a Hurwitz A_e, A_beta is always feasible)")
     Qv = _sym(np.array(Q.value))
     s = float(sigma.value)
