@@ -55,7 +55,12 @@ __all__ = ["SCHEMA_VERSION", "VIEWS", "View", "document", "to_plain"]
 #: coupling a norm bound, when the exact system was tried; null otherwise). Where the exact
 #: system is kept, the terms ``command_jerk_beta_linear`` and ``command_jerk_beta_residual``
 #: replace ``command_jerk_beta``.
-SCHEMA_VERSION = 5
+#: 6: ``lmi.configured`` (and ``paper.lmi.configured``): the LMI solved directly at the
+#: scenario's eps when it lies strictly inside the search's final bracket
+#: (:class:`~lrctl.stability.singular.configured.ConfiguredSolve`: ``eps``, ``solved``,
+#: ``certified``, ``rho``, ``rate``, ``bracket``, ``note``); certified there, ``eps_star.lmi``
+#: is that eps. ``checks[eps_certified].cause.configured_solved`` is new.
+SCHEMA_VERSION = 6
 
 
 def _complex(z) -> list:

@@ -360,7 +360,9 @@ def proof_checks(sc, *, eps, P_e, P_beta, obs, cons, bracket, joint=None,
     checks.append(Check(
         "eps <= certified eps* (LMI)", "Theorem 1", eps, l, plant.lmi.feasible and eps <= l,
         _lmi_method(plant), plant.lmi.reason, id="eps_certified",
-        cause={"lmi_feasible": bool(plant.lmi.feasible), "lmi_reason": plant.lmi.reason}))
+        cause={"lmi_feasible": bool(plant.lmi.feasible), "lmi_reason": plant.lmi.reason,
+               "configured_solved": bool(plant.lmi.configured is not None
+                                         and plant.lmi.configured.solved)}))
     return checks
 
 

@@ -583,8 +583,8 @@ def plant_eps_star(scenario: Scenario, P_e: np.ndarray, c_e: float, lipschitz: f
         extra = command_jerk_terms(jerk, P_e, c_e, P_beta, c_beta, weight, linear=split)
         system = comparison_system(scenario, bounds, weight=weight, inputs=inputs, domain=domain,
                                    initial=initial, extra_terms=extra, exact=split is not None)
-        return system, khalil_eps_star(system, eps_hi=eps_hi), lmi_eps_star(system, eps_hi=eps_hi,
-                                                                             tol=tol)
+        return system, khalil_eps_star(system, eps_hi=eps_hi), lmi_eps_star(
+            system, eps_hi=eps_hi, tol=tol, eps_check=scenario.observer.eps)
 
     system, khalil, lmi = engines(None)
     norm_bounds = None

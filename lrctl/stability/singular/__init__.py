@@ -14,6 +14,8 @@ bounded_lmi
     The invariance LMI and the search over eps.
 rate_search
     The search over the rate alpha at one eps.
+configured
+    The bounded LMI solved at the scenario's eps when it lies inside the search's bracket.
 bridge
     Khalil's bounded certificate as a point of the bounded LMI.
 lmi_form

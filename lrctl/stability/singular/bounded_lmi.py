@@ -23,6 +23,7 @@ from ..threads import one_blas_thread
 from .bridge import khalil_lmi_point
 from .khalil import KhalilBoundedModel, khalil_bounded
 from .exact import restrict, substituted_forms, vertices
+from .configured import configured_solve
 from .lmi_form import BisectionStep, LMICertificate, derivative_form, place_block, structure_key
 from .problem import SingularSystem, in_coordinates, level_in_domain, preconditioner
 from .rate_search import RATE_GRID_POINTS, RateSearch
@@ -360,11 +361,16 @@ class BoundedSearch:
        (:meth:`RateSearch.global_`). Missing a better alpha only lowers eps* (every
        candidate is a feasible point, re-checked by eigenvalues); it never certifies
        wrongly.
+    4. ``eps_check`` (the scenario's eps) strictly inside the final bracket is solved
+       directly (:func:`~.configured.configured_solve`), so that whether it is certified
+       does not depend on the bracket's width; certified, it becomes eps*.
     """
 
     def __init__(self, system: SingularSystem, *, eps_hi: float, tol: float, eps_lo: float,
-                 max_steps: int, rate_points: int = RATE_GRID_POINTS):
+                 max_steps: int, rate_points: int = RATE_GRID_POINTS,
+                 eps_check: float | None = None):
         self.system = system
+        self.eps_check = eps_check
         self.eps_hi, self.tol, self.eps_lo, self.max_steps = eps_hi, tol, eps_lo, max_steps
         self.rate_points = rate_points
         self.margin = BOUNDED_MARGIN
@@ -403,7 +409,8 @@ class BoundedSearch:
 
     def failed(self, reason: str) -> LMICertificate:
         return LMICertificate(0.0, False, False, reason, self.margin, "", None, None, (), None,
-                              None, None, (), tuple(self.history), bounded=True)
+                              None, None, (), tuple(self.history), bounded=True,
+                              configured=configured_solve(self, None, None))
 
     def rates(self, eps: float) -> RateSearch:
         """The search over alpha at ``eps``, in the preconditioned coordinates."""
@@ -559,9 +566,10 @@ class BoundedSearch:
             bracket = log_illinois(self.score, lo, hi, f_lo=f_lo, f_hi=f_hi, rtol=tol,
                                    max_steps=self.max_steps - len(history))
             lo, hi, converged = bracket.lo, bracket.hi, bracket.converged
-        return self._certificate(capped, hi, lo, converged)
+        configured = configured_solve(self, lo, hi)
+        return self._certificate(capped, hi, lo, converged, configured)
 
-    def _certificate(self, capped, hi, lo, converged) -> LMICertificate:
+    def _certificate(self, capped, hi, lo, converged, configured=None) -> LMICertificate:
         best, system = self.best, self.system
         s = best["summary"]
         labels = [f.label for f in system.domain]
@@ -573,6 +581,8 @@ class BoundedSearch:
             reason = (f"largest certified eps_bar ({self.solves} LMI solves); the next candidate "
                       f"{hi:.6g} failed{bracket}" if hi is not None else
                       f"largest certified eps_bar ({self.solves} LMI solves; max_steps reached)")
+            if configured is not None and configured.solved and configured.certified:
+                reason += f"; the configured eps {configured.eps:.6g}, solved directly"
         return LMICertificate(
             eps_star=best["eps"], feasible=True, capped=capped, reason=reason, margin=self.margin,
             solver=best["solver"], P_x=symmetric(best["P_x"]), P_f=best["P_f"],
@@ -583,4 +593,5 @@ class BoundedSearch:
             input_multipliers=tuple((c.label, float(v)) for c, v in
                                     zip(system.constant_inputs, best["sigmas"])),
             level=s["c_max"], domain_ratios=tuple(zip(labels, s["ratios"])),
-            initial_level=s["V0"], ultimate_level=s["ultimate"], impulse_kick=s["kick"])
+            initial_level=s["V0"], ultimate_level=s["ultimate"], impulse_kick=s["kick"],
+            configured=configured)

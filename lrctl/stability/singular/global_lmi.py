@@ -103,7 +103,7 @@ def _recheckable(outcome, family) -> bool:
 
 def lmi_eps_star(system: SingularSystem, *, eps_hi: float = 1.0, tol: float = 0.01,
                  eps_lo: float | None = None, margin: float = 1.0,
-                 max_steps: int = 25) -> LMICertificate:
+                 max_steps: int = 25, eps_check: float | None = None) -> LMICertificate:
     """The largest ``eps_bar`` whose LMI certifies every ``eps`` in ``(0, eps_bar]``.
 
     For a candidate ``eps_bar`` the variables are ``P_x >> 0``, ``P_f >> 0`` (so
@@ -145,6 +145,11 @@ def lmi_eps_star(system: SingularSystem, *, eps_hi: float = 1.0, tol: float = 0.
         ``F`` and ``Q_f A_f + A_f^T Q_f``), which leaves room for solver tolerances.
     max_steps : int, optional
         Cap on the number of LMI solves.
+    eps_check : float, optional
+        Bounded mode only: an eps (the scenario's) to decide independently of ``tol``.
+        Strictly inside the search's final bracket it is solved directly
+        (:class:`~.lmi_form.ConfiguredSolve`, in ``LMICertificate.configured``), and
+        certified it is ``eps_star``. Ignored without a domain.
 
     With a domain (``system.bounded``) the certificate is the invariance LMI of the module
     docstring instead, with a search over the rate alpha (:class:`~.rate_search.RateSearch`:
@@ -175,7 +180,8 @@ def lmi_eps_star(system: SingularSystem, *, eps_hi: float = 1.0, tol: float = 0.
     if not tol > 0.0:
         raise ConfigError("tol", f"must be > 0, got {tol}")
     if system.bounded:
-        return BoundedSearch(system, eps_hi=eps_hi, tol=tol, eps_lo=eps_lo, max_steps=max_steps).run()
+        return BoundedSearch(system, eps_hi=eps_hi, tol=tol, eps_lo=eps_lo, max_steps=max_steps,
+                             eps_check=eps_check).run()
     family = None
     history = []
     best = None

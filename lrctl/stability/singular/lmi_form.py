@@ -71,6 +71,9 @@ class LMICertificate:
         With an initial estimation error that peaks (Remark 1): the bound on the growth of
         ``sqrt(V)`` caused by the homogeneous fast solution; certified when
         ``(sqrt(max(V(0), gamma_w/alpha)) + impulse_kick)^2`` is below ``level``.
+    configured : ~.configured.ConfiguredSolve or None
+        The direct solve at the eps the search was asked about (bounded mode with
+        ``eps_check``); None otherwise.
     """
 
     eps_star: float
@@ -95,6 +98,7 @@ class LMICertificate:
     initial_level: float | None = None
     ultimate_level: float | None = None
     impulse_kick: float | None = None
+    configured: object | None = None
 
     def __post_init__(self):
         if not self.eps_star >= 0.0 or self.feasible != (self.eps_star > 0.0):
