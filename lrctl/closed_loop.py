@@ -77,7 +77,8 @@ from .control import allocate, carrier_torque, commanded_force
 from .jets import Jet
 from .model import generalized_force, platform_acceleration
 from .observer import observer_coefficients
-from .reference import ReferenceTrajectory, disturbance_derivatives, disturbance_series, reference_derivatives
+from .reference import (ReferenceTrajectory, disturbance_derivatives, disturbance_series, disturbance_values,
+                        reference_derivatives, reference_triples)
 from .scenario import Scenario
 
 PLANT_STATES = ("x", "y", "alpha", "x_dot", "y_dot", "alpha_dot", "beta", "beta_dot")
@@ -171,13 +172,20 @@ def absolute_tolerances(scenario: Scenario, mode: str) -> np.ndarray:
 
 
 class EhgoArgs(NamedTuple):
-    """The arrays the compiled EHGO loop reads (:func:`ehgo_args` packs them)."""
+    """What the compiled EHGO loop reads (:func:`ehgo_args` packs it).
 
-    p: np.ndarray
-    k: np.ndarray
-    rho: np.ndarray
+    The parameters of fixed size (``p``, ``k``, ``rho``, ``sat``, ``p_true``) are tuples of
+    floats, the reference and the disturbance terms (sized by the scenario) arrays. numba
+    passes a tuple of floats by value, while it reference-counts every array at every call
+    that passes it on (with ten arrays, NRT_incref/decref were 38 % of the integration's
+    time in ``perf``). The values are the same either way, and so are the results.
+    """
+
+    p: tuple
+    k: tuple
+    rho: tuple
     eps: float
-    sat: np.ndarray
+    sat: tuple
     force_mode: int
     starts: np.ndarray
     deltas: np.ndarray
@@ -186,7 +194,7 @@ class EhgoArgs(NamedTuple):
     terms: np.ndarray
     #: The plant the loop integrates (``Scenario.actual_plant``); ``p`` is the model the
     #: controller and the observer use. The same values without ``[true_plant]``.
-    p_true: np.ndarray
+    p_true: tuple
     carrier: int
     omega: float
 
@@ -196,23 +204,23 @@ class EhgoArgs(NamedTuple):
 
 
 def ehgo_args(scenario: Scenario) -> EhgoArgs:
-    """Pack the arrays the compiled closed loop of ``scenario`` reads."""
+    """Pack what the compiled closed loop of ``scenario`` reads."""
     sc = scenario
     ref = ReferenceTrajectory(sc.reference)
     force_mode = FORCE_APPLIED if sc.observer.platform_force == "applied" else FORCE_COMMANDED
     starts, deltas, t0, table = ref.arrays
     return EhgoArgs(
-        p=sc.plant.as_array(),
-        k=np.array([sc.gains.k1, sc.gains.k2, sc.gains.k3, sc.gains.k4]),
-        rho=observer_coefficients(sc.observer.poles),
+        p=tuple(map(float, sc.plant.as_array())),
+        k=(float(sc.gains.k1), float(sc.gains.k2), float(sc.gains.k3), float(sc.gains.k4)),
+        rho=tuple(map(float, observer_coefficients(sc.observer.poles))),
         eps=float(sc.observer.eps),
-        sat=sc.observer.saturation.as_array(),
+        sat=tuple(map(float, sc.observer.saturation.as_array())),
         force_mode=force_mode,
         starts=starts, deltas=deltas, t0=t0,
         # The control laws need q^d up to its 2nd derivative only.
         table=np.ascontiguousarray(table[:3]),
         terms=sc.disturbance.as_array(),
-        p_true=sc.actual_plant.as_array(),
+        p_true=tuple(map(float, sc.actual_plant.as_array())),
         carrier=CARRIER_CODES[sc.observer.carrier or "paper"],  # absent: the paper's
         omega=float(sc.observer.carrier_bandwidth or 0.0),
     )
@@ -236,9 +244,10 @@ def clipped_estimate(est, offset, sat, i):
 
 
 @register_jitable
-def output_feedback(est, offset, sat, alpha, qd, k, p):
+def output_feedback(est, offset, sat, alpha, alpha_dot_d, qdd, k, p):
     """The controls (10) from the twelve estimates ``est[offset:offset + 12]``, each
-    saturated to ``sat`` first (peaking), at the measured ``alpha``.
+    saturated to ``sat`` first (peaking), at the measured ``alpha``, with the reference's
+    angular rate ``alpha_dot_d`` and acceleration ``qdd`` (a triple).
 
     One function for every loop that runs the paper's controller (the continuous
     :func:`ehgo_closed_loop` and the sampled-data loop of :mod:`lrctl.sampled`).
@@ -248,14 +257,14 @@ def output_feedback(est, offset, sat, alpha, qd, k, p):
     tuple
         ``(alpha_dot_hat, tau^c (3 entries), u1, u2, u3, beta^c-hat)``.
     """
-    alpha_dot_hat = clipped_estimate(est, offset, sat, 5) + qd[1, 2]
+    alpha_dot_hat = clipped_estimate(est, offset, sat, 5) + alpha_dot_d
     tc0, tc1, tc2 = commanded_force(
         alpha, alpha_dot_hat, clipped_estimate(est, offset, sat, 0),
         clipped_estimate(est, offset, sat, 1), clipped_estimate(est, offset, sat, 2),
         clipped_estimate(est, offset, sat, 3), clipped_estimate(est, offset, sat, 4),
         clipped_estimate(est, offset, sat, 5), clipped_estimate(est, offset, sat, 6),
         clipped_estimate(est, offset, sat, 7), clipped_estimate(est, offset, sat, 8),
-        qd[2, 0], qd[2, 1], qd[2, 2], k[0], k[1], p)
+        qdd[0], qdd[1], qdd[2], k[0], k[1], p)
     u1, u3, beta_c = allocate(tc0, tc1, tc2, alpha, p)
     u2 = carrier_torque(clipped_estimate(est, offset, sat, 9), clipped_estimate(est, offset, sat, 10),
                         clipped_estimate(est, offset, sat, 11), k[2], k[3], p[3])
@@ -277,13 +286,13 @@ def observer_model(force_mode, alpha, alpha_dot_hat, u1, u3, beta, tc0, tc1, tc2
 def plant_derivative(t, x, u1, u2, u3, p, terms, dx):
     """The plant (2)-(4) with its disturbances under the controls ``(u1, u2, u3)``: writes
     ``dx[:8]`` for the plant state ``x[:8]``."""
-    sig = disturbance_derivatives(t, terms, 0)
+    s0, s1, s2, s3 = disturbance_values(t, terms)
     ta0, ta1, ta2 = generalized_force(u1, u3, x[6], x[2], p)
     a0, a1, a2 = platform_acceleration(x[2], x[5], ta0, ta1, ta2, p)
     dx[0], dx[1], dx[2] = x[3], x[4], x[5]
-    dx[3], dx[4], dx[5] = a0 + sig[0, 0], a1 + sig[0, 1], a2 + sig[0, 2]
+    dx[3], dx[4], dx[5] = a0 + s0, a1 + s1, a2 + s2
     dx[6] = x[7]
-    dx[7] = u2 / p[3] + sig[0, 3]
+    dx[7] = u2 / p[3] + s3
 
 
 @register_jitable
@@ -310,14 +319,16 @@ def ehgo_integrated_loop(t, x, args, dx):
     eta1``, with ``q1_ddot`` the plant's acceleration.
     """
     p, k, rho, eps, sat, force_mode, starts, deltas, t0, table, terms, p_true, carrier, omega = args
-    qd = reference_derivatives(t, starts, deltas, t0, table)
-    est = np.empty(12)
-    for j in range(3):
-        est[j], est[3 + j] = raw_estimates(x[j] - qd[0, j], x[3 + j] - qd[1, j], x[8 + j], x[11 + j], eps)
-    est[6:] = x[14:20]
+    # Tuples of floats, not arrays: this runs at every evaluation of the right-hand side,
+    # where each array numba allocates or passes on costs reference counting.
+    qd, qd_dot, qd_ddot = reference_triples(t, starts, deltas, t0, table)
+    e1x, e2x = raw_estimates(x[0] - qd[0], x[3] - qd_dot[0], x[8], x[11], eps)
+    e1y, e2y = raw_estimates(x[1] - qd[1], x[4] - qd_dot[1], x[9], x[12], eps)
+    e1a, e2a = raw_estimates(x[2] - qd[2], x[5] - qd_dot[2], x[10], x[13], eps)
+    est = (e1x, e1y, e1a, e2x, e2y, e2a, x[14], x[15], x[16], x[17], x[18], x[19])
     alpha = x[2]
     # Estimates are saturated before they reach the control (and the observer's model).
-    alpha_dot_hat, tc0, tc1, tc2, u1, u2, u3, beta_c = output_feedback(est, 0, sat, alpha, qd, k, p)
+    alpha_dot_hat, tc0, tc1, tc2, u1, u2, u3, beta_c = output_feedback(est, 0, sat, alpha, qd_dot[2], qd_ddot, k, p)
     beta_ref, f_dd = beta_c, 0.0
     if carrier == CARRIER_FILTER:
         beta_ref, f_dd = x[FILTER_AT], filter_acceleration(beta_c, x[FILTER_AT], x[FILTER_AT + 1], omega)

@@ -19,7 +19,7 @@ from __future__ import annotations
 from math import comb
 
 import numpy as np
-from .jit import njit
+from .jit import njit, register_jitable
 from numpy.polynomial import polynomial as P
 
 #: Derivatives of q^d that are evaluated (the flatness map needs the 4th, beta^d''' the 5th).
@@ -84,6 +84,26 @@ class ReferenceTrajectory:
         return reference_series(np.ascontiguousarray(t, dtype=float), *self.arrays)
 
 
+@register_jitable
+def reference_segment(t, t0):
+    """``(i, tau, T)``: the segment ``i`` that contains ``t`` (``t0[0] < t < t0[-1]``), the
+    normalized time ``tau`` in it and its duration ``T``."""
+    i = 0
+    while t >= t0[i + 1]:
+        i += 1
+    T = t0[i + 1] - t0[i]
+    return i, (t - t0[i]) / T, T
+
+
+@register_jitable
+def normalized_derivative(table, k, tau):
+    """``s^(k)(tau)``, derivative ``k`` of the normalized polynomial, by Horner's rule."""
+    s = 0.0
+    for c in range(table.shape[1] - 1, -1, -1):
+        s = s * tau + table[k, c]
+    return s
+
+
 @njit(cache=True)
 def reference_derivatives(t, starts, deltas, t0, table):
     """Derivatives 0..5 of q^d at time t as an array (6, 3)."""
@@ -95,22 +115,40 @@ def reference_derivatives(t, starts, deltas, t0, table):
     if t >= t0[n]:
         out[0, :] = starts[n - 1] + deltas[n - 1]
         return out
-    i = 0
-    while t >= t0[i + 1]:
-        i += 1
-    T = t0[i + 1] - t0[i]
-    tau = (t - t0[i]) / T
+    i, tau, T = reference_segment(t, t0)
     scale = 1.0
     for k in range(table.shape[0]):
-        s = 0.0
-        for c in range(table.shape[1] - 1, -1, -1):
-            s = s * tau + table[k, c]
+        s = normalized_derivative(table, k, tau)
         for j in range(3):
             out[k, j] = deltas[i, j] * s * scale
         scale /= T
     for j in range(3):
         out[0, j] += starts[i, j]
     return out
+
+
+@register_jitable
+def reference_triples(t, starts, deltas, t0, table):
+    """``(q^d, q^d', q^d'')`` at ``t``, each a triple: the first three rows of
+    :func:`reference_derivatives`, the same numbers, without allocating an array (the
+    closed loop evaluates this at every call of its right-hand side)."""
+    n = starts.shape[0]
+    zero = (0.0, 0.0, 0.0)
+    if t <= t0[0]:
+        return (starts[0, 0], starts[0, 1], starts[0, 2]), zero, zero
+    if t >= t0[n]:
+        m = n - 1
+        return (starts[m, 0] + deltas[m, 0], starts[m, 1] + deltas[m, 1], starts[m, 2] + deltas[m, 2]), zero, zero
+    i, tau, T = reference_segment(t, t0)
+    s0 = normalized_derivative(table, 0, tau)
+    s1 = normalized_derivative(table, 1, tau)
+    s2 = normalized_derivative(table, 2, tau)
+    scale1 = 1.0 / T
+    scale2 = scale1 / T
+    d0, d1, d2 = deltas[i, 0], deltas[i, 1], deltas[i, 2]
+    return ((d0 * s0 * 1.0 + starts[i, 0], d1 * s0 * 1.0 + starts[i, 1], d2 * s0 * 1.0 + starts[i, 2]),
+            (d0 * s1 * scale1, d1 * s1 * scale1, d2 * s1 * scale1),
+            (d0 * s2 * scale2, d1 * s2 * scale2, d2 * s2 * scale2))
 
 
 @njit(cache=True)
@@ -132,6 +170,12 @@ def disturbance_series(ts, terms, order):
     return out
 
 
+@register_jitable
+def disturbance_term(amp, wk, w, ph, t, k):
+    """Derivative ``k`` of one term ``amp sin(w t + ph)`` without its offset (``wk = w^k``)."""
+    return amp * wk * np.sin(w * t + ph + 0.5 * np.pi * k)
+
+
 @njit(cache=True)
 def disturbance_derivatives(t, terms, order):
     """Derivatives 0..order of ``(sigma_x, sigma_y, sigma_alpha, sigma_beta)`` at t.
@@ -146,6 +190,27 @@ def disturbance_derivatives(t, terms, order):
         out[0, ch] += off
         wk = 1.0
         for k in range(order + 1):
-            out[k, ch] += amp * wk * np.sin(w * t + ph + 0.5 * np.pi * k)
+            out[k, ch] += disturbance_term(amp, wk, w, ph, t, k)
             wk *= w
     return out
+
+
+@register_jitable
+def disturbance_values(t, terms):
+    """``(sigma_x, sigma_y, sigma_alpha, sigma_beta)`` at t: row 0 of
+    :func:`disturbance_derivatives`, the same numbers, without allocating an array (the
+    closed loop evaluates this at every call of its right-hand side)."""
+    s0 = s1 = s2 = s3 = 0.0
+    for r in range(terms.shape[0]):
+        ch = int(terms[r, 0])
+        off, term = terms[r, 4], disturbance_term(terms[r, 1], 1.0, terms[r, 2], terms[r, 3], t, 0)
+        # (sum + offset) + term: disturbance_derivatives' order of additions.
+        if ch == 0:
+            s0 = s0 + off + term
+        elif ch == 1:
+            s1 = s1 + off + term
+        elif ch == 2:
+            s2 = s2 + off + term
+        else:
+            s3 = s3 + off + term
+    return s0, s1, s2, s3

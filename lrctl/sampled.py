@@ -142,7 +142,7 @@ def _controls(t, xh, meas, args, lim, prev, period):
     p, k, rho, eps, sat, force_mode, starts, deltas, t0, table, terms, p_true, carrier, omega = args
     qd = reference_derivatives(t, starts, deltas, t0, table)
     alpha = meas[2]
-    alpha_dot_hat, tc0, tc1, tc2, u1c, u2, u3, beta_c = output_feedback(xh, 0, sat, alpha, qd, k, p)
+    alpha_dot_hat, tc0, tc1, tc2, u1c, u2, u3, beta_c = output_feedback(xh, 0, sat, alpha, qd[1, 2], (qd[2, 0], qd[2, 1], qd[2, 2]), k, p)
     beta_ref, f_dd = beta_c, 0.0
     if carrier == CARRIER_FILTER:
         beta_ref, f_dd = xh[12], filter_acceleration(beta_c, xh[12], xh[13], omega)
