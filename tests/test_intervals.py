@@ -261,11 +261,14 @@ def dense_sample(sc, domain: ProofDomain, n=60_000):
     return u1, beta_c, secant
 
 
-@pytest.mark.parametrize("path, c_e", [(None, 0.004), ("analysis/certifiable.toml", 0.0164)])
-def test_proven_bounds_are_never_below_a_dense_sample(path, c_e):
+@pytest.mark.parametrize("path, c_e, budget", [(None, 0.004, 3000), (None, 0.1, 600),
+                                               ("analysis/certifiable.toml", 0.0164, 3000)])
+def test_proven_bounds_are_never_below_a_dense_sample(path, c_e, budget):
+    # c_e = 0.1 on the default: a thick domain (|e1_alpha| up to 0.31 rad) where the
+    # bounds are finite only on small boxes; a small budget keeps it cheap (sound anyway).
     sc = default_scenario() if path is None else load(path)
     domain = _domain(sc, c_e, force=100.0)
-    b = proven_bounds(sc, domain, cache=False, max_evaluations=3000)
+    b = proven_bounds(sc, domain, cache=False, max_evaluations=budget)
     for name, bound in b.items():
         assert bound.method in ("interval", "analytic")
         assert bound.consistent, (name, bound)  # the sampler of lrctl.stability

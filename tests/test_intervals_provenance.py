@@ -62,9 +62,15 @@ def reference_domain():
     return sc, ProofDomain(P_e, 0.0, delta), samples, evaluate_domain(samples, sc)
 
 
-@pytest.mark.parametrize("budget, proven", [(1, False), (2000, True)])
-def test_budget_decides_between_interval_and_sampled(reference_domain, budget, proven):
+@pytest.mark.parametrize("budget, c_e, proven", [(1, 0.1, False), (2000, 0.0, True)])
+def test_budget_decides_between_interval_and_sampled(reference_domain, budget, c_e, proven):
+    # On the reference itself (c_e = 0) the first pass over the time pieces decides both;
+    # on a thicker domain one box per piece does not (the enclosures touch 0 and pi).
     sc, domain, samples, ev = reference_domain
+    if c_e:
+        domain = ProofDomain(domain.P_e, c_e, domain.delta)
+        samples = DomainSampler(sc, domain.P_e, samples=2000)(c_e, domain.delta)
+        ev = evaluate_domain(samples, sc)
     bounds = proven_bounds(sc, domain, cache=False, max_evaluations=budget, samples=samples)
     checks = (assumption_2(ev, domain.delta, bounds), thrust_positive(ev, bounds))
     assert [c.name for c in checks] == list(NAMES)

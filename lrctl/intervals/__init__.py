@@ -17,15 +17,19 @@ dual
     :class:`Dual`: first-order forward differentiation with levels (a derivative of a
     computation that itself differentiates).
 branch_and_bound
-    :func:`maximize` and its result :class:`Maximum`.
+    :func:`maximize` and its result :class:`Maximum`; :func:`ball_contract`, which shrinks
+    boxes to their part in unit balls.
+allocation
+    :func:`polar_allocation`: the allocation (6) in the platform's frame, the same numbers
+    as :func:`lrctl.control.allocate` with much narrower enclosures.
 reference
     :class:`IntervalReference`: the reference and its derivatives over intervals of time.
 domain
     :class:`ProofDomain` and :class:`CommandSpace`, the variables of the allocation over it.
 constants
-    The functions whose suprema are the constants (:func:`thrust`, :func:`attitude`,
-    :func:`attitude_direction`, :func:`direction_factor`) and the analytic
-    :func:`allocation_gain`.
+    The functions whose suprema are the constants (:func:`thrust`, :func:`thrust_floor`,
+    :func:`vertical_thrust`, :func:`attitude`, :func:`attitude_direction`,
+    :func:`direction_factor`) and the analytic :func:`allocation_gain`.
 carrier
     :class:`CarrierSpace` and :class:`IntervalLoop`: the carrier command's second and third
     derivatives along the state-feedback loop over boxes of ``(t, e, beta~)``.
@@ -37,9 +41,11 @@ bounds
 from .arithmetic import HALF_PI, LIBM_ABS_ERROR, Interval, centred, intersect, partial
 from .bounds import (CARRIER_EVALUATIONS, MAX_EVALUATIONS, RTOL, VERIFY_EVALUATIONS, Bound,
                      Bounds, cache_dir, carrier_bounds, compute_bounds, proven_bounds)
-from .branch_and_bound import Maximum, maximize
+from .allocation import polar_allocation, polar_parts
+from .branch_and_bound import Maximum, ball_contract, maximize
 from .carrier import CARRIER_VARIABLES, CarrierSpace, IntervalLoop
-from .constants import allocation_gain, attitude, attitude_direction, direction_factor, thrust
+from .constants import (allocation_gain, attitude, attitude_direction, direction_factor, thrust,
+                        thrust_enclosure, thrust_floor, vertical_thrust)
 from .domain import COMMAND_VARIABLES, CommandSpace, ProofDomain
 from .dual import FLOW, MEAN_VALUE, Dual
 from .reference import TIME_PIECE, IntervalReference
@@ -47,10 +53,11 @@ from .reference import TIME_PIECE, IntervalReference
 __all__ = [
     "Interval", "LIBM_ABS_ERROR", "HALF_PI", "intersect", "centred", "partial",
     "Dual", "MEAN_VALUE", "FLOW",
-    "Maximum", "maximize",
+    "Maximum", "maximize", "ball_contract", "polar_allocation", "polar_parts",
     "TIME_PIECE", "IntervalReference",
     "ProofDomain", "COMMAND_VARIABLES", "CommandSpace",
-    "thrust", "attitude", "attitude_direction", "direction_factor", "allocation_gain",
+    "thrust", "thrust_floor", "thrust_enclosure", "vertical_thrust", "attitude",
+    "attitude_direction", "direction_factor", "allocation_gain",
     "CARRIER_VARIABLES", "CarrierSpace", "IntervalLoop",
     "MAX_EVALUATIONS", "RTOL", "VERIFY_EVALUATIONS", "CARRIER_EVALUATIONS", "Bound", "Bounds",
     "compute_bounds", "carrier_bounds", "cache_dir", "proven_bounds",

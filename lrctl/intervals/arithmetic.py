@@ -291,8 +291,9 @@ def centred(f: Callable[[list], Interval], x: Sequence[Interval], *,
     enclosure : Interval
     smear : ndarray (n, d)
         ``sup |D_i f(X)| width(X_i)``: how much each variable widens the enclosure, the
-        branch and bound's choice of the side to bisect; nan for a box whose derivative
-        enclosure is unbounded.
+        branch and bound's choice of the side to bisect; for a box whose derivative
+        enclosure is unbounded, ``|D_i f(m)| width(X_i)`` at the box centre (nan where that
+        too is not finite).
     slope : ndarray (2, n, d)
         The derivative enclosures ``D_i f(X)`` (lower, upper); nan where not computed. A
         sign that holds on the whole box lets the branch and bound keep only one face.
@@ -318,7 +319,18 @@ def centred(f: Callable[[list], Interval], x: Sequence[Interval], *,
         form = form + _ball_part([x[i] for i in group], [mid[i] for i in group],
                                  slope[:, :, list(group)])
     bad = ~np.isfinite(form.lo) | ~np.isfinite(form.hi)
-    smear[bad] = np.nan  # no derivative bound: the caller bisects the widest side
+    smear[bad] = np.nan
+    if bad.any():
+        # No derivative bound on these boxes: rank the sides by the derivative at the box
+        # centre instead (a heuristic for the choice of bisection only, not for the bound).
+        rows = np.flatnonzero(bad)
+        centre = [Interval(xi.mid[rows]) for xi in x]
+        for i, xi in enumerate(x):
+            if not np.any(xi.width[rows] > 0):
+                continue
+            d = partial(f, centre, i)
+            if d is not None:
+                smear[rows, i] = np.abs(d.mid) * xi.width[rows]
     return Interval(np.where(bad, natural.lo, np.maximum(natural.lo, form.lo)),
                     np.where(bad, natural.hi, np.minimum(natural.hi, form.hi))), smear, slope
 

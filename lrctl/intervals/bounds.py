@@ -16,7 +16,7 @@ import math
 import os
 import tempfile
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -26,23 +26,29 @@ from ..scenario import Scenario
 from .arithmetic import Interval, centred, partial
 from .branch_and_bound import Maximum, maximize
 from .carrier import CARRIER_BALLS, CARRIER_VARIABLES, CarrierSpace
-from .constants import allocation_gain, attitude, direction_factor, thrust
-from .domain import COMMAND_VARIABLES, CommandSpace, ProofDomain
+from .constants import (allocation_gain, attitude, direction_factor, thrust, thrust_enclosure,
+                        thrust_floor, vertical_thrust)
+from .domain import COMMAND_BALL, COMMAND_VARIABLES, CommandSpace, ProofDomain
 
 #: Branch-and-bound budget (boxes) and relative tolerance of each bound.
 MAX_EVALUATIONS = 30_000
 RTOL = 0.01
-#: The budget ``lrctl verify`` gives each bound, in boxes (about 0.5 s per bound on the
-#: default scenario's 8 variables). Boxes only, no wall clock: a certificate must not
+#: The budget ``lrctl verify`` gives each bound, in boxes (about 4 s per bound on the
+#: default scenario's 8 variables, a fraction of a second on certifiable.toml, where each
+#: converges within a few hundred). Boxes only, no wall clock: a certificate must not
 #: depend on how busy the machine is. A bound that stops on it keeps ``converged = False``.
-VERIFY_EVALUATIONS = 2_000
+VERIFY_EVALUATIONS = 12_000
 #: The budget of each bound on the carrier command's derivatives, in boxes: an evaluation
 #: runs the whole derivative chain once per variable (:mod:`lrctl.intervals.carrier`), tens
 #: of times the cost of a box of the allocation's bounds.
 CARRIER_EVALUATIONS = 400
+#: Relative tolerance of the lower bounds on the thrust and its vertical component: the proof
+#: needs them positive only (u1^c > 0 for (6); the vertical part keeps beta^c's atan2 off its
+#: cut), not tight. ``sup u1^c`` gets a quarter of the budget: the proof uses its analytic
+#: bound, the interval one is reported beside it.
+FLOOR_RTOL = 0.25
 #: Relative tolerance of the carrier bounds.
 CARRIER_RTOL = 0.05
-_BALL = (1, 2, 3, 4)
 #: The modules of lrctl whose laws the bounds run on intervals (part of the cache key).
 _LAWS = ("model.py", "control.py", "closed_loop.py", "reference.py")
 
@@ -119,6 +125,9 @@ class Bounds:
         ``sup u1^c`` and ``inf u1^c`` [N].
     beta_c_sup : Bound
         ``sup |beta^c|`` [rad] (Assumption 2).
+    vertical_thrust_inf : Bound or None
+        ``inf u1^c cos beta^c`` [N], proven first: where it is positive, beta^c's atan2 has
+        no cut on the domain (None in a result read from an older cache entry).
     lipschitz : Bound
         ell of (14), ``sup |d e_beta / d beta|`` over the domain and ``|beta~1| <= delta``
         [m/s^2/rad].
@@ -150,8 +159,10 @@ class Bounds:
     jerk_reference: Bound | None = None
     jerk_sector_e: Bound | None = None
     jerk_sector_beta: Bound | None = None
+    vertical_thrust_inf: Bound | None = None
 
-    NAMES = ("u1_sup", "u1_inf", "beta_c_sup", "lipschitz", "attitude_gain", "beta_c_ddot_sup",
+    NAMES = ("u1_sup", "u1_inf", "beta_c_sup", "vertical_thrust_inf", "lipschitz",
+             "attitude_gain", "beta_c_ddot_sup",
              "jerk_reference", "jerk_sector_e", "jerk_sector_beta")
 
     def items(self):
@@ -177,12 +188,25 @@ def _bound_json(b: Bound) -> dict:
 
 
 def _interval_bound(name, sense, fn, space, lo, hi, *, sampled, formula, variables,
-                    max_evaluations, rtol, max_seconds=None, enough=None) -> Bound:
+                    max_evaluations, rtol, max_seconds=None, enough=None, needed=None,
+                    enclose=None) -> Bound:
+    """``fn`` bounded over the command space by branch and bound, its mean-value form
+    (:func:`centred`); ``enclose(space, x) -> (enclosure, smear, slope)`` replaces that
+    form when given (for a ``sup`` only). ``enough``: stop once the bound is at least this
+    good; ``needed``: stop once a point of the domain is worse than this (the proof needs
+    the bound beyond it, and that point shows it cannot be)."""
     sign = 1.0 if sense == "sup" else -1.0
-    m = maximize(lambda x: centred(lambda y: sign * fn(space, y), x, balls=(_BALL,)), lo, hi,
-                 feasible=space.feasible, project=space.project, collapsible=space.collapsible,
-                 scale=space.scale(), rtol=rtol, max_evaluations=max_evaluations,
-                 max_seconds=max_seconds, enough=None if enough is None else sign * enough)
+    if enclose is None:
+        def f(x):
+            return centred(lambda y: sign * fn(space, y), x, balls=(COMMAND_BALL,))
+    else:
+        def f(x):
+            return enclose(space, x)
+    m = maximize(f, lo, hi, contract=space.contract, feasible=space.feasible,
+                 project=space.project, collapsible=space.collapsible, scale=space.scale(),
+                 rtol=rtol, max_evaluations=max_evaluations, max_seconds=max_seconds,
+                 enough=None if enough is None else sign * enough,
+                 beyond=None if needed is None else sign * needed)
     attained = sign * m.lower if math.isfinite(m.lower) else None
     return Bound(name=name, sense=sense, value=sign * m.upper, attained=attained,
                  sampled=sampled, method="interval", evaluations=m.evaluations,
@@ -255,16 +279,24 @@ def carrier_bounds(scenario: Scenario, domain: ProofDomain, *, sampled=None,
         lo[:, columns] = hi[:, columns] = 0.0
         return lo, hi
 
+    second = _sup_abs(space.second, space.lo, space.hi, CARRIER_BALLS,
+                      collapsible=space.collapsible, **opts)
     runs = {
         "beta_c_ddot_sup": (
-            _sup_abs(space.second, space.lo, space.hi, CARRIER_BALLS,
-                     collapsible=space.collapsible, **opts), CARRIER_VARIABLES,
+            second, CARRIER_VARIABLES,
             "sup |beta^c''| of the state-feedback loop in error coordinates (jets), mean-value "
             "form over (t, w_e, w_b)"),
         "jerk_reference": (
             _sup_abs(space.third, *fixed(slice(1, None)), (), **opts), ("t",),
             "sup_t |beta^c'''(t, 0, 0)|: d/dt beta^c'' along the vector field (duals), "
             "mean-value form in t"),
+    }
+    if not math.isfinite(second.upper):
+        # The sector gains differentiate beta^c''' = d/dt beta^c'', whose formula holds every
+        # division of beta^c'': where that one is unbounded on the domain, so are they. They
+        # are not attempted; their sampled values stay in use, and say so.
+        return _carrier_results(runs, sampled)
+    runs.update({
         "jerk_sector_e": (
             maximize(_gradient_norm(space.third, CARRIER_BALLS[0]), *fixed(slice(7, None)), **opts),
             CARRIER_VARIABLES[:7],
@@ -275,7 +307,12 @@ def carrier_bounds(scenario: Scenario, domain: ProofDomain, *, sampled=None,
             CARRIER_VARIABLES,
             "sup |d beta^c'''(t, w_e, w_b) / d w_b| over the domain (w_b = zeta_beta; natural "
             "enclosures of the dual partials)"),
-    }
+    })
+    return _carrier_results(runs, sampled)
+
+
+def _carrier_results(runs: dict, sampled: dict) -> dict:
+    """The :class:`Bound` of each ``name: (Maximum, variables, formula)`` of ``runs``."""
     return {name: Bound(name=name, sense="sup", value=m.upper,
                         attained=m.lower if math.isfinite(m.lower) else None,
                         sampled=sampled.get(name), method="interval", evaluations=m.evaluations,
@@ -319,17 +356,41 @@ def compute_bounds(scenario: Scenario, domain: ProofDomain, *,
     variables = COMMAND_VARIABLES
     opts = dict(max_evaluations=max_evaluations, rtol=rtol, max_seconds=max_seconds)
     u1_sup = _interval_bound("u1_sup", "sup", thrust, space, lo, hi, sampled=ev.u1_sup,
-                             formula="u1^c = |(u3 c - tau1, tau2 - u3 s)| of (6), tau^c of the domain",
-                             variables=variables, **opts)
-    u1_inf = _interval_bound("u1_inf", "inf", thrust, space, lo, hi, sampled=ev.u1_inf,
-                             formula="u1^c of (6) over the domain", variables=variables, **opts)
-    b_hi = _interval_bound("beta_c_max", "sup", attitude, space, lo, hi, sampled=None,
-                           formula="", variables=variables, **opts)
+                             formula="u1^c = |(A, B)| of (6) in the platform's frame, A and B "
+                                     "by their mean-value forms", variables=variables,
+                             enclose=thrust_enclosure,
+                             **{**opts, "max_evaluations": max_evaluations // 4})
+    # beta^c = atan2 of the world-frame thrust has no cut where its vertical component is
+    # positive: prove that first (loosely: only a positive floor is needed), then bound the
+    # angle with the floor in every box's enclosure.
+    vertical = _interval_bound("vertical_thrust_inf", "inf", vertical_thrust, space, lo, hi,
+                               sampled=None, variables=variables,
+                               formula="u1^c cos beta^c, the thrust's vertical component",
+                               needed=0.0, **{**opts, "rtol": max(rtol, FLOOR_RTOL)})
+    # Where the vertical part is negative at a point (a domain far thicker than the proof can
+    # use: Assumption 2 fails there), inf u1^c gets a quarter of the budget, as sup u1^c does:
+    # it is sound either way, and such a domain would otherwise cost the full budget.
+    thin = vertical.stopped != "exceeded"
+    u1_inf = _interval_bound("u1_inf", "inf", thrust_floor, space, lo, hi, sampled=ev.u1_inf,
+                             formula="u1^c of (6) over the domain, below by the thrust's "
+                                     "component along its direction at each box centre",
+                             variables=variables, needed=0.0,
+                             **{**opts, "rtol": max(rtol, FLOOR_RTOL),
+                                "max_evaluations": max_evaluations if thin else max_evaluations // 4})
+    if u1_inf.value < 0.0:  # the floor may dip below 0 on a wide box; u1^c never does
+        u1_inf = replace(u1_inf, value=0.0)
+    floor = max(vertical.value, 0.0)
+    level = math.pi / 2 - domain.delta  # Assumption 2 needs sup |beta^c| below it
+    b_hi = _interval_bound("beta_c_max", "sup", lambda sp, x: attitude(sp, x, floor), space,
+                           lo, hi, sampled=None, formula="", variables=variables, needed=level,
+                           **opts)
     # Only sup |beta^c| is needed: the lower side stops once it is proven above -sup.
-    b_lo = _interval_bound("beta_c_min", "inf", attitude, space, lo, hi, sampled=None,
-                           formula="", variables=variables, enough=-b_hi.value, **opts)
+    b_lo = _interval_bound("beta_c_min", "inf", lambda sp, x: attitude(sp, x, floor), space,
+                           lo, hi, sampled=None, formula="", variables=variables,
+                           enough=-b_hi.value, needed=-level, **opts)
     beta_c_sup = _max_abs(b_hi, b_lo, "beta_c_sup",
-                          "max(sup beta^c, -inf beta^c), beta^c = atan2(u3 c - tau1, tau2 - u3 s)",
+                          "max(sup beta^c, -inf beta^c), beta^c = atan2(-u1 sin, u1 cos) of the "
+                          f"world-frame thrust, its vertical part proven >= {floor:.6g}",
                           ev.beta_c_sup)
     turn = direction_factor(scenario)
     ell = Bound(name="lipschitz", sense="sup", value=u1_sup.value * turn.upper,
@@ -354,6 +415,7 @@ def compute_bounds(scenario: Scenario, domain: ProofDomain, *,
             scenario, domain, sampled=carrier_sampled,
             max_evaluations=carrier_evaluations).items() if math.isfinite(b.value)}
     return Bounds(u1_sup=u1_sup, u1_inf=u1_inf, beta_c_sup=beta_c_sup, lipschitz=ell,
+                  vertical_thrust_inf=vertical,
                   attitude_gain=gain, scenario_sha256=scenario.digest(), domain=domain.key(),
                   seconds=time.perf_counter() - start, **carrier)
 

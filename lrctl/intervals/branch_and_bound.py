@@ -36,8 +36,9 @@ class Maximum:
         ``upper - lower <= max(atol, rtol |lower|)`` was reached within the budget, or
         ``upper <= enough`` (the bound is as good as the caller needs).
     stopped : str
-        Why the search stopped: ``"converged"``, ``"enough"``, ``"boxes"`` (the box budget)
-        or ``"time"`` (the wall-clock budget).
+        Why the search stopped: ``"converged"``, ``"enough"``, ``"exceeded"`` (a point beat
+        the caller's ``beyond``), ``"boxes"`` (the box budget) or ``"time"`` (the wall-clock
+        budget).
     """
 
     upper: float
@@ -54,11 +55,12 @@ class Maximum:
 
 def maximize(f: Callable[[list], Interval], lo, hi, *,
              feasible: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+             contract: Callable[[np.ndarray, np.ndarray], tuple] | None = None,
              project: Callable[[np.ndarray], np.ndarray] | None = None,
              collapsible: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
              scale=None, rtol: float = 1e-3, atol: float = 0.0, max_evaluations: int = 200_000,
              max_seconds: float | None = None, enough: float | None = None,
-             batch: int = 1024) -> Maximum:
+             beyond: float | None = None, batch: int = 1024) -> Maximum:
     """Bound ``sup f`` over a box (or a union of boxes) by branch and bound.
 
     Parameters
@@ -96,6 +98,9 @@ def maximize(f: Callable[[list], Interval], lo, hi, *,
     enough : float, optional
         Stop as soon as the upper bound is at most this (the caller only needs to know that
         ``sup f <= enough``, e.g. the other side of a ``sup |f|``).
+    beyond : float, optional
+        Stop as soon as a point of the domain has ``f > beyond``: the caller needs
+        ``sup f <= beyond``, which that point disproves (stopped ``"exceeded"``).
     batch : int
         Boxes bisected per round.
     """
@@ -104,12 +109,12 @@ def maximize(f: Callable[[list], Interval], lo, hi, *,
     if lo.shape != hi.shape or np.any(hi < lo):
         raise ValueError("maximize: lo and hi must have the same shape and lo <= hi")
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        return _maximize(f, lo, hi, feasible, project, collapsible, scale, rtol, atol,
-                         max_evaluations, max_seconds, enough, batch)
+        return _maximize(f, lo, hi, feasible, contract, project, collapsible, scale, rtol, atol,
+                         max_evaluations, max_seconds, enough, beyond, batch)
 
 
-def _maximize(f, lo, hi, feasible, project, collapsible, scale, rtol, atol, max_evaluations,
-              max_seconds, enough, batch):
+def _maximize(f, lo, hi, feasible, contract, project, collapsible, scale, rtol, atol, max_evaluations,
+              max_seconds, enough, beyond, batch):
     start = time.perf_counter()
     if scale is None:
         scale = hi.max(axis=0) - lo.min(axis=0)
@@ -120,8 +125,15 @@ def _maximize(f, lo, hi, feasible, project, collapsible, scale, rtol, atol, max_
     collapsible = collapsible or (lambda a, b: np.zeros(a.shape, dtype=bool))
 
     def bound(a, b):
+        if contract is not None:
+            a, b = contract(a, b)
+            keep = np.all(a <= b, axis=1)
+            a, b = a[keep], b[keep]
         keep = feasible(a, b)
         a, b = a[keep], b[keep]
+        if not a.shape[0]:
+            empty = np.zeros(0)
+            return a, b, empty, np.zeros((0, lo.shape[1]))
         out = f([Interval(a[:, j], b[:, j]) for j in range(a.shape[1])])
         if isinstance(out, tuple):
             enclosure, smear, slope = out
@@ -164,6 +176,9 @@ def _maximize(f, lo, hi, feasible, project, collapsible, scale, rtol, atol, max_
         if enough is not None and top <= enough:
             stopped = "enough"
             break
+        if beyond is not None and best > beyond:
+            stopped = "exceeded"
+            break
         if evaluations >= max_evaluations:
             stopped = "boxes"
             break
@@ -199,3 +214,43 @@ def _maximize(f, lo, hi, feasible, project, collapsible, scale, rtol, atol, max_
         stopped = "converged"
     return Maximum(upper=upper, lower=best, argmax=arg or (), evaluations=int(evaluations),
                    converged=converged or stopped == "enough", stopped=stopped)
+
+
+def ball_contract(lo, hi, groups) -> tuple:
+    """Boxes shrunk to the bounding box of their part inside unit balls (exact, outward).
+
+    For each group of variables constrained to ``|w| <= 1``, a point of the box in the ball
+    has ``w_i^2 <= 1 - sum_{j != i} min_box w_j^2``, so each side is clipped to
+    ``[-r_i, r_i]`` with that radius (rounded up); a box whose nearest point lies outside
+    the ball gets ``lo > hi`` (empty). Without it a box straddling the sphere keeps its
+    corners, up to ``sqrt(k)`` away from the centre, where a function may be far from its
+    values on the ball.
+
+    Parameters
+    ----------
+    lo, hi : ndarray (n, d)
+    groups : sequence of sequences of int
+
+    Returns
+    -------
+    (lo, hi) : ndarrays (n, d), new arrays
+    """
+    lo, hi = lo.copy(), hi.copy()
+    for group in groups:
+        g = list(group)
+        for _ in range(2):
+            a, b = lo[:, g], hi[:, g]
+            near = np.where(a > 0.0, a, np.where(b < 0.0, -b, 0.0))
+            near2 = near * near * (1.0 - 2.0 ** -48)  # rounded down, with its sums below
+            for k, i in enumerate(g):
+                # 1 - (the others' squares), within 4e-16 absolute: the margin below covers it
+                room = 1.0 - np.delete(near2, k, axis=1).sum(axis=1)
+                radius = np.sqrt(np.maximum(room, 0.0) + _ROOM_SLACK) * (1.0 + 2.0 ** -50)
+                radius = np.where(room < -_ROOM_SLACK, -np.inf, radius)
+                lo[:, i] = np.maximum(lo[:, i], -radius)
+                hi[:, i] = np.minimum(hi[:, i], radius)
+    return lo, hi
+
+
+#: Absolute slack of :func:`ball_contract`'s ``1 - sum w_j^2`` (a few ulps of 1).
+_ROOM_SLACK = 1e-15

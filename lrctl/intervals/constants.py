@@ -12,36 +12,102 @@ import numpy as np
 
 from ..model import generalized_force, mass_solve
 from ..scenario import Scenario
-from .arithmetic import HALF_PI, Interval, centred
+from .arithmetic import HALF_PI, Interval, centred, intersect
 from .branch_and_bound import Maximum, maximize
-from .domain import CommandSpace
-from .dual import Dual
-
-
-def _cut_guard(beta, x):
-    """Mark the derivative of ``beta^c`` unknown on boxes where atan2 may jump.
-
-    The interval atan2 returns ``[-pi, pi]`` exactly on boxes that touch its branch cut or
-    the origin, where the dual's derivative (finite) would not bound the jump.
-    """
-    if not isinstance(beta, Dual):
-        return beta
-    value = Interval.lift(beta.v)
-    jump = (value.lo <= -np.pi) | (value.hi >= np.pi)
-    if not jump.any():
-        return beta
-    d = Interval.lift(beta.d)
-    return Dual(beta.v, Interval(np.where(jump, -np.inf, d.lo), np.where(jump, np.inf, d.hi)), beta.level)
+from .domain import COMMAND_BALL, CommandSpace
+from .dual import Dual, innermost
 
 
 def thrust(space: CommandSpace, x):
     """``u1^c`` over boxes of :data:`COMMAND_VARIABLES`."""
-    return space.command(x)[3][0]
+    return space.command(x)[0]
 
 
-def attitude(space: CommandSpace, x):
-    """``beta^c`` over boxes of :data:`COMMAND_VARIABLES`."""
-    return _cut_guard(space.command(x)[3][2], x)
+def thrust_floor(space: CommandSpace, x):
+    """A function below ``u1^c`` on each box and equal to it at the box centre: the
+    thrust vector's component along its direction at the centre.
+
+    ``u1^c = |(A, B)| >= (A_m A + B_m B) / |(A_m, B_m)|`` (Cauchy-Schwarz), ``(A_m, B_m)``
+    at the centre of the box (:meth:`CommandSpace.thrust_parts`). Unlike ``sqrt(A^2 + B^2)``
+    it is smooth wherever the centre's thrust is not 0, so its mean-value form stays finite
+    on boxes whose enclosure of ``(A, B)`` straddles 0, and its infimum over a box is a
+    lower bound on ``inf u1^c`` there. The direction only has to be the same for every
+    point of one box; it is a plain number, so the bound stays rigorous.
+    """
+    centre = [Interval(innermost(xi).mid) for xi in x]
+    a_m, b_m = (Interval.lift(v).mid for v in space.thrust_parts(centre))
+    # Shortened by 2^-50 so that the rounded direction is never longer than 1.
+    norm = np.hypot(a_m, b_m) * (1.0 + 2.0 ** -50)
+    norm = np.where(norm > 0.0, norm, 1.0)
+    A, B = space.thrust_parts(x)
+    return A * (a_m / norm) + B * (b_m / norm)
+
+
+def vertical_thrust(space: CommandSpace, x):
+    """``u1^c cos beta^c``, the thrust's vertical component, over boxes: smooth, and where
+    it is positive ``beta^c = atan2(-u1^c sin beta^c, u1^c cos beta^c)`` has no cut."""
+    return space.world_thrust(x)[1]
+
+
+def attitude(space: CommandSpace, x, vertical_floor: float = 0.0):
+    """``beta^c = atan2(u1^c (-sin, cos) beta^c)`` over boxes of :data:`COMMAND_VARIABLES`.
+
+    ``vertical_floor``: a proven lower bound on :func:`vertical_thrust` over the domain;
+    when it is positive it is intersected into every box's enclosure of the vertical
+    component, which keeps atan2 away from its cut (the enclosure inside
+    ``(-pi/2, pi/2)``) and its derivative finite (denominator ``>= vertical_floor^2``).
+    Without it a box whose vertical component may be negative gets ``[-pi, pi]`` where the
+    angle may wrap.
+    """
+    num, den = space.world_thrust(x)
+    if vertical_floor > 0.0:
+        den = _floored(den, vertical_floor)
+    return _wrap_guard(np.arctan2(num, den))
+
+
+def _floored(v, floor: float):
+    """``v`` with its (innermost) enclosure raised to at least ``floor``."""
+    if isinstance(v, Dual):
+        return Dual(_floored(v.v, floor), v.d, v.level)
+    v = Interval.lift(v)
+    return Interval(np.maximum(v.lo, floor), np.maximum(v.hi, floor))
+
+
+def _wrap_guard(beta):
+    """``beta`` where its enclosure lies inside ``(-pi, pi)``, else ``[-pi, pi]`` with an
+    unbounded derivative (the representative of the angle there may wrap)."""
+    value = Interval.lift(innermost(beta))
+    wraps = (value.lo <= -np.pi) | (value.hi >= np.pi)
+    if not wraps.any():
+        return beta
+    pi = np.nextafter(np.pi, 4.0)  # above the real pi
+    if isinstance(beta, Dual):
+        d = Interval.lift(beta.d)
+        return Dual(_wrap_guard(beta.v), Interval(np.where(wraps, -np.inf, d.lo),
+                                                  np.where(wraps, np.inf, d.hi)), beta.level)
+    return Interval(np.where(wraps, -pi, value.lo), np.where(wraps, pi, value.hi))
+
+
+def _parts(space: CommandSpace, x) -> tuple:
+    """Mean-value enclosures of ``A`` and ``B`` (:meth:`CommandSpace.thrust_parts`) over the
+    boxes ``x``, and the sum of their smears (``u1^c`` widens with both)."""
+    A, sa, _ = centred(lambda y: space.thrust_parts(y)[0], x, balls=(COMMAND_BALL,))
+    B, sb, _ = centred(lambda y: space.thrust_parts(y)[1], x, balls=(COMMAND_BALL,))
+    return A, B, sa + sb
+
+
+def thrust_enclosure(space: CommandSpace, x) -> tuple:
+    """``u1^c`` over boxes as ``|(A, B)|`` of the mean-value enclosures of A and B.
+
+    ``A`` and ``B`` are smooth everywhere, so their mean-value forms shrink quadratically
+    with the box even where ``(A, B)`` may vanish, where the mean-value form of
+    ``sqrt(A^2 + B^2)`` itself is unbounded. Returns ``(enclosure, smear, slope)`` as
+    :func:`~lrctl.intervals.arithmetic.centred` does (the slope unknown: nan).
+    """
+    A, B, smear = _parts(space, x)
+    natural = thrust(space, x)
+    u1 = intersect(natural, (A.square() + B.square()).sqrt())
+    return u1, smear, np.full((2,) + smear.shape, np.nan)
 
 
 def attitude_direction(p, gamma):

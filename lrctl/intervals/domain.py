@@ -11,11 +11,11 @@ from typing import Sequence
 
 import numpy as np
 
-from ..control import allocate, commanded_force
 from ..exceptions import ConfigError
 from ..scenario import Scenario
+from .allocation import polar_allocation, polar_parts
 from .arithmetic import Interval
-from .dual import innermost
+from .branch_and_bound import ball_contract
 from .reference import TIME_PIECE, IntervalReference
 
 
@@ -90,6 +90,8 @@ class ProofDomain:
 
 #: Names of the branch-and-bound variables of the attitude allocation's inputs.
 COMMAND_VARIABLES = ("t", "w1", "w2", "w3", "w4", "sigma_x", "sigma_y", "sigma_alpha")
+#: The columns of ``w`` among :data:`COMMAND_VARIABLES` (the unit ball).
+COMMAND_BALL = (1, 2, 3, 4)
 
 
 class CommandSpace:
@@ -138,6 +140,12 @@ class CommandSpace:
         return np.einsum("ij,ij->i", nearest, nearest) <= 1.0
 
     @staticmethod
+    def contract(lo, hi) -> tuple:
+        """Boxes shrunk to their part's bounding box in the unit ball of ``w`` (exact,
+        :func:`~lrctl.intervals.branch_and_bound.ball_contract`)."""
+        return ball_contract(lo, hi, (COMMAND_BALL,))
+
+    @staticmethod
     def collapsible(lo, hi) -> np.ndarray:
         """The faces of t and sigma_q always stay in the domain; those of w only when the
         box is inside the unit ball."""
@@ -159,20 +167,31 @@ class CommandSpace:
         return [sum((w[j] * float(self.R[i, j]) for j in range(1, i + 1)), w[0] * float(self.R[i, 0]))
                 for i in range(4)]
 
-    def command(self, x: Sequence[Interval]):
-        """``(alpha, alpha_dot, tau^c, (u1, u3, beta^c))`` over boxes of the variables.
-
-        ``commanded_force`` is called with the x and y errors folded into the disturbance
-        argument (``e1_x = e2_x = 0``, ``sigma_x -> k1 e1_x + k2 e2_x + sigma_x``): the same
-        ``v``, hence the same tau^c.
-        """
+    def inputs(self, x: Sequence[Interval]) -> tuple:
+        """``(alpha, alpha_dot, v0, v1, v2)`` over boxes of the variables: the arguments of
+        :func:`~lrctl.intervals.allocation.polar_allocation`, with ``v = q_ddot^d - k1 e1 -
+        k2 e2 - sigma_q`` (the x and y errors enter only through ``k1 e1 + k2 e2``)."""
         t, sx, sy, sa = x[0], x[5], x[6], x[7]
         e1a, e2a, zx, zy = self.error_image(x[1:5])
-        dx, dy = zx + sx, zy + sy
         q = self.reference(t, 2)
-        alpha = q[0][2] + e1a
-        alpha_dot = q[1][2] + e2a
-        zero = Interval(np.zeros_like(innermost(t).lo))
-        tau = commanded_force(alpha, alpha_dot, zero, zero, e1a, zero, zero, e2a, dx, dy, sa,
-                              q[2][0], q[2][1], q[2][2], self.k1, self.k2, self.p)
-        return alpha, alpha_dot, tau, allocate(*tau, alpha, self.p)
+        return (q[0][2] + e1a, q[1][2] + e2a, q[2][0] - zx - sx, q[2][1] - zy - sy,
+                q[2][2] - self.k1 * e1a - self.k2 * e2a - sa)
+
+    def command(self, x: Sequence[Interval]) -> tuple:
+        """``(u1, u3, beta^c)`` of the allocation (6) over boxes of the variables, in the
+        platform's frame (:mod:`lrctl.intervals.allocation`: the same numbers as
+        :func:`lrctl.control.allocate` of :func:`lrctl.control.commanded_force`, with
+        enclosures several times narrower)."""
+        return polar_allocation(*self.inputs(x), self.p)
+
+    def thrust_parts(self, x: Sequence[Interval]) -> tuple:
+        """``(A, B)`` with ``u1^c = |(A, B)|`` (:func:`~lrctl.intervals.allocation.polar_parts`)."""
+        return polar_parts(*self.inputs(x), self.p)[:2]
+
+    def world_thrust(self, x: Sequence[Interval]) -> tuple:
+        """``u1^c (-sin beta^c, cos beta^c)``, the thrust vector in the world frame: ``(A, B)``
+        turned by ``alpha`` (``(s A + c B, c A - s B)``)."""
+        alpha = self.inputs(x)[0]
+        A, B = self.thrust_parts(x)
+        c, s = np.cos(alpha), np.sin(alpha)
+        return s * A + c * B, c * A - s * B

@@ -100,7 +100,8 @@ class Constant:
 
 
 #: Said of a sampled constant whose interval bound was attempted on the domain.
-_UNPROVEN = "; its interval enclosure is unbounded on this domain"
+_UNPROVEN = ("; not proven by intervals on this domain (an enclosure unbounded there; the sector "
+             "gains are not attempted where sup |beta^c''| is)")
 
 
 def _interval(proven, name):
