@@ -29,15 +29,26 @@ JACOBIAN_STEP = 2.0 ** -26
 
 
 @register_jitable
+def _pivot_size(v):
+    """What partial pivoting compares: ``|v|`` for a real entry, ``|v|^2`` for a complex one
+    (the same order as ``|v|`` but for entries within rounding of each other, and without
+    ``hypot``, which was 7 % of the integration's time)."""
+    if isinstance(v, complex):
+        return v.real * v.real + v.imag * v.imag
+    return abs(v)
+
+
+@register_jitable
 def _lu_factor(a, piv):
     """In-place LU factorization with partial pivoting (LAPACK ``getrf`` layout)."""
     n = a.shape[0]
     for k in range(n):
         p = k
-        big = abs(a[k, k])
+        big = _pivot_size(a[k, k])
         for i in range(k + 1, n):
-            if abs(a[i, k]) > big:
-                big = abs(a[i, k])
+            size = _pivot_size(a[i, k])
+            if size > big:
+                big = size
                 p = i
         piv[k] = p
         if p != k:
@@ -71,6 +82,40 @@ def _lu_solve(a, piv, b):
         for j in range(i + 1, n):
             s -= a[i, j] * b[j]
         b[i] = s / a[i, i]
+
+
+@register_jitable
+def _lu_solve_pair(a_r, piv_r, b_r, a_c, piv_c, b_c):
+    """:func:`_lu_solve` of a real and a complex system of the same size at once.
+
+    Each system sees exactly the operations of :func:`_lu_solve` in the same order (the
+    results are the same bits); interleaving them lets the processor overlap the two
+    chains of dependent subtractions that bound each solve's time.
+    """
+    n = a_r.shape[0]
+    for k in range(n):
+        p = piv_r[k]
+        if p != k:
+            b_r[k], b_r[p] = b_r[p], b_r[k]
+        p = piv_c[k]
+        if p != k:
+            b_c[k], b_c[p] = b_c[p], b_c[k]
+    for i in range(n):
+        s_r = b_r[i]
+        s_c = b_c[i]
+        for j in range(i):
+            s_r -= a_r[i, j] * b_r[j]
+            s_c -= a_c[i, j] * b_c[j]
+        b_r[i] = s_r
+        b_c[i] = s_c
+    for i in range(n - 1, -1, -1):
+        s_r = b_r[i]
+        s_c = b_c[i]
+        for j in range(i + 1, n):
+            s_r -= a_r[i, j] * b_r[j]
+            s_c -= a_c[i, j] * b_c[j]
+        b_r[i] = s_r / a_r[i, i]
+        b_c[i] = s_c / a_c[i, i]
 
 
 @register_jitable
@@ -198,8 +243,7 @@ def radau5_newton(args, t, x, h, Z0, Z, scale, fnewt, faccon, lu_r, piv_r, lu_c,
             fr[j] = TI[0, 0] * F[0, j] + TI[0, 1] * F[1, j] + TI[0, 2] * F[2, j] - m_real * W[0, j]
             fc[j] = (complex(TI[1, 0], TI[2, 0]) * F[0, j] + complex(TI[1, 1], TI[2, 1]) * F[1, j]
                      + complex(TI[1, 2], TI[2, 2]) * F[2, j] - m_complex * complex(W[1, j], W[2, j]))
-        _lu_solve(lu_r, piv_r, fr)
-        _lu_solve(lu_c, piv_c, fc)
+        _lu_solve_pair(lu_r, piv_r, fr, lu_c, piv_c, fc)
         dyno = 0.0
         for j in range(n):
             dyno += (fr[j] / scale[j]) ** 2 + (fc[j].real / scale[j]) ** 2 + (fc[j].imag / scale[j]) ** 2
