@@ -175,7 +175,7 @@ class EhgoArgs(NamedTuple):
     """What the compiled EHGO loop reads (:func:`ehgo_args` packs it).
 
     The parameters of fixed size (``p``, ``k``, ``rho``, ``sat``, ``p_true``) are tuples of
-    floats, the reference and the disturbance terms (sized by the scenario) arrays. numba
+    floats, the reference and the disturbance terms (sized by the scenario) two arrays. numba
     passes a tuple of floats by value, while it reference-counts every array at every call
     that passes it on (with ten arrays, NRT_incref/decref were 38 % of the integration's
     time in ``perf``). The values are the same either way, and so are the results.
@@ -187,10 +187,9 @@ class EhgoArgs(NamedTuple):
     eps: float
     sat: tuple
     force_mode: int
-    starts: np.ndarray
-    deltas: np.ndarray
-    t0: np.ndarray
-    table: np.ndarray
+    #: The reference, packed (:meth:`lrctl.reference.ReferenceTrajectory.packed`), with
+    #: q^d's derivatives up to the 2nd (what the control laws need).
+    reference: np.ndarray
     terms: np.ndarray
     #: The plant the loop integrates (``Scenario.actual_plant``); ``p`` is the model the
     #: controller and the observer use. The same values without ``[true_plant]``.
@@ -208,7 +207,6 @@ def ehgo_args(scenario: Scenario) -> EhgoArgs:
     sc = scenario
     ref = ReferenceTrajectory(sc.reference)
     force_mode = FORCE_APPLIED if sc.observer.platform_force == "applied" else FORCE_COMMANDED
-    starts, deltas, t0, table = ref.arrays
     return EhgoArgs(
         p=tuple(map(float, sc.plant.as_array())),
         k=(float(sc.gains.k1), float(sc.gains.k2), float(sc.gains.k3), float(sc.gains.k4)),
@@ -216,9 +214,7 @@ def ehgo_args(scenario: Scenario) -> EhgoArgs:
         eps=float(sc.observer.eps),
         sat=tuple(map(float, sc.observer.saturation.as_array())),
         force_mode=force_mode,
-        starts=starts, deltas=deltas, t0=t0,
-        # The control laws need q^d up to its 2nd derivative only.
-        table=np.ascontiguousarray(table[:3]),
+        reference=ref.packed(3),
         terms=sc.disturbance.as_array(),
         p_true=tuple(map(float, sc.actual_plant.as_array())),
         carrier=CARRIER_CODES[sc.observer.carrier or "paper"],  # absent: the paper's
@@ -318,10 +314,10 @@ def ehgo_integrated_loop(t, x, args, dx):
     ``eps eta2' = (q1_ddot - model - sigma_q^) - rho2 eta1`` and ``eps sigma_q^' = rho3
     eta1``, with ``q1_ddot`` the plant's acceleration.
     """
-    p, k, rho, eps, sat, force_mode, starts, deltas, t0, table, terms, p_true, carrier, omega = args
+    p, k, rho, eps, sat, force_mode, reference, terms, p_true, carrier, omega = args
     # Tuples of floats, not arrays: this runs at every evaluation of the right-hand side,
     # where each array numba allocates or passes on costs reference counting.
-    qd, qd_dot, qd_ddot = reference_triples(t, starts, deltas, t0, table)
+    qd, qd_dot, qd_ddot = reference_triples(t, reference)
     e1x, e2x = raw_estimates(x[0] - qd[0], x[3] - qd_dot[0], x[8], x[11], eps)
     e1y, e2y = raw_estimates(x[1] - qd[1], x[4] - qd_dot[1], x[9], x[12], eps)
     e1a, e2a = raw_estimates(x[2] - qd[2], x[5] - qd_dot[2], x[10], x[13], eps)
@@ -361,7 +357,7 @@ def ehgo_closed_loop(t, x, args, dx):
     and returns ``(u1, u2, u3, beta^c-hat)``.
     """
     eps = args.eps
-    qd = reference_derivatives(t, args.starts, args.deltas, args.t0, args.table)
+    qd = reference_derivatives(t, args.reference)
     xi = x.copy()
     for j in range(3):
         xi[8 + j], xi[11 + j] = scaled_errors(x[j] - qd[0, j], x[3 + j] - qd[1, j], x[8 + j], x[11 + j], eps)
@@ -440,7 +436,7 @@ class StateFeedback:
     def signals(self, t):
         """Derivatives of q^d, shape (6, 3[, n]), and of the true disturbances, (3, 4[, n])."""
         if np.ndim(t) == 0:
-            return reference_derivatives(t, *self.ref.arrays), disturbance_derivatives(t, self.terms, 2)
+            return self.ref(t), disturbance_derivatives(t, self.terms, 2)
         sig = disturbance_series(np.ascontiguousarray(t, dtype=float), self.terms, 2)
         return np.moveaxis(self.ref(t), 0, -1), sig
 

@@ -72,92 +72,119 @@ class ReferenceTrajectory:
         self.deltas = np.array(deltas)
         self.t0 = np.concatenate([[0.0], np.cumsum([s.duration for s in reference.segments])])
         self.table = derivative_table(reference.zero_derivatives)
+        self._every_order = self.packed()
 
     @property
     def arrays(self):
         return self.starts, self.deltas, self.t0, self.table
 
+    def packed(self, orders: int = N_DERIVATIVES + 1) -> np.ndarray:
+        """The four arrays in one (what the compiled kernels read, :func:`packed_sizes`):
+        ``[n, ncoef, orders]``, then ``t0``, ``starts``, ``deltas`` and the first ``orders``
+        rows of ``table``, flattened. One array rather than four because numba
+        reference-counts each array at each call that passes it on, and the closed loop's
+        right-hand side passes the reference at every evaluation."""
+        n, ncoef = self.starts.shape[0], self.table.shape[1]
+        return np.concatenate([[float(n), float(ncoef), float(orders)], self.t0, self.starts.ravel(),
+                               self.deltas.ravel(), self.table[:orders].ravel()])
+
     def __call__(self, t) -> np.ndarray:
         """Derivatives 0..5 of q^d at ``t``: shape (6, 3), or (len(t), 6, 3) for an array."""
         if np.ndim(t) == 0:
-            return reference_derivatives(float(t), *self.arrays)
-        return reference_series(np.ascontiguousarray(t, dtype=float), *self.arrays)
+            return reference_derivatives(float(t), self._every_order)
+        return reference_series(np.ascontiguousarray(t, dtype=float), self._every_order)
 
 
 @register_jitable
-def reference_segment(t, t0):
-    """``(i, tau, T)``: the segment ``i`` that contains ``t`` (``t0[0] < t < t0[-1]``), the
-    normalized time ``tau`` in it and its duration ``T``."""
+def packed_sizes(ref):
+    """``(n, ncoef, orders, starts, deltas, table)`` of a :meth:`ReferenceTrajectory.packed`
+    array: its segments, polynomial coefficients and derivative orders, and where its
+    starts, deltas and table begin (``t0`` begins at 3)."""
+    n, ncoef, orders = int(ref[0]), int(ref[1]), int(ref[2])
+    starts = 3 + n + 1
+    return n, ncoef, orders, starts, starts + 3 * n, starts + 6 * n
+
+
+@register_jitable
+def reference_segment(t, ref, n):
+    """``(i, tau, T)``: the segment ``i`` of the packed reference ``ref`` (``n`` segments)
+    that contains ``t`` (``t0[0] < t < t0[n]``), the normalized time ``tau`` in it and its
+    duration ``T``."""
     i = 0
-    while t >= t0[i + 1]:
+    while t >= ref[3 + i + 1]:
         i += 1
-    T = t0[i + 1] - t0[i]
-    return i, (t - t0[i]) / T, T
+    T = ref[3 + i + 1] - ref[3 + i]
+    return i, (t - ref[3 + i]) / T, T
 
 
 @register_jitable
-def normalized_derivative(table, k, tau):
-    """``s^(k)(tau)``, derivative ``k`` of the normalized polynomial, by Horner's rule."""
+def normalized_derivative(ref, table, ncoef, k, tau):
+    """``s^(k)(tau)``, derivative ``k`` of the normalized polynomial (its coefficients at
+    ``ref[table + k ncoef:]``), by Horner's rule."""
     s = 0.0
-    for c in range(table.shape[1] - 1, -1, -1):
-        s = s * tau + table[k, c]
+    for c in range(ncoef - 1, -1, -1):
+        s = s * tau + ref[table + k * ncoef + c]
     return s
 
 
 @njit(cache=True)
-def reference_derivatives(t, starts, deltas, t0, table):
-    """Derivatives 0..5 of q^d at time t as an array (6, 3)."""
-    out = np.zeros((table.shape[0], 3))
-    n = starts.shape[0]
-    if t <= t0[0]:
-        out[0, :] = starts[0]
-        return out
-    if t >= t0[n]:
-        out[0, :] = starts[n - 1] + deltas[n - 1]
-        return out
-    i, tau, T = reference_segment(t, t0)
-    scale = 1.0
-    for k in range(table.shape[0]):
-        s = normalized_derivative(table, k, tau)
+def reference_derivatives(t, ref):
+    """Derivatives of q^d at time t as an array (orders, 3) from the packed reference
+    ``ref`` (:meth:`ReferenceTrajectory.packed`; orders 0..5 unless packed with fewer)."""
+    n, ncoef, orders, starts, deltas, table = packed_sizes(ref)
+    out = np.zeros((orders, 3))
+    if t <= ref[3]:
         for j in range(3):
-            out[k, j] = deltas[i, j] * s * scale
+            out[0, j] = ref[starts + j]
+        return out
+    if t >= ref[3 + n]:
+        for j in range(3):
+            out[0, j] = ref[starts + 3 * (n - 1) + j] + ref[deltas + 3 * (n - 1) + j]
+        return out
+    i, tau, T = reference_segment(t, ref, n)
+    scale = 1.0
+    for k in range(orders):
+        s = normalized_derivative(ref, table, ncoef, k, tau)
+        for j in range(3):
+            out[k, j] = ref[deltas + 3 * i + j] * s * scale
         scale /= T
     for j in range(3):
-        out[0, j] += starts[i, j]
+        out[0, j] += ref[starts + 3 * i + j]
     return out
 
 
 @register_jitable
-def reference_triples(t, starts, deltas, t0, table):
+def reference_triples(t, ref):
     """``(q^d, q^d', q^d'')`` at ``t``, each a triple: the first three rows of
     :func:`reference_derivatives`, the same numbers, without allocating an array (the
     closed loop evaluates this at every call of its right-hand side)."""
-    n = starts.shape[0]
+    n, ncoef, _, starts, deltas, table = packed_sizes(ref)
     zero = (0.0, 0.0, 0.0)
-    if t <= t0[0]:
-        return (starts[0, 0], starts[0, 1], starts[0, 2]), zero, zero
-    if t >= t0[n]:
-        m = n - 1
-        return (starts[m, 0] + deltas[m, 0], starts[m, 1] + deltas[m, 1], starts[m, 2] + deltas[m, 2]), zero, zero
-    i, tau, T = reference_segment(t, t0)
-    s0 = normalized_derivative(table, 0, tau)
-    s1 = normalized_derivative(table, 1, tau)
-    s2 = normalized_derivative(table, 2, tau)
+    if t <= ref[3]:
+        return (ref[starts], ref[starts + 1], ref[starts + 2]), zero, zero
+    if t >= ref[3 + n]:
+        a, b = starts + 3 * (n - 1), deltas + 3 * (n - 1)
+        return (ref[a] + ref[b], ref[a + 1] + ref[b + 1], ref[a + 2] + ref[b + 2]), zero, zero
+    i, tau, T = reference_segment(t, ref, n)
+    s0 = normalized_derivative(ref, table, ncoef, 0, tau)
+    s1 = normalized_derivative(ref, table, ncoef, 1, tau)
+    s2 = normalized_derivative(ref, table, ncoef, 2, tau)
     scale1 = 1.0 / T
     scale2 = scale1 / T
-    d0, d1, d2 = deltas[i, 0], deltas[i, 1], deltas[i, 2]
-    return ((d0 * s0 * 1.0 + starts[i, 0], d1 * s0 * 1.0 + starts[i, 1], d2 * s0 * 1.0 + starts[i, 2]),
+    a, b = starts + 3 * i, deltas + 3 * i
+    d0, d1, d2 = ref[b], ref[b + 1], ref[b + 2]
+    return ((d0 * s0 * 1.0 + ref[a], d1 * s0 * 1.0 + ref[a + 1], d2 * s0 * 1.0 + ref[a + 2]),
             (d0 * s1 * scale1, d1 * s1 * scale1, d2 * s1 * scale1),
             (d0 * s2 * scale2, d1 * s2 * scale2, d2 * s2 * scale2))
 
 
 @njit(cache=True)
-def reference_series(ts, starts, deltas, t0, table):
-    """:func:`reference_derivatives` at every time of ``ts``: shape (len(ts), 6, 3), one
-    compiled loop (a Python loop over the samples cost more than the simulation)."""
-    out = np.empty((ts.shape[0], table.shape[0], 3))
+def reference_series(ts, ref):
+    """:func:`reference_derivatives` at every time of ``ts``: shape (len(ts), orders, 3),
+    one compiled loop (a Python loop over the samples cost more than the simulation)."""
+    out = np.empty((ts.shape[0], int(ref[2]), 3))
     for i in range(ts.shape[0]):
-        out[i] = reference_derivatives(ts[i], starts, deltas, t0, table)
+        out[i] = reference_derivatives(ts[i], ref)
     return out
 
 

@@ -139,8 +139,8 @@ def _controls(t, xh, meas, args, lim, prev, period):
     reference (beta^c-hat or beta_f), clipped, rate limited, w (4), qd (3, 3))`` with ``w``
     the observer's model inputs of the four channels.
     """
-    p, k, rho, eps, sat, force_mode, starts, deltas, t0, table, terms, p_true, carrier, omega = args
-    qd = reference_derivatives(t, starts, deltas, t0, table)
+    p, k, rho, eps, sat, force_mode, reference, terms, p_true, carrier, omega = args
+    qd = reference_derivatives(t, reference)
     alpha = meas[2]
     alpha_dot_hat, tc0, tc1, tc2, u1c, u2, u3, beta_c = output_feedback(xh, 0, sat, alpha, qd[1, 2], (qd[2, 0], qd[2, 1], qd[2, 2]), k, p)
     beta_ref, f_dd = beta_c, 0.0

@@ -113,7 +113,7 @@ def _kernel_examples() -> dict:
         "ehgo_radau5": (args, np.zeros(n), ts, sc.simulation.rtol, np.ones(n), MAX_STEP, MAX_STEPS,
                         RADAU5.arrays(), np.inf, False),
         "ehgo_controls": (ts, np.zeros((2, n)), args),
-        "reference_series": (ts, *ReferenceTrajectory(sc.reference).arrays),
+        "reference_series": (ts, ReferenceTrajectory(sc.reference).packed()),
         "disturbance_series": (ts, sc.disturbance.as_array(), 2),
     }
 

@@ -49,9 +49,9 @@ def test_the_ahead_of_time_kernels_equal_the_jit_on_the_default_scenario(default
     controls = _kernel("ehgo_controls")
     for got, want in zip(controls(t_out, x, args), controls.dispatcher(t_out, x, args)):
         assert np.array_equal(got, want)
-    ref = ReferenceTrajectory(sc.reference).arrays
+    ref = ReferenceTrajectory(sc.reference).packed()
     series = _kernel("reference_series")
-    assert np.array_equal(series(t_out, *ref), series.dispatcher(t_out, *ref))
+    assert np.array_equal(series(t_out, ref), series.dispatcher(t_out, ref))
     terms = sc.disturbance.as_array()
     disturbance = _kernel("disturbance_series")
     assert np.array_equal(disturbance(t_out, terms, 2), disturbance.dispatcher(t_out, terms, 2))
@@ -80,15 +80,15 @@ def test_arguments_of_other_types_take_the_jit_with_one_note(default_sc, capsys)
     values), one note names the argument, and calls of the compiled types still use it."""
     series = _kernel("reference_series")
     assert series.ahead_of_time() is not None
-    ref = ReferenceTrajectory(default_sc.reference).arrays
+    ref = ReferenceTrajectory(default_sc.reference).packed()
     ts = np.linspace(0.0, 10.0, 11)
     frozen = ts.copy()
     frozen.setflags(write=False)
     for _ in range(2):
-        assert np.array_equal(series(frozen, *ref), series.dispatcher(ts, *ref))
+        assert np.array_equal(series(frozen, ref), series.dispatcher(ts, ref))
     err = capsys.readouterr().err
     assert err.count("lrctl:") == 1 and "argument 0: <f8[1C] compiled, <f8[1C,ro] given" in err
-    series(ts, *ref)
+    series(ts, ref)
     assert capsys.readouterr().err == ""
 
 
