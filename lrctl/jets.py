@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .operators import ARITHMETIC
+
 
 class Jet:
     """``(v, d1, d2)``: a value with its first and second time derivatives."""
@@ -106,9 +108,5 @@ _UFUNCS = {
     np.cos: _cos,
     np.sqrt: _sqrt,
     np.arctan2: _arctan2,
-    np.add: lambda a, b: a + b,
-    np.subtract: lambda a, b: a - b,
-    np.multiply: lambda a, b: a * b,
-    np.true_divide: lambda a, b: a / b,
-    np.negative: lambda a: -a,
+    **ARITHMETIC,
 }

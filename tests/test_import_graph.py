@@ -29,7 +29,8 @@ PACKAGE = Path(lrctl.__file__).resolve().parent
 #: Layers from the bottom up. A module is named exactly or by its package (a prefix).
 LAYERS = [
     # jit: numba's decorators, applied when something is first compiled
-    ("base", ["lrctl.exceptions", "lrctl.errors", "lrctl.jit"]),
+    # operators: the arithmetic ufunc table the number types (jets, duals, intervals) share
+    ("base", ["lrctl.exceptions", "lrctl.errors", "lrctl.jit", "lrctl.operators"]),
     ("scenario", ["lrctl.sections", "lrctl.as_built", "lrctl.scenario_data", "lrctl.scenario"]),
     ("model/reference", ["lrctl.model", "lrctl.reference", "lrctl.jets"]),
     ("control/observer", ["lrctl.control", "lrctl.observer"]),

@@ -25,6 +25,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from ..jets import Jet
+from ..operators import ARITHMETIC, integer_power
 from .dual import MEAN_VALUE, Dual
 
 #: Absolute widening of sin, cos and arctan2 results: about 8 ulps of 1 (numpy's SIMD sin/cos
@@ -139,14 +140,7 @@ class Interval:
         lo = np.where(straddles, 0.0, np.maximum(_down(np.minimum(a, b) ** 2), 0.0))
         return Interval(lo, _up(np.maximum(a, b) ** 2))
 
-    def __pow__(self, n):
-        if not (isinstance(n, (int, np.integer)) and n >= 1):
-            raise ValueError("Interval supports positive integer powers only")
-        if n == 1:
-            return self
-        if n % 2 == 0:
-            return (self ** (n // 2)).square()
-        return self * self ** (n - 1)
+    __pow__ = integer_power
 
     def reciprocal(self) -> "Interval":
         """``{1/x}``; unbounded when the interval contains 0."""
@@ -243,11 +237,7 @@ _UFUNCS = {
     np.cos: Interval.cos,
     np.sqrt: Interval.sqrt,
     np.arctan2: _arctan2,
-    np.add: lambda a, b: a + b,
-    np.subtract: lambda a, b: a - b,
-    np.multiply: lambda a, b: a * b,
-    np.true_divide: lambda a, b: a / b,
-    np.negative: lambda a: -a,
+    **ARITHMETIC,
     np.absolute: abs,
     np.square: Interval.square,
 }
@@ -291,9 +281,8 @@ def centred(f: Callable[[list], Interval], x: Sequence[Interval], *,
     enclosure : Interval
     smear : ndarray (n, d)
         ``sup |D_i f(X)| width(X_i)``: how much each variable widens the enclosure, the
-        branch and bound's choice of the side to bisect; for a box whose derivative
-        enclosure is unbounded, ``|D_i f(m)| width(X_i)`` at the box centre (nan where that
-        too is not finite).
+        branch and bound's choice of the side to bisect; nan for a box whose derivative
+        enclosure is unbounded.
     slope : ndarray (2, n, d)
         The derivative enclosures ``D_i f(X)`` (lower, upper); nan where not computed. A
         sign that holds on the whole box lets the branch and bound keep only one face.
@@ -319,18 +308,7 @@ def centred(f: Callable[[list], Interval], x: Sequence[Interval], *,
         form = form + _ball_part([x[i] for i in group], [mid[i] for i in group],
                                  slope[:, :, list(group)])
     bad = ~np.isfinite(form.lo) | ~np.isfinite(form.hi)
-    smear[bad] = np.nan
-    if bad.any():
-        # No derivative bound on these boxes: rank the sides by the derivative at the box
-        # centre instead (a heuristic for the choice of bisection only, not for the bound).
-        rows = np.flatnonzero(bad)
-        centre = [Interval(xi.mid[rows]) for xi in x]
-        for i, xi in enumerate(x):
-            if not np.any(xi.width[rows] > 0):
-                continue
-            d = partial(f, centre, i)
-            if d is not None:
-                smear[rows, i] = np.abs(d.mid) * xi.width[rows]
+    smear[bad] = np.nan  # no derivative bound: the caller bisects the widest side
     return Interval(np.where(bad, natural.lo, np.maximum(natural.lo, form.lo)),
                     np.where(bad, natural.hi, np.minimum(natural.hi, form.hi))), smear, slope
 

@@ -49,6 +49,11 @@ CARRIER_EVALUATIONS = 400
 FLOOR_RTOL = 0.25
 #: Relative tolerance of the carrier bounds.
 CARRIER_RTOL = 0.05
+#: Budget (boxes, per sign) and relative tolerance of ``sup_t |beta^c'''(t, 0, 0)|``: one
+#: variable, so it closes to 1 % within a few rounds of bisection beyond its 1 000 starting
+#: boxes (about 2 100 on the default scenario, 2 500 on certifiable.toml).
+CARRIER_REFERENCE_EVALUATIONS = 4_000
+CARRIER_REFERENCE_RTOL = 0.01
 #: The modules of lrctl whose laws the bounds run on intervals (part of the cache key).
 _LAWS = ("model.py", "control.py", "closed_loop.py", "reference.py")
 
@@ -241,7 +246,8 @@ def _gradient_norm(fn, group):
 
 def carrier_bounds(scenario: Scenario, domain: ProofDomain, *, sampled=None,
                    max_evaluations: int = CARRIER_EVALUATIONS,
-                   rtol: float = CARRIER_RTOL) -> dict:
+                   rtol: float = CARRIER_RTOL,
+                   reference_evaluations: int = CARRIER_REFERENCE_EVALUATIONS) -> dict:
     """The bounds on the carrier command's derivatives over a domain with Omega_beta.
 
     - ``beta_c_ddot_sup``: ``sup |beta^c''|`` over ``(t, w_e, w_b)``, mean-value form;
@@ -262,8 +268,10 @@ def carrier_bounds(scenario: Scenario, domain: ProofDomain, *, sampled=None,
     sampled : dict, optional
         Sampled values of the same names, to go beside the proven ones.
     max_evaluations : int
-        Boxes per branch and bound (per sign for the first two).
+        Boxes per branch and bound (per sign for ``beta_c_ddot_sup``).
     rtol : float
+    reference_evaluations : int
+        Boxes per sign for ``jerk_reference`` (to :data:`CARRIER_REFERENCE_RTOL`).
 
     Returns
     -------
@@ -287,7 +295,9 @@ def carrier_bounds(scenario: Scenario, domain: ProofDomain, *, sampled=None,
             "sup |beta^c''| of the state-feedback loop in error coordinates (jets), mean-value "
             "form over (t, w_e, w_b)"),
         "jerk_reference": (
-            _sup_abs(space.third, *fixed(slice(1, None)), (), **opts), ("t",),
+            _sup_abs(space.third, *fixed(slice(1, None)), (),
+                     **{**opts, "max_evaluations": reference_evaluations,
+                        "rtol": CARRIER_REFERENCE_RTOL}), ("t",),
             "sup_t |beta^c'''(t, 0, 0)|: d/dt beta^c'' along the vector field (duals), "
             "mean-value form in t"),
     }

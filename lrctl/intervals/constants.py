@@ -34,8 +34,7 @@ def thrust_floor(space: CommandSpace, x):
     lower bound on ``inf u1^c`` there. The direction only has to be the same for every
     point of one box; it is a plain number, so the bound stays rigorous.
     """
-    centre = [Interval(innermost(xi).mid) for xi in x]
-    a_m, b_m = (Interval.lift(v).mid for v in space.thrust_parts(centre))
+    a_m, b_m = space.centre_thrust(x)
     # Shortened by 2^-50 so that the rounded direction is never longer than 1.
     norm = np.hypot(a_m, b_m) * (1.0 + 2.0 ** -50)
     norm = np.where(norm > 0.0, norm, 1.0)

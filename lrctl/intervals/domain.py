@@ -16,6 +16,7 @@ from ..scenario import Scenario
 from .allocation import polar_allocation, polar_parts
 from .arithmetic import Interval
 from .branch_and_bound import ball_contract
+from .dual import innermost
 from .reference import TIME_PIECE, IntervalReference
 
 
@@ -127,6 +128,7 @@ class CommandSpace:
         pieces = self.reference.pieces
         self.lo = np.column_stack([pieces[:, 0], np.tile(-half, (len(pieces), 1))])
         self.hi = np.column_stack([pieces[:, 1], np.tile(half, (len(pieces), 1))])
+        self._centre = None
 
     def scale(self) -> np.ndarray:
         """Sizes for blind bisection: :data:`TIME_PIECE` / 10 in t, the whole range elsewhere
@@ -187,6 +189,19 @@ class CommandSpace:
     def thrust_parts(self, x: Sequence[Interval]) -> tuple:
         """``(A, B)`` with ``u1^c = |(A, B)|`` (:func:`~lrctl.intervals.allocation.polar_parts`)."""
         return polar_parts(*self.inputs(x), self.p)[:2]
+
+    def centre_thrust(self, x: Sequence) -> tuple:
+        """``(A, B)`` at the centre of each box (floats), for boxes given as intervals or as
+        duals of intervals (their innermost interval is the box). Kept for the last boxes
+        seen: the mean-value form asks for the same boxes once per variable."""
+        boxes = [innermost(xi) for xi in x]
+        key = tuple(id(b) for b in boxes)
+        if self._centre is not None and self._centre[0] == key:
+            return self._centre[2]
+        centre = [Interval(b.mid) for b in boxes]
+        parts = tuple(Interval.lift(v).mid for v in self.thrust_parts(centre))
+        self._centre = (key, boxes, parts)  # the boxes held, so that their ids stay theirs
+        return parts
 
     def world_thrust(self, x: Sequence[Interval]) -> tuple:
         """``u1^c (-sin beta^c, cos beta^c)``, the thrust vector in the world frame: ``(A, B)``

@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..jets import Jet
+from ..operators import ARITHMETIC, integer_power
 
 #: The level of the mean-value form's directions.
 MEAN_VALUE = 1
@@ -109,14 +110,7 @@ class Dual:
             return NotImplemented
         return s[0] * self.reciprocal()
 
-    def __pow__(self, n):
-        if not (isinstance(n, (int, np.integer)) and n >= 1):
-            raise ValueError("Dual supports positive integer powers only")
-        if n == 1:
-            return self
-        if n % 2 == 0:
-            return (self ** (n // 2)).square()
-        return self * self ** (n - 1)
+    __pow__ = integer_power
 
     def __array_ufunc__(self, ufunc, method, *inputs, **kwargs):
         if method != "__call__" or kwargs or any(isinstance(x, Jet) for x in inputs):
@@ -165,10 +159,6 @@ _UFUNCS = {
     np.cos: _cos,
     np.sqrt: _sqrt,
     np.arctan2: _arctan2,
-    np.add: lambda a, b: a + b,
-    np.subtract: lambda a, b: a - b,
-    np.multiply: lambda a, b: a * b,
-    np.true_divide: lambda a, b: a / b,
-    np.negative: lambda a: -a,
+    **ARITHMETIC,
     np.square: Dual.square,
 }

@@ -18,6 +18,8 @@ from .dual import Dual
 #: Longest time box a branch and bound starts from [s]: the reference moves on a ~1 s scale,
 #: and a box without a derivative bound (its u1 enclosure touching 0) is bisected blindly.
 TIME_PIECE = 1.0
+#: Time boxes whose enclosures :class:`IntervalReference` keeps (see its ``_memo``).
+_MEMO_SIZE = 8
 
 
 class IntervalReference:
@@ -50,6 +52,11 @@ class IntervalReference:
                 pieces += list(zip(edges[:-1], edges[1:]))
         self.pieces = np.array(pieces)
         self._n = n
+        # The last few enclosures, by the identity of their time box: the mean-value form
+        # evaluates a function once per variable on the same time box (only the seeded
+        # variable changes), and the reference is most of the cost of each pass. The entry
+        # holds the box itself, so its id cannot be reused while it is cached.
+        self._memo = {}
 
     def __call__(self, t, order: int) -> list:
         """``out[k][j]``: enclosure of ``d^k q^d_j / dt^k`` over ``t`` for ``k <= order``.
@@ -64,6 +71,16 @@ class IntervalReference:
             q = self(t.v, order + 1)
             return [[Dual(q[k][j], q[k + 1][j] * t.d, t.level) for j in range(3)]
                     for k in range(order + 1)]
+        hit = self._memo.get(id(t))
+        if hit is not None and hit[0] is t and hit[1] >= order:
+            return hit[2][:order + 1]
+        out = self._enclose(t, order)
+        if len(self._memo) >= _MEMO_SIZE:
+            self._memo.clear()
+        self._memo[id(t)] = (t, order, out)
+        return out
+
+    def _enclose(self, t: Interval, order: int) -> list:
         seg = np.searchsorted(self.t0, t.mid, side="right") - 1
         held = seg >= self._n
         seg = np.clip(seg, 0, self._n - 1)
