@@ -165,10 +165,12 @@ def radau5_polynomial(Z, P, Q):
 
 
 @register_jitable
-def radau5_sample(x, Q, s, out):
-    """Dense output ``x(t + s h)`` of a Radau step whose polynomial is ``Q``."""
+def radau5_sample(x, Q, s, out, row):
+    """Dense output ``x(t + s h)`` of a Radau step whose polynomial is ``Q``, into row
+    ``row`` of ``out`` (a row index rather than a view ``out[row]``: numba reference-counts
+    each view, and the loop samples 5 001 output times and 3 stages a step)."""
     for j in range(x.size):
-        out[j] = x[j] + s * (Q[j, 0] + s * (Q[j, 1] + s * Q[j, 2]))
+        out[row, j] = x[j] + s * (Q[j, 0] + s * (Q[j, 1] + s * Q[j, 2]))
 
 
 @register_jitable
@@ -375,7 +377,7 @@ def radau5(args, x0, t_out, rtol, atol, max_step, max_steps, tableau, deadline, 
             h = t_new - t
             for i in range(3):
                 if have_poly:
-                    radau5_sample(x_prev, Q, (t + _C[i] * h - t_prev) / h_prev, Z0[i])
+                    radau5_sample(x_prev, Q, (t + _C[i] * h - t_prev) / h_prev, Z0, i)
                     for j in range(n):
                         Z0[i, j] -= x[j]
                 else:
@@ -446,7 +448,7 @@ def radau5(args, x0, t_out, rtol, atol, max_step, max_steps, tableau, deadline, 
         evals += 1
         radau5_polynomial(Z, _P, Q)
         while j_out < n_out and t_out[j_out] <= t_new:
-            radau5_sample(x, Q, (t_out[j_out] - t) / h, x_out[j_out])
+            radau5_sample(x, Q, (t_out[j_out] - t) / h, x_out, j_out)
             j_out += 1
         x_prev[:] = x
         t_prev = t
