@@ -295,5 +295,27 @@ def test_jerk_residual_bound_holds_on_dense_samples(certifiable):
     q1, q2 = (qd[:, 0] + e[:, :3]).T, (qd[:, 1] + e[:, 3:]).T
     delta = _carrier_jerk_points(sc, t, q1, q2, bt) - _carrier_jerk_points(sc, t, q1, q2, 0 * bt)
     zeta = np.sqrt(np.einsum("ij,jk,ik->i", bt, P_beta, bt) / om.c_beta)
-    assert np.max(np.abs(delta - bt @ lin.jacobian) / zeta) <= lin.sector
+    worst = np.max(np.abs(delta - bt @ lin.jacobian) / zeta)
+    assert worst <= lin.sector
     assert lin.sector == pytest.approx(lin.linear + lin.remainder)
+    # The interval bound is the one used (no sampled number left), and no sample exceeds it.
+    assert lin.method == "interval" and lin.bound == lin.proven
+    assert lin.proven_lower <= lin.proven
+    assert worst <= lin.proven and lin.sector <= lin.proven
+    residual = [t for t in certifiable.plant.lmi.terms if t.label == "command_jerk_beta_residual"]
+    assert residual[0].gain == lin.proven and residual[0].method == "interval"
+
+
+def test_jerk_residual_bound_without_shift_is_the_sector_gain(certifiable):
+    """With h0 = 0 the residual is the whole change in beta~, and its interval bound is the
+    proven sector gain in zeta_beta (the same enclosures, computed apart by carrier_bounds)."""
+    from lrctl.intervals import CARRIER_EVALUATIONS, jerk_residual_bound
+    from lrctl.stability.command_derivatives import RESIDUAL_RTOL
+
+    sc, om = certifiable.scenario, certifiable.omega
+    found = jerk_residual_bound(sc, om.rule.P, om.c_e, om.beta_shape, om.c_beta, np.zeros(2),
+                                max_evaluations=CARRIER_EVALUATIONS, rtol=RESIDUAL_RTOL)
+    sector = certifiable.plant.jerk.sector_beta
+    assert certifiable.plant.jerk.method("sector_beta") == "interval"
+    assert found.upper == pytest.approx(sector, rel=1e-9)
+    assert found.lower <= found.upper

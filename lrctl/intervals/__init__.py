@@ -33,6 +33,8 @@ constants
 carrier
     :class:`CarrierSpace` and :class:`IntervalLoop`: the carrier command's second and third
     derivatives along the state-feedback loop over boxes of ``(t, e, beta~)``.
+jerk_residual
+    :func:`jerk_residual_bound`: the residual of the carrier jerk's linear part in beta~.
 bounds
     :func:`proven_bounds`, :func:`compute_bounds`, :func:`carrier_bounds`, :class:`Bounds`,
     :class:`Bound` and the cache (:func:`cache_dir`).
@@ -48,6 +50,7 @@ from .constants import (allocation_gain, attitude, attitude_direction, direction
                         thrust_enclosure, thrust_floor, vertical_thrust)
 from .domain import COMMAND_VARIABLES, CommandSpace, ProofDomain
 from .dual import FLOW, MEAN_VALUE, Dual
+from .jerk_residual import jerk_residual_bound
 from .reference import TIME_PIECE, IntervalReference
 
 __all__ = [
@@ -58,7 +61,7 @@ __all__ = [
     "ProofDomain", "COMMAND_VARIABLES", "CommandSpace",
     "thrust", "thrust_floor", "thrust_enclosure", "vertical_thrust", "attitude",
     "attitude_direction", "direction_factor", "allocation_gain",
-    "CARRIER_VARIABLES", "CarrierSpace", "IntervalLoop",
+    "CARRIER_VARIABLES", "CarrierSpace", "IntervalLoop", "jerk_residual_bound",
     "MAX_EVALUATIONS", "RTOL", "VERIFY_EVALUATIONS", "CARRIER_EVALUATIONS", "Bound", "Bounds",
     "compute_bounds", "carrier_bounds", "cache_dir", "proven_bounds",
 ]

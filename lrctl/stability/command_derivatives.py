@@ -14,10 +14,15 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..intervals import CARRIER_EVALUATIONS, jerk_residual_bound
 from ..reference import ReferenceTrajectory
 from ..scenario import Scenario
 from ..simulation import StateFeedback
 from .domain import KIND_REFERENCE, DomainSamples, ellipsoid_root
+
+#: Relative tolerance of the residual's branch and bound (the budget, not this, ends it on
+#: certifiable.toml: 1000 starting boxes, one pass).
+RESIDUAL_RTOL = 0.05
 
 #: How the beta^c''' bounds of a :class:`CarrierJerk` were obtained, by the method of each part.
 JERK_HOW = {
@@ -244,6 +249,10 @@ class JerkLinearPart:
     evaluated at the sample times, the second-order rest ``|q| / |zeta_beta|`` at the
     sample points: both sampled, ``sector = linear + remainder``.
 
+    ``proven`` is the interval bound of :func:`lrctl.intervals.jerk_residual_bound` (mean
+    value theorem in ``beta~``, every time and the whole domain); :attr:`bound` is the number
+    the comparison system uses: ``proven`` when it is finite, else the sampled ``sector``.
+
     Attributes
     ----------
     jacobian : ndarray (2,)
@@ -255,6 +264,12 @@ class JerkLinearPart:
     linear, remainder : float
         Its two parts.
     points : int
+    proven : float or None
+        The interval bound on ``|r| / |zeta_beta|`` (None: not computed; inf: unbounded).
+    proven_lower : float or None
+        The largest value the branch and bound attained at a point (a lower estimate).
+    evaluations : int
+        Boxes of that branch and bound.
     """
 
     jacobian: np.ndarray
@@ -262,12 +277,31 @@ class JerkLinearPart:
     linear: float
     remainder: float
     points: int
+    proven: float | None = None
+    proven_lower: float | None = None
+    evaluations: int = 0
+
+    @property
+    def method(self) -> str:
+        """``"interval"`` when :attr:`bound` is the proven one, else ``"sampled"``."""
+        return "interval" if self.proven is not None and np.isfinite(self.proven) else "sampled"
+
+    @property
+    def bound(self) -> float:
+        """The residual's gain the comparison system uses (see the class docstring)."""
+        return float(self.proven) if self.method == "interval" else self.sector
 
 
 def jerk_linear_part(scenario: Scenario, samples: DomainSamples, P_e, c_e: float, P_beta,
-                     c_beta: float, *, points: int = JET_POINTS,
-                     step: float = FD_STEP) -> JerkLinearPart:
-    """:class:`JerkLinearPart` on the points of :func:`_carrier_points`."""
+                     c_beta: float, *, points: int = JET_POINTS, step: float = FD_STEP,
+                     prove_below: float | None = None) -> JerkLinearPart:
+    """:class:`JerkLinearPart` on the points of :func:`_carrier_points`.
+
+    ``prove_below``: the residual is also bounded by interval arithmetic
+    (:func:`lrctl.intervals.jerk_residual_bound`, :data:`CARRIER_EVALUATIONS` boxes) when the
+    sampled bound is below it (the sector gain the split replaces; above it the split is not
+    used, and the proof's time is not spent).
+    """
     loop, t, X, chosen, tilde = _carrier_points(scenario, samples, P_beta, c_beta, points)
     t = np.clip(t, step, max(scenario.simulation.t_final - step, step))
     q_d = samples.q_d[chosen]
@@ -296,5 +330,11 @@ def jerk_linear_part(scenario: Scenario, samples: DomainSamples, P_e, c_e: float
                      / c_beta)
     moved = zeta_b > 1e-9
     remainder = float(np.max(np.abs(q[moved]) / zeta_b[moved])) if moved.any() else 0.0
-    return JerkLinearPart(jacobian=h0, sector=linear + remainder, linear=linear,
+    part = JerkLinearPart(jacobian=h0, sector=linear + remainder, linear=linear,
                           remainder=remainder, points=int(t.size))
+    if prove_below is None or not part.sector < prove_below:
+        return part
+    found = jerk_residual_bound(scenario, P_e, c_e, P_beta, c_beta, h0,
+                                max_evaluations=CARRIER_EVALUATIONS, rtol=RESIDUAL_RTOL)
+    return replace(part, proven=float(found.upper), proven_lower=float(found.lower),
+                               evaluations=int(found.evaluations))

@@ -60,6 +60,9 @@ __all__ = ["SCHEMA_VERSION", "VIEWS", "View", "document", "to_plain"]
 #: (:class:`~lrctl.stability.singular.configured.ConfiguredSolve`: ``eps``, ``solved``,
 #: ``certified``, ``rho``, ``rate``, ``bracket``, ``note``); certified there, ``eps_star.lmi``
 #: is that eps. ``checks[eps_certified].cause.configured_solved`` is new.
+#: ``comparison_system.carrier_jerk_linear`` gains ``proven`` (the interval bound on the
+#: jerk residual, used by ``command_jerk_beta_residual`` when finite), ``proven_lower`` and
+#: ``evaluations``; ``sector`` stays the sampled bound beside it.
 SCHEMA_VERSION = 6
 
 

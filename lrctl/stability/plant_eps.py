@@ -301,10 +301,10 @@ def command_jerk_terms(jerk: CarrierJerk, P_e: np.ndarray, c_e: float,
     sigma_beta' - beta^c'''``, immaterial for a norm bound): the only terms that couple the
     slow state into the fast one.
 
-    ``linear`` (:func:`~lrctl.stability.command_derivatives.jerk_linear_part`):
-    ``Delta_beta`` is split once more, into its linear part ``h0 beta~`` (``h0 =
-    linear.jacobian``), an exact coupling (:mod:`lrctl.stability.singular.exact`) that enters
-    the eta3 row as ``-h0 beta~``, and the residual, bounded by ``linear.sector |zeta_beta|``.
+    ``linear`` (:func:`~lrctl.stability.command_derivatives.jerk_linear_part`): ``Delta_beta``
+    is split once more, into ``h0 beta~`` (``h0 = linear.jacobian``), an exact coupling
+    (:mod:`lrctl.stability.singular.exact`) entering the eta3 row as ``-h0 beta~``, and the
+    residual, bounded by ``linear.bound |zeta_beta|`` (proven, else sampled).
     """
     def root(P):
         w, V = np.linalg.eigh(P)
@@ -340,14 +340,13 @@ def _jerk_beta_exact(linear: JerkLinearPart, row: np.ndarray, S_b: np.ndarray) -
         NormBound("command_jerk_beta_linear", "fast", row, "x", selector, size,
                   f"varsigma_beta' gets -h0 beta~ exactly, h0 = d beta^c'''/d beta~ = "
                   f"({h0[0]:.6g}, {h0[1]:.6g}) at the start of the reference (central differences "
-                  "of the jets; any h0 is sound, the residual's bound carries the sampling)",
+                  "of the jets; any h0 is sound: the residual's bound carries the rest)",
                   "analytic", exact=True),
-        NormBound("command_jerk_beta_residual", "fast", row, "x", S_b, linear.sector,
+        NormBound("command_jerk_beta_residual", "fast", row, "x", S_b, linear.bound,
                   f"|beta^c'''(t, e, beta~) - beta^c'''(t, e, 0) - h0 beta~| <= "
-                  f"{linear.sector:.6g} |zeta_beta|: {linear.linear:.6g} from the gradient's "
-                  f"change over time and Omega_e (worst directions of e and beta~, at "
-                  f"{linear.points} sample times) + {linear.remainder:.6g} second order (sampled "
-                  "at the same points)", "sampled"),
+                  f"{linear.bound:.6g} |zeta_beta| ({linear.method}: interval bound {linear.proven} "
+                  f"by the mean value theorem in beta~ over every time and Omega; sampled "
+                  f"{linear.sector:.6g} at {linear.points} times, beside it)", linear.method),
     )
 
 
@@ -577,7 +576,8 @@ def plant_eps_star(scenario: Scenario, P_e: np.ndarray, c_e: float, lipschitz: f
     domain = domain_factors(P_e, c_e, P_beta, c_beta, weight)
     errors = initial_errors(scenario)
     initial = initial_condition(errors, weight)
-    linear = jerk_linear_part(scenario, samples, P_e, c_e, P_beta, c_beta) if exact else None
+    linear = (jerk_linear_part(scenario, samples, P_e, c_e, P_beta, c_beta,
+                               prove_below=jerk.sector_beta) if exact else None)
 
     def engines(split):
         extra = command_jerk_terms(jerk, P_e, c_e, P_beta, c_beta, weight, linear=split)
@@ -588,7 +588,7 @@ def plant_eps_star(scenario: Scenario, P_e: np.ndarray, c_e: float, lipschitz: f
 
     system, khalil, lmi = engines(None)
     norm_bounds = None
-    if linear is not None and linear.sector < jerk.sector_beta:
+    if linear is not None and linear.bound < jerk.sector_beta:
         candidate = engines(linear)
         norm_bounds = lmi.eps_star
         if candidate[2].eps_star > lmi.eps_star:
