@@ -32,7 +32,7 @@ JACOBIAN_STEP = 2.0 ** -26
 def _pivot_size(v):
     """What partial pivoting compares: ``|v|`` for a real entry, ``|v|^2`` for a complex one
     (the same order as ``|v|`` but for entries within rounding of each other, and without
-    ``hypot``, which was 7 % of the integration's time)."""
+    ``hypot``, 3-4 % of the integration's samples in ``perf``)."""
     if isinstance(v, complex):
         return v.real * v.real + v.imag * v.imag
     return abs(v)
