@@ -1,14 +1,21 @@
 """Shared fixtures of the core tests (scenario, model, simulation, CLI).
 
 Expensive things are session-scoped so that the suite simulates each configuration once:
-the default ehgo run is shared by test_simulation.py and test_cli_simulate.py.
+the default ehgo run is shared by test_simulation.py and test_cli_simulate.py. A
+certificate is computed once per run for all xdist workers (:func:`verified`).
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
+import hashlib
+import json
+import os
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -92,3 +99,74 @@ def state_default(default_sc):
     result = simulate(tight, mode="state")
     assert result.ok, result.message
     return result
+
+
+# --------------------------------------------------------------------------- shared certificates
+
+#: The modules that hold the suite's longest computations (a full ``verify`` per draw, the
+#: command filter's certificate, reports, empirical bisections), in decreasing cost as
+#: measured. They are collected first: xdist hands out whole modules (``--dist loadscope``
+#: in pyproject.toml, so a module's fixtures are computed by one worker only), and a long
+#: module that starts last would leave the other worker idle at the end.
+LONGEST_FIRST = ["test_stability_soundness.py", "test_carrier_certificate.py", "test_report.py",
+                 "test_certificate.py", "test_empirical.py", "test_output_folder.py",
+                 "test_api_doctests.py"]
+
+
+def pytest_collection_modifyitems(session, config, items):
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: the rest keep their order
+
+
+@contextlib.contextmanager
+def _locked(path: Path):
+    """An exclusive lock between the xdist workers (the first one computes, the others wait)."""
+    with open(path, "a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+_CERTIFICATES = {}
+
+
+@pytest.fixture(scope="session")
+def verified(tmp_path_factory):
+    """``verified(scenario, **options)`` is ``verify(scenario, **options)``, computed once per
+    test run: the same scenario is verified by several modules (test_certificate,
+    test_stability_plant_eps, test_terminal, test_stability_soundness, test_verify_cli, the
+    doctests of lrctl.stability.certificate), which read the same result. The key is the
+    scenario's full TOML text and the options, so any difference is a new computation. The
+    certificate is stored (cloudpickle: it holds closures) in a folder all workers share,
+    under a lock, so a second worker waits for the first instead of computing it again.
+    Callers must not mutate what they get (it is a frozen dataclass, but holds arrays)."""
+    from lrctl.scenario import dumps
+    from lrctl.stability.certificate import verify
+
+    base = tmp_path_factory.getbasetemp()  # under xdist, each worker's own folder in the run's
+    folder = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "verified"
+    folder.mkdir(exist_ok=True)
+
+    def shared(scenario, *, delta=None, eps=None, empirical=False, progress=None):
+        import cloudpickle
+
+        if progress is not None:  # a caller that watches the runs gets them run
+            return verify(scenario, delta=delta, eps=eps, empirical=empirical, progress=progress)
+        options = {"delta": delta, "eps": eps, "empirical": empirical}
+        key = hashlib.sha256(json.dumps([dumps(scenario), options], sort_keys=True).encode()).hexdigest()
+        if key not in _CERTIFICATES:
+            path = folder / f"{key}.pkl"
+            with _locked(folder / f"{key}.lock"):
+                if path.is_file():
+                    certificate = cloudpickle.loads(path.read_bytes())
+                else:
+                    certificate = verify(scenario, **options)
+                    tmp = path.with_suffix(f".{os.getpid()}.tmp")
+                    tmp.write_bytes(cloudpickle.dumps(certificate))
+                    os.replace(tmp, path)
+            _CERTIFICATES[key] = certificate
+        return _CERTIFICATES[key]
+
+    return shared

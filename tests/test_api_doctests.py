@@ -3,7 +3,7 @@
 Every module of ``lrctl`` whose source holds an example is run with :mod:`doctest`, from an
 empty temporary directory: an example must not depend on the working directory (the shipped
 scenario files are reached with ``lrctl.example_path``). They are kept short: the slowest
-is one ``verify`` (a few seconds).
+is one ``verify``, of a shipped scenario, shared with the other tests.
 """
 
 from __future__ import annotations
@@ -66,8 +66,13 @@ def test_every_public_module_has_examples_and_is_run():
 
 
 @pytest.mark.parametrize("module", MODULES_WITH_EXAMPLES)
-def test_examples_run(module, monkeypatch, tmp_path):
+def test_examples_run(module, monkeypatch, tmp_path, verified):
     monkeypatch.chdir(tmp_path)  # not the repository: no example may rely on the directory
+    # An example's ``lrctl.verify(...)`` returns verify's certificate of that scenario as the
+    # rest of the suite computes it once per run (conftest.verified): the examples of
+    # lrctl.stability.certificate verify the two shipped scenarios, which test_certificate.py
+    # verifies too. The printed values are still verify's own, compared as written.
+    monkeypatch.setattr(lrctl, "verify", verified)
     mod = importlib.import_module(module)
     finder = doctest.DocTestFinder(exclude_empty=True)
     runner = doctest.DocTestRunner(optionflags=FLAGS)

@@ -32,13 +32,13 @@ def scenario():
 
 
 @pytest.fixture(scope="module")
-def certifiable():
-    return C.verify(load(ROOT / "analysis" / "certifiable.toml"))
+def certifiable(verified):
+    return verified(load(ROOT / "analysis" / "certifiable.toml"))
 
 
 @pytest.fixture(scope="module")
-def result(scenario):
-    return C.verify(scenario)
+def result(scenario, verified):
+    return verified(scenario)
 
 
 def _check(result, name):

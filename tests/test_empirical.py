@@ -9,20 +9,21 @@ from lrctl.empirical import empirical_eps, omega_e_level
 from lrctl.reference import ReferenceTrajectory
 from lrctl.scenario import load
 from lrctl.simulation import simulate
-from lrctl.stability.certificate import verify
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.slow
-def test_exit_from_omega_is_bisected():
+def test_exit_from_omega_is_bisected(verified):
     """certifiable.toml, held to its certified Omega, stays inside at eps = 0.16 and 0.32 and
     leaves it at 0.64. Each grid run's verdict is re-derived from an independent simulation
     (e computed here from the states and the reference); the bisection then brackets the
     exit to rtol, every probe's verdict consistent with the bracket."""
     sc = load(ROOT / "analysis" / "certifiable.toml").replace(
         **{"certificate.eps_grid": [0.64, 0.16, 0.32]})
-    omega = verify(sc).omega
+    # verify reads certificate.eps_grid only with empirical=True: the Omega of certifiable.toml
+    # as shipped is this scenario's, computed once per run (conftest.verified).
+    omega = verified(load(ROOT / "analysis" / "certifiable.toml")).omega
     P, c_e, c_beta = omega.rule.P, omega.c_e, omega.c_beta
     calls = []
     bracket = empirical_eps(sc, P_e=P, c_e=c_e, c_beta=c_beta,

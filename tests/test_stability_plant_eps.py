@@ -12,7 +12,6 @@ from lrctl.reference import ReferenceTrajectory, disturbance_derivatives
 from lrctl.scenario import default_scenario, load
 from lrctl.simulation import ehgo_args, ehgo_closed_loop
 from lrctl.stability import domain as D, invariant as I, plant_eps as PE
-from lrctl.stability.certificate import verify
 from lrctl.stability.lyapunov import lyapunov_solution
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -24,8 +23,8 @@ def scenario():
 
 
 @pytest.fixture(scope="module")
-def certifiable():
-    return verify(load(ROOT / "analysis" / "certifiable.toml"))
+def certifiable(verified):
+    return verified(load(ROOT / "analysis" / "certifiable.toml"))
 
 
 @pytest.fixture(scope="module")

@@ -65,6 +65,6 @@ def test_perturbed_certifiable_is_sound(m_Q, m_P, L, I_Q, I_P, k12, k34, pole, a
 
 
 @pytest.mark.slow
-def test_certifiable_is_sound():
+def test_certifiable_is_sound(verified):
     """(analysis/paper.toml, the default, is checked the same way in test_certificate.py.)"""
-    _sound(verify(BASE))
+    _sound(verified(BASE))

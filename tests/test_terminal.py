@@ -8,12 +8,11 @@ import pytest
 
 from lrctl.reporting import terminal
 from lrctl.stability.hypotheses import saturation_checks
-from lrctl.stability.certificate import verify
 
 
 @pytest.fixture(scope="module")
-def result(default_sc):
-    return verify(default_sc)
+def result(default_sc, verified):
+    return verified(default_sc)
 
 
 @pytest.mark.parametrize("width", [terminal.WIDTH, terminal.MIN_WIDTH])

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+import lrctl
 from lrctl.cli import main
 from lrctl.scenario import default_scenario, dumps, load
 from lrctl.stability.certificate import verify
@@ -26,6 +27,16 @@ def _run(capsys, *args):
 def _check(doc, name):
     (check,) = [c for c in doc["checks"] if c["name"] == name]
     return check
+
+
+@pytest.fixture(scope="module", autouse=True)
+def shared_certificates(verified):
+    """The CLI's ``lrctl.verify`` returns the certificates computed once per test run
+    (conftest.verified): test_certificate.py verifies the same two scenarios. What this module
+    tests, the CLI's loading, table, --json and exit codes, runs in full on them."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(lrctl, "verify", verified)
+        yield
 
 
 @pytest.fixture(scope="module")
