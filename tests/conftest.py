@@ -136,12 +136,14 @@ _CERTIFICATES = {}
 def verified(tmp_path_factory):
     """``verified(scenario, **options)`` is ``verify(scenario, **options)``, computed once per
     test run: the same scenario is verified by several modules (test_certificate,
-    test_stability_plant_eps, test_terminal, test_stability_soundness, test_verify_cli, the
-    doctests of lrctl.stability.certificate), which read the same result. The key is the
+    test_stability_plant_eps, test_terminal, test_stability_soundness, test_verify_cli,
+    test_empirical, the doctests of lrctl.stability.certificate) and by both the report and
+    ``verify --empirical --json`` in test_report, which read the same result. The key is the
     scenario's full TOML text and the options, so any difference is a new computation. The
     certificate is stored (cloudpickle: it holds closures) in a folder all workers share,
     under a lock, so a second worker waits for the first instead of computing it again.
-    Callers must not mutate what they get (it is a frozen dataclass, but holds arrays)."""
+    ``progress`` is called only by the call that computes (a progress bar of a later caller
+    does not move). Callers must not mutate what they get (a frozen dataclass holding arrays)."""
     from lrctl.scenario import dumps
     from lrctl.stability.certificate import verify
 
@@ -152,8 +154,6 @@ def verified(tmp_path_factory):
     def shared(scenario, *, delta=None, eps=None, empirical=False, progress=None):
         import cloudpickle
 
-        if progress is not None:  # a caller that watches the runs gets them run
-            return verify(scenario, delta=delta, eps=eps, empirical=empirical, progress=progress)
         options = {"delta": delta, "eps": eps, "empirical": empirical}
         key = hashlib.sha256(json.dumps([dumps(scenario), options], sort_keys=True).encode()).hexdigest()
         if key not in _CERTIFICATES:
@@ -162,7 +162,7 @@ def verified(tmp_path_factory):
                 if path.is_file():
                     certificate = cloudpickle.loads(path.read_bytes())
                 else:
-                    certificate = verify(scenario, **options)
+                    certificate = verify(scenario, **options, progress=progress)
                     tmp = path.with_suffix(f".{os.getpid()}.tmp")
                     tmp.write_bytes(cloudpickle.dumps(certificate))
                     os.replace(tmp, path)

@@ -4,28 +4,34 @@ One report is built per session, through the CLI, for the default scenario with 
 eps grid (so the empirical bracket and the sweep are in it, at a fraction of the cost) and
 a scenario name with markup in it (so the escaping is tested on the real thing). The
 numbers it must show are taken from `lrctl verify --empirical --json` on the same file.
+Both commands run in this process (:func:`_lrctl`), so they read one certificate of the file
+(conftest.verified) instead of computing it twice: the tests compare what the report shows
+with what verify prints of the same certificate.
 A second, short scenario is gathered in-process for the tests of rendering alone.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import io
 import json
 import re
 import shutil
 import subprocess
+import sys
 from html.parser import HTMLParser
 from pathlib import Path
 
 import pytest
 from markupsafe import escape
 
+import lrctl
+from lrctl.cli import main
 from lrctl.exceptions import ConfigError
 from lrctl.reporting import build, presentation
 from lrctl.scenario import dumps
 from lrctl.stability.hypotheses import Check, saturation_checks
-
-from conftest import run_lrctl
 
 slow = pytest.mark.slow
 
@@ -113,21 +119,35 @@ def scenario_file(scenario_files, kind):
     return scenario_files[kind]
 
 
+def _lrctl(verified, *args):
+    """``lrctl ARGS`` in this process (exit code, stdout, stderr), with ``sys.argv`` as the
+    console script has it (the report quotes its command line). The certificates verify and
+    the report compute are the run's shared ones (conftest.verified)."""
+    args = [str(a) for a in args]
+    out, err = io.StringIO(), io.StringIO()
+    with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        mp.setattr(lrctl, "verify", verified)  # what the CLI's verify calls
+        mp.setattr(build, "verify", verified)  # what the report's gather calls
+        mp.setattr(sys, "argv", ["lrctl", *args])
+        code = main(args)
+    return code, out.getvalue(), err.getvalue()
+
+
 _REPORTS = {}
 
 
 @pytest.fixture(scope="session")
-def report(tmp_path_factory, scenario_file, kind):
+def report(tmp_path_factory, scenario_file, kind, verified):
     """``lrctl report SCENARIO --out DIR`` (html and pdf, --empirical by default)."""
     if kind not in _REPORTS:
         out = tmp_path_factory.mktemp(f"report-{kind}")
-        proc = run_lrctl("report", scenario_file, "--out", out, timeout=600)
-        assert proc.returncode == 0, proc.stderr
+        code, stdout, stderr = _lrctl(verified, "report", scenario_file, "--out", out)
+        assert code == 0, stderr
         html = sorted(out.glob("*.html"))
         pdf = sorted(out.glob("*.pdf"))
         assert len(html) == 1 and len(pdf) == 1, list(out.iterdir())
-        assert f"wrote {html[0]}" in proc.stdout and f"wrote {pdf[0]}" in proc.stdout
-        _REPORTS[kind] = {"html": html[0], "pdf": pdf[0], "kind": kind, "stderr": proc.stderr,
+        assert f"wrote {html[0]}" in stdout and f"wrote {pdf[0]}" in stdout
+        _REPORTS[kind] = {"html": html[0], "pdf": pdf[0], "kind": kind, "stderr": stderr,
                           "text": html[0].read_text(encoding="utf-8")}
     return _REPORTS[kind]
 
@@ -136,12 +156,12 @@ _VERIFY = {}
 
 
 @pytest.fixture(scope="session")
-def verify_doc(scenario_file, kind):
+def verify_doc(scenario_file, kind, verified):
     """What `lrctl verify --empirical --json` prints for the same scenario."""
     if kind not in _VERIFY:
-        proc = run_lrctl("verify", scenario_file, "--empirical", "--json", timeout=600)
-        assert proc.returncode in (0, 1), proc.stderr
-        _VERIFY[kind] = json.loads(proc.stdout)
+        code, stdout, stderr = _lrctl(verified, "verify", scenario_file, "--empirical", "--json")
+        assert code in (0, 1), stderr
+        _VERIFY[kind] = json.loads(stdout)
     return _VERIFY[kind]
 
 
