@@ -16,9 +16,11 @@ those cancellations are exact:
 - ``beta~' = A_beta beta~`` (``beta~2' = -k3 beta~1 - k4 beta~2``: the state-feedback carrier
   law cancels ``beta^c''`` and ``sigma_beta`` exactly).
 
-``beta^c`` and its derivatives come from the controller's own allocation
-(:meth:`lrctl.closed_loop.StateFeedback.command`) on :class:`lrctl.jets.Jet` (time
-derivatives along the trajectory), as in the simulator; ``beta^c''' = d/dt beta^c''`` along
+``beta^c`` and its derivatives come from the controller's law
+(:meth:`lrctl.closed_loop.StateFeedback.command`) with its allocation written in the
+platform's frame (:mod:`lrctl.intervals.allocation`: the same numbers, narrower
+enclosures), on :class:`lrctl.jets.Jet` (time derivatives along the trajectory);
+``beta^c''' = d/dt beta^c''`` along
 the closed-loop vector field is exact forward differentiation, ``beta^c''`` of a
 :class:`~lrctl.intervals.dual.Dual` of level :data:`~lrctl.intervals.dual.FLOW` seeded with
 the vector field (:meth:`CarrierSpace.third`), not a finite difference. The tests hold both
@@ -39,6 +41,7 @@ from ..closed_loop import StateFeedback
 from ..jets import Jet
 from ..model import mass_solve
 from ..scenario import Scenario
+from .allocation import polar_allocation
 from .arithmetic import Interval
 from .dual import FLOW, Dual, innermost
 from .reference import IntervalReference
@@ -89,6 +92,26 @@ class IntervalLoop(StateFeedback):
             sig[0, ch] = sig[0, ch] + offset
         return qd, sig
 
+    def tracking(self, qd, q1, q2, *, order) -> tuple:
+        """``(q_ddot^d, e1, e2)``, three entries each: values (order 0) or jets (order 2)."""
+        if order == 0:
+            return ([qd[2, j] for j in range(3)], [q1[j] - qd[0, j] for j in range(3)],
+                    [q2[j] - qd[1, j] for j in range(3)])
+        return ([Jet(qd[2, j], qd[3, j], qd[4, j]) for j in range(3)],
+                [q1[j] - Jet(qd[0, j], qd[1, j], qd[2, j]) for j in range(3)],
+                [q2[j] - Jet(qd[1, j], qd[2, j], qd[3, j]) for j in range(3)])
+
+    def command(self, qd, sig, q1, q2, *, order):
+        """``(u1, u3, beta^c)`` of the state-feedback law (6), as
+        :meth:`~lrctl.closed_loop.StateFeedback.command` computes them, with the allocation
+        in the platform's frame (:func:`~lrctl.intervals.allocation.polar_allocation`: the
+        same numbers, enclosures of the carrier command's derivatives 1.3-1.4 times narrower)."""
+        ref, e1, e2 = self.tracking(qd, q1, q2, order=order)
+        s = [sig[0, j] if order == 0 else Jet(sig[0, j], sig[1, j], sig[2, j]) for j in range(3)]
+        k1, k2 = self.k[0], self.k[1]
+        v = [ref[j] - k1 * e1[j] - k2 * e2[j] - s[j] for j in range(3)]
+        return polar_allocation(q1[2], q2[2], *v, self.p)
+
     def error_acceleration(self, qd, sig, q1, q2, b1, *, order):
         """``q2'`` of the state-feedback loop at ``beta = beta^c + b1`` in error form
         (module docstring); ``q1``, ``q2``, ``b1`` values (order 0) or jets (order 2)."""
@@ -101,14 +124,7 @@ class IntervalLoop(StateFeedback):
         r1 = -u1 * np.sin(shifted) * step
         r2 = u1 * p[2] * np.cos(shifted - alpha) * step
         e_beta = mass_solve(alpha, r0, r1, r2, p)
-        if order == 0:
-            ref = [qd[2, j] for j in range(3)]
-            e1 = [q1[j] - qd[0, j] for j in range(3)]
-            e2 = [q2[j] - qd[1, j] for j in range(3)]
-        else:
-            ref = [Jet(qd[2, j], qd[3, j], qd[4, j]) for j in range(3)]
-            e1 = [q1[j] - Jet(qd[0, j], qd[1, j], qd[2, j]) for j in range(3)]
-            e2 = [q2[j] - Jet(qd[1, j], qd[2, j], qd[3, j]) for j in range(3)]
+        ref, e1, e2 = self.tracking(qd, q1, q2, order=order)
         k1, k2 = self.k[0], self.k[1]
         return [ref[j] - k1 * e1[j] - k2 * e2[j] + e_beta[j] for j in range(3)]
 
