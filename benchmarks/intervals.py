@@ -9,7 +9,10 @@ handed to each library). Each library runs lrctl's own kernels through a thin ad
 maps ``np.sin``, ``np.cos``, ``np.sqrt``, ``np.arctan2`` and arithmetic to it; arb and iv
 take one box at a time (they are scalar types), lrctl's type all boxes at once.
 The script prints the time per box of each and the ratio, and checks that every library's
-upper bound is finite and above the value at a point of its box.
+upper bound is finite and above the value at a point of its box. It also prints how much
+narrower the same enclosure is with the allocation written in the platform's frame
+(:mod:`lrctl.intervals.allocation`, what the bounds use): the formulation, not the library,
+decides the width.
 
 Usage: ``python benchmarks/intervals.py [--boxes N]``. python-flint is optional
 (``pip install python-flint``); without it, that row is skipped.
@@ -183,6 +186,14 @@ def main() -> int:
     for name, per_box, agree in rows:
         extra = "" if agree is None else f", {per_box / ours_s:6.0f} x lrctl's time; upper bounds differ by {agree:.1e} (relative)"
         print(f"  {name:38s} {per_box * 1e6:9.2f} us per box{extra}")
+    # The formulation matters more than the library: the same boxes through the allocation
+    # written in the platform's frame (lrctl.intervals.allocation), which the bounds use.
+    box = [Interval(lo[:, j], hi[:, j]) for j in range(span.size)]
+    world = thrust_of(space, inputs, zero)
+    polar = space.command(box)[0]
+    ok &= bool(np.all(polar.hi >= corner))
+    ratio = float(np.median((world.hi - world.lo) / np.maximum(polar.hi - polar.lo, 1e-300)))
+    print(f"  width of the enclosure, world-frame allocation / platform-frame one: {ratio:.2f} (median)")
     print("PASS" if ok else "FAIL")
     return 0 if ok else 1
 
