@@ -142,3 +142,46 @@ def test_attitude_with_a_proven_vertical_floor_encloses_the_samples(wide_space):
         assert np.all(vertical_thrust(space, point).mid[inside] >= floor)
         assert np.all((beta.lo[inside] <= b + 1e-12) & (b <= beta.hi[inside] + 1e-12))
         assert np.all(thrust(space, point).mid[inside] > 0.0)
+
+
+def test_maximize_stops_once_a_point_exceeds_what_the_caller_needs():
+    f = lambda v: v[0] * v[1] - v[0] ** 4 - v[1] ** 4
+    m = maximize(lambda x: centred(f, x), [-2.0, -2.0], [2.0, 2.0], rtol=1e-9,
+                 max_evaluations=100_000, beyond=0.1)
+    assert m.stopped == "exceeded" and not m.converged
+    assert 0.1 < m.lower <= 0.125 <= m.upper
+
+
+def test_reference_enclosures_kept_per_box_are_the_fresh_ones():
+    from lrctl.intervals import IntervalReference
+
+    sc = default_scenario()
+    t = Interval(np.array([0.1, 2.3, 5.0]), np.array([0.3, 2.4, 5.5]))
+    kept = IntervalReference(sc.reference, sc.simulation.t_final)
+    for order in (1, 4, 2, 0):
+        got = kept(t, order)
+        fresh = IntervalReference(sc.reference, sc.simulation.t_final)(t, order)
+        assert len(got) == order + 1
+        for k in range(order + 1):
+            for j in range(3):
+                assert np.array_equal(got[k][j].lo, fresh[k][j].lo)
+                assert np.array_equal(got[k][j].hi, fresh[k][j].hi)
+    # Another box with other values is not served from the first one's entry.
+    other = Interval(t.lo + 1.0, t.hi + 1.0)
+    assert not np.array_equal(kept(other, 1)[0][0].lo, kept(t, 1)[0][0].lo)
+
+
+def test_integer_power_of_intervals_and_duals():
+    from lrctl.intervals import Dual
+
+    x = Interval(np.array([-1.5, 0.5]), np.array([0.5, 2.0]))
+    cube, fourth = x ** 3, x ** 4
+    for s in np.linspace(0.0, 1.0, 11):
+        v = x.lo + s * (x.hi - x.lo)
+        assert np.all((cube.lo <= v ** 3) & (v ** 3 <= cube.hi))
+        assert np.all((fourth.lo <= v ** 4) & (v ** 4 <= fourth.hi))
+    assert np.all(fourth.lo >= 0.0)  # an even power of an interval around 0 is a square
+    d = Dual(1.7, 1.0) ** 5
+    assert math.isclose(d.v, 1.7 ** 5) and math.isclose(d.d, 5 * 1.7 ** 4)
+    with pytest.raises(ValueError, match="positive integer powers"):
+        x ** 0
