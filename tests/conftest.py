@@ -71,6 +71,26 @@ def default_sc():
     return default_scenario()
 
 
+#: A scenario name with markup in it (test_report.py checks that the report escapes it).
+MARKUP_NAME = "paper <script>alert(1)</script>"
+
+
+@pytest.fixture(scope="session")
+def reduced_grid_scenarios(default_sc):
+    """The default scenario (named MARKUP_NAME) and analysis/certifiable.toml with reduced eps
+    grids, so the empirical bracket costs a fraction of the shipped grids': test_report.py
+    reports them and test_verify_cli.py checks their eps* order, on one certificate each
+    (:func:`verified`). certifiable's grid lies below its exit, so its bracket is found by
+    doubling past the grid; the default's grid reaches a run that leaves Omega."""
+    from pathlib import Path
+
+    from lrctl.scenario import load
+
+    certifiable = Path(__file__).resolve().parents[1] / "analysis" / "certifiable.toml"
+    return {"default": default_sc.replace(**{"name": MARKUP_NAME, "certificate.eps_grid": [0.005, 0.01, 0.02]}),
+            "certifiable": load(certifiable).replace(**{"certificate.eps_grid": [0.001, 0.002, 0.004]})}
+
+
 @pytest.fixture(scope="session")
 def shown_text():
     """The text ``lrctl scenario show`` prints for the embedded default scenario."""

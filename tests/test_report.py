@@ -21,7 +21,6 @@ import shutil
 import subprocess
 import sys
 from html.parser import HTMLParser
-from pathlib import Path
 
 import pytest
 from markupsafe import escape
@@ -33,11 +32,11 @@ from lrctl.reporting import build, presentation
 from lrctl.scenario import dumps
 from lrctl.stability.hypotheses import Check, saturation_checks
 
+from conftest import MARKUP_NAME
+
 slow = pytest.mark.slow
 
-NAME = "paper <script>alert(1)</script>"
-GRID = [0.005, 0.01, 0.02]
-CERTIFIABLE_GRID = [0.001, 0.002, 0.004]
+NAME = MARKUP_NAME
 KINDS = ("default", "certifiable")
 SECTIONS = ("summary", "contents", "scenario", "model", "certificate", "figures", "carrier", "errata",
             "reproducibility")
@@ -45,7 +44,6 @@ FIGURES = ("fig-bracket", "fig-reference", "fig-tracking-ehgo", "fig-tracking-no
            "fig-estimation", "fig-lyapunov", "fig-sketch", "fig-eps-sweep", "fig-poles", "fig-carrier")
 VOID = {"meta", "br", "col", "img", "hr", "link", "input", "source", "wbr"}
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-CERTIFIABLE = Path(__file__).resolve().parents[1] / "analysis" / "certifiable.toml"
 #: ASCII spellings of math that must never reach the reader (the issue's list and kin).
 ASCII_MATH = ("eps^", "beta~", "^c", "_hat", "-hat", "Omega_", "eps_bar", "A^T", "^-1", "^2",
               "<=", ">=", "lambda_", "sqrt(", "x~", "pi/2")
@@ -92,18 +90,12 @@ class Outline(HTMLParser):
 
 
 @pytest.fixture(scope="session")
-def scenario_files(tmp_path_factory, default_sc):
+def scenario_files(tmp_path_factory, reduced_grid_scenarios):
     """The default scenario (reduced eps grid, a name with markup in it) and certifiable.toml
-    (reduced grid), as files."""
-    from lrctl.scenario import load
-
+    (reduced grid), as files (conftest.reduced_grid_scenarios)."""
     folder = tmp_path_factory.mktemp("report-scenario")
-    scenarios = {
-        "default": default_sc.replace(**{"name": NAME, "certificate.eps_grid": GRID}),
-        "certifiable": load(CERTIFIABLE).replace(**{"certificate.eps_grid": CERTIFIABLE_GRID}),
-    }
     paths = {}
-    for kind, sc in scenarios.items():
+    for kind, sc in reduced_grid_scenarios.items():
         paths[kind] = folder / f"{kind}.toml"
         paths[kind].write_text(dumps(sc), encoding="utf-8")
     return paths

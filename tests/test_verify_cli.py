@@ -11,8 +11,7 @@ import pytest
 
 import lrctl
 from lrctl.cli import main
-from lrctl.scenario import default_scenario, dumps, load
-from lrctl.stability.certificate import verify
+from lrctl.scenario import dumps, load
 from lrctl.stability.plant_eps import LMI_TOL
 
 CERTIFIABLE = Path(__file__).resolve().parents[1] / "analysis" / "certifiable.toml"
@@ -136,12 +135,13 @@ def test_breaking_assumption_2_fails_that_check(tmp_path, capsys):
     assert check["value"] >= math.pi / 2 - doc["delta"]
 
 
-@pytest.mark.parametrize("name, grid", [("paper", [0.01, 0.02]), ("certifiable", [0.08, 0.16])])
-def test_eps_star_order_on_both_scenarios(name, grid):
+@pytest.mark.parametrize("name", ["paper", "certifiable"])
+def test_eps_star_order_on_both_scenarios(name, reduced_grid_scenarios, verified):
     """certified (Khalil) <= LMI <= empirical, the empirical exit bisected from a reduced grid
-    (doubled past it when every grid run stays inside)."""
-    base = default_scenario() if name == "paper" else load(CERTIFIABLE)
-    result = verify(base.replace(**{"certificate.eps_grid": grid}), empirical=True)
+    (doubled past it when every grid run stays inside, as on certifiable's). The scenarios and
+    their certificates are the ones test_report.py reports (conftest.reduced_grid_scenarios)."""
+    base = reduced_grid_scenarios["default" if name == "paper" else "certifiable"]
+    result = verified(base, empirical=True)
     khalil, lmi = result.plant.khalil.eps_star, result.plant.lmi.eps_star
     emp = result.empirical.eps_star
     assert emp is not None, "the reduced grid must reach a run that leaves Omega"
