@@ -21,14 +21,18 @@ docs/theory.md that must follow.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import math
 import re
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+
+import lrctl
+from lrctl.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(__file__).resolve().parent / "data"
@@ -53,15 +57,22 @@ ROUNDOFF = 1e-10
 _NUMBER = re.compile(r"[-+]?(?:\d+\.\d*|\.\d+|\d+)(?:[eE][-+]?\d+)?")
 
 
-def run_case(name: str, out_dir: Path) -> dict:
-    """Run the CLI for ``name`` and return its ``--json`` document without volatile keys."""
+def run_case(name: str, out_dir: Path, verify=None) -> dict:
+    """Run the CLI for ``name`` (in this process, from the repository root) and return its
+    ``--json`` document without volatile keys. ``verify``: what ``lrctl.verify``, which the
+    CLI calls, is meanwhile (the tests pass the run's shared certificates, conftest.verified:
+    the other modules verify the same two scenarios; ``--write`` computes them afresh)."""
     args, _ = CASES[name]
     if args[0] == "simulate":
         args = [*args, "--out", str(out_dir / name)]
-    proc = subprocess.run([sys.executable, "-m", "lrctl.cli", *args], cwd=ROOT,
-                          capture_output=True, text=True, timeout=600)
-    assert proc.returncode in (0, 1), proc.stderr
-    return strip_volatile(json.loads(proc.stdout))
+    out = io.StringIO()
+    with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stdout(out):
+        mp.chdir(ROOT)
+        if verify is not None:
+            mp.setattr(lrctl, "verify", verify)
+        code = main(args)
+    assert code in (0, 1), code
+    return strip_volatile(json.loads(out.getvalue()))
 
 
 def strip_volatile(doc):
@@ -137,9 +148,9 @@ def differences(stored, new, path: str = "", rtol: float = 1e-6) -> list[str]:
 
 
 @pytest.mark.parametrize("name", sorted(CASES))
-def test_json_document_unchanged(name, tmp_path):
+def test_json_document_unchanged(name, tmp_path, verified):
     stored = json.loads((DATA / f"regression_{name}.json").read_text())
-    new = run_case(name, tmp_path)
+    new = run_case(name, tmp_path, verify=verified)
     diff = differences(stored, new, rtol=CASES[name][1])
     assert not diff, (
         f"{len(diff)} differences from tests/data/regression_{name}.json "
