@@ -52,9 +52,10 @@ def attitude(space: CommandSpace, x, vertical_floor: float = 0.0):
     """``beta^c = atan2(u1^c (-sin, cos) beta^c)`` over boxes of :data:`COMMAND_VARIABLES`.
 
     ``vertical_floor``: a proven lower bound on :func:`vertical_thrust` over the domain;
-    when it is positive it is intersected into every box's enclosure of the vertical
-    component, which keeps atan2 away from its cut (the enclosure inside
-    ``(-pi/2, pi/2)``) and its derivative finite (denominator ``>= vertical_floor^2``).
+    when it is positive the vertical component is replaced by ``max(it, vertical_floor)``
+    (:func:`_floored`; the same on the domain), which keeps atan2 away from its cut (the
+    enclosure inside ``(-pi/2, pi/2)``) and its derivative finite (denominator
+    ``>= vertical_floor^2``) on every box, also where a box reaches outside the domain.
     Without it a box whose vertical component may be negative gets ``[-pi, pi]`` where the
     angle may wrap.
     """
@@ -65,9 +66,20 @@ def attitude(space: CommandSpace, x, vertical_floor: float = 0.0):
 
 
 def _floored(v, floor: float):
-    """``v`` with its (innermost) enclosure raised to at least ``floor``."""
+    """``max(v, floor)`` over boxes: the enclosure raised to at least ``floor``.
+
+    On the domain ``v >= floor`` (proven), so this is ``v`` there; on the parts of a box
+    outside the domain it is the Lipschitz function ``max(v, floor)``, whose generalized
+    derivative lies between 0 and ``v'``: where the floor acts on a box, the derivative
+    enclosure is widened to hold 0, so the mean-value form (Clarke's mean value theorem)
+    stays sound on the whole box, not only on its part in the domain.
+    """
     if isinstance(v, Dual):
-        return Dual(_floored(v.v, floor), v.d, v.level)
+        acts = Interval.lift(innermost(v.v)).lo < floor
+        d = Interval.lift(v.d)
+        d = Interval(np.where(acts, np.minimum(d.lo, 0.0), d.lo),
+                     np.where(acts, np.maximum(d.hi, 0.0), d.hi))
+        return Dual(_floored(v.v, floor), d, v.level)
     v = Interval.lift(v)
     return Interval(np.maximum(v.lo, floor), np.maximum(v.hi, floor))
 
