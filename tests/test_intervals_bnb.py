@@ -185,3 +185,26 @@ def test_integer_power_of_intervals_and_duals():
     assert math.isclose(d.v, 1.7 ** 5) and math.isclose(d.d, 5 * 1.7 ** 4)
     with pytest.raises(ValueError, match="positive integer powers"):
         x ** 0
+
+
+def test_command_space_functions_are_the_simulators_allocation_at_points(wide_space):
+    """thrust, attitude (world frame, with and without a floor) and vertical_thrust at points
+    of the domain against lrctl.control on the same inputs (tau^c from commanded_force)."""
+    space = wide_space
+    n = 2000
+    x = space.project(np.column_stack([RNG.uniform(0, 10, n), RNG.normal(size=(n, 4)),
+                                       RNG.uniform(-1, 1, (n, 3)) * space.sigma]))
+    point = [Interval(x[:, j]) for j in range(8)]
+    e1a, e2a, zx, zy = space.error_image([x[:, j] for j in range(1, 5)])
+    q = space.reference(Interval(x[:, 0]), 2)
+    alpha, alpha_dot = q[0][2].mid + e1a, q[1][2].mid + e2a
+    zero = np.zeros(n)
+    tau = commanded_force(alpha, alpha_dot, zero, zero, e1a, zero, zero, e2a, zx + x[:, 5],
+                          zy + x[:, 6], x[:, 7], q[2][0].mid, q[2][1].mid, q[2][2].mid,
+                          space.k1, space.k2, space.p)
+    u1, _, beta = allocate(*tau, alpha, space.p)
+    assert np.allclose(thrust(space, point).mid, u1, rtol=1e-12, atol=1e-12)
+    assert np.allclose(attitude(space, point).mid, beta, rtol=0, atol=1e-12)
+    assert np.allclose(vertical_thrust(space, point).mid, u1 * np.cos(beta), rtol=1e-12, atol=1e-11)
+    above = vertical_thrust(space, point).mid > 1.0
+    assert np.allclose(attitude(space, point, 1.0).mid[above], beta[above], rtol=0, atol=1e-12)
