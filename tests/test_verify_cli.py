@@ -66,8 +66,10 @@ def test_caveats_are_reported_not_checked(certifiable_doc, capsys):
     _, doc = certifiable_doc
     names = {c["name"] for c in doc["caveats"]}
     assert {"comparison system leaves out varsigma_beta_rate",
-            "comparison system leaves out beta_measurement",
-            "sampled constants are used as bounds"} <= names
+            "comparison system leaves out beta_measurement"} <= names
+    # Every constant of certifiable.toml's verdict is proven (the jerk residual by
+    # intervals too), so the caveat about sampled bounds is not emitted.
+    assert "sampled constants are used as bounds" not in names
     for caveat in doc["caveats"]:
         assert set(caveat) == {"name", "reference", "detail"} and caveat["detail"]
     assert not any("covers the implemented loop" in c["name"] for c in doc["checks"])
@@ -75,10 +77,9 @@ def test_caveats_are_reported_not_checked(certifiable_doc, capsys):
     assert code == 0
     table, _, block = out.partition("CAVEATS")
     assert "24 of 24 checks passed: PASS" in table
-    # The verdict says which sampled numbers it uses (the same names as --json).
-    assert doc["sampled_used"] and doc["provenance"]["sampled_in_verdict"]
-    assert "sampled constants in the verdict (" in table
-    assert all(name in " ".join(table.split()) for name in doc["provenance"]["sampled_in_verdict"])
+    # The verdict says that it uses no sampled number, in the table as in --json.
+    assert doc["sampled_used"] is False and doc["provenance"]["sampled_in_verdict"] == []
+    assert "sampled constants in the verdict: none" in table
     methods = set(doc["provenance"]["methods"])
     assert methods == {"analytic", "interval", "lmi", "sampled", "simulation"}
     assert all(c["provenance"] in methods for c in doc["checks"] + doc["saturation"])
@@ -99,6 +100,9 @@ def test_default_scenario_passes_and_still_prints_its_caveats(capsys):
     assert code == 0
     assert not any(line.startswith("failed (") for line in out.splitlines())
     assert "CAVEATS" in out
+    # The default's verdict still rests on sampled suprema, and the table names them.
+    assert "sampled constants in the verdict (" in out and "not proven" in out
+    assert "sampled constants are used as bounds" in out
 
 
 def test_a_clip_level_below_its_supremum_fails_with_the_level_it_needs(certifiable_doc):
