@@ -123,14 +123,14 @@ def state_default(default_sc):
 
 # --------------------------------------------------------------------------- shared certificates
 
-#: The modules that hold the suite's longest computations (a full ``verify`` per draw, the
-#: command filter's certificate, reports, empirical bisections), in decreasing cost as
-#: measured. They are collected first: xdist hands out whole modules (``--dist loadscope``
-#: in pyproject.toml, so a module's fixtures are computed by one worker only), and a long
-#: module that starts last would leave the other worker idle at the end.
-LONGEST_FIRST = ["test_stability_soundness.py", "test_carrier_certificate.py", "test_report.py",
-                 "test_certificate.py", "test_empirical.py", "test_output_folder.py",
-                 "test_api_doctests.py"]
+#: The modules that hold the suite's longest computations (verify on several scenarios each,
+#: the reports, 14 verifies at the ends of the tested ranges, a full verify per hypothesis
+#: draw, the command filter's certificate), in decreasing cost as measured on the whole suite
+#: (286, 217, 191, 164, 76, 47 s). They are collected first: xdist hands out whole modules
+#: (``--dist loadscope`` in pyproject.toml, so a module's fixtures are computed by one worker
+#: only), and a long module that starts last would leave the other worker idle at the end.
+LONGEST_FIRST = ["test_certificate.py", "test_report.py", "test_scenario.py", "test_stability_soundness.py",
+                 "test_carrier_certificate.py", "test_output_folder.py"]
 
 
 def pytest_collection_modifyitems(session, config, items):

@@ -641,11 +641,10 @@ def test_typeset(ascii_text, html):
     assert str(presentation.typeset(ascii_text)) == html
 
 
-def test_typeset_leaves_no_ascii_math_in_the_certificates_own_words(default_sc):
-    """Every string of a real certificate document, typeset, is free of the ASCII tokens."""
-    from lrctl.stability.certificate import verify
-
-    doc = verify(default_sc.replace(**{"simulation.t_final": 2.0})).to_json()
+def test_typeset_leaves_no_ascii_math_in_the_certificates_own_words(default_sc, verified):
+    """Every string of a real certificate document, typeset, is free of the ASCII tokens (the
+    default's certificate, computed once per run: conftest.verified)."""
+    doc = verified(default_sc).to_json()
     strings = [c[k] for c in doc["checks"] for k in ("name", "note", "method")]
     strings += [c["detail"] for c in doc["caveats"]]
     strings += [t["formula"] for t in doc["comparison_system"]["terms"]]
