@@ -100,7 +100,7 @@ class AheadOfTime:
         try:
             if not built.is_file():
                 folder.mkdir(parents=True, exist_ok=True)
-                with _locked(folder / f"{name}.lock"):
+                with file_lock(folder / f"{name}.lock"):
                     if not built.is_file() and not failed.is_file():
                         self._build(name, folder)
             if failed.is_file():
@@ -147,8 +147,9 @@ class AheadOfTime:
 
 
 @contextlib.contextmanager
-def _locked(path: Path):
-    """An exclusive lock between processes (pytest workers, sweep workers) building at once."""
+def file_lock(path: Path):
+    """An exclusive lock on ``path`` between processes (pytest workers, sweep workers) building
+    at once (the test suite's shared certificates take it too)."""
     with open(path, "a") as handle:
         fcntl.flock(handle, fcntl.LOCK_EX)
         try:

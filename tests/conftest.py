@@ -7,15 +7,12 @@ certificate is computed once per run for all xdist workers (:func:`verified`).
 
 from __future__ import annotations
 
-import contextlib
-import fcntl
 import hashlib
 import json
 import os
 import re
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
@@ -138,17 +135,6 @@ def pytest_collection_modifyitems(session, config, items):
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: the rest keep their order
 
 
-@contextlib.contextmanager
-def _locked(path: Path):
-    """An exclusive lock between the xdist workers (the first one computes, the others wait)."""
-    with open(path, "a") as handle:
-        fcntl.flock(handle, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(handle, fcntl.LOCK_UN)
-
-
 _CERTIFICATES = {}
 
 
@@ -164,6 +150,7 @@ def verified(tmp_path_factory):
     under a lock, so a second worker waits for the first instead of computing it again.
     ``progress`` is called only by the call that computes (a progress bar of a later caller
     does not move). Callers must not mutate what they get (a frozen dataclass holding arrays)."""
+    from lrctl.aot import file_lock
     from lrctl.scenario import dumps
     from lrctl.stability.certificate import verify
 
@@ -178,7 +165,7 @@ def verified(tmp_path_factory):
         key = hashlib.sha256(json.dumps([dumps(scenario), options], sort_keys=True).encode()).hexdigest()
         if key not in _CERTIFICATES:
             path = folder / f"{key}.pkl"
-            with _locked(folder / f"{key}.lock"):
+            with file_lock(folder / f"{key}.lock"):  # the first worker computes, the others wait
                 if path.is_file():
                     certificate = cloudpickle.loads(path.read_bytes())
                 else:
