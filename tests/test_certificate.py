@@ -121,7 +121,10 @@ def test_the_causes_hold_the_facts_their_checks_are_about(result):
             "estimate": bound.name, "suggested": bound.suggested, "required": bound.sup}
     assert by_id["initial_estimation_covered"].cause == {"peaking": list(result.plant.initial.peaking)}
     lmi = result.plant.lmi
-    assert by_id["eps_certified"].cause == {"lmi_feasible": lmi.feasible, "lmi_reason": lmi.reason}
+    # The default's eps = 0.01 lies below the search's certified end, so it is not solved apart.
+    assert lmi.configured is not None and not lmi.configured.solved and lmi.configured.certified
+    assert by_id["eps_certified"].cause == {"lmi_feasible": lmi.feasible, "lmi_reason": lmi.reason,
+                                            "configured_solved": False}
     # The fixed point converges on this scenario: no check is marked as on the one-shot domain.
     assert fp.converged and not any("domain" in c.cause for c in result.checks)
 
