@@ -271,6 +271,13 @@ def test_counts_agree_with_verify(report, verify_doc):
     assert text.count(f"{passed} of {total} checks passed") == 2
     assert len(re.findall(r'<tr id="check-\d+">', text)) == total
     assert ("Certified for the paper’s comparison system" in text) == verify_doc["passed"]
+    # The verdict's sentence says which sampled constants it rests on, as verify does.
+    sampled = verify_doc["provenance"]["sampled_in_verdict"]
+    if verify_doc["passed"] and sampled:
+        assert f"with {len(sampled)} sampled constant" in text
+        assert all(str(escape(presentation.typeset(name))) in text for name in sampled)
+    elif verify_doc["passed"]:
+        assert "with no sampled constant in its verdict" in text
 
 
 @slow
