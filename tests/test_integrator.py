@@ -403,6 +403,24 @@ def test_lu_solve_matches_numpy_with_pivoting(dtype):
     np.testing.assert_allclose(x, np.linalg.solve(A, b), rtol=1e-10)
 
 
+def test_the_paired_solve_is_two_single_solves_bit_for_bit():
+    """Radau's Newton step solves its real and complex systems in one interleaved pass
+    (_lu_solve_pair); each must get exactly _lu_solve's bits."""
+    rng = np.random.default_rng(5)
+    a_r = rng.standard_normal((9, 9))
+    a_c = rng.standard_normal((9, 9)) + 1j * rng.standard_normal((9, 9))
+    a_r[0, 0] = a_c[0, 0] = 0.0  # both need a row exchange
+    b_r, b_c = rng.standard_normal(9), rng.standard_normal(9) + 1j * rng.standard_normal(9)
+    piv_r, piv_c = np.empty(9, dtype=np.int64), np.empty(9, dtype=np.int64)
+    R._lu_factor(a_r, piv_r)
+    R._lu_factor(a_c, piv_c)
+    single_r, single_c, pair_r, pair_c = b_r.copy(), b_c.copy(), b_r.copy(), b_c.copy()
+    R._lu_solve(a_r, piv_r, single_r)
+    R._lu_solve(a_c, piv_c, single_c)
+    R._lu_solve_pair(a_r, piv_r, pair_r, a_c, piv_c, pair_c)
+    assert np.array_equal(pair_r, single_r) and np.array_equal(pair_c, single_c)
+
+
 def test_a_failed_newton_iteration_leaves_the_guess_for_the_retry():
     """After a failure with a stale Jacobian, the retry with a fresh one must start from the
     step's guess, as scipy's Radau does, not from the diverged iterate."""
