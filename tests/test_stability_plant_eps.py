@@ -318,3 +318,15 @@ def test_jerk_residual_bound_without_shift_is_the_sector_gain(certifiable):
     assert certifiable.plant.jerk.method("sector_beta") == "interval"
     assert found.upper == pytest.approx(sector, rel=1e-9)
     assert found.lower <= found.upper
+
+
+def test_jerk_linear_part_uses_the_proven_residual_only_when_it_is_finite():
+    """bound and method follow proven: finite -> interval, None or inf -> the sampled sector."""
+    from lrctl.stability.command_derivatives import JerkLinearPart
+
+    base = JerkLinearPart(jacobian=np.zeros(2), sector=0.3, linear=0.2, remainder=0.1, points=5)
+    assert (base.method, base.bound, base.proven_text) == ("sampled", 0.3, "not computed")
+    unbounded = JerkLinearPart(np.zeros(2), 0.3, 0.2, 0.1, 5, proven=np.inf)
+    assert (unbounded.method, unbounded.bound, unbounded.proven_text) == ("sampled", 0.3, "inf")
+    proven = JerkLinearPart(np.zeros(2), 0.3, 0.2, 0.1, 5, proven=0.0167902364)
+    assert (proven.method, proven.bound, proven.proven_text) == ("interval", 0.0167902364, "0.0167902")

@@ -287,6 +287,11 @@ class JerkLinearPart:
         return "interval" if self.proven is not None and np.isfinite(self.proven) else "sampled"
 
     @property
+    def proven_text(self) -> str:
+        """:attr:`proven` for a reader: ``"not computed"`` for None, else 6 digits."""
+        return "not computed" if self.proven is None else f"{self.proven:.6g}"
+
+    @property
     def bound(self) -> float:
         """The residual's gain the comparison system uses (see the class docstring)."""
         return float(self.proven) if self.method == "interval" else self.sector
@@ -337,4 +342,4 @@ def jerk_linear_part(scenario: Scenario, samples: DomainSamples, P_e, c_e: float
     found = jerk_residual_bound(scenario, P_e, c_e, P_beta, c_beta, h0,
                                 max_evaluations=CARRIER_EVALUATIONS, rtol=RESIDUAL_RTOL)
     return replace(part, proven=float(found.upper), proven_lower=float(found.lower),
-                               evaluations=int(found.evaluations))
+                   evaluations=int(found.evaluations))

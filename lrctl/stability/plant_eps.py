@@ -344,7 +344,7 @@ def _jerk_beta_exact(linear: JerkLinearPart, row: np.ndarray, S_b: np.ndarray) -
                   "analytic", exact=True),
         NormBound("command_jerk_beta_residual", "fast", row, "x", S_b, linear.bound,
                   f"|beta^c'''(t, e, beta~) - beta^c'''(t, e, 0) - h0 beta~| <= "
-                  f"{linear.bound:.6g} |zeta_beta| ({linear.method}: interval bound {linear.proven} "
+                  f"{linear.bound:.6g} |zeta_beta| ({linear.method}: interval bound {linear.proven_text} "
                   f"by the mean value theorem in beta~ over every time and Omega; sampled "
                   f"{linear.sector:.6g} at {linear.points} times, beside it)", linear.method),
     )

@@ -148,7 +148,7 @@ def lmi_eps_star(system: SingularSystem, *, eps_hi: float = 1.0, tol: float = 0.
     eps_check : float, optional
         Bounded mode only: an eps (the scenario's) to decide independently of ``tol``.
         Strictly inside the search's final bracket it is solved directly
-        (:class:`~.lmi_form.ConfiguredSolve`, in ``LMICertificate.configured``), and
+        (:class:`~.configured.ConfiguredSolve`, in ``LMICertificate.configured``), and
         certified it is ``eps_star``. Ignored without a domain.
 
     With a domain (``system.bounded``) the certificate is the invariance LMI of the module
