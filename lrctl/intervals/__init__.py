@@ -35,14 +35,18 @@ carrier
     derivatives along the state-feedback loop over boxes of ``(t, e, beta~)``.
 jerk_residual
     :func:`jerk_residual_bound`: the residual of the carrier jerk's linear part in beta~.
+cache
+    The cache of proven results: :func:`cache_dir`, :func:`proof_inputs` (what the cached
+    computations run on), :func:`inputs_key` and :func:`cached`.
 bounds
     :func:`proven_bounds`, :func:`compute_bounds`, :func:`carrier_bounds`, :class:`Bounds`,
-    :class:`Bound` and the cache (:func:`cache_dir`).
+    :class:`Bound`, and :func:`proven_jerk_residual` (the jerk residual, cached).
 """
 
 from .arithmetic import HALF_PI, LIBM_ABS_ERROR, Interval, centred, intersect, partial
 from .bounds import (CARRIER_EVALUATIONS, MAX_EVALUATIONS, RTOL, VERIFY_EVALUATIONS, Bound,
-                     Bounds, cache_dir, carrier_bounds, compute_bounds, proven_bounds)
+                     Bounds, carrier_bounds, compute_bounds, proven_bounds, proven_jerk_residual)
+from .cache import cache_dir, cached, inputs_key, proof_inputs
 from .allocation import polar_allocation, polar_parts
 from .branch_and_bound import Maximum, ball_contract, maximize
 from .carrier import CARRIER_VARIABLES, CarrierSpace, IntervalLoop
@@ -63,5 +67,6 @@ __all__ = [
     "attitude_direction", "direction_factor", "allocation_gain",
     "CARRIER_VARIABLES", "CarrierSpace", "IntervalLoop", "jerk_residual_bound",
     "MAX_EVALUATIONS", "RTOL", "VERIFY_EVALUATIONS", "CARRIER_EVALUATIONS", "Bound", "Bounds",
-    "compute_bounds", "carrier_bounds", "cache_dir", "proven_bounds",
+    "compute_bounds", "carrier_bounds", "cache_dir", "proven_bounds", "proven_jerk_residual",
+    "proof_inputs", "inputs_key", "cached",
 ]

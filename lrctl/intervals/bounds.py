@@ -4,31 +4,29 @@
 :func:`proven_bounds`
     The domain's constants for a scenario and a domain (:class:`ProofDomain`), each as a
     :class:`Bound` with ``method = "interval"``, the proven value, the branch and bound's
-    lower bound and the sampled value of :mod:`lrctl.stability.domain` beside it. Cached per
-    scenario and domain (:func:`cache_dir`).
+    lower bound and the sampled value of :mod:`lrctl.stability.domain` beside it. The proven
+    part is cached per inputs (:mod:`lrctl.intervals.cache`); the sampled values are not.
+:func:`proven_jerk_residual`
+    :func:`lrctl.intervals.jerk_residual_bound`, cached the same way.
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
 import math
-import os
-import tempfile
 import time
 from dataclasses import asdict, dataclass, replace
-from pathlib import Path
 
 import numpy as np
 
-from ..aot import user_cache_dir
 from ..scenario import Scenario
 from .arithmetic import Interval, centred, partial
 from .branch_and_bound import Maximum, maximize
+from .cache import cached, proof_inputs
 from .carrier import CARRIER_BALLS, CARRIER_VARIABLES, CarrierSpace
 from .constants import (allocation_gain, attitude, direction_factor, thrust, thrust_enclosure,
                         thrust_floor, vertical_thrust)
 from .domain import COMMAND_BALL, COMMAND_VARIABLES, CommandSpace, ProofDomain
+from .jerk_residual import jerk_residual_bound
 
 #: Branch-and-bound budget (boxes) and relative tolerance of each bound.
 MAX_EVALUATIONS = 30_000
@@ -54,8 +52,6 @@ CARRIER_RTOL = 0.05
 #: boxes (about 2 100 on the default scenario, 2 500 on certifiable.toml).
 CARRIER_REFERENCE_EVALUATIONS = 4_000
 CARRIER_REFERENCE_RTOL = 0.01
-#: The modules of lrctl whose laws the bounds run on intervals (part of the cache key).
-_LAWS = ("model.py", "control.py", "closed_loop.py", "reference.py")
 
 
 @dataclass(frozen=True)
@@ -346,26 +342,49 @@ def compute_bounds(scenario: Scenario, domain: ProofDomain, *,
                    max_evaluations: int = MAX_EVALUATIONS, rtol: float = RTOL,
                    max_seconds: float | None = None, samples=None, carrier_sampled=None,
                    carrier_evaluations: int = CARRIER_EVALUATIONS) -> Bounds:
-    """:class:`Bounds` by branch and bound, without the cache (see :func:`proven_bounds`).
+    """:class:`Bounds` by branch and bound on ``scenario`` itself, without the cache (see
+    :func:`proven_bounds`).
 
     ``samples``: the :class:`lrctl.stability.domain.DomainSamples` whose sampled values go
     beside the proven ones; default, the scenario's own sampler on ``domain``. When
     ``domain`` has an Omega_beta, the carrier bounds (:func:`carrier_bounds`) are computed
     too, ``carrier_evaluations`` boxes each, with ``carrier_sampled`` beside them.
     """
+    proven = _prove(scenario, domain, max_evaluations=max_evaluations, rtol=rtol,
+                    max_seconds=max_seconds, carrier_evaluations=carrier_evaluations)
+    return _beside(proven, scenario, domain, samples, carrier_sampled)
+
+
+def _beside(proven: Bounds, scenario: Scenario, domain: ProofDomain, samples,
+            carrier_sampled) -> Bounds:
+    """``proven`` with the sampled values of ``scenario`` on ``samples`` beside each bound
+    (see :func:`compute_bounds`) and ``scenario``'s digest."""
     # Imported here: lrctl.stability's certificate is meant to import this package.
     from ..stability.domain import DomainSampler, evaluate_domain
     from ..stability.plant_eps import attitude_allocation_gain
 
-    start = time.perf_counter()
     if samples is None:
         samples = DomainSampler(scenario, domain.P_e)(domain.c_e, domain.delta)
     ev = evaluate_domain(samples, scenario)
+    sampled = {**(carrier_sampled or {}), "u1_sup": ev.u1_sup, "u1_inf": ev.u1_inf,
+               "beta_c_sup": ev.beta_c_sup, "lipschitz": ev.lipschitz}
+    if domain.force_error_max is not None:
+        sampled["attitude_gain"] = attitude_allocation_gain(samples, scenario,
+                                                            domain.force_error_max)[0]
+    return replace(proven, scenario_sha256=scenario.digest(),
+                   **{name: replace(b, sampled=sampled.get(name)) for name, b in proven.items()})
+
+
+def _prove(scenario: Scenario, domain: ProofDomain, *, max_evaluations: int, rtol: float,
+           max_seconds: float | None, carrier_evaluations: int) -> Bounds:
+    """The proven part of :func:`compute_bounds`: every ``sampled`` None, and no digest
+    (what :func:`proven_bounds` caches)."""
+    start = time.perf_counter()
     space = CommandSpace(scenario, domain)
     lo, hi = space.lo, space.hi
     variables = COMMAND_VARIABLES
     opts = dict(max_evaluations=max_evaluations, rtol=rtol, max_seconds=max_seconds)
-    u1_sup = _interval_bound("u1_sup", "sup", thrust, space, lo, hi, sampled=ev.u1_sup,
+    u1_sup = _interval_bound("u1_sup", "sup", thrust, space, lo, hi, sampled=None,
                              formula="u1^c = |(A, B)| of (6) in the platform's frame, A and B "
                                      "by their mean-value forms", variables=variables,
                              enclose=thrust_enclosure,
@@ -381,7 +400,7 @@ def compute_bounds(scenario: Scenario, domain: ProofDomain, *,
     # use: Assumption 2 fails there), inf u1^c gets a quarter of the budget, as sup u1^c does:
     # it is sound either way, and such a domain would otherwise cost the full budget.
     thin = vertical.stopped != "exceeded"
-    u1_inf = _interval_bound("u1_inf", "inf", thrust_floor, space, lo, hi, sampled=ev.u1_inf,
+    u1_inf = _interval_bound("u1_inf", "inf", thrust_floor, space, lo, hi, sampled=None,
                              formula="u1^c of (6) over the domain, below by the thrust's "
                                      "component along its direction at each box centre",
                              variables=variables, needed=0.0,
@@ -401,20 +420,17 @@ def compute_bounds(scenario: Scenario, domain: ProofDomain, *,
     beta_c_sup = _max_abs(b_hi, b_lo, "beta_c_sup",
                           "max(sup beta^c, -inf beta^c), beta^c = atan2(-u1 sin, u1 cos) of the "
                           f"world-frame thrust, its vertical part proven >= {floor:.6g}",
-                          ev.beta_c_sup)
+                          None)
     turn = direction_factor(scenario)
     ell = Bound(name="lipschitz", sense="sup", value=u1_sup.value * turn.upper,
-                attained=None, sampled=ev.lipschitz, method="interval",
+                attained=None, sampled=None, method="interval",
                 evaluations=u1_sup.evaluations + turn.evaluations,
                 converged=u1_sup.converged and turn.converged, stopped=u1_sup.stopped,
                 variables=variables + ("beta_tilde1",),
                 formula=f"sup u1^c x sup_gamma |M(0)^-1 tau(1, 0, gamma + pi/2, 0)| = "
                         f"sup u1^c x {turn.upper:.6g} (mean value theorem in beta~1: ell of (14))")
-    K_c = allocation_gain(scenario)
-    sampled_K = None
-    if domain.force_error_max is not None:
-        sampled_K = attitude_allocation_gain(samples, scenario, domain.force_error_max)[0]
-    gain = Bound(name="attitude_gain", sense="sup", value=K_c, attained=None, sampled=sampled_K,
+    gain = Bound(name="attitude_gain", sense="sup", value=allocation_gain(scenario),
+                 attained=None, sampled=None,
                  method="analytic", evaluations=0, converged=True, variables=("alpha", "tau", "beta"),
                  formula="K_c <= 2 ||M^-1 W|| ||Pi||, for every force error (allocation_gain)")
     carrier = {}
@@ -422,34 +438,15 @@ def compute_bounds(scenario: Scenario, domain: ProofDomain, *,
         # An unbounded enclosure (a box where the thrust may vanish, or beta^c at atan2's
         # cut) proves nothing: that bound is left out, and its sampled value stays in use.
         carrier = {name: b for name, b in carrier_bounds(
-            scenario, domain, sampled=carrier_sampled,
-            max_evaluations=carrier_evaluations).items() if math.isfinite(b.value)}
+            scenario, domain, max_evaluations=carrier_evaluations).items()
+            if math.isfinite(b.value)}
     return Bounds(u1_sup=u1_sup, u1_inf=u1_inf, beta_c_sup=beta_c_sup, lipschitz=ell,
                   vertical_thrust_inf=vertical,
-                  attitude_gain=gain, scenario_sha256=scenario.digest(), domain=domain.key(),
+                  attitude_gain=gain, scenario_sha256="", domain=domain.key(),
                   seconds=time.perf_counter() - start, **carrier)
 
 
-# --------------------------------------------------------------------------- the cache
-
-
-def cache_dir() -> Path:
-    """Where proven bounds are cached: lrctl's cache (:func:`lrctl.aot.user_cache_dir`:
-    ``$LRCTL_CACHE_DIR``, else ``$XDG_CACHE_HOME/lrctl``, else ``~/.cache/lrctl``)."""
-    return user_cache_dir()
-
-
-def _cache_key(scenario: Scenario, domain: ProofDomain, max_evaluations: int, rtol: float,
-               samples) -> str:
-    # The package's own source, and the laws it runs, are part of the key: a change of
-    # method (in any of these modules) invalidates the cache.
-    package = Path(__file__).parent
-    sources = sorted(package.glob("*.py")) + [package.parent / name for name in _LAWS]
-    code = hashlib.sha256(b"".join(source.read_bytes() for source in sources)).hexdigest()
-    drawn = None if samples is None else [samples.n, samples.seed, samples.c_e, samples.delta]
-    doc = {"scenario": scenario.digest(), "domain": domain.key(), "budget": max_evaluations,
-           "rtol": rtol, "samples": drawn, "code": code}
-    return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
+# --------------------------------------------------------------------------- cached
 
 
 def proven_bounds(scenario: Scenario, domain: ProofDomain, *, cache: bool = True,
@@ -458,15 +455,21 @@ def proven_bounds(scenario: Scenario, domain: ProofDomain, *, cache: bool = True
                   carrier_sampled=None) -> Bounds:
     """The domain's constants of the proof, proven, with the sampled values beside them.
 
+    The bounds are computed on :func:`lrctl.intervals.cache.proof_inputs` of ``scenario``
+    (the tables they read; fixed values in the others), so that scenarios that differ only
+    in the observer, eps, the eps grid, the integrator's or the sampler's settings share
+    them; the sampled values are ``scenario``'s own, computed on every call.
+
     Parameters
     ----------
     scenario : Scenario
     domain : ProofDomain
     cache : bool, optional
-        Read and write the result under :func:`cache_dir` (``proven-bounds/<key>.json``,
-        the key a hash of the scenario, the domain, the budget and the source of
-        :mod:`lrctl.intervals`). Written atomically (a temporary file, then rename); an
-        unreadable entry is recomputed.
+        Read and write the proven part under :func:`~lrctl.intervals.cache.cache_dir`
+        (``proven-bounds/<key>.json``, the key a hash of every argument of the computation:
+        the scenario's proof inputs, the domain, the budgets, and the source of
+        :mod:`lrctl.intervals` and of the modules it imports). Written atomically (a
+        temporary file, then rename); an unreadable entry is recomputed.
     max_evaluations : int, optional
         Branch-and-bound budget per bound. The bounds are sound whatever the budget; a
         larger one only tightens them (``Bound.converged`` says whether the tolerance was
@@ -483,24 +486,45 @@ def proven_bounds(scenario: Scenario, domain: ProofDomain, *, cache: bool = True
         The sampled values beside the carrier bounds (:func:`carrier_bounds`), computed on
         ``samples``.
     """
-    opts = dict(max_evaluations=max_evaluations, rtol=rtol, max_seconds=max_seconds,
-                samples=samples, carrier_sampled=carrier_sampled)
-    if not cache:
-        return compute_bounds(scenario, domain, **opts)
-    key = _cache_key(scenario, domain, max_evaluations, rtol, samples)
-    path = cache_dir() / "proven-bounds" / f"{key}.json"
-    try:
-        return Bounds.from_json(json.loads(path.read_text()))
-    except (OSError, ValueError, KeyError, TypeError):
-        pass  # no cache entry, or an unreadable one: compute the bounds afresh
-    result = compute_bounds(scenario, domain, **opts)
-    if any(b.stopped == "time" for _, b in result.items()):
-        return result  # machine-dependent: not cached
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile("w", dir=path.parent, suffix=".tmp", delete=False) as fh:
-            json.dump(result.to_json(), fh)
-        os.replace(fh.name, path)
-    except OSError:
-        pass  # a cache that cannot be written only costs time
-    return result
+    inputs = dict(scenario=proof_inputs(scenario), domain=domain,
+                  max_evaluations=max_evaluations, rtol=rtol, max_seconds=max_seconds,
+                  carrier_evaluations=CARRIER_EVALUATIONS)
+    proven, hit = cached("proven-bounds", _prove, inputs, encode=Bounds.to_json,
+                         decode=Bounds.from_json, cache=cache,
+                         keep=lambda b: not any(x.stopped == "time" for _, x in b.items()))
+    return replace(_beside(proven, scenario, domain, samples, carrier_sampled), cached=hit)
+
+
+def _maximum_json(m: Maximum) -> dict:
+    return {"upper": m.upper, "lower": m.lower, "argmax": [float(x) for x in m.argmax],
+            "evaluations": int(m.evaluations), "converged": bool(m.converged),
+            "stopped": m.stopped}
+
+
+def _maximum_from_json(doc: dict) -> Maximum:
+    return Maximum(**{**doc, "argmax": tuple(doc["argmax"])})
+
+
+def proven_jerk_residual(scenario: Scenario, P_e, c_e: float, P_beta, c_beta: float, h0, *,
+                         max_evaluations: int, rtol: float, cache: bool = True) -> Maximum:
+    """:func:`lrctl.intervals.jerk_residual_bound` on the proof inputs of ``scenario``,
+    cached as :func:`proven_bounds` is (the key: every argument, and the code).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    P_e, c_e, P_beta, c_beta, h0, max_evaluations, rtol
+        As :func:`~lrctl.intervals.jerk_residual_bound`.
+    cache : bool, optional
+        False: compute it, and read and write nothing.
+
+    Returns
+    -------
+    Maximum
+    """
+    inputs = dict(scenario=proof_inputs(scenario), P_e=np.asarray(P_e, dtype=float),
+                  c_e=float(c_e), P_beta=np.asarray(P_beta, dtype=float), c_beta=float(c_beta),
+                  h0=np.asarray(h0, dtype=float), max_evaluations=int(max_evaluations),
+                  rtol=float(rtol))
+    return cached("jerk-residual", jerk_residual_bound, inputs, encode=_maximum_json,
+                  decode=_maximum_from_json, keep=lambda m: m.stopped != "time", cache=cache)[0]

@@ -14,7 +14,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..intervals import CARRIER_EVALUATIONS, jerk_residual_bound
+from ..intervals import CARRIER_EVALUATIONS, proven_jerk_residual
 from ..reference import ReferenceTrajectory
 from ..scenario import Scenario
 from ..simulation import StateFeedback
@@ -303,7 +303,8 @@ def jerk_linear_part(scenario: Scenario, samples: DomainSamples, P_e, c_e: float
     """:class:`JerkLinearPart` on the points of :func:`_carrier_points`.
 
     ``prove_below``: the residual is also bounded by interval arithmetic
-    (:func:`lrctl.intervals.jerk_residual_bound`, :data:`CARRIER_EVALUATIONS` boxes) when the
+    (:func:`lrctl.intervals.jerk_residual_bound`, :data:`CARRIER_EVALUATIONS` boxes; cached by
+    :func:`lrctl.intervals.proven_jerk_residual`) when the
     sampled bound is below it (the sector gain the split replaces; above it the split is not
     used, and the proof's time is not spent).
     """
@@ -339,7 +340,7 @@ def jerk_linear_part(scenario: Scenario, samples: DomainSamples, P_e, c_e: float
                           remainder=remainder, points=int(t.size))
     if prove_below is None or not part.sector < prove_below:
         return part
-    found = jerk_residual_bound(scenario, P_e, c_e, P_beta, c_beta, h0,
-                                max_evaluations=CARRIER_EVALUATIONS, rtol=RESIDUAL_RTOL)
+    found = proven_jerk_residual(scenario, P_e, c_e, P_beta, c_beta, h0,
+                                 max_evaluations=CARRIER_EVALUATIONS, rtol=RESIDUAL_RTOL)
     return replace(part, proven=float(found.upper), proven_lower=float(found.lower),
                    evaluations=int(found.evaluations))
