@@ -347,3 +347,63 @@ def test_cache_is_written_atomically_and_read_back(tmp_path, monkeypatch):
     third = proven_bounds(sc, domain, max_evaluations=500)
     assert not third.cached and third.u1_sup.value == first.u1_sup.value
     json.loads(files[0].read_text())
+
+
+def test_product_by_a_number_has_the_general_products_bits():
+    """The two-product way of ``Interval * c`` (c a nonzero number) gives exactly the bits
+    of the four-product way (the same product with c as a point interval), infinite bounds
+    included; 0 and nan still take the general way (0 * inf is unbounded, not nan)."""
+    x = random_intervals(500, 1.0)
+    x = Interval(np.concatenate([x.lo, [-np.inf, -1.0, 2.0]]), np.concatenate([x.hi, [1.0, np.inf, np.inf]]))
+    for c in (3.7, -0.25, 1e-300, -1e300, 7, np.float64(-2.5)):
+        fast, general = x * c, x * Interval(np.float64(c))
+        assert np.array_equal(fast.lo, general.lo) and np.array_equal(fast.hi, general.hi)
+        assert np.array_equal((c * x).lo, fast.lo)
+    zero = x * 0.0
+    assert zero.lo[-3] == -np.inf and zero.hi[-3] == np.inf
+    assert np.all(zero.lo[:500] <= 0.0) and np.all(zero.hi[:500] >= 0.0)
+    assert np.all(np.isnan((x * np.nan).lo[:500]) | ((x * np.nan).lo[:500] == -np.inf))
+
+
+def _g(v):
+    """A function of three variables, each appearing several times (dependency)."""
+    return v[0] * np.sin(v[1] * v[2]) + np.sqrt(1.0 + v[0] * v[0]) * v[2] - np.arctan2(v[1], 2.0 + v[0])
+
+
+def _g_mp(a, b, c):
+    return a * mpmath.sin(b * c) + mpmath.sqrt(1 + a * a) * c - mpmath.atan2(b, 2 + a)
+
+
+def test_centred_partial_contains_the_derivative_and_is_inside_the_natural_one():
+    """centred_partial(g, x, i) holds d g / d x_i (mpmath, at random points of each box),
+    lies inside the natural enclosure of the partial and, on small boxes, is narrower:
+    its slopes (second derivatives by nested duals) do not carry the dependency of the
+    partial's own formula."""
+    from lrctl.intervals import centred_partial, partial
+
+    for i in range(3):
+        widths = []
+        for size in (0.1, 0.01):
+            lo = RNG.uniform(-1, 1, (40, 3))
+            hi = lo + size * RNG.uniform(0.5, 1.0, (40, 3))
+            x = [Interval(lo[:, j], hi[:, j]) for j in range(3)]
+            natural = partial(_g, x, i)
+            enc, smear, slope = centred_partial(_g, x, i)
+            assert np.all(enc.lo >= natural.lo) and np.all(enc.hi <= natural.hi)
+            assert smear.shape == (40, 3) and np.all(np.isfinite(slope))
+            for k in range(0, 40, 4):
+                for s in RNG.random((3, 3)):
+                    p = [mpmath.mpf(float(lo[k, j] + s[j] * (hi[k, j] - lo[k, j]))) for j in range(3)]
+                    exact = mpmath.diff(lambda *a: _g_mp(*a), p, tuple(int(j == i) for j in range(3)))
+                    assert_encloses(enc, exact, k)
+            widths.append((np.mean(enc.width), np.mean(natural.width)))
+        (c1, n1), (c2, n2) = widths
+        assert c1 <= n1 and c2 < n2
+    # A partial whose formula cancels (d/dx0 of x0^2 x1 - x0 (x0 x1 - x2) is x2): the
+    # natural enclosure carries the cancelled terms' width, the mean-value form does not.
+    lo = RNG.uniform(1, 2, (40, 3))
+    x = [Interval(lo[:, j], lo[:, j] + 0.01) for j in range(3)]
+    h = lambda v: v[0] * v[0] * v[1] - v[0] * (v[0] * v[1] - v[2])
+    enc, natural = centred_partial(h, x, 0)[0], partial(h, x, 0)
+    assert np.all(enc.contains(lo[:, 2])) and np.all(enc.contains(lo[:, 2] + 0.01))
+    assert np.max(enc.width) < 0.2 * np.min(natural.width)

@@ -164,3 +164,54 @@ def test_proof_domain_checks_omega_beta():
         ProofDomain(P_e, 1.0, 0.1, P_beta=-np.eye(2), c_beta=1.0)
     with pytest.raises(Exception, match="c_beta"):
         ProofDomain(P_e, 1.0, 0.1, P_beta=np.eye(2), c_beta=-1.0)
+
+
+def test_a_lower_level_dual_on_the_left_hands_the_operation_to_the_higher():
+    """Python never tries the reflected operator of the same type: ``lower op higher`` must
+    still give the higher level's result, for each operator (known answers)."""
+    x, y = 0.7, -1.3
+    low, high = Dual(x, 1.0, MEAN_VALUE), Dual(y, 1.0, FLOW)
+    for got, value, d_high, d_low in [
+            (low + high, x + y, 1.0, 1.0), (low - high, x - y, -1.0, 1.0),
+            (low * high, x * y, x, y), (low / high, x / y, -x / y ** 2, 1.0 / y),
+            (2.0 - low * high, 2.0 - x * y, -x, -y)]:
+        def value_of(z):
+            return z.v if isinstance(z, Dual) else z
+        assert got.level == FLOW and got.v.level == MEAN_VALUE
+        assert got.v.v == pytest.approx(value) and value_of(got.d) == pytest.approx(d_high)
+        assert got.v.d == pytest.approx(d_low)
+    # and f_xy with its lower level first, against mpmath's mixed partial
+    out = f_xy(Dual(x, 1.0, MEAN_VALUE), Dual(Dual(y, 0.0, MEAN_VALUE), 1.0, FLOW))
+    exact = mpmath.diff(lambda a, b: a * mpmath.sin(b) / mpmath.sqrt(1 + a * a)
+                        + mpmath.atan2(b, a + 3) + (a * b) ** 3, (x, y), (1, 1))
+    assert out.d.d == pytest.approx(float(exact), rel=1e-10)
+
+
+def test_jerk_gradient_encloses_the_simulators_gradient(short_certifiable):
+    """CarrierSpace.jerk_gradient on the starting boxes of certifiable.toml's first 0.4 s:
+    each box's enclosure holds |d beta^c''' / d w_b - shift| at random points of the box
+    (central differences in w_b of the simulator's beta^c''', independent of the duals),
+    lies inside the natural enclosure, and is far narrower than it."""
+    from lrctl.intervals import partial
+
+    sc, domain, _ = short_certifiable
+    space = CarrierSpace(sc, domain.P_e, domain.c_e, domain.P_beta, domain.c_beta)
+    x = [Interval(space.lo[:, j], space.hi[:, j]) for j in range(9)]
+    shift = np.array([0.05, 0.2])
+    enc, smear, _ = space.jerk_gradient(x, (7, 8), shift)
+    natural = sum((partial(space.third, x, i) - s).square() for i, s in zip((7, 8), shift)).sqrt()
+    assert np.all(enc.hi <= natural.hi) and np.mean(enc.width) < 0.2 * np.mean(natural.width)
+    assert smear.shape == (len(space.lo), 9)
+    n, h = 200, 1e-2
+    box = RNG.integers(0, len(space.lo), n)
+    p = _points(space, n, t_final=1.0)
+    p[:, 0] = RNG.uniform(space.lo[box, 0], space.hi[box, 0])
+    p[:, 7:9] *= 1.0 - h  # keep the differences' points inside the ball
+    grad = []
+    for k in (7, 8):
+        up, down = p.copy(), p.copy()
+        up[:, k] += h
+        down[:, k] -= h
+        grad.append((_simulator(sc, space, up)[1] - _simulator(sc, space, down)[1]) / (2 * h))
+    sampled = np.hypot(grad[0] - shift[0], grad[1] - shift[1])
+    assert np.all(sampled <= enc.hi[box] + 1e-7)

@@ -12,7 +12,8 @@ Modules
 -------
 arithmetic
     :class:`Interval`, its outward-rounded primitives, :func:`intersect`, the mean-value
-    enclosure :func:`centred` and :func:`partial`.
+    enclosure :func:`centred`, :func:`partial` and the mean-value enclosure of a partial
+    derivative :func:`centred_partial`.
 dual
     :class:`Dual`: first-order forward differentiation with levels (a derivative of a
     computation that itself differentiates).
@@ -43,7 +44,8 @@ bounds
     :class:`Bound`, and :func:`proven_jerk_residual` (the jerk residual, cached).
 """
 
-from .arithmetic import HALF_PI, LIBM_ABS_ERROR, Interval, centred, intersect, partial
+from .arithmetic import (HALF_PI, LIBM_ABS_ERROR, Interval, centred, centred_partial, intersect,
+                         partial)
 from .bounds import (CARRIER_EVALUATIONS, MAX_EVALUATIONS, RTOL, VERIFY_EVALUATIONS, Bound,
                      Bounds, carrier_bounds, compute_bounds, proven_bounds, proven_jerk_residual)
 from .cache import cache_dir, cached, inputs_key, proof_inputs
@@ -53,13 +55,13 @@ from .carrier import CARRIER_VARIABLES, CarrierSpace, IntervalLoop
 from .constants import (allocation_gain, attitude, attitude_direction, direction_factor, thrust,
                         thrust_enclosure, thrust_floor, vertical_thrust)
 from .domain import COMMAND_VARIABLES, CommandSpace, ProofDomain
-from .dual import FLOW, MEAN_VALUE, Dual
+from .dual import CENTRE, FLOW, MEAN_VALUE, Dual
 from .jerk_residual import jerk_residual_bound
 from .reference import TIME_PIECE, IntervalReference
 
 __all__ = [
-    "Interval", "LIBM_ABS_ERROR", "HALF_PI", "intersect", "centred", "partial",
-    "Dual", "MEAN_VALUE", "FLOW",
+    "Interval", "LIBM_ABS_ERROR", "HALF_PI", "intersect", "centred", "centred_partial",
+    "partial", "Dual", "CENTRE", "MEAN_VALUE", "FLOW",
     "Maximum", "maximize", "ball_contract", "polar_allocation", "polar_parts",
     "TIME_PIECE", "IntervalReference",
     "ProofDomain", "COMMAND_VARIABLES", "CommandSpace",

@@ -26,7 +26,7 @@ import numpy as np
 
 from ..jets import Jet
 from ..operators import ARITHMETIC, integer_power
-from .dual import MEAN_VALUE, Dual
+from .dual import CENTRE, MEAN_VALUE, Dual
 
 #: Absolute widening of sin, cos and arctan2 results: about 8 ulps of 1 (numpy's SIMD sin/cos
 #: are documented to within 4 ulps; glibc's within 1).
@@ -34,6 +34,8 @@ LIBM_ABS_ERROR = 2e-15
 _INF = np.inf
 #: The types that wrap intervals (an operation with one of them is theirs to do).
 _WRAPPERS = (Jet, Dual)
+#: Number types multiplied by :meth:`Interval.__mul__`'s two-product way.
+_SCALARS = frozenset({float, int, np.float64})
 
 
 #: Outward rounding step: ``x -/+ (|x| 2^-51 + 2 * 2^-1074)`` is at least one ulp of the
@@ -119,12 +121,20 @@ class Interval:
             return NotImplemented
         if o is self:  # the same variable: x * x is a square, never negative
             return self.square()
+        if type(o) in _SCALARS and (o > 0.0 or o < 0.0):
+            # By a nonzero number (most products of the kernels: gains, masses): the same
+            # bits as the four products below, in two (which of lo c, hi c is the smaller
+            # depends only on the sign of c; rounding to nearest is monotone). 0 and nan
+            # take the general way (0 * inf is nan there, and handled).
+            c = float(o)
+            lo, hi = (self.lo * c, self.hi * c) if c > 0.0 else (self.hi * c, self.lo * c)
+            return Interval(_down(lo), _up(hi))
         o = Interval.lift(o)
         with np.errstate(invalid="ignore"):
             p1, p2, p3, p4 = self.lo * o.lo, self.lo * o.hi, self.hi * o.lo, self.hi * o.hi
             lo = np.minimum(np.minimum(p1, p2), np.minimum(p3, p4))
             hi = np.maximum(np.maximum(p1, p2), np.maximum(p3, p4))
-        if np.isnan(lo).any() or np.isnan(hi).any():
+        if np.isnan(lo + hi).any():  # a nan in either (or -inf + inf: the general way too)
             # 0 * inf is nan; the product set is then unbounded on that side.
             p = np.stack([p1, p2, p3, p4])
             lo = np.where(np.isnan(p), -_INF, p).min(axis=0)
@@ -249,7 +259,7 @@ def intersect(a: Interval, b: Interval) -> Interval:
 
 
 def centred(f: Callable[[list], Interval], x: Sequence[Interval], *,
-            balls: Sequence[Sequence[int]] = ()) -> tuple:
+            balls: Sequence[Sequence[int]] = (), level: int = MEAN_VALUE) -> tuple:
     """Natural enclosure of ``f`` over the boxes ``x``, intersected with its mean-value form.
 
     ``f(X) subset f(m) + sum_i D_i f(X) (X_i - m_i)`` (mean value theorem, ``m`` the box
@@ -275,6 +285,10 @@ def centred(f: Callable[[list], Interval], x: Sequence[Interval], *,
         ``D_i = c_i + [-r_i, r_i]``, is bounded by ``min(|c| -+ c.m, sum |c_i| h_i) +
         sum r_i h_i`` (``h_i`` the half widths): the linear part exactly over the ball, so a
         box that straddles the sphere is not charged for its corners outside it.
+    level : int
+        The level of the seeds (:mod:`lrctl.intervals.dual`): :data:`MEAN_VALUE`, or
+        :data:`CENTRE` when ``f`` itself differentiates at :data:`MEAN_VALUE`
+        (:func:`centred_partial`).
 
     Returns
     -------
@@ -297,7 +311,7 @@ def centred(f: Callable[[list], Interval], x: Sequence[Interval], *,
     for i, xi in enumerate(x):
         if not np.any(xi.width > 0):
             continue
-        d = partial(f, x, i)
+        d = partial(f, x, i, level=level)
         if d is None:
             continue
         smear[:, i] = np.maximum(np.abs(d.lo), np.abs(d.hi)) * xi.width
@@ -313,16 +327,62 @@ def centred(f: Callable[[list], Interval], x: Sequence[Interval], *,
                     np.where(bad, natural.hi, np.minimum(natural.hi, form.hi))), smear, slope
 
 
-def partial(f: Callable[[list], Interval], x: Sequence[Interval], i: int) -> Interval | None:
-    """Enclosure of ``D_i f`` over the boxes ``x``: ``f`` on a dual of level
-    :data:`~lrctl.intervals.dual.MEAN_VALUE` seeded in variable i; None when ``f`` does not
-    depend on it."""
+def partial(f: Callable[[list], Interval], x: Sequence[Interval], i: int, *,
+            level: int = MEAN_VALUE):
+    """Enclosure of ``D_i f`` over the boxes ``x``: ``f`` on a dual of level ``level``
+    (:data:`~lrctl.intervals.dual.MEAN_VALUE` by default) seeded in variable i; None when
+    ``f`` does not depend on it. Where ``x`` holds duals of a lower level, so does the
+    result (the derivative's own derivatives in those directions)."""
     seeded = list(x)
-    seeded[i] = Dual(x[i], 1.0, MEAN_VALUE)
+    seeded[i] = Dual(x[i], 1.0, level)
     d = f(seeded)
-    if not (isinstance(d, Dual) and d.level == MEAN_VALUE):
+    if not (isinstance(d, Dual) and d.level == level):
         return None
-    return Interval.lift(d.d) if not np.isscalar(d.d) else Interval(np.full(x[i].lo.shape, float(d.d)))
+    if isinstance(d.d, Dual):
+        return d.d
+    shape = np.shape(_innermost_lo(x[i]))
+    return Interval.lift(d.d) if not np.isscalar(d.d) else Interval(np.full(shape, float(d.d)))
+
+
+def _innermost_lo(x):
+    while isinstance(x, Dual):
+        x = x.v
+    return Interval.lift(x).lo
+
+
+def centred_partial(f: Callable[[list], Interval], x: Sequence[Interval], i: int, *,
+                    balls: Sequence[Sequence[int]] = ()) -> tuple:
+    """Mean-value enclosure of the partial derivative ``D_i f`` over the boxes ``x``.
+
+    :func:`centred` applied to ``g = D_i f`` (:func:`partial`), whose own partials
+    ``D_j D_i f(X)`` come from a dual of level :data:`~lrctl.intervals.dual.CENTRE` inside
+    the dual of level :data:`~lrctl.intervals.dual.MEAN_VALUE` that differentiates ``f``:
+    ``D_i f(X) subset D_i f(m) + sum_j D_j D_i f(X) (X_j - m_j)``, intersected with the
+    natural enclosure ``D_i f(X)``. Where ``D_i f`` varies little over a box compared to the
+    dependency width of its natural enclosure (a long formula over a thin domain) this is
+    far narrower. ``f`` must be twice differentiable on the box wherever the enclosures are
+    finite.
+
+    Parameters
+    ----------
+    f : callable
+        As for :func:`centred`.
+    x : list of Interval
+    i : int
+        The variable of the derivative.
+    balls : sequence of sequences of int
+        As for :func:`centred`.
+
+    Returns
+    -------
+    enclosure, smear, slope
+        As :func:`centred` returns them, for ``D_i f``.
+    """
+    def derivative(y):
+        d = partial(f, y, i)
+        return Interval(np.zeros(np.shape(_innermost_lo(y[i])))) if d is None else d
+
+    return centred(derivative, x, balls=balls, level=CENTRE)
 
 
 def _ball_part(x, mid, slope) -> Interval:

@@ -42,7 +42,7 @@ from ..jets import Jet
 from ..model import mass_solve
 from ..scenario import Scenario
 from .allocation import polar_allocation
-from .arithmetic import Interval
+from .arithmetic import Interval, centred_partial
 from .dual import FLOW, Dual, innermost
 from .reference import IntervalReference
 
@@ -229,6 +229,42 @@ class CarrierSpace:
         beta_c, _, second, _ = self.loop.command_derivatives(Dual(t, 1.0, FLOW), z[0:3], z[3:6],
                                                              z[6:8])
         return _cut_guard(second.d, beta_c)
+
+    def jerk_gradient(self, x, group, shift=None) -> tuple:
+        """``|(D_i beta^c''')_(i in group) - shift|`` over boxes of :data:`CARRIER_VARIABLES`.
+
+        Each partial derivative by its mean-value form (:func:`centred_partial`: second
+        derivatives by nested duals), then the Euclidean norm of the shifted vector. On
+        certifiable.toml the gradient varies by parts in 10^4 of its size over a time box
+        while its natural enclosure is some 6 % wide (the dependency of a long formula over
+        a thin domain), so the mean-value form is tens of times narrower on the same boxes.
+
+        Parameters
+        ----------
+        x : list of Interval
+        group : sequence of int
+            The variables of the gradient (one of :data:`CARRIER_BALLS`).
+        shift : array_like, optional
+            Subtracted from the gradient before the norm (``len(group)`` entries; default 0).
+
+        Returns
+        -------
+        enclosure : Interval
+        smear : ndarray (n, 9)
+            Summed over the partials: how much each variable widens them (the branch and
+            bound bisects the largest).
+        slope : ndarray (2, n, 9)
+            nan: a norm has no sign to keep a face by.
+        """
+        shift = np.zeros(len(group)) if shift is None else np.asarray(shift, dtype=float)
+        n = x[0].lo.size
+        total = Interval(np.zeros(n))
+        smear = np.zeros((n, len(x)))
+        for k, i in enumerate(group):
+            d, part, _ = centred_partial(self.third, x, i, balls=CARRIER_BALLS)
+            total = total + (d - float(shift[k])).square()
+            smear = smear + part
+        return total.sqrt(), smear, np.full((2, n, len(x)), np.nan)
 
 
 def _cut(a: float, b: float) -> np.ndarray:

@@ -13,7 +13,9 @@ intervals (an :class:`~lrctl.intervals.Interval` returns ``NotImplemented`` agai
 
 Levels used by :mod:`lrctl.intervals`: :data:`MEAN_VALUE` for the partial derivatives of
 the mean-value form (:func:`~lrctl.intervals.centred`), :data:`FLOW` for the derivative of
-a state function along the closed-loop vector field (:mod:`lrctl.intervals.carrier`).
+a state function along the closed-loop vector field (:mod:`lrctl.intervals.carrier`),
+:data:`CENTRE` for the mean-value form of a partial derivative itself (second derivatives,
+:func:`~lrctl.intervals.centred_partial`).
 """
 
 from __future__ import annotations
@@ -23,6 +25,10 @@ import numpy as np
 from ..jets import Jet
 from ..operators import ARITHMETIC, integer_power
 
+#: The level of the directions of the mean-value form of a derivative
+#: (:func:`~lrctl.intervals.arithmetic.centred_partial`): the innermost, wrapped by the
+#: derivative's own :data:`MEAN_VALUE` direction.
+CENTRE = 0
 #: The level of the mean-value form's directions.
 MEAN_VALUE = 1
 #: The level of the closed-loop flow direction (wraps the mean-value one).
@@ -54,7 +60,7 @@ class Dual:
     def __add__(self, o):
         s = self._split(o)
         if s is None:
-            return NotImplemented
+            return _higher(o, "__radd__", self)
         return Dual(self.v + s[0], self.d + s[1], self.level)
 
     __radd__ = __add__
@@ -68,19 +74,19 @@ class Dual:
     def __sub__(self, o):
         s = self._split(o)
         if s is None:
-            return NotImplemented
+            return _higher(o, "__rsub__", self)
         return Dual(self.v - s[0], self.d - s[1], self.level)
 
     def __rsub__(self, o):
         s = self._split(o)
         if s is None:
-            return NotImplemented
+            return _higher(o, "__sub__", self)
         return Dual(s[0] - self.v, s[1] - self.d, self.level)
 
     def __mul__(self, o):
         s = self._split(o)
         if s is None:
-            return NotImplemented
+            return _higher(o, "__rmul__", self)
         if o is self:
             return self.square()
         return Dual(self.v * s[0], self.d * s[0] + self.v * s[1], self.level)
@@ -99,7 +105,7 @@ class Dual:
     def __truediv__(self, o):
         s = self._split(o)
         if s is None:
-            return NotImplemented
+            return _higher(o, "__rtruediv__", self)
         if isinstance(o, Dual):
             return self * o.reciprocal()
         return Dual(self.v / o, self.d / o, self.level)
@@ -107,7 +113,7 @@ class Dual:
     def __rtruediv__(self, o):
         s = self._split(o)
         if s is None:
-            return NotImplemented
+            return _higher(o, "__truediv__", self)
         return s[0] * self.reciprocal()
 
     __pow__ = integer_power
@@ -123,6 +129,17 @@ class Dual:
             return NotImplemented
         return rule(*(x if isinstance(x, Dual) and x.level == level else Dual(x, 0.0, level)
                       for x in inputs))
+
+
+def _higher(o, reflected: str, self: Dual):
+    """The operation handed to ``o`` when ``o`` must take it (:meth:`Dual._split` said so).
+
+    A jet takes it through Python's reflected operator (another type). A dual of a higher
+    level is the same type, for which Python never tries the reflected operator: it is
+    called here, or the operation would fail whenever the lower level is on the left."""
+    if isinstance(o, Dual):
+        return getattr(o, reflected)(self)
+    return NotImplemented
 
 
 def innermost(x):
