@@ -195,8 +195,8 @@ QUOTED = [
     ("δ_max = 0.168", "verify_paper", "delta_max"),
     ("LMI ε\\* = 1.00·10⁻²", "verify_paper", "eps_star.lmi"),
     ("δ_max = 0.183", "verify_certifiable", "delta_max"),
-    ("Khalil 2.3·10⁻⁴", "verify_certifiable", "eps_star.khalil"),
-    ("LMI 8.3·10⁻²", "verify_certifiable", "eps_star.lmi"),
+    ("Khalil 2.5·10⁻⁴", "verify_certifiable", "eps_star.khalil"),
+    ("LMI 8.7·10⁻²", "verify_certifiable", "eps_star.lmi"),
     ("max |x − x^d| = 0.0082 m", "simulate_paper", "errors.x.max_after_settle"),
 ]
 

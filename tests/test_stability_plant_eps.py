@@ -300,14 +300,18 @@ def test_jerk_residual_bound_holds_on_dense_samples(certifiable):
     # The interval bound is the one used (no sampled number left), and no sample exceeds it.
     assert lin.method == "interval" and lin.bound == lin.proven
     assert lin.proven_lower <= lin.proven
-    assert worst <= lin.proven and lin.sector <= lin.proven
+    # (The sampled sector, a triangle inequality over e at sample times, is no lower bound:
+    # the mean-value enclosures prove less than it on certifiable.toml, 4.5e-4 < 7.8e-4.)
+    assert worst <= lin.proven
     residual = [t for t in certifiable.plant.lmi.terms if t.label == "command_jerk_beta_residual"]
     assert residual[0].gain == lin.proven and residual[0].method == "interval"
 
 
-def test_jerk_residual_bound_without_shift_is_the_sector_gain(certifiable):
-    """With h0 = 0 the residual is the whole change in beta~, and its interval bound is the
-    proven sector gain in zeta_beta (the same enclosures, computed apart by carrier_bounds)."""
+def test_jerk_residual_bound_without_shift_is_within_the_sector_gain(certifiable):
+    """With h0 = 0 the residual is the whole change in beta~: its interval bound is a sector
+    gain in zeta_beta, on the same boxes as carrier_bounds' natural one and inside it (the
+    mean-value form of each partial is intersected with its natural enclosure), and above
+    the sampled sector gain."""
     from lrctl.intervals import CARRIER_EVALUATIONS, jerk_residual_bound
     from lrctl.stability.command_derivatives import RESIDUAL_RTOL
 
@@ -316,7 +320,8 @@ def test_jerk_residual_bound_without_shift_is_the_sector_gain(certifiable):
                                 max_evaluations=CARRIER_EVALUATIONS, rtol=RESIDUAL_RTOL)
     sector = certifiable.plant.jerk.sector_beta
     assert certifiable.plant.jerk.method("sector_beta") == "interval"
-    assert found.upper == pytest.approx(sector, rel=1e-9)
+    assert found.upper <= sector
+    assert certifiable.domain.proven.jerk_sector_beta.sampled <= found.upper
     assert found.lower <= found.upper
 
 

@@ -26,7 +26,7 @@ import numpy as np
 
 from ..jets import Jet
 from ..operators import ARITHMETIC, integer_power
-from .dual import CENTRE, MEAN_VALUE, Dual
+from .dual import CENTRE, MEAN_VALUE, Dual, innermost
 
 #: Absolute widening of sin, cos and arctan2 results: about 8 ulps of 1 (numpy's SIMD sin/cos
 #: are documented to within 4 ulps; glibc's within 1).
@@ -345,9 +345,7 @@ def partial(f: Callable[[list], Interval], x: Sequence[Interval], i: int, *,
 
 
 def _innermost_lo(x):
-    while isinstance(x, Dual):
-        x = x.v
-    return Interval.lift(x).lo
+    return Interval.lift(innermost(x)).lo
 
 
 def centred_partial(f: Callable[[list], Interval], x: Sequence[Interval], i: int, *,

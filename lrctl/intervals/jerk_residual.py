@@ -11,10 +11,15 @@ and ``g(t, w_e, w_b) = d beta^c''' / d w_b``, the mean value theorem along the s
     |r| <= sup_Omega |g - h0 R_b| |zeta_beta|
 
 (``s w_b`` stays in the unit ball). :func:`jerk_residual_bound` encloses that supremum over
-every time box and the whole of both balls: the same natural enclosures of the dual partials
-as the sector gain ``sup |g|`` of :func:`~lrctl.intervals.bounds.carrier_bounds`, shifted by
-the constant ``h0 R_b`` before the norm. Nothing is sampled; the branch and bound's lower
-value is attained at a point of the domain.
+every time box and the whole of both balls, each partial of ``g`` by its mean-value form
+(:meth:`~lrctl.intervals.carrier.CarrierSpace.jerk_gradient`: second derivatives by nested
+duals), shifted by the constant ``h0 R_b`` before the norm. ``g`` varies little over the
+domain, ``h0 R_b`` cancels most of it, and the natural enclosures of the partials (which the
+sector gain ``sup |g|`` of :func:`~lrctl.intervals.bounds.carrier_bounds` uses) are some 6 %
+of ``|g|`` wide: the mean-value form is what makes the cancellation visible (on
+certifiable.toml 4.5e-4 against 0.0168 with natural enclosures, one pass over the same
+boxes). Nothing is sampled; the branch and bound's lower value is attained at a point of
+the domain.
 """
 
 from __future__ import annotations
@@ -22,7 +27,6 @@ from __future__ import annotations
 import numpy as np
 
 from ..scenario import Scenario
-from .arithmetic import Interval, partial
 from .branch_and_bound import Maximum, maximize
 from .carrier import CARRIER_BALLS, CarrierSpace
 
@@ -54,12 +58,7 @@ def jerk_residual_bound(scenario: Scenario, P_e, c_e: float, P_beta, c_beta: flo
     shift = np.asarray(h0, dtype=float) @ space.R_b   # d (h0 beta~) / d w_b
 
     def residual(x):
-        total = Interval(np.zeros_like(x[0].lo))
-        for k, i in enumerate(CARRIER_BALLS[1]):
-            d = partial(space.third, x, i)
-            d = -float(shift[k]) + (Interval(np.zeros_like(x[0].lo)) if d is None else d)
-            total = total + d.square()
-        return total.sqrt()
+        return space.jerk_gradient(x, CARRIER_BALLS[1], shift)
 
     return maximize(residual, space.lo, space.hi, feasible=space.feasible, project=space.project,
                     scale=space.scale(), rtol=rtol, max_evaluations=max_evaluations)

@@ -133,7 +133,7 @@ class Certificate:
     >>> cert.passed, len(cert.checks), cert.failed
     (True, 24, ())
     >>> print(f"{cert.eps_star.khalil:.2g} <= {cert.eps_star.lmi:.2g}")
-    0.00023 <= 0.083
+    0.00025 <= 0.087
     >>> print(f"paper's construction: {cert.paper.plant.lmi.eps_star:.2g}")
     paper's construction: 0.0078
     >>> cert.to_json()["schema_version"]
