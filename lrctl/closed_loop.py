@@ -436,7 +436,7 @@ class StateFeedback:
     def signals(self, t):
         """Derivatives of q^d, shape (6, 3[, n]), and of the true disturbances, (3, 4[, n])."""
         if np.ndim(t) == 0:
-            return self.ref(t), disturbance_derivatives(t, self.terms, 2)
+            return self.ref(t), disturbance_derivatives(float(t), self.terms, 2)
         sig = disturbance_series(np.ascontiguousarray(t, dtype=float), self.terms, 2)
         return np.moveaxis(self.ref(t), 0, -1), sig
 

@@ -39,7 +39,8 @@ from .closed_loop import (BETA_INDEX, DOMAIN_TEXT, ESTIMATE_STATES, FILTER_AT, F
                           StateFeedback, absolute_tolerances, ehgo_args, ehgo_closed_loop, ehgo_controls,
                           ehgo_rhs, initial_state, integrated_state, raw_state)
 from .jit import njit
-from .reference import ReferenceTrajectory, disturbance_series, reference_series
+from .reference import (ReferenceTrajectory, disturbance_derivatives, disturbance_series,
+                        reference_derivatives, reference_series)
 from .sampled import simulate_sampled
 from .scenario import Scenario
 from .tableau import DOPRI5, RADAU5
@@ -115,14 +116,20 @@ def _kernel_examples() -> dict:
         "ehgo_controls": (ts, np.zeros((2, n)), args),
         "reference_series": (ts, ReferenceTrajectory(sc.reference).packed()),
         "disturbance_series": (ts, sc.disturbance.as_array(), 2),
+        "reference_derivatives": (0.0, ReferenceTrajectory(sc.reference).packed()),
+        "disturbance_derivatives": (0.0, sc.disturbance.as_array(), 2),
     }
 
 
 #: The kernels of one ehgo run, and those that log it, compiled ahead of time when they can
 #: be (:mod:`lrctl.aot`): a warm run imports no numba. ``KERNELS.ready()`` loads or builds
-#: them at once.
+#: them at once. The reference and the disturbances at one time (a float) are there too:
+#: ``lrctl verify`` reads them at t = 0 from Python, and numba's import and cache load for
+#: those two calls cost it 0.6-0.9 s.
 KERNELS = aot.provide({"ehgo_radau5": _ehgo_radau5, "ehgo_controls": ehgo_controls, "reference_series": reference_series,
-             "disturbance_series": disturbance_series}, _kernel_examples, KERNEL_SOURCES + ("aot.py",))
+             "disturbance_series": disturbance_series, "reference_derivatives": reference_derivatives,
+             "disturbance_derivatives": disturbance_derivatives},
+             _kernel_examples, KERNEL_SOURCES + ("aot.py",))
 
 
 def solver_for(mode: str):

@@ -55,6 +55,14 @@ def test_the_ahead_of_time_kernels_equal_the_jit_on_the_default_scenario(default
     terms = sc.disturbance.as_array()
     disturbance = _kernel("disturbance_series")
     assert np.array_equal(disturbance(t_out, terms, 2), disturbance.dispatcher(t_out, terms, 2))
+    # The same at one time (what verify reads from Python at t = 0), and equal to the series.
+    at_one, one = _kernel("reference_derivatives"), _kernel("disturbance_derivatives")
+    assert at_one.ahead_of_time() is not None and one.ahead_of_time() is not None
+    for t in (0.0, 2.5, float(t_out[-1])):
+        assert np.array_equal(at_one(t, ref), at_one.dispatcher(t, ref))
+        assert np.array_equal(at_one(t, ref), series(np.array([t]), ref)[0])
+        for order in (0, 2):
+            assert np.array_equal(one(t, terms, order), one.dispatcher(t, terms, order))
     assert "lrctl:" not in capsys.readouterr().err
 
 

@@ -53,3 +53,25 @@ def test_stability_modules_import_cvxpy_lazily():
 def test_report_package_is_light_until_a_report_is_built():
     loaded = _top_level(_modules_after("import lrctl; lrctl.report"))
     assert not loaded & set(HEAVY), sorted(loaded & set(HEAVY))
+
+
+def test_lyapunov_solution_imports_python_control_only_with_slycot():
+    """Without slycot python-control's lyap is SciPy's, and its import (with matplotlib)
+    cost verify about 1 s: lyapunov_solution does not import it then."""
+    from lrctl.stability.lyapunov import slycot_installed
+
+    loaded = _top_level(_modules_after(
+        "import numpy as np; from lrctl.stability.lyapunov import lyapunov_solution; "
+        "lyapunov_solution(-np.eye(2), name='A')"))
+    assert ("control" in loaded) == slycot_installed()
+    assert "matplotlib" not in loaded or slycot_installed()
+
+
+def test_the_initial_errors_of_verify_import_no_numba():
+    """verify reads the reference and the disturbances at t = 0 from Python: the kernels
+    compiled ahead of time answer, and numba (0.6-0.9 s with its cache) is not imported."""
+    loaded = _top_level(_modules_after(
+        "import lrctl.simulation; lrctl.simulation.KERNELS.ready(); "
+        "from lrctl.scenario import default_scenario; "
+        "from lrctl.stability.plant_eps import initial_errors; initial_errors(default_scenario())"))
+    assert "numba" not in loaded

@@ -212,3 +212,17 @@ def test_verify_reads_its_jerk_residual_back_and_a_changed_input_recomputes_it(
     assert len(calls) == 2
     proven_jerk_residual(sc.with_(plant={"m_P": 0.31}), *args, **small)
     assert len(calls) == 3
+
+
+def test_the_code_key_finds_every_import_a_full_parse_finds():
+    """The code in the key follows imports found line by line (cache._import_statements);
+    on every module of lrctl they are exactly those of a walk of the whole parsed module
+    (functions' imports included)."""
+    import ast
+
+    package = Path(cache_module.__file__).resolve().parents[1]
+    for path in sorted(package.rglob("*.py")):
+        walked = [n for n in ast.walk(ast.parse(path.read_text()))
+                  if isinstance(n, (ast.Import, ast.ImportFrom))]
+        found = cache_module._import_statements(path.read_text())
+        assert sorted(map(ast.dump, found)) == sorted(map(ast.dump, walked)), path

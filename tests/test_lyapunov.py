@@ -49,6 +49,19 @@ def test_conventions_of_both_solvers_give_the_same_equation():
     np.testing.assert_allclose(lyapunov_solution(A_BETA, name="A_beta").P, P2, rtol=1e-12)
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_control_lyap_is_python_controls_answer_to_the_bit(seed):
+    """lrctl's control_lyap (which imports python-control only with slycot) returns what
+    control.lyap returns, bit for bit: without slycot, python-control's lyap is SciPy's."""
+    import control
+
+    from lrctl.stability.lyapunov import control_lyap
+
+    A = random_hurwitz(np.random.default_rng(100 + seed), 2 + 2 * seed)
+    eye = np.eye(A.shape[0])
+    assert np.array_equal(control_lyap(A.T, eye), control.lyap(A.T, eye))
+
+
 def test_solution_is_frozen():
     sol = lyapunov_solution(A_BETA, name="A_beta")
     with pytest.raises(dataclasses.FrozenInstanceError):

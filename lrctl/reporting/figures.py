@@ -134,7 +134,7 @@ def reference_figure(result):
     """
     t, s = decimated(result)
     terms = result.scenario.disturbance.as_array()
-    sigma = np.array([disturbance_derivatives(ti, terms, 0)[0] for ti in t]).reshape(-1, 4)
+    sigma = np.array([disturbance_derivatives(float(ti), terms, 0)[0] for ti in t]).reshape(-1, 4)
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(6.4, 4.4), sharex=True)
     styles = (("-", 2.6), ("--", 1.6), (":", 1.6))
     for (name, label), (ls, lw) in zip((("x_d", "$x^d$ [m]"), ("y_d", "$y^d$ [m]"),

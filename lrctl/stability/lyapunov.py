@@ -5,7 +5,8 @@ can be computed from either:
 
 - :func:`lyapunov_solution`: the equation ``P A + A^T P = -I``, solved by python-control
   and by SciPy (their conventions differ: ``control.lyap(A.T, I)`` and
-  ``scipy.linalg.solve_continuous_lyapunov(A.T, -I)`` are both this equation);
+  ``scipy.linalg.solve_continuous_lyapunov(A.T, -I)`` are both this equation). Without
+  slycot, python-control's ``lyap`` is that very SciPy call (:func:`control_lyap`);
 - :func:`sharpened_lyapunov`: an LMI for a ``P`` of (nearly) least condition number
   ``lambda_max/lambda_min`` subject to ``P A + A^T P <= -I``. Its condition number is
   never larger than the equation's; its eigenvalues are never smaller (the equation's
@@ -15,6 +16,7 @@ can be computed from either:
 
 from __future__ import annotations
 
+import importlib.util
 from dataclasses import dataclass
 
 import numpy as np
@@ -88,6 +90,34 @@ class LyapunovSolution:
         return self.lambda_max / self.lambda_min
 
 
+def slycot_installed() -> bool:
+    """Whether slycot (SLICOT's Python wrapper) is installed, without importing it: with it,
+    python-control has solvers of its own; without it, ``control.lyap`` is SciPy's and
+    ``control.linfnorm`` raises."""
+    return importlib.util.find_spec("slycot") is not None
+
+
+def control_lyap(A_T: np.ndarray, Q: np.ndarray) -> np.ndarray:
+    """python-control's ``control.lyap(A_T, Q)``: ``A_T X + X A_T^T + Q = 0``.
+
+    python-control solves it with SLICOT's ``sb03md`` when slycot is installed, and
+    otherwise by ``scipy.linalg.solve_continuous_lyapunov(A_T, -Q)`` (``control.mateqn.lyap``,
+    method ``"scipy"``), whose answer it then returns unchanged. Without slycot this makes
+    that call itself, and does not import python-control: its import (scipy.signal,
+    scipy.stats and matplotlib with it) cost ``lrctl verify`` about 1 s for one answer
+    that is SciPy's to the bit (``tests/test_lyapunov.py`` holds python-control to it).
+    The agreement check of :func:`lyapunov_solution` then compares SciPy with itself: a
+    second solver is there only with slycot.
+    """
+    if not slycot_installed():
+        import scipy.linalg
+
+        return scipy.linalg.solve_continuous_lyapunov(A_T, -Q)
+    import control
+
+    return control.lyap(A_T, Q)
+
+
 def _residual(P: np.ndarray, A: np.ndarray) -> float:
     return float(np.max(np.abs(P @ A + A.T @ P + np.eye(A.shape[0]))))
 
@@ -114,12 +144,11 @@ def lyapunov_solution(A, *, name: str) -> LyapunovSolution:
     SolverError
         If the two solvers disagree beyond a relative ``1e-8``.
     """
-    import control
     import scipy.linalg
 
     A = check_matrix(A, name, hurwitz=True)
     eye = np.eye(A.shape[0])
-    P_control = symmetric(control.lyap(A.T, eye))
+    P_control = symmetric(control_lyap(A.T, eye))
     P_scipy = symmetric(scipy.linalg.solve_continuous_lyapunov(A.T, -eye))
     gap = np.max(np.abs(P_control - P_scipy))
     if gap > _AGREEMENT_RTOL * max(1.0, np.max(np.abs(P_scipy))):

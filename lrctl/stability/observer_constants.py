@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..observer import fast_matrix
-from .lyapunov import LyapunovSolution, lyapunov_solution, sharpened_lyapunov
+from .lyapunov import LyapunovSolution, lyapunov_solution, sharpened_lyapunov, slycot_installed
 
 #: Perturbation input of one channel's scaled error: ``w`` enters the sigma row.
 PERTURBATION_B = np.array([[0.0], [0.0], [1.0]])
@@ -212,6 +212,10 @@ def hamiltonian_bound_holds(A, B, gamma: float) -> bool:
 
 
 def _linfnorm_crosscheck(A, B, norm: float) -> tuple[float | None, str]:
+    # control.linfnorm needs slycot: without it, python-control (about 1 s to import, with
+    # matplotlib) would only raise ControlSlycot.
+    if not slycot_installed():
+        return None, "control.linfnorm unavailable (it needs slycot, which is not installed)"
     import control
 
     sys = control.ss(A, B, np.eye(A.shape[0]), np.zeros((A.shape[0], B.shape[1])))
