@@ -23,9 +23,10 @@ import pytest
 
 import lrctl.intervals.bounds as bounds_module
 import lrctl.intervals.cache as cache_module
-from lrctl.intervals import (ProofDomain, compute_bounds, jerk_residual_bound, proof_inputs,
-                             proven_bounds, proven_jerk_residual)
+from lrctl.intervals import (Interval, Maximum, ProofDomain, compute_bounds, jerk_residual_bound,
+                             proof_inputs, proven_bounds, proven_jerk_residual)
 from lrctl.intervals.cache import FILLER
+from lrctl.intervals.carrier import CarrierSpace
 from lrctl.scenario import load, to_dict
 from lrctl.simulation import lyapunov_weights
 
@@ -154,16 +155,21 @@ def test_proof_inputs_give_the_full_scenarios_numbers_bit_for_bit(base):
     assert projected.reference == sc.reference and projected.disturbance == sc.disturbance
     assert projected.simulation.t_final == sc.simulation.t_final
     P_e, P_beta = lyapunov_weights(sc.gains)
-    c_beta = sc.certificate.delta ** 2 / np.linalg.inv(P_beta)[0, 0]
-    # The allocation's bounds, and the carrier loop through the jerk residual (the carrier
-    # bounds of compute_bounds run on the same CarrierSpace, at ten times the cost).
+    # The allocation's bounds (by compute_bounds, on each scenario as given) ...
     domain = ProofDomain(P_e, 0.0164, sc.certificate.delta, force_error_max=1.0)
     assert (_proven(compute_bounds(sc, domain, max_evaluations=BUDGET))
             == _proven(compute_bounds(projected, domain, max_evaluations=BUDGET)))
-    h0 = np.array([360.0, 94.0])
-    args = (P_e, 0.0164, P_beta, c_beta, h0)
-    assert (jerk_residual_bound(sc, *args, max_evaluations=8, rtol=0.05)
-            == jerk_residual_bound(projected, *args, max_evaluations=8, rtol=0.05))
+    # ... and the carrier loop's space, with the carrier command's third derivative enclosed
+    # over its first boxes (what the carrier bounds and the jerk residual search; their
+    # branch and bound costs tens of times more).
+    c_beta = sc.certificate.delta ** 2 / np.linalg.inv(P_beta)[0, 0]
+    enclosures = []
+    for scenario in (sc, projected):
+        space = CarrierSpace(scenario, P_e, 0.0164, P_beta, c_beta)
+        third = space.third([Interval(space.lo[:, i], space.hi[:, i])
+                             for i in range(space.lo.shape[1])])
+        enclosures.append((space.lo, space.hi, third.lo, third.hi))
+    assert all(np.array_equal(a, b) for a, b in zip(*enclosures))
 
 
 def test_proof_inputs_are_a_valid_scenario_at_any_t_final(base):
@@ -179,7 +185,7 @@ def test_verify_reads_its_jerk_residual_back_and_a_changed_input_recomputes_it(
     """certifiable.toml's verify wrote its jerk residual's branch and bound to the cache: the
     same call at another eps (what a second verify makes) reads it back with the same
     numbers, without computing; in a fresh cache, an unchanged input is read back and a
-    changed one (h0, a plant parameter) computes it again."""
+    changed one (a plant parameter, h0, c_e, t_final) computes it again."""
     from lrctl.intervals import CARRIER_EVALUATIONS
     from lrctl.stability.command_derivatives import RESIDUAL_RTOL
 
@@ -199,19 +205,32 @@ def test_verify_reads_its_jerk_residual_back_and_a_changed_input_recomputes_it(
     assert calls == []
     assert (again.upper, again.lower, again.evaluations) == (lin.proven, lin.proven_lower,
                                                              lin.evaluations)
-    # The misses, in a fresh cache, on a small budget and a short time domain (only whether
-    # it computes matters).
+    # The misses, in a fresh cache. Whether it computes is what matters here, so the search
+    # is replaced by a stand-in (the real one costs seconds a call): each call returns a new
+    # number, and a read-back must return the stored one exactly.
     monkeypatch.setattr(cache_module, "cache_dir", lambda: tmp_path)
-    sc = sc.with_(simulation=SHORT)
+
+    def stand_in(*args, **kwargs):
+        calls.append(args)
+        return Maximum(upper=0.1 * len(calls) + 1e-17, lower=0.05, argmax=(0.5,) * 9,
+                       evaluations=len(calls), converged=False, stopped="boxes")
+
+    monkeypatch.setattr(bounds_module, "jerk_residual_bound", stand_in)
     small = dict(max_evaluations=4, rtol=RESIDUAL_RTOL)
     first = proven_jerk_residual(sc, *args, **small)
-    assert len(calls) == 1
+    assert len(calls) == 1 and first.upper == 0.1 + 1e-17
     assert proven_jerk_residual(sc.with_(eps=0.05), *args, **small) == first
     assert len(calls) == 1
-    proven_jerk_residual(sc, *args[:4], np.asarray(lin.jacobian) * (1 + 1e-9), **small)
-    assert len(calls) == 2
-    proven_jerk_residual(sc.with_(plant={"m_P": 0.31}), *args, **small)
-    assert len(calls) == 3
+    for changed in (dict(scenario=sc.with_(plant={"m_P": 0.31})),
+                    dict(h0=np.asarray(lin.jacobian) * (1 + 1e-9)),
+                    dict(c_e=om.c_e * (1 + 1e-12)),
+                    dict(scenario=sc.with_(t_final=9.0))):
+        given = dict(zip(("P_e", "c_e", "P_beta", "c_beta", "h0"), args))
+        given.update(changed)
+        scenario = given.pop("scenario", sc)
+        n = len(calls)
+        proven_jerk_residual(scenario, **given, **small)
+        assert len(calls) == n + 1, changed
 
 
 def test_the_code_key_finds_every_import_a_full_parse_finds():
