@@ -215,3 +215,24 @@ def test_jerk_gradient_encloses_the_simulators_gradient(short_certifiable):
         grad.append((_simulator(sc, space, up)[1] - _simulator(sc, space, down)[1]) / (2 * h))
     sampled = np.hypot(grad[0] - shift[0], grad[1] - shift[1])
     assert np.all(sampled <= enc.hi[box] + 1e-7)
+
+
+def test_structural_zero_derivatives_stay_exact_zeros():
+    """A dual whose derivative part is a literal 0 (no dependence on the direction) gives
+    exactly 0 through products, sums, quotients and the ufuncs, whatever the interval it
+    multiplies (even an unbounded one); a real derivative part still gets the product rule."""
+    x = Interval(np.array([0.5, -np.inf]), np.array([0.75, np.inf]))
+    c = Dual(x, 0.0, MEAN_VALUE)
+    with np.errstate(invalid="ignore"):  # sin and cos of the unbounded entry
+        outs = _structural_zero_cases(c, x)
+    for out in outs:
+        assert isinstance(out, Dual) and type(out.d) is float and out.d == 0.0
+    y = Dual(Interval(np.array([2.0, 2.0])), 1.0, MEAN_VALUE)
+    prod = c * y  # d = x * 1: the unbounded value stays unbounded in the derivative
+    assert np.array_equal(Interval.lift(prod.d).lo[:1], Interval.lift(x * 1.0).lo[:1])
+    assert Interval.lift(prod.d).hi[1] == np.inf
+
+
+def _structural_zero_cases(c, x):
+    return (c * x, x * c, c + 2.0, 2.0 - c, -c, c / 3.0, np.sin(c), np.cos(c),
+            np.sqrt(c * c), np.arctan2(c, 1.0 + c * c), c.square(), (c * c).reciprocal())

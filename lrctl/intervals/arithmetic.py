@@ -134,7 +134,8 @@ class Interval:
             p1, p2, p3, p4 = self.lo * o.lo, self.lo * o.hi, self.hi * o.lo, self.hi * o.hi
             lo = np.minimum(np.minimum(p1, p2), np.minimum(p3, p4))
             hi = np.maximum(np.maximum(p1, p2), np.maximum(p3, p4))
-        if np.isnan(lo + hi).any():  # a nan in either (or -inf + inf: the general way too)
+            unsure = np.isnan(lo + hi).any()  # a nan in either (or -inf + inf: the general way too)
+        if unsure:
             # 0 * inf is nan; the product set is then unbounded on that side.
             p = np.stack([p1, p2, p3, p4])
             lo = np.where(np.isnan(p), -_INF, p).min(axis=0)

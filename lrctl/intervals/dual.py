@@ -61,12 +61,12 @@ class Dual:
         s = self._split(o)
         if s is None:
             return _higher(o, "__radd__", self)
-        return Dual(self.v + s[0], self.d + s[1], self.level)
+        return Dual(self.v + s[0], _plus(self.d, s[1]), self.level)
 
     __radd__ = __add__
 
     def __neg__(self):
-        return Dual(-self.v, -self.d, self.level)
+        return Dual(-self.v, _minus(0.0, self.d), self.level)
 
     def __pos__(self):
         return self
@@ -75,13 +75,13 @@ class Dual:
         s = self._split(o)
         if s is None:
             return _higher(o, "__rsub__", self)
-        return Dual(self.v - s[0], self.d - s[1], self.level)
+        return Dual(self.v - s[0], _minus(self.d, s[1]), self.level)
 
     def __rsub__(self, o):
         s = self._split(o)
         if s is None:
             return _higher(o, "__sub__", self)
-        return Dual(s[0] - self.v, s[1] - self.d, self.level)
+        return Dual(s[0] - self.v, _minus(s[1], self.d), self.level)
 
     def __mul__(self, o):
         s = self._split(o)
@@ -89,18 +89,18 @@ class Dual:
             return _higher(o, "__rmul__", self)
         if o is self:
             return self.square()
-        return Dual(self.v * s[0], self.d * s[0] + self.v * s[1], self.level)
+        return Dual(self.v * s[0], _plus(_times(self.d, s[0]), _times(self.v, s[1])), self.level)
 
     __rmul__ = __mul__
 
     def square(self) -> "Dual":
         """``x^2`` with the value squared as one operation (an interval square is never
         negative, a product of an interval with itself may be)."""
-        return Dual(_square(self.v), 2.0 * self.v * self.d, self.level)
+        return Dual(_square(self.v), _times(2.0 * self.v, self.d), self.level)
 
     def reciprocal(self) -> "Dual":
         r = 1.0 / self.v
-        return Dual(r, -self.d * _square(r), self.level)
+        return Dual(r, _times(_minus(0.0, self.d), _square(r)), self.level)
 
     def __truediv__(self, o):
         s = self._split(o)
@@ -108,7 +108,7 @@ class Dual:
             return _higher(o, "__rtruediv__", self)
         if isinstance(o, Dual):
             return self * o.reciprocal()
-        return Dual(self.v / o, self.d / o, self.level)
+        return Dual(self.v / o, 0.0 if _zero(self.d) else self.d / o, self.level)
 
     def __rtruediv__(self, o):
         s = self._split(o)
@@ -153,21 +153,43 @@ def _square(x):
     return x.square() if hasattr(x, "square") else x * x
 
 
+def _zero(x) -> bool:
+    """A structural zero: the derivative part of a number that does not depend on the
+    direction (a Python 0, never a computed interval or array). Its products are exactly 0
+    and its sums the other term, whatever the other factor encloses, so they are skipped:
+    most derivative parts of the carrier's chains are such zeros, and multiplying intervals
+    by them was about half of all products."""
+    return type(x) in (float, int) and x == 0
+
+
+def _times(a, b):
+    return 0.0 if _zero(a) or _zero(b) else a * b
+
+
+def _plus(a, b):
+    return b if _zero(a) else a if _zero(b) else a + b
+
+
+def _minus(a, b):
+    return a if _zero(b) else -b if _zero(a) else a - b
+
+
 def _sin(x: Dual) -> Dual:
-    return Dual(np.sin(x.v), np.cos(x.v) * x.d, x.level)
+    return Dual(np.sin(x.v), 0.0 if _zero(x.d) else np.cos(x.v) * x.d, x.level)
 
 
 def _cos(x: Dual) -> Dual:
-    return Dual(np.cos(x.v), -np.sin(x.v) * x.d, x.level)
+    return Dual(np.cos(x.v), 0.0 if _zero(x.d) else -np.sin(x.v) * x.d, x.level)
 
 
 def _sqrt(x: Dual) -> Dual:
     r = np.sqrt(x.v)
-    return Dual(r, x.d / (2.0 * r), x.level)
+    return Dual(r, 0.0 if _zero(x.d) else x.d / (2.0 * r), x.level)
 
 
 def _arctan2(y: Dual, x: Dual) -> Dual:
-    return Dual(np.arctan2(y.v, x.v), (x.v * y.d - y.v * x.d) / (_square(x.v) + _square(y.v)),
+    top = _minus(_times(x.v, y.d), _times(y.v, x.d))
+    return Dual(np.arctan2(y.v, x.v), 0.0 if _zero(top) else top / (_square(x.v) + _square(y.v)),
                 x.level)
 
 
