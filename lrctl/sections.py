@@ -66,6 +66,8 @@ MAX_CONTROL_SAMPLES = 10_000_000
 BYTES_PER_SAMPLE = 2048
 MAX_SAMPLES_CERTIFICATE = 1_000_000
 MAX_SEED = 2**32 - 1
+#: Upper limit of ``certificate.cross_term_solves`` (each solve takes seconds).
+MAX_CROSS_TERM_SOLVES = 200
 MODES = ("state", "ehgo", "nominal")
 CHANNELS = ("x", "y", "alpha", "beta")
 
@@ -478,6 +480,7 @@ class Certificate:
     samples: int = field(metadata=field_spec("-", "random samples of the domain for sampled bounds"))
     seed: int = field(metadata=field_spec("-", "seed of the sampler (results are reproducible)"))
     eps_grid: tuple[float, ...] = field(metadata=field_spec("s", "log grid of eps for the empirical bracket and the report's sweep"))
+    cross_term_solves: int | None = field(default=None, metadata=field_spec("-", "LMI solves (each about 2 s) the x-eta cross-term LMI may spend extending the certified eps* beyond the block-diagonal LMI's; absent means no extension"))
 
     def __post_init__(self):
         if not (math.isfinite(self.delta) and 0 < self.delta < math.pi / 2):
@@ -491,6 +494,10 @@ class Certificate:
         if not (1 <= len(self.eps_grid) <= 64) or any(not (lo <= e <= hi) for e in self.eps_grid):
             raise ConfigError("eps_grid", f"{show(list(self.eps_grid))} is not allowed; allowed: 1 to 64 values "
                                           f"of eps, each {lo:g} <= eps <= {hi:g} s")
+        if self.cross_term_solves is not None and not (
+                isinstance(self.cross_term_solves, int) and 1 <= self.cross_term_solves <= MAX_CROSS_TERM_SOLVES):
+            raise ConfigError("cross_term_solves", f"{show(self.cross_term_solves)} is not allowed; allowed: an "
+                                                   f"integer 1..{MAX_CROSS_TERM_SOLVES}, or leave the key out")
 
 
 # --------------------------------------------------------------------------- the loop as built (issue 13)

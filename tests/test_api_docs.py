@@ -196,7 +196,8 @@ QUOTED = [
     ("LMI ε\\* = 1.00·10⁻²", "verify_paper", "eps_star.lmi"),
     ("δ_max = 0.183", "verify_certifiable", "delta_max"),
     ("Khalil 2.5·10⁻⁴", "verify_certifiable", "eps_star.khalil"),
-    ("LMI 8.7·10⁻²", "verify_certifiable", "eps_star.lmi"),
+    ("LMI 1.13·10⁻¹", "verify_certifiable", "eps_star.lmi"),
+    ("block-diagonal 8.7·10⁻²", "verify_certifiable", "lmi.extension.a"),
     ("max |x − x^d| = 0.0082 m", "simulate_paper", "errors.x.max_after_settle"),
 ]
 

@@ -56,7 +56,7 @@ def _strict(doc):
 def test_json_schema_without_nan(result):
     doc = _strict(result.to_json())
     assert REQUIRED <= set(doc)
-    assert doc["schema_version"] == 6 and doc["construction"] == "tight"
+    assert doc["schema_version"] == 7 and doc["construction"] == "tight"
     # The paper's construction under "paper", with the same keys as the top level has.
     for key in ("P_e", "c_e", "c_beta", "lipschitz_e_beta", "fixed_point_converged",
                 "delta_max", "d_range", "fixed_point", "khalil", "lmi", "saturation"):
@@ -249,8 +249,11 @@ def test_configured_eps_against_the_lmi(certifiable):
     """Inside and outside the certified interval of a scenario the LMI certifies."""
     lmi = certifiable.plant.lmi.eps_star
     assert certifiable.plant.lmi.feasible and lmi > 0.0
-    inside = C.verify(certifiable.scenario, eps=0.5 * lmi)
-    outside = C.verify(certifiable.scenario, eps=2.0 * lmi)
+    # Without the cross-term extension (tested in test_cross_term.py): the block-diagonal
+    # certificate alone covers 0.5 eps*, and nothing covers 2 eps*.
+    block = certifiable.scenario.replace(**{"certificate.cross_term_solves": None})
+    inside = C.verify(block, eps=0.5 * lmi)
+    outside = C.verify(block, eps=2.0 * lmi)
     assert _check(inside, "eps <= certified eps* (LMI)").passed
     assert not _check(outside, "eps <= certified eps* (LMI)").passed
     assert _check(certifiable, "eps* order: Khalil <= LMI").passed
@@ -326,7 +329,8 @@ def test_sharpened_constants_side_by_side(result):
 def test_empirical_order_check(certifiable):
     """certifiable.toml stays in its certified Omega at eps = 0.32 and leaves it at 0.64: the
     exit is bisected between them, lies above the LMI's eps*, and the order check says so."""
-    sc = certifiable.scenario.replace(**{"certificate.eps_grid": [0.32, 0.64]})
+    sc = certifiable.scenario.replace(**{"certificate.eps_grid": [0.32, 0.64],
+                                         "certificate.cross_term_solves": None})
     r = C.verify(sc, empirical=True)
     emp = r.empirical
     assert [run.eps for run in emp.runs][:2] == [0.32, 0.64] and emp.grid_eps_star == 0.64

@@ -26,6 +26,10 @@ from lrctl.stability.plant_eps import LMI_TOL
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = int(os.environ.get("LRCTL_SOUNDNESS_EXAMPLES", "3"))
 BASE = load(ROOT / "analysis" / "certifiable.toml")
+#: The perturbed draws use the block-diagonal LMI alone: the cross-term extension costs about a
+#: minute a verify; its soundness is checked on BASE itself (test_certifiable_is_sound) and in
+#: test_cross_term.py.
+BLOCK_DIAGONAL = BASE.replace(**{"certificate.cross_term_solves": None})
 
 
 def _held(result, eps):
@@ -53,9 +57,9 @@ scale = st.floats(0.7, 1.3)
 @given(m_Q=scale, m_P=scale, L=scale, I_Q=scale, I_P=scale, k12=scale, k34=scale,
        pole=st.floats(0.7, 1.3), amplitude=st.floats(0.0, 0.05))
 def test_perturbed_certifiable_is_sound(m_Q, m_P, L, I_Q, I_P, k12, k34, pole, amplitude):
-    p, g = BASE.plant, BASE.gains
+    p, g = BLOCK_DIAGONAL.plant, BLOCK_DIAGONAL.gains
     sigma = [{"amplitude": amplitude, "omega": 1.0, "phase": 0.0, "offset": 0.0}]
-    sc = BASE.replace(**{
+    sc = BLOCK_DIAGONAL.replace(**{
         "plant.m_Q": p.m_Q * m_Q, "plant.m_P": p.m_P * m_P, "plant.L": p.L * L,
         "plant.I_Q": p.I_Q * I_Q, "plant.I_P": p.I_P * I_P,
         "gains.k1": g.k1 * k12, "gains.k2": g.k2 * k12, "gains.k3": g.k3 * k34,

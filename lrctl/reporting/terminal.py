@@ -137,6 +137,9 @@ def render_table(result, width: int = WIDTH) -> str:
         "",
         *para(f"eps* bracket: Khalil {number(khalil.eps_star)} <= LMI {number(lmi.eps_star)}"
               f"{' (capped)' if lmi.capped else ''} <= empirical {empirical}{largest}"),
+        *(para(f"cross-term LMI: (0, {number(lmi.extension.a)}] block-diagonal, "
+                f"[{number(lmi.extension.a)}, {number(lmi.extension.b)}] with the x-eta cross term "
+                f"({lmi.extension.solves} solves)") if lmi.extension is not None else []),
         *para(f"configured eps = {number(result.eps)}: "
               + ("inside the certified interval" if lmi.feasible and result.eps <= lmi.eps_star
                  else "NOT certified")),

@@ -17,6 +17,7 @@ Both are sound; the tight one is the certificate, the paper's is reported beside
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,7 +32,8 @@ from .invariant import (DeltaMax, FixedPoint, OmegaERule, c_beta as c_beta_paper
                         fixed_point, paper_rule)
 from .joint import JointCertificate
 from .lyapunov import LyapunovSolution
-from .plant_eps import LMI_TOL, PlantEpsStar, initial_errors, plant_eps_star
+from .plant_eps import EPS_HI, LMI_TOL, PlantEpsStar, eta_index, initial_errors, plant_eps_star
+from .singular.cross_term import CrossTermOptions, extended
 from .tight import (Ellipsoid, c_beta_tight, invariant_ellipsoid, peak_to_peak,
                     platform_input_matrix)
 
@@ -187,6 +189,14 @@ def domain_level(sc: Scenario, fp: FixedPoint, rule: OmegaERule, grid: Reference
     return c_e, ThrustBound(sc, rule.P, grid)(c_e), source
 
 
+#: The eta components the cross term of the extended LMI acts on
+#: (:mod:`~lrctl.stability.singular.cross_term`): eta3 of every channel (x~3, the error of
+#: the lumped-disturbance estimate), which enters the slow state with gain 1, the other
+#: components with eps or eps^2. On certifiable.toml all twelve certify about 7 % more, at
+#: about five times the cost of a solve.
+CROSS_TERM_COLUMNS = tuple(eta_index(channel, 2) for channel in range(4))
+
+
 def build(sc: Scenario, name: str, *, rule: OmegaERule, c_beta: float, c_beta_formula: str,
           direction: bool, P_e: LyapunovSolution, P_beta: LyapunovSolution,
           grid: ReferenceGrid, ellipsoid: Ellipsoid | None = None,
@@ -200,7 +210,8 @@ def build(sc: Scenario, name: str, *, rule: OmegaERule, c_beta: float, c_beta_fo
     (default ``P_beta.P``; Lemma 1 keeps the Lyapunov ``P_beta`` either way);
     ``cascade_delta_max``: stored in :attr:`Omega.cascade_delta_max`; ``exact``: the
     comparison system keeps its exact linear couplings
-    (:func:`~lrctl.stability.plant_eps.plant_eps_star`)."""
+    (:func:`~lrctl.stability.plant_eps.plant_eps_star`), and with
+    ``certificate.cross_term_solves`` its LMI is extended by the cross-term LMI."""
     delta = sc.certificate.delta
     shape_beta = P_beta.P if beta_shape is None else np.asarray(beta_shape, dtype=float)
     sampler = DomainSampler(sc, rule.P)
@@ -236,6 +247,10 @@ def build(sc: Scenario, name: str, *, rule: OmegaERule, c_beta: float, c_beta_fo
               float(errors.beta_tilde0 @ shape_beta @ errors.beta_tilde0))
     plant = plant_eps_star(sc, rule.P, c_e, ell, samples, P_beta=shape_beta, c_beta=c_beta,
                            jerk=jerk, tol=tol, grid=grid, exact=exact)
+    if exact and sc.certificate.cross_term_solves is not None:
+        options = CrossTermOptions(sc.certificate.cross_term_solves, CROSS_TERM_COLUMNS)
+        plant = dataclasses.replace(plant, lmi=extended(plant.system, plant.lmi, options,
+                                                        eps_hi=EPS_HI))
     omega = Omega(delta=delta, rule=rule, c_e=c_e, c_beta=c_beta, c_beta_formula=c_beta_formula,
                   domain_source=source, fixed_point=fp, delta_max=dmax,
                   delta_max_direction=dmax_dir, u1_bound=u1_bound, direction=direction,

@@ -27,6 +27,7 @@ from .lyapunov import LyapunovSolution
 from .observer_constants import ObserverConstants
 from .provenance import METHODS, method_tag
 from .singular import ConstantBound, DomainFactor, KhalilBound, LMICertificate, NormBound
+from .singular.cross_term import CrossTermCertificate
 
 __all__ = ["SCHEMA_VERSION", "VIEWS", "View", "document", "to_plain"]
 
@@ -63,7 +64,13 @@ __all__ = ["SCHEMA_VERSION", "VIEWS", "View", "document", "to_plain"]
 #: ``comparison_system.carrier_jerk_linear`` gains ``proven`` (the interval bound on the
 #: jerk residual, used by ``command_jerk_beta_residual`` when finite), ``proven_lower`` and
 #: ``evaluations``; ``sector`` stays the sampled bound beside it.
-SCHEMA_VERSION = 6
+#: 7: ``lmi.extension`` (null unless ``certificate.cross_term_solves`` is set and the
+#: cross-term LMI certified beyond the block-diagonal one): ``a``, ``b`` (the interval
+#: ``[a, b]`` it certifies; ``eps_star.lmi`` is then ``b``, and the block-diagonal
+#: certificate covers ``(0, a]``), ``rate``, ``rho``, ``level``, ``lambda_max_vertices``,
+#: ``columns``, ``solves``, ``history`` (``[b, certified, rho, rates tried]`` per candidate)
+#: and ``reason``. The scenario's ``certificate`` table may hold ``cross_term_solves``.
+SCHEMA_VERSION = 7
 
 
 def _complex(z) -> list:
@@ -116,6 +123,7 @@ VIEWS = {
         "d_choice": "maximizes rate = lambda_min(Q)/max(d lambda_max(P_e), lambda_max(P_beta))"}),
     KhalilBound: View(omit=("contributions", "terms", "P_x", "P_f")),
     LMICertificate: View(omit=("P_x", "P_f", "lambda_max_fast", "lambda_min_P", "terms")),
+    CrossTermCertificate: View(omit=("P_x", "N", "Q", "multipliers", "input_multipliers")),
     NormBound: View(omit=("input_matrix", "selector")),
     ConstantBound: View(omit=("input_matrix",)),
     DomainFactor: View(omit=("selector", "weight")),

@@ -25,8 +25,9 @@ from .khalil import KhalilBoundedModel, khalil_bounded
 from .exact import restrict, substituted_forms, vertices
 from .configured import configured_solve
 from .lmi_form import BisectionStep, LMICertificate, derivative_form, place_block, structure_key
-from .problem import SingularSystem, in_coordinates, level_in_domain, preconditioner
-from .rate_search import RATE_GRID_POINTS, RateSearch
+from .problem import (SingularSystem, impulse_gains, impulse_kick, in_coordinates,
+                      level_in_domain, preconditioner)
+from .rate_search import RATE_GRID_POINTS, RateSearch, rate_bounds
 
 #: Margin of the strict inequalities of the bounded LMI (posed in coordinates where Omega is
 #: O(1) and in the normalized variables phi_i / k_i, w_k / b_k), re-checked at half.
@@ -67,7 +68,7 @@ def _clarabel_installed() -> bool:
     return "CLARABEL" in cp.installed_solvers()
 
 
-def _solve_fast(problem, margin):
+def solve_fast(problem, margin):
     """One solve inside the search over alpha: CLARABEL alone when it is installed.
 
     An SCS fallback costs 0.1-1.5 s a solve on these problems, and a failed or inaccurate
@@ -258,26 +259,6 @@ def _bounded_key(terms) -> tuple:
             tuple((t.exact, t.eps_power) for t in terms))
 
 
-def impulse_gains(system: SingularSystem, terms, eps: float) -> tuple:
-    """``m_i = k_i sup_{eps' <= eps} int |S_i eta_h| dt`` per term (0 for a term on x): the
-    L1 size of what the homogeneous fast solution injects through each coupling
-    (:meth:`~.problem.InitialCondition.impulse`)."""
-    return tuple(t.gain * system.initial.impulse(t.selector, system.A_f, eps)
-                 if t.acts_on == "eta" and t.gain > 0.0 else 0.0 for t in terms)
-
-
-def _kick(terms, P_x, P_f, impulse) -> float:
-    """``sum_i ||P^{1/2} G_i|| m_i`` (``P = P_x`` for a slow term, ``P_f`` for a fast one)."""
-    total = 0.0
-    for t, m in zip(terms, impulse):
-        if m == 0.0:
-            continue
-        P = P_x if t.enters == "slow" else P_f
-        G = t.input_matrix
-        total += math.sqrt(max(float(np.linalg.eigvalsh(G.T @ P @ G)[-1]), 0.0)) * m
-    return total
-
-
 def _verify_bounded(system, terms, P_x, P_f, taus, sigmas, alpha, eps, margin, impulse=None):
     """Re-check a bounded-mode answer with numpy; returns (ok, note, summary dict).
 
@@ -321,7 +302,7 @@ def _verify_bounded(system, terms, P_x, P_f, taus, sigmas, alpha, eps, margin, i
         V0 += system.initial.fast_level(P_f)
         kick, level = None, max(V0, ultimate)
     else:
-        kick = _kick(terms, P_x, P_f, impulse)
+        kick = impulse_kick(terms, P_x, P_f, impulse)
         level = (math.sqrt(max(V0, ultimate)) + kick) ** 2
     summary.update(c_max=c_max, ratios=ratios, V0=V0, ultimate=ultimate, kick=kick, level=level)
     ok_level = level < c_max
@@ -397,9 +378,7 @@ class BoundedSearch:
         R = preconditioner(system)
         self.zsys = in_coordinates(system, R)
         self.R_inv = np.linalg.inv(R)
-        alpha_max = 2.0 * float(np.min(-np.linalg.eigvals(system.A_x).real))
-        self.log_hi = math.log(alpha_max * (1.0 - 1e-3))
-        self.log_lo = self.log_hi - ALPHA_DECADES * math.log(10.0)
+        self.log_lo, self.log_hi = rate_bounds(system.A_x, ALPHA_DECADES)
         self.P_x0 = lyapunov_solution(system.A_x, name="A_x")
         self.P_f0 = lyapunov_solution(system.A_f, name="A_f")
         self.khalil_model = KhalilBoundedModel(system, self.P_x0, self.P_f0)
@@ -426,7 +405,7 @@ class BoundedSearch:
                 return math.inf, ("skipped", "", None)
             alpha = math.exp(log_alpha)
             family.set(zsys, terms, eps, alpha)
-            outcome = _solve_fast(family.problem, POSED_MARGIN)
+            outcome = solve_fast(family.problem, POSED_MARGIN)
             self.solves += 1
             if outcome.status in _PROVEN:
                 self.infeasible.append((eps, log_alpha))

@@ -74,6 +74,11 @@ class LMICertificate:
     configured : ~.configured.ConfiguredSolve or None
         The direct solve at the eps the search was asked about (bounded mode with
         ``eps_check``); None otherwise.
+    extension : ~.cross_term.CrossTermCertificate or None
+        The cross-term LMI's certificate of ``[a, eps_star]``
+        (:func:`~.cross_term.extended`, when it certified beyond the block-diagonal LMI):
+        ``P_x``, ``P_f`` and the fields above then certify ``(0, a]``, the extension the
+        rest.
     """
 
     eps_star: float
@@ -99,10 +104,13 @@ class LMICertificate:
     ultimate_level: float | None = None
     impulse_kick: float | None = None
     configured: object | None = None
+    extension: object | None = None
 
     def __post_init__(self):
         if not self.eps_star >= 0.0 or self.feasible != (self.eps_star > 0.0):
             raise ValueError("feasible means eps_star > 0")
+        if self.extension is not None and self.extension.b != self.eps_star:
+            raise ValueError("with an extension, eps_star is the end of its interval")
         if self.feasible and (self.P_x is None or self.P_f is None):
             raise ValueError("a feasible certificate carries P_x and P_f")
         for field in ("P_x", "P_f"):

@@ -355,6 +355,26 @@ def level_in_domain(domain, P_x: np.ndarray) -> tuple[float, tuple]:
     return float(c_max), tuple(ratios)
 
 
+def impulse_gains(system: SingularSystem, terms, eps: float) -> tuple:
+    """``m_i = k_i sup_{eps' <= eps} int |S_i eta_h| dt`` per term (0 for a term on x): the
+    L1 size of what the homogeneous fast solution injects through each coupling
+    (:meth:`InitialCondition.impulse`)."""
+    return tuple(t.gain * system.initial.impulse(t.selector, system.A_f, eps)
+                 if t.acts_on == "eta" and t.gain > 0.0 else 0.0 for t in terms)
+
+
+def impulse_kick(terms, P_x, P_f, impulse) -> float:
+    """``sum_i ||P^{1/2} G_i|| m_i`` (``P = P_x`` for a slow term, ``P_f`` for a fast one)."""
+    total = 0.0
+    for t, m in zip(terms, impulse):
+        if m == 0.0:
+            continue
+        P = P_x if t.enters == "slow" else P_f
+        G = t.input_matrix
+        total += math.sqrt(max(float(np.linalg.eigvalsh(G.T @ P @ G)[-1]), 0.0)) * m
+    return total
+
+
 def input_bound(P: np.ndarray, inputs) -> float:
     """A bound on ``|P sum_k M_k w_k|`` for ``|w_k| <= b_k``.
 

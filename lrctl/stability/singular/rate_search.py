@@ -49,6 +49,15 @@ _LOCAL_STEPS = 12
 _CLEAR = 0.05
 
 
+def rate_bounds(A_x: np.ndarray, decades: float) -> tuple[float, float]:
+    """``(lo, hi)`` of the searched ``log alpha``: ``hi`` just below
+    ``log alpha_max``, ``alpha_max = 2 min(-Re eig(A_x))`` (the x block of ``M <= 0`` needs
+    ``A_x + alpha/2 I`` Hurwitz), ``lo`` ``decades`` below it."""
+    alpha_max = 2.0 * float(np.min(-np.linalg.eigvals(A_x).real))
+    hi = math.log(alpha_max * (1.0 - 1e-3))
+    return hi - decades * math.log(10.0), hi
+
+
 class _Certified(Exception):
     """Stops a minimization at the first re-checked rate with ``rho < 1``."""
 
