@@ -307,11 +307,10 @@ def test_jerk_residual_bound_holds_on_dense_samples(certifiable):
     assert residual[0].gain == lin.proven and residual[0].method == "interval"
 
 
-def test_jerk_residual_bound_without_shift_is_within_the_sector_gain(certifiable):
-    """With h0 = 0 the residual is the whole change in beta~: its interval bound is a sector
-    gain in zeta_beta, on the same boxes as carrier_bounds' natural one and inside it (the
-    mean-value form of each partial is intersected with its natural enclosure), and above
-    the sampled sector gain."""
+def test_jerk_residual_bound_without_shift_is_the_sector_gain(certifiable):
+    """With h0 = 0 the residual is the whole change in beta~, and its interval bound is the
+    proven sector gain in zeta_beta (the same enclosures, computed apart by carrier_bounds),
+    above the sampled sector gain."""
     from lrctl.intervals import CARRIER_EVALUATIONS, jerk_residual_bound
     from lrctl.stability.command_derivatives import RESIDUAL_RTOL
 
@@ -320,7 +319,7 @@ def test_jerk_residual_bound_without_shift_is_within_the_sector_gain(certifiable
                                 max_evaluations=CARRIER_EVALUATIONS, rtol=RESIDUAL_RTOL)
     sector = certifiable.plant.jerk.sector_beta
     assert certifiable.plant.jerk.method("sector_beta") == "interval"
-    assert found.upper <= sector
+    assert found.upper == pytest.approx(sector, rel=1e-9)
     assert certifiable.domain.proven.jerk_sector_beta.sampled <= found.upper
     assert found.lower <= found.upper
 

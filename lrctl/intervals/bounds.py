@@ -19,7 +19,7 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 
 from ..scenario import Scenario
-from .arithmetic import Interval, centred, partial
+from .arithmetic import centred
 from .branch_and_bound import Maximum, maximize
 from .cache import cached, proof_inputs
 from .carrier import CARRIER_BALLS, CARRIER_VARIABLES, CarrierSpace
@@ -227,19 +227,6 @@ def _sup_abs(fn, lo, hi, balls, **opts) -> Maximum:
                    stopped=top.stopped if top.stopped != "converged" else low.stopped)
 
 
-def _gradient_norm(fn, group):
-    """``x -> |(D_i fn)_{i in group}|`` enclosed over boxes (natural enclosures of the
-    partials, :func:`partial`)."""
-    def norm(x):
-        total = Interval(np.zeros_like(x[0].lo))
-        for i in group:
-            d = partial(fn, x, i)
-            if d is not None:
-                total = total + d.square()
-        return total.sqrt()
-    return norm
-
-
 def carrier_bounds(scenario: Scenario, domain: ProofDomain, *, sampled=None,
                    max_evaluations: int = CARRIER_EVALUATIONS,
                    rtol: float = CARRIER_RTOL,
@@ -253,8 +240,9 @@ def carrier_bounds(scenario: Scenario, domain: ProofDomain, *, sampled=None,
       the segment from 0, ``|w_e| = |zeta_e|``);
     - ``jerk_sector_beta``: ``sup |d beta^c''' / d w_b|`` over ``(t, w_e, w_b)``.
 
-    The gradient norms are natural enclosures of the dual partials (first order in the
-    box), bisected blindly, time first (:meth:`CarrierSpace.scale`).
+    The gradient norms are mean-value enclosures of the dual partials
+    (:meth:`CarrierSpace.jerk_gradient`: second derivatives by nested duals), bisected along
+    the variable that widens them most.
 
     Parameters
     ----------
@@ -304,14 +292,16 @@ def carrier_bounds(scenario: Scenario, domain: ProofDomain, *, sampled=None,
         return _carrier_results(runs, sampled)
     runs.update({
         "jerk_sector_e": (
-            maximize(_gradient_norm(space.third, CARRIER_BALLS[0]), *fixed(slice(7, None)), **opts),
+            maximize(lambda x: space.jerk_gradient(x, CARRIER_BALLS[0]), *fixed(slice(7, None)),
+                     **opts),
             CARRIER_VARIABLES[:7],
-            "sup |d beta^c'''(t, w_e, 0) / d w_e| over t and |w_e| <= 1 (w_e = zeta_e; natural "
+            "sup |d beta^c'''(t, w_e, 0) / d w_e| over t and |w_e| <= 1 (w_e = zeta_e; mean-value "
             "enclosures of the dual partials)"),
         "jerk_sector_beta": (
-            maximize(_gradient_norm(space.third, CARRIER_BALLS[1]), space.lo, space.hi, **opts),
+            maximize(lambda x: space.jerk_gradient(x, CARRIER_BALLS[1]), space.lo, space.hi,
+                     **opts),
             CARRIER_VARIABLES,
-            "sup |d beta^c'''(t, w_e, w_b) / d w_b| over the domain (w_b = zeta_beta; natural "
+            "sup |d beta^c'''(t, w_e, w_b) / d w_b| over the domain (w_b = zeta_beta; mean-value "
             "enclosures of the dual partials)"),
     })
     return _carrier_results(runs, sampled)

@@ -13,11 +13,11 @@ and ``g(t, w_e, w_b) = d beta^c''' / d w_b``, the mean value theorem along the s
 (``s w_b`` stays in the unit ball). :func:`jerk_residual_bound` encloses that supremum over
 every time box and the whole of both balls, each partial of ``g`` by its mean-value form
 (:meth:`~lrctl.intervals.carrier.CarrierSpace.jerk_gradient`: second derivatives by nested
-duals), shifted by the constant ``h0 R_b`` before the norm. ``g`` varies little over the
-domain, ``h0 R_b`` cancels most of it, and the natural enclosures of the partials (which the
-sector gain ``sup |g|`` of :func:`~lrctl.intervals.bounds.carrier_bounds` uses) are some 6 %
-of ``|g|`` wide: the mean-value form is what makes the cancellation visible (on
-certifiable.toml 4.5e-4 against 0.0168 with natural enclosures, one pass over the same
+duals, the same enclosures as the sector gain ``sup |g|`` of
+:func:`~lrctl.intervals.bounds.carrier_bounds`), shifted by the constant ``h0 R_b`` before
+the norm. ``g`` varies little over the domain and ``h0 R_b`` cancels most of it; the natural
+enclosures of the partials are some 6 % of ``|g|`` wide and hid that cancellation (on
+certifiable.toml 0.0168 with them, 4.5e-4 with the mean-value form, one pass over the same
 boxes). Nothing is sampled; the branch and bound's lower value is attained at a point of
 the domain.
 """
