@@ -56,7 +56,8 @@ FILLER = {
                    "initial_estimate": {"e1": [0.0, 0.0, 0.0], "e2": [0.0, 0.0, 0.0],
                                         "sigma_q": [0.0, 0.0, 0.0], "beta1": 0.0,
                                         "beta2": 0.0, "varsigma_beta": 0.0}},
-    "certificate": {"delta": 0.1, "samples": 100, "seed": 0, "eps_grid": [0.01]},
+    "certificate": {"delta": 0.1, "samples": 100, "seed": 0, "eps_grid": [0.01],
+                    "cross_term_solves": None},
     "implementation": None, "measurement": None, "actuators": None, "true_plant": None,
 }
 #: Where the code of a cached computation stops being followed: the layer above the
