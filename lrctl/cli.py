@@ -93,6 +93,27 @@ def progress_bar(length: int, label: str):
     return click.progressbar(length=length, label=label, file=sys.stderr, show_pos=True)
 
 
+@contextlib.contextmanager
+def stage_bars():
+    """``update(label, length)`` for the stages of one long call, each with its own
+    :func:`progress_bar`, one after another: a stage's bar opens at its first update and
+    closes when the next stage's opens (the last one when the call returns)."""
+    state = {"label": None, "bar": None}
+
+    def update(label: str, length: int):
+        if label != state["label"]:
+            if state["bar"] is not None:
+                state["bar"].__exit__(None, None, None)
+            state["label"], state["bar"] = label, progress_bar(length, label).__enter__()
+        state["bar"].update(1)
+
+    try:
+        yield update
+    finally:
+        if state["bar"] is not None:
+            state["bar"].__exit__(None, None, None)
+
+
 @click.group(cls=GuardedGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="lrctl")
 @click.option("--debug", is_flag=True, help="Print the traceback of an internal error instead of saving it to a file.")
@@ -256,11 +277,11 @@ def verify(scenario, delta, eps, empirical, as_json):
     from .reporting.terminal import render_table, table_width
 
     sc = scenario_from(scenario, delta=delta, eps=eps)
-    if empirical:
-        with progress_bar(len(sc.certificate.eps_grid), "empirical eps sweep") as bar:
-            result = lrctl.verify(sc, empirical=True, progress=lambda *_: bar.update(1))
-    else:
-        result = lrctl.verify(sc, empirical=False)
+    with stage_bars() as update:
+        result = lrctl.verify(
+            sc, empirical=empirical,
+            progress=lambda i, n, run: update("empirical eps sweep", n),
+            lmi_progress=lambda i, n: update("cross-term LMI solves", n))
     doc = result.to_json()
     if as_json:
         click.echo(dumps_json(doc), nl=False)

@@ -69,3 +69,36 @@ def test_a_bad_delay_is_a_config_error(tmp_path):
                              env={**os.environ, "LRCTL_PROGRESS_AFTER_S": "soon"})
     assert env_run.returncode == 2
     assert env_run.stderr.strip().splitlines()[-1].startswith("lrctl: error: LRCTL_PROGRESS_AFTER_S: 'soon'")
+
+
+def test_stage_bars_open_one_bar_per_stage_in_turn(monkeypatch):
+    """verify's bars (the cross-term LMI's solves, then the empirical sweep): each stage
+    opens its own bar at its first update, with its own length, and the previous stage's bar
+    is closed first; the last closes with the call."""
+    import lrctl.cli as cli
+
+    events = []
+
+    class Bar:
+        def __init__(self, length, label):
+            self.label = label
+            events.append(("open", label, length))
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            events.append(("close", self.label))
+
+        def update(self, n):
+            events.append(("update", self.label, n))
+
+    monkeypatch.setattr(cli, "progress_bar", Bar)
+    with cli.stage_bars() as update:
+        update("cross-term LMI solves", 40)
+        update("cross-term LMI solves", 40)
+        update("empirical eps sweep", 8)
+    assert events == [("open", "cross-term LMI solves", 40), ("update", "cross-term LMI solves", 1),
+                      ("update", "cross-term LMI solves", 1), ("close", "cross-term LMI solves"),
+                      ("open", "empirical eps sweep", 8), ("update", "empirical eps sweep", 1),
+                      ("close", "empirical eps sweep")]

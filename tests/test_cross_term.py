@@ -140,7 +140,11 @@ def _carrier_like_system():
 def small_extension():
     system = _carrier_like_system()
     lmi = lmi_eps_star(system, eps_hi=10.0, tol=0.01)
-    return system, lmi, extended(system, lmi, CrossTermOptions(30), eps_hi=10.0)
+    calls = []
+    out = extended(system, lmi, CrossTermOptions(30, progress=lambda *a: calls.append(a)),
+                   eps_hi=10.0)
+    assert calls == [(k, 30) for k in range(1, out.extension.solves + 1)]  # one per solve
+    return system, lmi, out
 
 
 def test_extension_certifies_beyond_the_block_diagonal_lmi(small_extension):

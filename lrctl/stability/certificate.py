@@ -278,7 +278,8 @@ def _validated(scenario: Scenario, delta, eps) -> Scenario:
 @one_blas_thread
 def verify(scenario: Scenario, *, delta: float | None = None, eps: float | None = None,
            empirical: bool = False,
-           progress: Callable | None = None) -> Certificate:
+           progress: Callable | None = None,
+           lmi_progress: Callable[[int, int], None] | None = None) -> Certificate:
     """Compute every constant of the proof and check every hypothesis.
 
     Parameters
@@ -293,6 +294,9 @@ def verify(scenario: Scenario, *, delta: float | None = None, eps: float | None 
         bisection of the exit from Omega).
     progress : callable, optional
         ``progress(i, n, run)`` after each run of the sweep.
+    lmi_progress : callable, optional
+        ``lmi_progress(solves, budget)`` after each solve of the cross-term LMI (only with
+        ``certificate.cross_term_solves``).
 
     Returns
     -------
@@ -342,7 +346,8 @@ def verify(scenario: Scenario, *, delta: float | None = None, eps: float | None 
     except SolverError as exc:  # the joint certificate is optional: the cascade stands alone
         joint, joint_failure = None, str(exc)
     lap("joint")
-    tight = carrier_design(sc, tight_construction(sc, P_e, P_beta, grid, joint=joint), P_beta.P)
+    tight = carrier_design(sc, tight_construction(sc, P_e, P_beta, grid, joint=joint,
+                                                  lmi_progress=lmi_progress), P_beta.P)
     peaking = peaking_interval(sc, tight, tight.plant.initial.eta0,
                                eps_hi=max(eps, tight.plant.lmi.eps_star))
     lap("tight")

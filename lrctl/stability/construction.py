@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -202,7 +203,8 @@ def build(sc: Scenario, name: str, *, rule: OmegaERule, c_beta: float, c_beta_fo
           grid: ReferenceGrid, ellipsoid: Ellipsoid | None = None,
           tol: float = LMI_TOL, prove: bool = False,
           budget: int = VERIFY_EVALUATIONS, beta_shape: np.ndarray | None = None,
-          cascade_delta_max: DeltaMax | None = None, exact: bool = False) -> Construction:
+          cascade_delta_max: DeltaMax | None = None, exact: bool = False,
+          lmi_progress: Callable[[int, int], None] | None = None) -> Construction:
     """The chain of the proof on one construction (see the module docstring); ``tol`` is the
     relative width of the LMI's bisection; ``prove``: also bound the domain's suprema by
     interval branch and bound, ``budget`` boxes per bound (:attr:`DomainFacts.proven`);
@@ -211,7 +213,8 @@ def build(sc: Scenario, name: str, *, rule: OmegaERule, c_beta: float, c_beta_fo
     ``cascade_delta_max``: stored in :attr:`Omega.cascade_delta_max`; ``exact``: the
     comparison system keeps its exact linear couplings
     (:func:`~lrctl.stability.plant_eps.plant_eps_star`), and with
-    ``certificate.cross_term_solves`` its LMI is extended by the cross-term LMI."""
+    ``certificate.cross_term_solves`` its LMI is extended by the cross-term LMI
+    (``lmi_progress(solves, budget)`` after each of its solves)."""
     delta = sc.certificate.delta
     shape_beta = P_beta.P if beta_shape is None else np.asarray(beta_shape, dtype=float)
     sampler = DomainSampler(sc, rule.P)
@@ -248,7 +251,8 @@ def build(sc: Scenario, name: str, *, rule: OmegaERule, c_beta: float, c_beta_fo
     plant = plant_eps_star(sc, rule.P, c_e, ell, samples, P_beta=shape_beta, c_beta=c_beta,
                            jerk=jerk, tol=tol, grid=grid, exact=exact)
     if exact and sc.certificate.cross_term_solves is not None:
-        options = CrossTermOptions(sc.certificate.cross_term_solves, CROSS_TERM_COLUMNS)
+        options = CrossTermOptions(sc.certificate.cross_term_solves, CROSS_TERM_COLUMNS,
+                                   progress=lmi_progress)
         plant = dataclasses.replace(plant, lmi=extended(plant.system, plant.lmi, options,
                                                         eps_hi=EPS_HI))
     omega = Omega(delta=delta, rule=rule, c_e=c_e, c_beta=c_beta, c_beta_formula=c_beta_formula,
@@ -288,7 +292,8 @@ def tight_rule(sc: Scenario, grid: ReferenceGrid, lipschitz: float) -> tuple[Ome
 
 def tight_construction(sc: Scenario, P_e: LyapunovSolution, P_beta: LyapunovSolution,
                        grid: ReferenceGrid, *, budget: int = VERIFY_EVALUATIONS,
-                       joint: JointCertificate | None = None) -> Construction:
+                       joint: JointCertificate | None = None,
+                       lmi_progress: Callable[[int, int], None] | None = None) -> Construction:
     """The tight one: Boyd's Omega_e, ``delta^2 / (P_beta^-1)_11``, direction-exact ell; its
     domain's suprema also by interval branch and bound (``budget`` boxes per bound).
 
@@ -310,16 +315,19 @@ def tight_construction(sc: Scenario, P_e: LyapunovSolution, P_beta: LyapunovSolu
             rule, ellipsoid = again, again_ellipsoid
     elif joint is not None and joint.fixed_point.converged:
         return joint_construction(sc, P_e, P_beta, grid, joint, budget=budget, ellipsoid=ellipsoid,
+                                  lmi_progress=lmi_progress,
                                   cascade_delta_max=delta_max(sc, rule, grid=grid, direction=True))
     return build(sc, "tight", rule=rule, direction=True, P_e=P_e, P_beta=P_beta,
                  c_beta=c_beta, c_beta_formula="delta^2 / (P_beta^-1)_11", grid=grid,
-                 ellipsoid=ellipsoid, prove=True, budget=budget, exact=True)
+                 ellipsoid=ellipsoid, prove=True, budget=budget, exact=True,
+                 lmi_progress=lmi_progress)
 
 
 def joint_construction(sc: Scenario, P_e: LyapunovSolution, P_beta: LyapunovSolution,
                        grid: ReferenceGrid, joint: JointCertificate, *,
                        budget: int = VERIFY_EVALUATIONS, ellipsoid: Ellipsoid | None = None,
-                       cascade_delta_max: DeltaMax | None = None) -> Construction:
+                       cascade_delta_max: DeltaMax | None = None,
+                       lmi_progress: Callable[[int, int], None] | None = None) -> Construction:
     """The chain on the joint certificate's domain (:mod:`lrctl.stability.joint`): the
     product of the joint ellipsoid's projections, ``{e^T (Q_ee)^-1 e <= (ell delta)^2}`` and
     ``{beta~^T (Q_bb)^-1 beta~ <= delta^2}``, which contains the joint invariant set;
@@ -328,7 +336,8 @@ def joint_construction(sc: Scenario, P_e: LyapunovSolution, P_beta: LyapunovSolu
     return build(sc, "joint", rule=joint.rule, direction=True, P_e=P_e, P_beta=P_beta,
                  c_beta=delta**2, c_beta_formula="delta^2, beta~ projection of the joint ellipsoid",
                  grid=grid, prove=True, budget=budget, beta_shape=joint.beta_shape,
-                 ellipsoid=ellipsoid, cascade_delta_max=cascade_delta_max, exact=True)
+                 ellipsoid=ellipsoid, cascade_delta_max=cascade_delta_max, exact=True,
+                 lmi_progress=lmi_progress)
 
 
 @dataclass(frozen=True)

@@ -58,7 +58,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
@@ -94,10 +95,13 @@ class CrossTermOptions:
     columns : tuple of int or None
         The components of eta the cross term ``N`` acts on (its nonzero columns); None: all.
         Fewer columns keep the LMI sparse and the solves cheaper.
+    progress : callable, optional
+        ``progress(solves, max_solves)`` after each solve (for a progress bar).
     """
 
     max_solves: int
     columns: tuple | None = None
+    progress: Callable[[int, int], None] | None = field(default=None, compare=False)
 
     def __post_init__(self):
         if not (isinstance(self.max_solves, int) and self.max_solves >= 1):
@@ -463,6 +467,8 @@ def extend(system: SingularSystem, R_inv: np.ndarray, a: float, options: CrossTe
             family.set(system, terms, a, b, alpha)
             outcome = solve_fast(family.problem, posed_margin)
             state["solves"] += 1
+            if options.progress is not None:
+                options.progress(state["solves"], options.max_solves)
             if family.P.value is None or outcome.status not in ("optimal", "optimal_inaccurate"):
                 return math.inf, (outcome.status, outcome.solver, None)
             point = family.point()
