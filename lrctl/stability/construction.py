@@ -193,8 +193,8 @@ def domain_level(sc: Scenario, fp: FixedPoint, rule: OmegaERule, grid: Reference
 #: The eta components the cross term of the extended LMI acts on
 #: (:mod:`~lrctl.stability.singular.cross_term`): eta3 of every channel (x~3, the error of
 #: the lumped-disturbance estimate), which enters the slow state with gain 1, the other
-#: components with eps or eps^2. On certifiable.toml all twelve certify about 7 % more, at
-#: about five times the cost of a solve.
+#: components with eps or eps^2. On certifiable.toml all twelve certify 4 % more (0.119
+#: against 0.114), at three times the cost (200 s of CPU against about 60).
 CROSS_TERM_COLUMNS = tuple(eta_index(channel, 2) for channel in range(4))
 
 

@@ -209,6 +209,8 @@ def _pieces(system: SingularSystem, terms, b: float) -> tuple[list, np.ndarray]:
         pieces += coupling(c_in.enters, G, u)
         margins += [1.0 / max(1.0, (_input_scale(c_in, b) * c_in.bound) ** 2)] * u.size
         start += u.size
+    if max(p.power for p in pieces) > 2:   # the three vertices hold degree two only
+        raise ValueError("an exact coupling of eps power > 1 makes M(eps) of degree > 2")
     return pieces, np.array(margins)
 
 
