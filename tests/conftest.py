@@ -148,8 +148,8 @@ def verified(tmp_path_factory):
     scenario's full TOML text and the options, so any difference is a new computation. The
     certificate is stored (cloudpickle: it holds closures) in a folder all workers share,
     under a lock, so a second worker waits for the first instead of computing it again.
-    ``progress`` is called only by the call that computes (a progress bar of a later caller
-    does not move). Callers must not mutate what they get (a frozen dataclass holding arrays)."""
+    ``progress`` and ``lmi_progress`` are called only by the call that computes (a progress
+    bar of a later caller does not move). Callers must not mutate what they get (a frozen dataclass holding arrays)."""
     from lrctl.aot import file_lock
     from lrctl.scenario import dumps
     from lrctl.stability.certificate import verify
@@ -158,7 +158,7 @@ def verified(tmp_path_factory):
     folder = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "verified"
     folder.mkdir(exist_ok=True)
 
-    def shared(scenario, *, delta=None, eps=None, empirical=False, progress=None):
+    def shared(scenario, *, delta=None, eps=None, empirical=False, progress=None, lmi_progress=None):
         import cloudpickle
 
         options = {"delta": delta, "eps": eps, "empirical": empirical}
@@ -169,7 +169,8 @@ def verified(tmp_path_factory):
                 if path.is_file():
                     certificate = cloudpickle.loads(path.read_bytes())
                 else:
-                    certificate = verify(scenario, **options, progress=progress)
+                    certificate = verify(scenario, **options, progress=progress,
+                                         lmi_progress=lmi_progress)
                     tmp = path.with_suffix(f".{os.getpid()}.tmp")
                     tmp.write_bytes(cloudpickle.dumps(certificate))
                     os.replace(tmp, path)

@@ -38,6 +38,18 @@ def shared_certificates(verified):
         yield
 
 
+def test_the_shared_stand_in_takes_every_option_of_verify(verified):
+    """conftest.verified stands in for lrctl.verify here and in the report's tests: it must
+    accept every keyword verify accepts (the CLI passes them all)."""
+    import inspect
+
+    from lrctl.stability.certificate import verify
+
+    wanted = {n for n, p in inspect.signature(verify).parameters.items() if p.kind is p.KEYWORD_ONLY}
+    taken = set(inspect.signature(verified).parameters)
+    assert wanted <= taken, wanted - taken
+
+
 @pytest.fixture(scope="module")
 def certifiable_doc():
     """``lrctl verify analysis/certifiable.toml --json``, run once for the module (capsys is
