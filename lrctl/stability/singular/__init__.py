@@ -16,6 +16,10 @@ rate_search
     The search over the rate alpha at one eps.
 configured
     The bounded LMI solved at the scenario's eps when it lies inside the search's bracket.
+cross_term
+    The bounded LMI with an x-eta cross term, ``V_eps = x^T P x + 2 eps x^T N eta +
+    eps eta^T Q eta``, on an interval ``[a, b]`` of eps beyond the block-diagonal eps*
+    (three LMIs at the Bernstein vertices of ``(eps, eps^2)``); opt-in, see its docstring.
 bridge
     Khalil's bounded certificate as a point of the bounded LMI.
 lmi_form
