@@ -246,3 +246,27 @@ def test_the_code_key_finds_every_import_a_full_parse_finds():
                   if isinstance(n, (ast.Import, ast.ImportFrom))]
         found = cache_module._import_statements(path.read_text())
         assert sorted(map(ast.dump, found)) == sorted(map(ast.dump, walked)), path
+
+
+def test_a_cache_that_cannot_be_written_leaves_no_partial_file(tmp_path, monkeypatch):
+    """A write that fails midway (disk full) returns the result, writes no entry and leaves
+    no temporary file behind; the next call computes again."""
+    monkeypatch.setenv("LRCTL_CACHE_DIR", str(tmp_path))
+
+    def failing_dump(obj, fh):
+        fh.write("{\"key\": ")
+        raise OSError("no space left on device")
+
+    monkeypatch.setattr(cache_module.json, "dump", failing_dump)
+    calls = []
+
+    def compute(x):
+        calls.append(x)
+        return x * 2
+
+    for _ in range(2):
+        result, hit = cache_module.cached("test", compute, {"x": 3}, encode=lambda r: r,
+                                          decode=lambda r: r)
+        assert (result, hit) == (6, False)
+    assert calls == [3, 3]
+    assert list(tmp_path.rglob("*.tmp")) == [] and list(tmp_path.rglob("*.json")) == []

@@ -229,11 +229,14 @@ def cached(kind: str, compute: Callable, inputs: Mapping, *, encode: Callable,
     result = compute(**inputs)
     if not keep(result):
         return result, False
+    tmp = None
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.NamedTemporaryFile("w", dir=path.parent, suffix=".tmp", delete=False) as fh:
+            tmp = fh.name
             json.dump({"key": key, "kind": kind, "result": encode(result)}, fh)
-        os.replace(fh.name, path)
-    except OSError:
-        pass
+        os.replace(tmp, path)
+    except OSError:  # a cache that cannot be written only costs time; leave no partial file
+        if tmp is not None and os.path.exists(tmp):
+            os.unlink(tmp)
     return result, False
