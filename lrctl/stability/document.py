@@ -116,7 +116,8 @@ VIEWS = {
                             convert={"normalized_poles": _complex, "physical_poles": _complex}),
     FixedPoint: View(omit=("direction",)),
     DeltaMax: View(omit=("direction",)),
-    SaturationBound: View(extra=lambda b: {"inactive": b.inactive,
+    # ``estimate`` is in the check's cause and in the formula (the document keeps its keys).
+    SaturationBound: View(omit=("estimate",), extra=lambda b: {"inactive": b.inactive,
                                            "provenance": method_tag(b.method)}),
     Check: View(extra=lambda c: {"provenance": method_tag(c.method)}),
     Lemma1: View(rename={"q_min": "lambda_min_Q"}, extra=lambda _: {

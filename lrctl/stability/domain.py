@@ -417,7 +417,7 @@ class SaturationBound:
     Attributes
     ----------
     name : str
-        Field of :class:`lrctl.scenario.Saturation`.
+        Field of :class:`lrctl.scenario.Saturation`: the clip level.
     sup : float
         Supremum of the true quantity over the domain.
     suggested : float
@@ -426,6 +426,10 @@ class SaturationBound:
         The scenario's clip level.
     formula : str
     method : str
+    estimate : str, optional
+        The quantity the level clips the estimate of, when it is not ``name``: the filter
+        design's third carrier estimate is of ``"sigma_beta"``, under the level
+        ``varsigma_beta`` (:func:`saturation_bounds`). Default: ``name``.
     """
 
     name: str
@@ -434,6 +438,11 @@ class SaturationBound:
     level: float
     formula: str
     method: str
+    estimate: str = ""
+
+    def __post_init__(self):
+        if not self.estimate:
+            object.__setattr__(self, "estimate", self.name)
 
     @property
     def inactive(self) -> bool:
@@ -446,8 +455,17 @@ def saturation_bounds(scenario: Scenario, P_e, c_e: float, P_beta, c_beta: float
     """Derived saturation levels: the sup of each estimated quantity over the domain.
 
     ``|e1_j|``, ``|e2_j|``, ``|beta~1|``, ``|beta~2|``: exact extents of the ellipsoids
-    (analytic). ``|sigma_q,j|``: the declared bounds. ``|varsigma_beta| = |sigma_beta -
-    beta^c''| <= bound(beta) + sup |beta^c''|`` with the sampled ``beta_c_ddot``.
+    (analytic). ``|sigma_q,j|``: the declared bounds. The third carrier estimate depends on
+    the carrier design (``observer.carrier``):
+
+    - ``"paper"``: ``varsigma_beta = sigma_beta - beta^c''``, so ``|varsigma_beta| <=
+      bound(beta) + sup |beta^c''|`` with ``beta_c_ddot`` (its method ``beta_c_ddot_method``);
+    - ``"filter"``: the EHGO on ``beta - beta_f`` with ``beta_f''`` fed forward to its model
+      (:mod:`lrctl.closed_loop`) estimates the lumped term of ``(beta - beta_f)'' = beta'' -
+      beta_f''`` beyond ``u2 / I_Q - beta_f''``, which on the model (``[plant]``, the
+      certificate's) is ``beta'' - u2 / I_Q = sigma_beta``: the declared carrier
+      disturbance itself, bounded by :meth:`lrctl.scenario.Disturbance.bound` (analytic, every
+      time). Same level field (``varsigma_beta``), ``estimate = "sigma_beta"``.
     """
     sat = scenario.observer.saturation
     eye6, eye2 = np.eye(6), np.eye(2)
@@ -455,14 +473,23 @@ def saturation_bounds(scenario: Scenario, P_e, c_e: float, P_beta, c_beta: float
     e2 = float(np.max(ellipsoid_extent(P_e, c_e, eye6[3:])))
     b1, b2 = (float(v) for v in ellipsoid_extent(P_beta, c_beta, eye2))
     sigma = float(np.max(sigma_bounds(scenario)))
-    varsigma = scenario.disturbance.bound("beta") + beta_c_ddot
+    sigma_beta = scenario.disturbance.bound("beta")
+    if scenario.observer.carrier == "filter":
+        third = ("varsigma_beta", sigma_beta,
+                 "sup_t |sigma_beta| = sum |amplitude| + |sum of offsets| of the declared beta "
+                 "disturbance (the filter design's third carrier estimate is sigma_beta itself, "
+                 "clipped by the level varsigma_beta)", "analytic", "sigma_beta")
+    else:
+        third = ("varsigma_beta", sigma_beta + beta_c_ddot, "bound(sigma_beta) + sup |beta^c''|",
+                 beta_c_ddot_method, "varsigma_beta")
     rows = [
         ("e1", e1, "max_j sqrt(c_e (P_e^-1)_jj), j = e1 components", "analytic"),
         ("e2", e2, "max_j sqrt(c_e (P_e^-1)_jj), j = e2 components", "analytic"),
         ("sigma_q", sigma, "max_j declared bound of sigma_q,j", "analytic"),
         ("beta1", b1, "sqrt(c_beta (P_beta^-1)_11)", "analytic"),
         ("beta2", b2, "sqrt(c_beta (P_beta^-1)_22)", "analytic"),
-        ("varsigma_beta", varsigma, "bound(sigma_beta) + sup |beta^c''|", beta_c_ddot_method),
     ]
+    rows = [row + (row[0],) for row in rows] + [third]  # each of these clips its own quantity
     return tuple(SaturationBound(name, value, SATURATION_MARGIN * value, getattr(sat, name),
-                                 formula, method) for name, value, formula, method in rows)
+                                 formula, method, estimate)
+                 for name, value, formula, method, estimate in rows)

@@ -157,7 +157,7 @@ def consistency_check(proven, plant_bounds) -> Check:
 def saturation_reason(b: SaturationBound) -> str:
     """The one-line failure reason of a clip level below what the proof needs (no ``"; "``
     in it: it is the first part of the check's note)."""
-    return (f"observer.saturation.{b.name} = {b.level:.6g} is below sup |{b.name}| over Omega = "
+    return (f"observer.saturation.{b.name} = {b.level:.6g} is below sup |{b.estimate}| over Omega = "
             f"{b.sup:.6g}, allowed: a level >= {b.sup:.6g} (the saturation must be inactive on "
             f"Omega once the estimates have converged, suggested {b.suggested:.6g})")
 
@@ -170,16 +170,19 @@ def saturation_checks(bounds: Sequence[SaturationBound]) -> list[Check]:
     interval the estimates are within O(eps) of the true values, and a level below the
     supremum would clip them inside Omega, where the comparison system assumes it does not.
     A failed check says which level is needed (``cause["required"]``, and the note's first
-    sentence, :func:`saturation_reason`).
+    sentence, :func:`saturation_reason`). A level that clips the estimate of another quantity
+    than its name (the filter design's ``varsigma_beta`` level, on ``sigma_beta^``) says so in
+    the check's name and in ``cause["estimate"]``; the id stays the level's.
     """
     out = []
     for b in bounds:
         note = f"sup = {b.formula}; suggested level (margin x sup) = {b.suggested:.6g}"
+        what = b.name if b.estimate == b.name else f"{b.name} (clips {b.estimate}^)"
         out.append(Check(
-            f"saturation {b.name} inactive on the domain", "§III-C (peaking)", b.sup, b.level,
+            f"saturation {what} inactive on the domain", "§III-C (peaking)", b.sup, b.level,
             b.inactive, b.method, note if b.inactive else f"{saturation_reason(b)}; {note}",
             id=f"saturation_{b.name}",
-            cause={"estimate": b.name, "suggested": b.suggested, "required": b.sup}))
+            cause={"estimate": b.estimate, "suggested": b.suggested, "required": b.sup}))
     return out
 
 
