@@ -195,6 +195,7 @@ class EhgoArgs(NamedTuple):
     #: controller and the observer use. The same values without ``[true_plant]``.
     p_true: tuple
     carrier: int
+    #: The command filter's bandwidth at ``eps`` (``Observer.filter_bandwidth``) [rad/s]; 0 for the paper's design.
     omega: float
 
     def rhs(self, t, x, dx):
@@ -218,7 +219,7 @@ def ehgo_args(scenario: Scenario) -> EhgoArgs:
         terms=sc.disturbance.as_array(),
         p_true=tuple(map(float, sc.actual_plant.as_array())),
         carrier=CARRIER_CODES[sc.observer.carrier or "paper"],  # absent: the paper's
-        omega=float(sc.observer.carrier_bandwidth or 0.0),
+        omega=float(sc.observer.filter_bandwidth or 0.0),
     )
 
 

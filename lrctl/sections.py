@@ -34,7 +34,7 @@ from .errors import show
 from .exceptions import ConfigError
 
 __all__ = [
-    "PLATFORM_FORCES", "CARRIERS", "CARRIER_BANDWIDTH_RANGE", "MASS_RANGE", "INERTIA_RANGE", "GAIN_RANGE", "EPS_RANGE",
+    "PLATFORM_FORCES", "CARRIERS", "CARRIER_BANDWIDTH_RANGE", "CARRIER_RATIO_RANGE", "MASS_RANGE", "INERTIA_RANGE", "GAIN_RANGE", "EPS_RANGE",
     "DISTURBANCE_LIMIT", "SATURATION_RANGE", "POSE_LIMIT", "MAX_OUTPUT_SAMPLES", "MAX_CONTROL_SAMPLES",
     "BYTES_PER_SAMPLE", "MAX_SAMPLES_CERTIFICATE", "MAX_SEED", "MODES", "CHANNELS",
     "field_spec", "no_control_characters", "Plant", "Gains", "Saturation", "Observer",
@@ -46,6 +46,9 @@ PLATFORM_FORCES = ("applied", "commanded")
 #: ``observer.carrier`` designs (:mod:`lrctl.closed_loop`) and the filter bandwidths allowed [rad/s].
 CARRIERS = ("paper", "filter")
 CARRIER_BANDWIDTH_RANGE = (1e-2, 1e4)
+#: ``carrier_bandwidth_ratio`` c (omega = c/eps) tested. The EHGO's modes run at |p_i|/eps: below 0.01 the lag 2 sup|beta^c'| eps/c is O(eps) in name
+#: only; above 10 the filter outruns the observer and feeds c^2/eps^2 times its peaking into u2. omega, derived from eps, needs no range of its own.
+CARRIER_RATIO_RANGE = (1e-2, 10.0)
 #: Magnitudes lrctl is tested on (see :func:`field_spec`), shared by fields of one kind.
 MASS_RANGE = (1e-3, 1e3)
 INERTIA_RANGE = (1e-6, 1e3)
@@ -103,6 +106,8 @@ def _check_tested(obj) -> None:
             continue
         lo, hi = bounds
         value = getattr(obj, f.name)
+        if value is None:  # an optional field left out
+            continue
         for v in (value if isinstance(value, tuple) else (value,)):
             if not (lo <= abs(v) <= hi or (lo == 0 and v == 0)):
                 what = f"{lo:g} <= |{f.name}| <= {hi:g}" if lo > 0 else f"|{f.name}| <= {hi:g}"
@@ -245,18 +250,24 @@ class Observer:
     )
     saturation: Saturation = field(metadata=field_spec("", "saturation levels of the estimates"))
     carrier: str | None = field(default=None, metadata=field_spec("-", "carrier channel: 'paper' (EHGO on beta - beta^c-hat, (9)/(10c)) or 'filter' (command filter on beta^c-hat, EHGO on beta - beta_f estimating sigma_beta); absent means 'paper'"))
-    carrier_bandwidth: float | None = field(default=None, metadata=field_spec("rad/s", "bandwidth omega of the critically damped command filter (carrier = 'filter' only)"))
+    carrier_bandwidth: float | None = field(default=None, metadata=field_spec("rad/s", "bandwidth omega of the critically damped command filter, fixed (carrier = 'filter' only; this or carrier_bandwidth_ratio)"))
+    carrier_bandwidth_ratio: float | None = field(default=None, metadata=field_spec("-", "the filter's bandwidth in units of 1/eps: omega = carrier_bandwidth_ratio / eps, rescaled with eps (carrier = 'filter' only; this or carrier_bandwidth)", tested=CARRIER_RATIO_RANGE))
 
     def __post_init__(self):
         if self.carrier is not None and self.carrier not in CARRIERS:  # None (absent): the paper's
             raise ConfigError("carrier", f"{show(self.carrier)} is not allowed; allowed: {', '.join(CARRIERS)}")
-        lo, hi, w = *CARRIER_BANDWIDTH_RANGE, self.carrier_bandwidth
-        if self.carrier == "filter" and w is None:
-            raise ConfigError("carrier_bandwidth", "missing key; carrier = 'filter' needs the filter's bandwidth, a number [rad/s]")
-        if self.carrier == "filter" and not (math.isfinite(w) and lo <= w <= hi):
+        (lo, hi), w, c = CARRIER_BANDWIDTH_RANGE, self.carrier_bandwidth, self.carrier_bandwidth_ratio
+        given = [(name, v) for name, v in (("carrier_bandwidth", w), ("carrier_bandwidth_ratio", c)) if v is not None]
+        if self.carrier != "filter" and given:
+            raise ConfigError(given[0][0], f"{show(given[0][1])} is not allowed with carrier = 'paper'; allowed: only with carrier = 'filter'")
+        if self.carrier == "filter" and not given:
+            raise ConfigError("carrier_bandwidth", "missing key; carrier = 'filter' needs the filter's bandwidth: carrier_bandwidth (a number [rad/s]) or carrier_bandwidth_ratio (dimensionless, omega = ratio / eps)")
+        if len(given) == 2:
+            raise ConfigError("carrier_bandwidth_ratio", f"{show(c)} is not allowed with carrier_bandwidth = {show(w)}; allowed: one of carrier_bandwidth (fixed omega [rad/s]) and carrier_bandwidth_ratio (omega = ratio / eps)")
+        if w is not None and not (math.isfinite(w) and lo <= w <= hi):
             raise ConfigError("carrier_bandwidth", f"{show(w)} is not allowed; allowed: {lo:g} <= carrier_bandwidth <= {hi:g} rad/s")
-        if self.carrier != "filter" and w is not None:
-            raise ConfigError("carrier_bandwidth", f"{show(w)} is not allowed with carrier = 'paper'; allowed: only with carrier = 'filter'")
+        if c is not None:  # its range: _check_tested below
+            _positive("carrier_bandwidth_ratio", c, "")
         _positive("eps", self.eps, "s")
         if len(self.poles) != 3:
             raise ConfigError("poles", f"{show(list(self.poles))} has {len(self.poles)} entries; the EHGO needs 3 normalized poles [1/s]")
@@ -267,6 +278,12 @@ class Observer:
         if self.platform_force not in PLATFORM_FORCES:
             raise ConfigError("platform_force", f"{show(self.platform_force)} is not allowed; allowed: {', '.join(PLATFORM_FORCES)}")
         _check_tested(self)
+
+    @property
+    def filter_bandwidth(self) -> float | None:
+        """The command filter's omega at this eps [rad/s]: ``carrier_bandwidth`` or ``carrier_bandwidth_ratio / eps`` (None: the
+        paper's design). Every consumer reads this, not the keys, so a change of eps rescales an eps-scaled filter."""
+        return self.carrier_bandwidth if self.carrier_bandwidth_ratio is None else self.carrier_bandwidth_ratio / self.eps
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -145,8 +145,15 @@ EVERYTHING_ELSE = {
 def test_proof_inputs_give_the_full_scenarios_numbers_bit_for_bit(base):
     sc = base[0].with_(**EVERYTHING_ELSE).with_(simulation=SHORT)
     projected = proof_inputs(sc)
-    full, kept = _leaves(to_dict(sc)), _leaves(to_dict(projected))
-    differ = {p for p in full.keys() | kept.keys() if full.get(p) != kept.get(p)}
+    # The filter's two bandwidth keys exclude each other: the eps-scaled variant changes the
+    # other one, and projects onto the same proof inputs.
+    scaled = sc.replace(**{"observer.carrier_bandwidth": None, "observer.carrier_bandwidth_ratio": 0.3})
+    assert proof_inputs(scaled) == projected
+    kept = _leaves(to_dict(projected))
+    differ = set()
+    for variant in (sc, scaled):
+        full = _leaves(to_dict(variant))
+        differ |= {p for p in full.keys() | kept.keys() if full.get(p) != kept.get(p)}
     replaced = set(_leaves(FILLER)) | {"simulation.output_dt"}
     # The test changes every field the projection replaces (so a field added to FILLER
     # must be added here), and the projection keeps everything else.

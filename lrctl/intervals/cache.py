@@ -48,7 +48,7 @@ FILLER = {
     "observer": {"eps": 0.01, "poles": [-1.0, -1.0, -1.0], "platform_force": "applied",
                  "saturation": {"e1": 1.0, "e2": 1.0, "sigma_q": 1.0, "beta1": 1.0,
                                 "beta2": 1.0, "varsigma_beta": 1.0},
-                 "carrier": None, "carrier_bandwidth": None},
+                 "carrier": None, "carrier_bandwidth": None, "carrier_bandwidth_ratio": None},
     "simulation": {"mode": "state", "settle_time": 0.0, "rtol": 1e-6, "atol": 1e-8,
                    "position_tolerance": 1.0, "angle_tolerance": 1.0, "max_wall_s": 60.0,
                    "initial_state": {"q1": [0.0, 0.0, 0.0], "q1_dot": [0.0, 0.0, 0.0],

@@ -49,8 +49,10 @@ def design_scenario(scenario: Scenario, omega: float | None) -> Scenario:
     """``scenario`` with the paper's carrier design (``omega`` None) or the command filter at
     bandwidth ``omega`` [rad/s]."""
     if omega is None:
-        return scenario.replace(**{"observer.carrier": "paper", "observer.carrier_bandwidth": None})
-    return scenario.replace(**{"observer.carrier": "filter", "observer.carrier_bandwidth": float(omega)})
+        return scenario.replace(**{"observer.carrier": "paper", "observer.carrier_bandwidth": None,
+                                   "observer.carrier_bandwidth_ratio": None})
+    return scenario.replace(**{"observer.carrier": "filter", "observer.carrier_bandwidth": float(omega),
+                               "observer.carrier_bandwidth_ratio": None})
 
 
 def hover(scenario: Scenario) -> Scenario:
@@ -202,7 +204,7 @@ class CarrierComparison:
 
 def bandwidths(scenario: Scenario) -> tuple:
     """:data:`BANDWIDTHS`, with the scenario's own filter bandwidth when it has one."""
-    own = scenario.observer.carrier_bandwidth
+    own = scenario.observer.filter_bandwidth
     return tuple(sorted(set(BANDWIDTHS) | ({own} if own is not None else set())))
 
 

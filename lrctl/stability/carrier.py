@@ -168,7 +168,7 @@ def filter_constants(scenario: Scenario, construction: Construction) -> FilterCo
     X[6] = loop.carrier_command(t, X)[2] + samples.beta_tilde1[take]
     rate = np.abs(loop.carrier_command(t, X)[3])
     return FilterConstants(
-        omega=float(scenario.observer.carrier_bandwidth), pi_norm=pi_norm, u1_inf=u1_inf,
+        omega=float(scenario.observer.filter_bandwidth), pi_norm=pi_norm, u1_inf=u1_inf,
         nu_gain=angle_lipschitz(pi_norm, u1_inf, b.force_error_max),
         rate_gain=command_rate_gain(pi_norm, b.k[1], b.lambda_max_M, b.a, b.rate_true, u1_inf),
         rate_sup=float(rate.max()), rate_points=int(take.size), u1_method=how)
