@@ -24,7 +24,8 @@ applied force); only the carrier channel differs:
     - 2 w beta_f'`` (critically damped, bandwidth ``w``); the carrier EHGO is driven by
     ``beta - beta_f``, ``beta_f''`` is fed forward to its model and to u2, and its third
     state estimates the genuine ``sigma_beta``, so ``nu`` reaches the carrier channel only
-    through the filter. One row per bandwidth (``--omega``).
+    through the filter. One row per fixed bandwidth (``--omega``) and per eps-scaled one,
+    ``w = c / eps`` (``--ratio``, ``observer.carrier_bandwidth_ratio``).
 
 Cases: the default scenario, and a hover (reference held at the origin, no disturbance)
 started with the platform disturbance estimate off by sigma~_q(0) = (0.5, 0.5, 0), where
@@ -53,7 +54,7 @@ numbers of ``lrctl report``'s carrier section; ``beta`` is this study's own loop
 a second ``paper`` run that checks the harness against lrctl's.
 
 Usage: ``python benchmarks/carrier_designs.py [--eps 0.01,0.005] [--omega 20,60,200]
-[--certify 60,150,400]``. Exit 0 when every run finished and the harness's ``paper`` run
+[--ratio 0.25,0.5,1] [--certify 60,150,400]``. Exit 0 when every run finished and the harness's ``paper`` run
 matches lrctl's.
 """
 
@@ -69,7 +70,7 @@ from lrctl.closed_loop import FILTER_AT, StateFeedback, ehgo_args, ehgo_closed_l
 from lrctl.control import carrier_torque
 from lrctl.intervals import CommandSpace, ProofDomain, maximize, centred, thrust
 from lrctl.reference import ReferenceTrajectory, disturbance_derivatives
-from lrctl.reporting.carrier import design_run, design_scenario, hover
+from lrctl.reporting.carrier import PAPER, Design, design_run, design_scenario, hover
 from lrctl.stability.bisection import log_bisect
 from lrctl.scenario import default_scenario
 from lrctl.simulation import lyapunov_weights
@@ -155,14 +156,15 @@ class Loop:
         return bc, bc_d, bc_dd
 
 
-def run(scenario, design, omega):
+def run(scenario, design, carrier):
     """One run's numbers (tracking after the settle time, peaks of u2, of the carrier
     estimates and of nu): ``beta`` by this study's loop, the others by
-    :func:`lrctl.reporting.carrier.design_run` (``lrctl.simulate``)."""
+    :func:`lrctl.reporting.carrier.design_run` (``lrctl.simulate``) of ``carrier`` (a
+    :class:`lrctl.reporting.carrier.Design`)."""
     if design == "beta":
         return study_run(scenario, design)
     start = time.perf_counter()
-    r = design_run(scenario, omega, "benchmark")
+    r = design_run(scenario, carrier, "benchmark")
     wall = time.perf_counter() - start
     if r.errors is None:
         return {"design": design, "ok": False, "message": r.run.message, "wall_s": wall}
@@ -208,12 +210,12 @@ def coupling_ratio(scenario, eps, u1_inf):
     return paper_coupling_ratio(scenario.with_(eps=eps), u1_inf)
 
 
-def hover_spectrum(scenario, design, omega, eps) -> float:
+def hover_spectrum(scenario, design, carrier, eps) -> float:
     """Largest real part of the eigenvalues of the loop linearized at the hover equilibrium
     (central differences of the right-hand side; ``scenario`` must be :func:`hover`-like)."""
     sc = scenario.with_(eps=eps)
     if design == "filter":
-        args = ehgo_args(design_scenario(sc, omega))
+        args = ehgo_args(design_scenario(sc, carrier))  # an eps-scaled filter at omega = c / eps
 
         def loop(t, x):
             dx = np.zeros_like(x)
@@ -231,17 +233,17 @@ def hover_spectrum(scenario, design, omega, eps) -> float:
     return float(np.max(np.linalg.eigvals(J).real))
 
 
-def hover_threshold(scenario, design, omega, grid=(0.01, 0.02, 0.05, 0.1, 0.2, 0.4, 0.8)):
+def hover_threshold(scenario, design, carrier, grid=(0.01, 0.02, 0.05, 0.1, 0.2, 0.4, 0.8)):
     """Largest eps (bisected) below which the linearization at hover is Hurwitz; None if not
     at ``grid[0]``, ``grid[-1]`` if at every point of the grid."""
     lo = None
     for eps in grid:
-        if hover_spectrum(scenario, design, omega, eps) < 0:
+        if hover_spectrum(scenario, design, carrier, eps) < 0:
             lo = eps
             continue
         if lo is None:
             return None
-        return log_bisect(lambda e: hover_spectrum(scenario, design, omega, e) < 0, lo, eps,
+        return log_bisect(lambda e: hover_spectrum(scenario, design, carrier, e) < 0, lo, eps,
                           rtol=1e-7).lo
     return lo
 
@@ -254,7 +256,7 @@ def certify(scenario, omegas) -> None:
     room = (1.0 - min(FILTER_SPLITS)) * construction.omega.delta
     print(f"\nthe filter design's certificate on {scenario.name} (room for the lag: {room:.4g} rad):")
     for w in omegas:
-        sc = design_scenario(scenario, w)
+        sc = design_scenario(scenario, Design(omega=w))
         consts = filter_constants(sc, construction)
         start = time.perf_counter()
         result = filter_eps_star(sc, construction, P_beta.P)
@@ -264,16 +266,25 @@ def certify(scenario, omegas) -> None:
               f"{time.perf_counter() - start:.0f} s")
 
 
+def row_name(design: str, carrier) -> str:
+    """``paper``, ``beta``, ``filter 60`` (fixed w) or ``filter 0.5/e`` (w = 0.5 / eps)."""
+    if design != "filter":
+        return design
+    return f"filter {carrier.omega:g}" if carrier.ratio is None else f"filter {carrier.ratio:g}/e"
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--eps", default="0.01,0.005", help="comma-separated eps values [s]")
     parser.add_argument("--omega", default="20,60,200", help="comma-separated command filter bandwidths [rad/s]")
+    parser.add_argument("--ratio", default="0.25,0.5,1", help="comma-separated eps-scaled filter ratios c (w = c / eps)")
     parser.add_argument("--t-final", type=float, default=10.0)
     parser.add_argument("--certify", default="", help="comma-separated bandwidths [rad/s] to certify the filter design at")
     args = parser.parse_args()
     eps_values = [float(e) for e in args.eps.split(",")]
     omegas = [float(w) for w in args.omega.split(",")]
-    runs = [("paper", None), ("beta", None)] + [("filter", w) for w in omegas]
+    runs = ([("paper", PAPER), ("beta", None)] + [("filter", Design(omega=w)) for w in omegas]
+            + [("filter", Design(ratio=float(c))) for c in args.ratio.split(",") if c])
     base = default_scenario()
     ok = True
 
@@ -283,7 +294,7 @@ def main() -> int:
     u1_inf = -maximize(lambda x: centred(lambda y: -thrust(space, y), x), space.lo, space.hi,
                        collapsible=space.collapsible, scale=space.scale(), rtol=1e-3).upper
 
-    header = (f"{'case':7s} {'eps':>7s} {'design':11s} {'max|x-xd|':>10s} {'max|y-yd|':>10s} "
+    header = (f"{'case':7s} {'eps':>7s} {'design':13s} {'max|x-xd|':>10s} {'max|y-yd|':>10s} "
               f"{'max|a-ad|':>10s} {'max|b-bc|':>10s} {'peak u2':>9s} {'peak est1':>10s} "
               f"{'peak est2':>10s} {'peak est3':>10s} {'peak nu':>8s} {'wall s':>7s}")
     for case, make in (("default", lambda s: s), ("hover", hover)):
@@ -293,15 +304,15 @@ def main() -> int:
         print(header)
         for eps in eps_values:
             sc = make(base).with_(eps=eps, t_final=args.t_final)
-            for design, omega in runs:
-                r = run(sc, design, omega)
-                name = design if omega is None else f"filter {omega:g}"
+            for design, carrier in runs:
+                r = run(sc, design, carrier)
+                name = row_name(design, carrier)
                 if not r["ok"]:
-                    print(f"{case:7s} {eps:7.4g} {name:11s} FAILED: {r['message']}")
+                    print(f"{case:7s} {eps:7.4g} {name:13s} FAILED: {r['message']}")
                     ok = False
                     continue
                 e, est = r["err_after"], r["est_peak"]
-                print(f"{case:7s} {eps:7.4g} {name:11s} {e[0]:10.3e} {e[1]:10.3e} {e[2]:10.3e} "
+                print(f"{case:7s} {eps:7.4g} {name:13s} {e[0]:10.3e} {e[1]:10.3e} {e[2]:10.3e} "
                       f"{r['beta_err_after']:10.3e} {r['u2_peak']:9.3g} {est[0]:10.3g} {est[1]:10.3g} "
                       f"{est[2]:10.3g} {r['nu_peak']:8.3g} {r['wall_s']:7.1f}")
                 if design == "paper":
@@ -313,12 +324,11 @@ def main() -> int:
     for eps in sorted(set(eps_values + [0.02, 0.01, 0.005, 0.0025])):
         print(f"  eps = {eps:<7g} |rho| L_nu lambda_max(M) / (eps^2 ||A0||) = {coupling_ratio(base, eps, u1_inf):10.4g}")
     print("\nlinearization at the hover equilibrium (default plant and gains): Hurwitz for eps below")
-    for design, omega in runs:
+    for design, carrier in runs:
         grid = (0.01, 0.02, 0.05, 0.1, 0.2, 0.4, 0.8)
-        eps = hover_threshold(hover(base), design, omega, grid)
+        eps = hover_threshold(hover(base), design, carrier, grid)
         text = "not even at 0.01" if eps is None else (f">= {eps:g} (the whole grid)" if eps == grid[-1] else f"{eps:.4g}")
-        name = design if omega is None else f"filter {omega:g}"
-        print(f"  {name:11s} {text}")
+        print(f"  {row_name(design, carrier):13s} {text}")
     if args.certify:
         certify(base, [float(w) for w in args.certify.split(",")])
     print("PASS" if ok else "FAIL")

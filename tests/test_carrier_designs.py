@@ -39,8 +39,8 @@ def test_the_harness_paper_loop_is_lrctls_loop(study):
 
 def test_only_the_papers_carrier_estimate_peaks_like_one_over_eps_squared(study):
     base = study.hover(default_scenario())
-    runs = {design: [study.run(base.with_(eps=eps, t_final=0.5, settle_time=0.25), design,
-                               None if design == "paper" else 20.0)
+    carriers = {"paper": study.PAPER, "beta": None, "filter": study.Design(omega=20.0)}
+    runs = {design: [study.run(base.with_(eps=eps, t_final=0.5, settle_time=0.25), design, carriers[design])
                      for eps in (0.01, 0.005)] for design in study.DESIGNS}
     peaks = {design: [r["est_peak"][2] for r in rs] for design, rs in runs.items()}
     u2 = {design: [r["u2_peak"] for r in rs] for design, rs in runs.items()}

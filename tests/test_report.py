@@ -524,13 +524,14 @@ def test_the_carrier_section_shows_the_designs_side_by_side(short_data, short_ht
 
     c, fmt = short_data.carrier, presentation.fmt
     scenario_runs = c.case("scenario")
-    assert [r.omega for r in scenario_runs] == [None, *c.bandwidths]
+    assert [r.design for r in scenario_runs] == list(c.designs)
     # The paper row is the report's own ehgo run (the scenario flies the paper's design).
     assert scenario_runs[0].errors["x"] == short_data.ehgo.errors["x"].max_after_settle
     assert c.hover_eps == [short_data.scenario.observer.eps, short_data.scenario.observer.eps / 2]
     assert c.lag.room == pytest.approx(0.75 * short_data.certificate.delta)
     assert c.lag.needed == lag_bandwidth(c.lag.rate_sup, c.lag.room)
-    assert all(lag == filter_lag(c.lag.rate_sup, w) for w, lag in c.lag.lags)
+    assert all(lag == filter_lag(c.lag.rate_sup, w) for _, w, lag in c.lag.lags)
+    assert c.lag.lags[-1][1] == c.ratio / c.lag.eps  # the eps-scaled filter at the scenario's eps
     section = short_html[short_html.index('<section id="carrier">'):]
     section = section[:section.index("</section>")]
     assert 'id="fig-carrier"' in section and "<svg" in section
@@ -538,10 +539,15 @@ def test_the_carrier_section_shows_the_designs_side_by_side(short_data, short_ht
     for text in (fmt(c.coupling_ratio), fmt(c.coupling_ratio * 4), fmt(scenario_runs[0].errors["x"], "m", 3),
                  fmt(c.lag.needed, "rad/s", 3), fmt(c.lag.rate_sup, "rad/s")):
         assert str(escape(text)) in section, text
+    for text in ("ε-scaled filter", f"c &gt; {fmt(c.lag.needed * c.lag.eps, digits=3)}"):
+        assert text in section, text
     ticks = []
     again = compare(short_data.scenario, short_data.certificate, tick=lambda: ticks.append(1))
     assert len(ticks) == runs_needed(short_data.scenario) == len(again.runs)
     assert [r.u2_peak for r in again.runs] == [r.u2_peak for r in c.runs]  # deterministic
+    # The report's own ehgo run is the paper row's (reused, not run again); without it the
+    # paper row is simulated and equal.
+    assert scenario_runs[0].run is short_data.ehgo and again.runs[0].run is not short_data.ehgo
 
 
 def test_without_empirical_the_sweep_is_said_to_be_missing(short_html):

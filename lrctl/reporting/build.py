@@ -156,7 +156,7 @@ def gather(scenario: Scenario, *, empirical: bool = True, command_line: str = ""
     tick()
     nominal = simulate(scenario, mode="nominal")
     tick()
-    carrier = compare(scenario, certificate, tick=tick)
+    carrier = compare(scenario, certificate, tick=tick, known=(ehgo,))
     sweep = eps_sweep(certificate) if empirical else None
     return ReportData(scenario=scenario, certificate=certificate, ehgo=ehgo, nominal=nominal,
                       sweep=sweep, fit=fit_slope(sweep) if sweep else None,

@@ -2,7 +2,9 @@
 
 The paper's design (``"paper"``: the carrier EHGO driven by ``beta - beta^c-hat``) and the
 command filter (``"filter"``: the EHGO driven by ``beta - beta_f``, :mod:`lrctl.closed_loop`)
-at the bandwidths :data:`BANDWIDTHS`, each run by :func:`lrctl.simulate` on two cases:
+at the fixed bandwidths :data:`BANDWIDTHS` and at the eps-scaled one ``omega = RATIO / eps``
+(:data:`RATIO`, ``observer.carrier_bandwidth_ratio``), each a :class:`Design`, each run by
+:func:`lrctl.simulate` on two cases:
 
 - the scenario itself, at its eps;
 - a hover (reference held at the origin, no disturbance) whose platform disturbance estimate
@@ -11,19 +13,24 @@ at the bandwidths :data:`BANDWIDTHS`, each run by :func:`lrctl.simulate` on two 
   ``nu = beta^c - beta^c-hat``, amplified by ``rho_i / eps^i``).
 
 Per run: the post-settle tracking errors, ``|beta - beta^c|`` against the command at the
-true state, the peaks of ``|u2|``, of the three carrier estimates and of ``|nu|``.
+true state, the peaks of ``|u2|``, of the three carrier estimates and of ``|nu|``. A design
+whose loop on a case is one already run (the same omega at the case's eps, or the report's
+own ehgo run of the scenario) reuses that run: the two simulate bit for bit alike
+(tests/test_carrier_ratio.py), so the report pays for each distinct loop once.
 
 Beside the runs, what each design's certificate can say, from numbers :func:`lrctl.verify`
 already computed: for the paper's design the gain of its carrier coupling against the
 carrier observer's own ``A0`` (:func:`lrctl.stability.carrier.paper_coupling_ratio`, which
 grows like ``1/eps^2``); for the filter the lag ``2 sup |beta^c'| / w`` against the room
 ``delta - delta_b`` its domain leaves (:func:`lrctl.stability.carrier.filter_lag`), the
-bandwidth that room needs, and that bandwidth against the observer's own speed.
+bandwidth that room needs, and that bandwidth against the observer's own speed; for the
+eps-scaled filter the same lag, ``2 eps sup |beta^c'| / c``, is O(eps).
 """
 
 from __future__ import annotations
 
 import dataclasses
+from typing import Sequence
 
 import numpy as np
 
@@ -36,6 +43,12 @@ from ..stability.certificate import Certificate
 #: Command-filter bandwidths compared with the paper's design [rad/s] (the scenario's own is
 #: added when it is a filter design).
 BANDWIDTHS = (20.0, 60.0, 200.0)
+#: The eps-scaled filter compared, omega = RATIO / eps (``observer.carrier_bandwidth_ratio``).
+#: 1 rather than 0.5: on the default scenario the lag 2 eps sup|beta^c'| / c fits the room its
+#: domain leaves only for c > 0.66 at eps = 0.01 (c = 0.5 only below eps = 0.0075); c = 1
+#: tracks closer to the paper's design and costs a hover u2 peak four times c = 0.5's
+#: (README, "The carrier channel": c = 0.25, 0.5, 1 measured).
+RATIO = 1.0
 #: The hover case: the initial platform disturbance estimate (the true one is 0) [m/s^2,
 #: m/s^2, rad/s^2], its duration [s] and the eps factors it is run at.
 HOVER_ESTIMATE = (-0.5, -0.5, 0.0)
@@ -45,14 +58,45 @@ HOVER_EPS_FACTORS = (1.0, 0.5)
 FIGURE_ID = "fig-carrier"
 
 
-def design_scenario(scenario: Scenario, omega: float | None) -> Scenario:
-    """``scenario`` with the paper's carrier design (``omega`` None) or the command filter at
-    bandwidth ``omega`` [rad/s]."""
-    if omega is None:
-        return scenario.replace(**{"observer.carrier": "paper", "observer.carrier_bandwidth": None,
-                                   "observer.carrier_bandwidth_ratio": None})
-    return scenario.replace(**{"observer.carrier": "filter", "observer.carrier_bandwidth": float(omega),
-                               "observer.carrier_bandwidth_ratio": None})
+@dataclasses.dataclass(frozen=True)
+class Design:
+    """One carrier design: the paper's (neither field), the command filter at a fixed
+    ``omega`` [rad/s], or the eps-scaled filter at ``omega = ratio / eps`` (``ratio``,
+    dimensionless)."""
+
+    omega: float | None = None
+    ratio: float | None = None
+
+    def __post_init__(self):
+        if self.omega is not None and self.ratio is not None:
+            raise ValueError("a Design has a fixed omega or a ratio, not both")
+
+    def label(self, eps: float) -> str:
+        """The design's name in the report's tables at ``eps`` [s]."""
+        if self.ratio is not None:
+            return f"filter, ω = {self.ratio:g}/ε = {self.ratio / eps:.4g} rad/s"
+        return "paper" if self.omega is None else f"filter, ω = {self.omega:g} rad/s"
+
+
+#: The paper's design.
+PAPER = Design()
+
+
+def design_scenario(scenario: Scenario, design: Design) -> Scenario:
+    """``scenario`` with the carrier channel of ``design``."""
+    return scenario.replace(**{"observer.carrier": "paper" if design == PAPER else "filter",
+                               "observer.carrier_bandwidth": design.omega,
+                               "observer.carrier_bandwidth_ratio": design.ratio})
+
+
+def loop_key(scenario: Scenario) -> str:
+    """What the ehgo loop of ``scenario`` is: its digest in mode ``"ehgo"``, the carrier written out
+    (absent is ``"paper"``) and the filter's bandwidth as the fixed omega it is at the
+    scenario's eps. Equal keys simulate bit for bit alike (tests/test_carrier_ratio.py)."""
+    obs = scenario.observer
+    return scenario.replace(**{"simulation.mode": "ehgo", "observer.carrier": obs.carrier or "paper",
+                               "observer.carrier_bandwidth": obs.filter_bandwidth,
+                               "observer.carrier_bandwidth_ratio": None}).digest()
 
 
 def hover(scenario: Scenario) -> Scenario:
@@ -64,18 +108,13 @@ def hover(scenario: Scenario) -> Scenario:
         simulation={"initial_estimate": {"sigma_q": list(HOVER_ESTIMATE)}})
 
 
-def design_label(omega: float | None) -> str:
-    return "paper" if omega is None else f"filter, ω = {omega:g} rad/s"
-
-
 @dataclasses.dataclass(frozen=True)
 class DesignRun:
     """One design on one case.
 
     Attributes
     ----------
-    omega : float or None
-        The filter's bandwidth [rad/s]; None for the paper's design.
+    design : Design
     case : str
         ``"scenario"`` or ``"hover"``.
     eps : float
@@ -91,7 +130,7 @@ class DesignRun:
         varsigma_beta^; filter: (beta - beta_f)^, its rate, sigma_beta^).
     """
 
-    omega: float | None
+    design: Design
     case: str
     eps: float
     run: Simulation
@@ -102,20 +141,21 @@ class DesignRun:
 
     @property
     def label(self) -> str:
-        return design_label(self.omega)
+        return self.design.label(self.eps)
 
 
-def design_run(scenario: Scenario, omega: float | None, case: str) -> DesignRun:
-    """:class:`DesignRun` of ``scenario`` (already the case) under the design ``omega``."""
-    run = simulate(design_scenario(scenario, omega), mode="ehgo")
+def design_run(scenario: Scenario, design: Design, case: str, run: Simulation | None = None) -> DesignRun:
+    """:class:`DesignRun` of ``scenario`` (already the case) under ``design``; ``run``: its
+    ehgo simulation when one was already made (the caller matched :func:`loop_key`)."""
+    run = run or simulate(design_scenario(scenario, design), mode="ehgo")
     if not run.ok:
-        return DesignRun(omega, case, scenario.observer.eps, run, None, float("nan"), float("nan"),
+        return DesignRun(design, case, scenario.observer.eps, run, None, float("nan"), float("nan"),
                          (float("nan"),) * 3)
     s = run.series
     after = run.t >= scenario.simulation.settle_time
     errors = {ch: run.errors[ch].max_after_settle for ch in ("x", "y", "alpha")}
     errors["beta"] = float(np.max(np.abs(s["beta"] - s["beta_c_true"])[after]))
-    return DesignRun(omega, case, scenario.observer.eps, run, errors,
+    return DesignRun(design, case, scenario.observer.eps, run, errors,
                      u2_peak=float(np.max(np.abs(s["u2"]))),
                      nu_peak=float(np.max(np.abs(s["beta_c_true"] - s["beta_c"]))),
                      estimate_peaks=tuple(float(v) for v in np.max(np.abs(run.estimates[:, 9:12]), axis=0)))
@@ -134,8 +174,8 @@ class FilterLag:
         The certificate's delta [rad].
     room : float
         The most ``delta - delta_b`` verify tries, ``(1 - min FILTER_SPLITS) delta`` [rad].
-    lags : tuple of (float, float)
-        ``(w, 2 sup |beta^c'| / w)`` per compared bandwidth.
+    lags : tuple of (str, float, float)
+        ``(label, w, 2 sup |beta^c'| / w)`` per compared filter design, ``w`` at ``eps``.
     needed : float
         ``2 sup |beta^c'| / room``: below it no filter certificate exists [rad/s].
     needed_any_split : float
@@ -161,7 +201,7 @@ class CarrierComparison:
     """Everything the section shows: the runs, the paper's coupling, the filter's lag."""
 
     runs: tuple
-    bandwidths: tuple
+    designs: tuple
     coupling_ratio: float
     u1_inf: float
     u1_method: str
@@ -196,48 +236,67 @@ class CarrierComparison:
         return min(done, key=lambda r: r.u2_peak) if done else None
 
     @property
+    def ratio(self) -> float:
+        return RATIO
+
+    @property
+    def scaled_hover_u2(self) -> list[tuple[float, float]]:
+        """``(eps, peak |u2|)`` of the filter at omega = :data:`RATIO` / eps on the hover."""
+        return [(r.eps, r.u2_peak) for r in self.runs
+                if r.case == "hover" and r.design == Design(ratio=RATIO) and r.errors is not None]
+
+    @property
     def paper_peaking(self) -> list[tuple[float, float]]:
         """``(eps, peak of the third carrier estimate)`` of the paper's design on the hover."""
         return [(r.eps, r.estimate_peaks[2]) for r in self.runs
-                if r.case == "hover" and r.omega is None and r.errors is not None]
+                if r.case == "hover" and r.design == PAPER and r.errors is not None]
 
 
-def bandwidths(scenario: Scenario) -> tuple:
-    """:data:`BANDWIDTHS`, with the scenario's own filter bandwidth when it has one."""
-    own = scenario.observer.filter_bandwidth
-    return tuple(sorted(set(BANDWIDTHS) | ({own} if own is not None else set())))
+def designs(scenario: Scenario) -> tuple:
+    """The paper's design, the filter at :data:`BANDWIDTHS` and at :data:`RATIO`, with the
+    scenario's own filter (fixed or eps-scaled) when it flies one."""
+    obs = scenario.observer
+    omegas = set(BANDWIDTHS) | ({obs.carrier_bandwidth} if obs.carrier_bandwidth is not None else set())
+    ratios = {RATIO} | ({obs.carrier_bandwidth_ratio} if obs.carrier_bandwidth_ratio is not None else set())
+    return (PAPER, *(Design(omega=w) for w in sorted(omegas)), *(Design(ratio=c) for c in sorted(ratios)))
 
 
-def compare(scenario: Scenario, certificate: Certificate, tick=None) -> CarrierComparison:
+def compare(scenario: Scenario, certificate: Certificate, tick=None, known: Sequence[Simulation] = ()) -> CarrierComparison:
     """Run every design on both cases and gather the certificate's carrier numbers;
-    ``tick()`` after each run."""
+    ``tick()`` after each design. ``known``: ehgo runs already made (the report's own run of
+    the scenario); a design whose :func:`loop_key` is one of theirs, or of a design run
+    before it, reuses that run."""
     tick = tick or (lambda: None)
-    omegas = bandwidths(scenario)
+    compared = designs(scenario)
+    ran = {loop_key(r.scenario): r for r in known}
     runs = []
     cases = [("scenario", scenario)] + [("hover", hover(scenario).with_(eps=f * scenario.observer.eps))
                                        for f in HOVER_EPS_FACTORS]
     for case, sc in cases:
-        for omega in (None, *omegas):
-            runs.append(design_run(sc, omega, case))
+        for design in compared:
+            key = loop_key(design_scenario(sc, design))
+            runs.append(design_run(sc, design, case, ran.get(key)))
+            ran[key] = runs[-1].run
             tick()
     construction = certificate.tight
     u1_inf, how = thrust_floor(construction)
-    consts = filter_constants(design_scenario(scenario, omegas[0]), construction)
+    consts = filter_constants(design_scenario(scenario, Design(omega=BANDWIDTHS[0])), construction)
     delta, eps = certificate.delta, certificate.eps
     room = (1.0 - min(FILTER_SPLITS)) * delta
+    filters = [(d.label(eps), d.omega or d.ratio / eps) for d in compared if d != PAPER]
     lag = FilterLag(rate_sup=consts.rate_sup, rate_points=consts.rate_points, delta=delta, room=room,
-                    lags=tuple((w, filter_lag(consts.rate_sup, w)) for w in omegas),
+                    lags=tuple((label, w, filter_lag(consts.rate_sup, w)) for label, w in filters),
                     needed=lag_bandwidth(consts.rate_sup, room),
                     needed_any_split=lag_bandwidth(consts.rate_sup, delta), eps=eps,
                     observer_rate=min(abs(p) for p in scenario.observer.poles) / eps)
-    return CarrierComparison(runs=tuple(runs), bandwidths=omegas,
-                             coupling_ratio=paper_coupling_ratio(design_scenario(scenario, None), u1_inf),
+    return CarrierComparison(runs=tuple(runs), designs=compared,
+                             coupling_ratio=paper_coupling_ratio(design_scenario(scenario, PAPER), u1_inf),
                              u1_inf=u1_inf, u1_method=how, lag=lag)
 
 
 def runs_needed(scenario: Scenario) -> int:
     """How many times :func:`compare` ticks."""
-    return (1 + len(HOVER_EPS_FACTORS)) * (1 + len(bandwidths(scenario)))
+    return (1 + len(HOVER_EPS_FACTORS)) * len(designs(scenario))
 
 
 #: Lower limits of the figure's log axes (a run's round-off would stretch them to 1e-300).
