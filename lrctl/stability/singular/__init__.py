@@ -12,6 +12,8 @@ global_lmi
     :func:`lmi_eps_star` (the global LMI; a bounded system goes to ``bounded_lmi``).
 bounded_lmi
     The invariance LMI and the search over eps.
+bounded_recheck
+    The numpy re-check of a bounded-mode answer and the input scalings it shares with the LMI.
 rate_search
     The search over the rate alpha at one eps.
 configured
@@ -35,6 +37,17 @@ plant). Every coupling is a :class:`NormBound` ``|phi_i| <= k_i |S_i x|`` or
 ``|phi_i| <= k_i |S_i eta|``: ``S_i`` is a selector or weighting matrix acting on one of the
 two states. A bound ``|w| <= b_x |x| + b_eta |eta|`` is written as two terms (``w`` split
 into a part bounded by each), each with its own S-procedure multiplier.
+
+*Couplings at the fast rate.* A coupling inside the fast subsystem that is as fast as
+``A_f`` itself (``enters="fast_rate"``: ``eps eta' += E phi``, ``|phi| <= k |S eta|``; e.g. a
+one-way cascade of two fast subsystems whose link is nonlinear) goes with ``A_f``: in
+``F(mu) = F0 + mu F1`` its block (with the multiplier ``tau / eps``) is part of ``F1``,
+``F1 = [[P_f A_f + A_f^T P_f + t k^2 S^T S, P_f E], [E^T P_f, -t I]]`` on ``(eta, phi)``
+(:func:`~.lmi_form.fast_part`). ``F1 <= 0`` is then a small-gain condition on the fast
+subsystem; it is implied by ``M(mu_bar) << 0`` as before and re-checked. Khalil's bound
+charges it to ``alpha2 = 1 - sum 2 ||P_f E|| k ||S||``. The impulse split of a peaking
+initial error and the cross-term LMI take the fast part to be ``A_f`` alone and refuse
+such a system, saying why.
 
 The bounds may depend on eps (the slow system sees ``eta`` through ``(k1 eps^2, k2 eps, 1)``
 in the validation case). A :class:`SingularSystem` therefore carries a callable
@@ -90,7 +103,8 @@ bound (``gamma_w`` is O(eps) for a fast input, since ``sigma_k`` must dominate
 ``|P_f F0_k|^2 / (mu ...)``).
 
 It is still affine in ``mu`` with ``M(mu) = M0 + mu M1``, ``M1 = diag(0, P_f A_f + A_f^T P_f,
-0, 0) <= 0`` (implied by the eta block of ``M <= 0`` and re-checked), so
+0, 0) <= 0`` (with the fast_rate blocks above; implied by the eta block of ``M <= 0`` and
+re-checked), so
 ``M(mu) <= M(mu_bar)`` for every ``eps <= eps_bar``; ``terms(eps_bar)`` bounds every such
 eps, ``b_k`` and Omega do not depend on eps, and ``V(0)`` is a sup over the interval. One
 certificate covers ``(0, eps_bar]``, and the certified set is an interval (bisection is
@@ -143,7 +157,7 @@ bound has no such term. Without peaking ``V(0)`` does not depend on eps and is u
 Lyapunov equations, ``nu = (1-d) V + d W``, ``xi = (|x|, |eta|)``::
 
     nu' <= -xi^T Lambda xi + 2 g^T xi,   nu <= xi^T D xi,
-    Lambda = [[(1-d) alpha1, -((1-d) beta1 + d beta2)/2], [., d (1/eps - gamma)]],
+    Lambda = [[(1-d) alpha1, -((1-d) beta1 + d beta2)/2], [., d (alpha2/eps - gamma)]],
     D = diag((1-d) lambda_max(P_x), d lambda_max(P_f)),   g = ((1-d) b_x, d b_eta)
 
 with ``b_x >= |P_x sum_k G0_k w_k|`` and ``b_eta >= |P_f sum_k F0_k w_k|`` (the smaller of the

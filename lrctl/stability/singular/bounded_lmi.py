@@ -16,17 +16,18 @@ import numpy as np
 
 from ...exceptions import SolverError
 from ..bisection import log_illinois
-from ..lmi import check_negative_definite, check_positive_definite, solve_lmi, solve_unequilibrated
+from ..lmi import solve_lmi, solve_unequilibrated
 from ..lyapunov import lyapunov_solution
 from ..matrices import symmetric
 from ..threads import one_blas_thread
 from .bridge import khalil_lmi_point
 from .khalil import KhalilBoundedModel, khalil_bounded
-from .exact import restrict, substituted_forms, vertices
+from .exact import substituted_forms, vertices
 from .configured import configured_solve
-from .lmi_form import BisectionStep, LMICertificate, derivative_form, place_block, structure_key
-from .problem import (SingularSystem, impulse_gains, impulse_kick, in_coordinates,
-                      level_in_domain, preconditioner)
+from .bounded_recheck import block_scales, input_scale, verify_bounded
+from .lmi_form import BisectionStep, LMICertificate, place_block, structure_key
+from .problem import (SingularSystem, fast_rate_reason, impulse_gains, in_coordinates,
+                      preconditioner)
 from .rate_search import RATE_GRID_POINTS, RateSearch, rate_bounds
 
 #: Margin of the strict inequalities of the bounded LMI (posed in coordinates where Omega is
@@ -85,54 +86,18 @@ def solve_fast(problem, margin):
         return solve_unequilibrated(problem, margin, str(exc))
 
 
-def _block_scales(system: SingularSystem, terms, eps: float):
-    """How the bounded LMI scales the input blocks, per block of :func:`derivative_form`.
-
-    Returns ``(active, s, g)`` per term then per constant input: ``active`` (gain or bound
-    > 0), ``s`` (the variable the LMI uses is ``u = s phi``: 1 for a slow input, ``eps`` for
-    a fast one, so that every coupling block is ``P_x G`` or ``Q F`` with ``Q = P_f / eps``,
-    of order one) and ``g = s k`` (or ``s b``), the coefficient that then multiplies the
-    S-procedure's ``S^T S`` block (or the input's share of ``gamma_w``).
-    """
-    out = []
-    for t in terms:
-        s = 1.0 if t.enters == "slow" else eps
-        out.append((t.gain > 0.0, s, s * t.gain, t.input_matrix.shape[1]))
-    for c in system.constant_inputs:
-        s = 1.0 if c.enters == "slow" else eps
-        out.append((c.bound > 0.0, s, s * c.bound, c.input_matrix.shape[1]))
-    return out
-
-
-def _recheck_scale(system: SingularSystem, terms, eps: float):
-    """``(keep, scale)`` over the rows of the bounded-mode ``M`` of :func:`derivative_form`.
-
-    The LMI is posed as ``T M T <= -m D`` with ``T = diag(1, 1, 1/s_i)`` (the variables
-    ``u = s phi``) and ``D = diag(1, 1, 1/max(1, g_i^2))``: the margin of an input block is
-    relative to its coefficient, so that a large gain does not turn the margin into a large
-    constraint (and a small one does not make it vanish). ``scale = T D^{-1/2}``; rows of
-    terms with zero gain and inputs with zero bound are dropped (their variables are
-    identically zero).
-    """
-    keep, scale = [True] * (system.n + system.N), [1.0] * (system.n + system.N)
-    for active, s, g, width in _block_scales(system, terms, eps):
-        keep += [active] * width
-        scale += [math.sqrt(max(1.0, g * g)) / s] * width
-    return np.array(keep), np.array(scale)
-
-
 class _BoundedFamily:
     """The bounded-mode LMI of the module docstring for one term structure (in z).
 
     Variables: ``P`` (``P_x`` in z), ``Q = P_f / eps_bar`` (see :class:`_Family`), one
     ``tau`` per term, one ``sigma`` per constant input and ``rho``. Each input block uses the
-    variable ``u = s phi`` of :func:`_block_scales`: its coupling is ``P G`` (slow) or
+    variable ``u = s phi`` of :func:`block_scales`: its coupling is ``P G`` (slow) or
     ``Q F`` (fast) exactly, and its gain goes into the S-procedure,
     ``tau (g^2 |S v|^2 - |u|^2)`` (``g = s k``), resp. into ``gamma_w = sum sigma g_w^2``. Every
     row of the semidefinite constraint then holds entries of order one, which the solver's
     equilibration needs (with the gains in the couplings, a row of a term with a tiny gain
     held tiny entries only, and CLARABEL failed numerically). Margins: ``T M T << -m D``,
-    see :func:`_recheck_scale`. Terms with ``k_i = 0`` and inputs with ``b_k = 0`` are left
+    see :func:`~.bounded_recheck.recheck_scale`. Terms with ``k_i = 0`` and inputs with ``b_k = 0`` are left
     out. Parameters: ``eps_bar``, ``alpha``, ``alpha eps_bar``, the ``g^2`` and the margin
     diagonal.
     """
@@ -221,7 +186,7 @@ class _BoundedFamily:
         self.eps.value = eps
         self.alpha.value = alpha
         self.alpha_eps.value = alpha * eps
-        scales = _block_scales(system, terms, eps)
+        scales = block_scales(system, terms, eps)
         g = [scales[i][2] for i in self.active]
         b = [scales[len(terms) + k][2] for k in self.inputs]
         self.gains_sq.value = np.array([v * v for v in g])
@@ -240,82 +205,23 @@ class _BoundedFamily:
 
     def point(self, system: SingularSystem, terms):
         """``(P_x, P_f, taus, sigmas)`` of the solver answer, multipliers in the physical
-        variables (``tau s^2``, ``sigma s^2`` with ``s`` of :func:`_block_scales`; 0 for
+        variables (``tau s^2``, ``sigma s^2`` with ``s`` of :func:`block_scales`; 0 for
         left-out terms and inputs)."""
         eps = float(self.eps.value)
         taus = np.zeros(len(terms))
         values = np.asarray(self.taus.value, dtype=float).reshape(-1)
         for i, v in zip(self.active, values):
-            taus[i] = v * (1.0 if terms[i].enters == "slow" else eps) ** 2
+            taus[i] = v * input_scale(terms[i].enters, eps) ** 2
         sigmas = np.zeros(len(system.constant_inputs))
         values = np.asarray(self.sigmas.value, dtype=float).reshape(-1) if self.inputs else ()
         for k, v in zip(self.inputs, values):
-            sigmas[k] = v * (1.0 if system.constant_inputs[k].enters == "slow" else eps) ** 2
+            sigmas[k] = v * input_scale(system.constant_inputs[k].enters, eps) ** 2
         return symmetric(self.P.value), eps * symmetric(self.Q.value), taus, sigmas
 
 
 def _bounded_key(terms) -> tuple:
     return (structure_key(terms), tuple(t.gain > 0.0 for t in terms),
             tuple((t.exact, t.eps_power) for t in terms))
-
-
-def _verify_bounded(system, terms, P_x, P_f, taus, sigmas, alpha, eps, margin, impulse=None):
-    """Re-check a bounded-mode answer with numpy; returns (ok, note, summary dict).
-
-    In the z coordinates the LMI was posed in: ``P_x``, ``P_f / eps`` positive definite,
-    ``P_f A_f + A_f^T P_f < 0`` (``M1 <= 0``), the ``M`` of :func:`derivative_form` (in the
-    physical variables) scaled as in :func:`_recheck_scale` below ``-margin/2``, and
-    ``max(V(0), gamma_w / alpha) < c_max`` with ``c_max`` from the eigenvalues of ``P_x``.
-
-    With ``impulse`` (the :func:`impulse_gains`, Remark 1) the fast state is split as
-    ``eta = zeta + eta_h``: ``eta_h`` the homogeneous solution from ``eta(0)``, ``zeta(0) = 0``.
-    The certificate holds for ``(x, zeta)`` with the couplings through ``eta_h`` as extra
-    inputs, so ``V' <= -alpha V + gamma_w + 2 sqrt(V) sum_i ||P^1/2 G_i|| |phi_i^h|`` and,
-    with ``W = sqrt(V)``, ``W' <= sum_i ||P^1/2 G_i|| |phi_i^h|`` wherever
-    ``W >= sqrt(gamma_w/alpha)``. Hence ``W(t) <= max(W(0), sqrt(gamma_w/alpha)) + kick``,
-    ``kick = sum_i ||P^1/2 G_i|| m_i``, and the level to fit below ``c_max`` is the square of
-    that, with ``V(0) = x0^T P_x x0``.
-    """
-    half = 0.5 * margin
-    ok_x, min_x = check_positive_definite(P_x, half)
-    ok_f, min_f = check_positive_definite(P_f / eps, half)
-    ok_fast, max_fast = check_negative_definite((P_f @ system.A_f + system.A_f.T @ P_f) / eps, half)
-    ok_mult = bool(np.all(taus >= 0.0) and np.all(sigmas >= 0.0))
-    # Exact couplings: no S-procedure term (exact.py), substituted at every vertex in eps.
-    taus = np.where([t.exact for t in terms], 0.0, taus) if len(terms) else taus
-    M = derivative_form(system, terms, P_x, P_f, taus, eps, sigmas=sigmas, alpha=alpha)
-    keep, scale = _recheck_scale(system, terms, eps)
-    ok_M, max_M = True, -math.inf
-    for lam in vertices(terms):
-        M_v, rows = restrict(M, terms, system.n, system.N, lam)
-        M_v = (M_v * scale[rows][:, None] * scale[rows][None, :])[np.ix_(keep[rows], keep[rows])]
-        ok_v, max_v = check_negative_definite(M_v, half)
-        ok_M, max_M = ok_M and ok_v, max(max_M, max_v)
-    summary = dict(max_M=max_M, max_fast=eps * max_fast, min_P=min(min_x, eps * min_f))
-    if not (ok_x and ok_f):
-        return False, f"re-check failed: lambda_min(P_x)={min_x:.3g}, lambda_min(P_f/eps)={min_f:.3g}", summary
-    c_max, ratios = level_in_domain(system.domain, P_x)
-    V0 = float(system.initial.x0 @ P_x @ system.initial.x0)
-    gamma_w = sum(s * c.bound**2 for s, c in zip(sigmas, system.constant_inputs))
-    ultimate = gamma_w / alpha
-    if impulse is None:
-        V0 += system.initial.fast_level(P_f)
-        kick, level = None, max(V0, ultimate)
-    else:
-        kick = impulse_kick(terms, P_x, P_f, impulse)
-        level = (math.sqrt(max(V0, ultimate)) + kick) ** 2
-    summary.update(c_max=c_max, ratios=ratios, V0=V0, ultimate=ultimate, kick=kick, level=level)
-    ok_level = level < c_max
-    if ok_fast and ok_mult and ok_M and ok_level:
-        extra = "" if kick is None else f", impulse kick {kick:.4g} (level {level:.4g})"
-        return True, (f"verified (alpha = {alpha:.4g}: V(0) = {V0:.4g}, ultimate {ultimate:.4g}"
-                      f"{extra} < c_max = {c_max:.4g})"), summary
-    return False, (f"re-check failed (margin/2 = {half:.3g}): lambda_max(M)={max_M:.3g}, "
-                   f"lambda_max(P_f A_f + A_f^T P_f)/eps={max_fast:.3g}, multipliers >= 0: "
-                   f"{ok_mult}, V(0)={V0:.4g}, ultimate={ultimate:.4g}, kick={kick}, "
-                   f"c_max={c_max:.4g}"), summary
-
-
 
 
 class BoundedSearch:
@@ -375,6 +281,13 @@ class BoundedSearch:
         self.infeasible: list = []
         #: An initial estimation error that peaks is covered by the impulse bound (Remark 1).
         self.impulse = bool(system.initial.peaking)
+        #: The impulse split takes the homogeneous fast solution to be e^{A_f t / eps} eta(0):
+        #: a fast part beyond A_f is refused rather than ignored.
+        beyond = fast_rate_reason(system.terms_at(eps_hi)) if self.impulse else None
+        self.refusal = None if beyond is None else (
+            f"the initial estimation error peaks ({', '.join(system.initial.peaking)}) and the "
+            f"fast subsystem has {beyond}: the impulse bound of Remark 1, which takes the "
+            "homogeneous fast solution to be e^(A_f t/eps) eta(0), does not cover them")
         R = preconditioner(system)
         self.zsys = in_coordinates(system, R)
         self.R_inv = np.linalg.inv(R)
@@ -416,7 +329,7 @@ class BoundedSearch:
             if outcome.feasible or (outcome.status == "optimal_inaccurate"
                                     and family.P.value is not None):
                 P_z, P_f, taus, sigmas = family.point(zsys, terms)
-                ok, _, summary = _verify_bounded(zsys, terms, P_z, P_f, taus, sigmas, alpha, eps,
+                ok, _, summary = verify_bounded(zsys, terms, P_z, P_f, taus, sigmas, alpha, eps,
                                                  margin, impulse)
                 if summary.get("c_max"):
                     value = summary["level"] / summary["c_max"]
@@ -495,7 +408,7 @@ class BoundedSearch:
             if built is None:
                 continue
             P_x, P_f, taus, sigmas, alpha = built
-            ok, note, summary = _verify_bounded(system, k_terms, P_x, P_f, taus, sigmas, alpha,
+            ok, note, summary = verify_bounded(system, k_terms, P_x, P_f, taus, sigmas, alpha,
                                                 eps, margin)
             note = f"Khalil's certificate as an LMI point (reserve share {share:g}): {note}"
             if ok:
@@ -513,6 +426,8 @@ class BoundedSearch:
         history = self.history
         eps_hi, eps_lo, tol = self.eps_hi, self.eps_lo, self.tol
         khalil = self.khalil
+        if self.refusal is not None:
+            return self.failed(f"not certified: {self.refusal}")
         lo = hi = None
         if khalil.feasible and self.embed(khalil.eps_star):
             lo = khalil.eps_star

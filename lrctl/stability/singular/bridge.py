@@ -70,9 +70,10 @@ def khalil_lmi_point(system: SingularSystem, P_x: LyapunovSolution, P_f: Lyapuno
     from scipy.optimize import minimize_scalar
 
     d, a, level = point["d"], point["rate"], point["level"]
-    alpha1, beta1, beta2, gamma = (constants[k] for k in ("alpha1", "beta1", "beta2", "gamma"))
+    alpha1, alpha2, beta1, beta2, gamma = (constants[k] for k in
+                                           ("alpha1", "alpha2", "beta1", "beta2", "gamma"))
     A11 = (1.0 - d) * (alpha1 - a * P_x.lambda_max)
-    A22 = d * (1.0 / eps - gamma - a * P_f.lambda_max)
+    A22 = d * (alpha2 / eps - gamma - a * P_f.lambda_max)
     b = 0.5 * ((1.0 - d) * beta1 + d * beta2)
     if not (A11 > 0.0 and A22 > 0.0 and b * b < A11 * A22):
         return None
@@ -115,6 +116,11 @@ def khalil_lmi_point(system: SingularSystem, P_x: LyapunovSolution, P_f: Lyapuno
         pg = np.linalg.norm(P @ term.input_matrix, 2)
         s = np.linalg.norm(term.selector, 2)
         if pg == 0.0 or s == 0.0:
+            continue
+        if term.enters == "fast_rate":
+            # 2 eta^T d P_f E phi / eps - tau |phi|^2 + tau k^2 |S eta|^2 <= (d c / eps) |eta|^2
+            # with tau = d ||P_f E|| / (eps k ||S||): the share of alpha2 it took.
+            taus[i] = weight * pg / (eps * term.gain * s)
             continue
         cross = (term.enters == "slow") != (term.acts_on == "x")
         # Young: 2 w v^T P G phi - tau |phi|^2 + tau k^2 |S v|^2 <= w||PG|| k||S|| (|x|^2/r + r|v|^2)

@@ -68,8 +68,8 @@ from ..lmi import check_negative_definite, check_positive_definite
 from ..matrices import frozen_matrix, symmetric
 from .bounded_lmi import ALPHA_DECADES, BOUNDED_MARGIN, LEVEL_MARGIN, POSED_MARGIN, solve_fast
 from .lmi_form import LMICertificate, place_block, structure_key
-from .problem import (SingularSystem, impulse_gains, impulse_kick, in_coordinates,
-                      level_in_domain, preconditioner)
+from .problem import (SingularSystem, fast_rate_reason, impulse_gains, impulse_kick,
+                      in_coordinates, level_in_domain, preconditioner)
 from .rate_search import RateSearch, rate_bounds
 
 __all__ = ["CrossTermCertificate", "CrossTermOptions", "bernstein_coefficients", "cross_form",
@@ -530,6 +530,10 @@ def extended(system: SingularSystem, lmi: LMICertificate, options: CrossTermOpti
     was certified, ``eps_hi`` was, or the extension certifies nothing beyond."""
     if not (system.bounded and lmi.feasible) or lmi.capped:
         return lmi
+    beyond = fast_rate_reason(system.terms_at(lmi.eps_star))
+    if beyond is not None:   # its form takes the fast part to be A_f alone
+        return dataclasses.replace(lmi, reason=f"{lmi.reason}; the cross-term LMI was not run: "
+                                               f"its form does not take {beyond}")
     R = preconditioner(system)
     extension = extend(in_coordinates(system, R), np.linalg.inv(R), lmi.eps_star, options,
                        eps_hi=eps_hi, impulse=bool(system.initial.peaking), rate=lmi.rate)

@@ -12,8 +12,8 @@ from ..bisection import log_bisect
 from ..lmi import SOLVER_ORDER, check_negative_definite, check_positive_definite, solve_lmi
 from ..matrices import symmetric
 from .bounded_lmi import BoundedSearch
-from .lmi_form import BisectionStep, LMICertificate, derivative_form, embedding, place_block, \
-    structure_key
+from .lmi_form import BisectionStep, LMICertificate, derivative_form, embedding, fast_part, \
+    place_block, structure_key
 from .problem import SingularSystem
 
 
@@ -56,14 +56,16 @@ class _Family:
             F = F + self.gains_sq[i] * self.taus[i] * S_sq
             if term.enters == "slow":
                 coupling = place(self.P_x @ term.input_matrix, x_idx, phi_idx)
-            else:
+            elif term.enters == "fast":
                 coupling = self.eps * place(self.Q_f @ term.input_matrix, eta_idx, phi_idx)
+            else:   # fast_rate: P_f E / eps_bar = Q_f E
+                coupling = place(self.Q_f @ term.input_matrix, eta_idx, phi_idx)
             F = F + coupling + coupling.T - self.taus[i] * place(np.eye(m), phi_idx, phi_idx)
         F = 0.5 * (F + F.T)
         # A pure feasibility problem: an objective (e.g. min t with P << t I) doubles the
         # interior-point iterations, and the re-check at m/2 already guards the scale.
-        # F1 << -m I is not posed separately: the eta block of F << -m I is
-        # Q_f A_f + A_f^T Q_f + (PSD multiplier terms) << -m I, which implies it.
+        # F1 << -m I is not posed separately: the (eta, fast_rate phi) block of F << -m I is
+        # F1 / eps_bar + (PSD multiplier terms) << -m I, which implies it.
         self.problem = cp.Problem(cp.Minimize(0), [
             self.P_x >> margin * np.eye(n), self.Q_f >> margin * np.eye(N),
             F << -margin * np.eye(size),
@@ -77,7 +79,7 @@ def _verify(system, terms, P_x, P_f, taus, eps, margin):
     half their size, with ``F`` rebuilt by :func:`derivative_form` from ``P_f`` itself.
     """
     half = 0.5 * margin
-    fast = P_f @ system.A_f + system.A_f.T @ P_f
+    fast = fast_part(system, terms, P_f, taus, eps)
     ok_x, min_x = check_positive_definite(P_x, half)
     ok_f, min_f = check_positive_definite(P_f / eps, half)
     ok_fast, max_fast = check_negative_definite(fast / eps, half)
@@ -88,7 +90,7 @@ def _verify(system, terms, P_x, P_f, taus, eps, margin):
         return True, "verified", summary
     return False, (f"re-check failed (need margin/2 = {half:.3g}): lambda_min(P_x)={min_x:.3g}, "
                    f"lambda_min(P_f/eps)={min_f:.3g}, lambda_max(F)={max_F:.3g}, "
-                   f"lambda_max(P_f A_f + A_f^T P_f)/eps={max_fast:.3g}, "
+                   f"lambda_max(F1)={max_fast:.3g}, "
                    f"min tau={np.min(taus) if taus.size else 0.0:.3g}"), summary
 
 

@@ -20,8 +20,9 @@ class KhalilBound:
     ``V = x^T P_x x`` and ``W = eta^T P_f eta`` solve the Lyapunov equations with ``-I``,
     ``psi1 = |x|``, ``psi2 = |eta|``; each term contributes ``c = 2 ||P M|| k ||S||``
     (``P``, ``M`` its equation's Lyapunov and input matrices) to one of
-    ``alpha1 = 1 - sum c`` (slow, on x), ``beta1`` (slow, on eta), ``beta2`` (fast, on x)
-    or ``gamma`` (fast, on eta); ``alpha2 = 1``.
+    ``alpha1 = 1 - sum c`` (slow, on x), ``beta1`` (slow, on eta), ``beta2`` (fast, on x),
+    ``gamma`` (fast, on eta) or ``alpha2 = 1 - sum c`` (fast_rate: inside the fast
+    subsystem at its own rate, so it eats into the fast decay ``W' <= -alpha2 |eta|^2 / eps``).
 
     Attributes
     ----------
@@ -87,11 +88,11 @@ class KhalilBound:
 
 
 _ROLES = {("slow", "x"): "alpha1", ("slow", "eta"): "beta1",
-          ("fast", "x"): "beta2", ("fast", "eta"): "gamma"}
+          ("fast", "x"): "beta2", ("fast", "eta"): "gamma", ("fast_rate", "eta"): "alpha2"}
 
 
 def khalil_constants(terms, P_x: np.ndarray, P_f: np.ndarray):
-    sums = {"alpha1": 0.0, "beta1": 0.0, "beta2": 0.0, "gamma": 0.0}
+    sums = {"alpha1": 0.0, "alpha2": 0.0, "beta1": 0.0, "beta2": 0.0, "gamma": 0.0}
     contributions = []
     for term in terms:
         P = P_x if term.enters == "slow" else P_f
@@ -100,9 +101,9 @@ def khalil_constants(terms, P_x: np.ndarray, P_f: np.ndarray):
         role = _ROLES[term.enters, term.acts_on]
         sums[role] += c
         contributions.append((term.label, role, float(c)))
-    alpha1, alpha2 = 1.0 - sums["alpha1"], 1.0
+    alpha1, alpha2 = 1.0 - sums["alpha1"], 1.0 - sums["alpha2"]
     beta1, beta2, gamma = sums["beta1"], sums["beta2"], sums["gamma"]
-    if alpha1 <= 0.0:
+    if alpha1 <= 0.0 or alpha2 <= 0.0:
         bound = 0.0
     else:
         denominator = alpha1 * gamma + beta1 * beta2
@@ -124,13 +125,14 @@ def _khalil_scan(constants: dict, lam_x: float, lam_f: float, eps: float, c_max:
     "Best" maximizes ``1 - max(nu(0), s/a) / ((1-d) c_max)``; the point is certified when
     that slack is positive. See the module docstring for the inequalities.
     """
-    alpha1, beta1, beta2, gamma = (constants[k] for k in ("alpha1", "beta1", "beta2", "gamma"))
-    if alpha1 <= 0.0 or not math.isfinite(W0) or not V0 < c_max:
+    alpha1, alpha2, beta1, beta2, gamma = (constants[k] for k in
+                                           ("alpha1", "alpha2", "beta1", "beta2", "gamma"))
+    if alpha1 <= 0.0 or alpha2 <= 0.0 or not math.isfinite(W0) or not V0 < c_max:
         return None
     d = _D_GRID
     L11 = (1.0 - d) * alpha1
     L12 = -0.5 * ((1.0 - d) * beta1 + d * beta2)
-    L22 = d * (1.0 / eps - gamma)
+    L22 = d * (alpha2 / eps - gamma)
     det = L11 * L22 - L12**2
     D1, D2 = (1.0 - d) * lam_x, d * lam_f
     ok = (L22 > 0.0) & (det > 0.0)
@@ -186,6 +188,8 @@ class KhalilBoundedModel:
                     "V(0) is unbounded on (0, eps_bar] for every eps_bar")
         if constants["alpha1"] <= 0.0:
             return "alpha1 <= 0: the slow x-couplings alone defeat V"
+        if constants["alpha2"] <= 0.0:
+            return "alpha2 <= 0: the couplings at the fast rate alone defeat W"
         if not self.V0 < self.c_max:
             return (f"V(0) = {self.V0:.4g} >= c_max = {self.c_max:.4g}: the largest level set "
                     "of V inside Omega does not contain the initial state")

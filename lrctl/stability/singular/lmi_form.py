@@ -47,7 +47,8 @@ class LMICertificate:
     lambda_max_derivative : float or None
         ``lambda_max(F(1/eps_star))`` of the derivative form, rebuilt with numpy.
     lambda_max_fast : float or None
-        ``lambda_max(P_f A_f + A_f^T P_f)``: negative, so ``F1 <= 0``.
+        ``lambda_max(F1)`` of :func:`fast_part` (``P_f A_f + A_f^T P_f`` when no term enters
+        at the fast rate): negative, so ``F1 <= 0``.
     lambda_min_P : float or None
         ``min(lambda_min(P_x), lambda_min(P_f))`` (``P_f`` scales with ``eps_star``).
     terms : tuple of NormBound
@@ -166,11 +167,48 @@ def derivative_form(system: SingularSystem, terms, P_x, P_f, taus, eps: float, *
         block = slice(0, n) if term.acts_on == "x" else slice(n, n + N)
         F[block, block] += tau * term.gain**2 * term.selector.T @ term.selector
         rows = slice(0, n) if term.enters == "slow" else slice(n, n + N)
-        P = P_x if term.enters == "slow" else P_f
-        F[rows, start:start + m] += P @ term.input_matrix
-        F[start:start + m, rows] += (P @ term.input_matrix).T
+        coupling = _coupling(term, P_x, P_f, eps)
+        F[rows, start:start + m] += coupling
+        F[start:start + m, rows] += coupling.T
         F[start:start + m, start:start + m] -= tau * np.eye(m)
     return F
+
+
+def _coupling(term, P_x, P_f, eps: float) -> np.ndarray:
+    """The block of ``V'`` between the state ``term`` enters and ``phi``: ``P_x G`` (slow),
+    ``P_f F`` (fast: ``eta' += F phi``) or ``P_f E / eps`` (fast_rate: ``eps eta' += E phi``)."""
+    if term.enters == "slow":
+        return P_x @ term.input_matrix
+    if term.enters == "fast":
+        return P_f @ term.input_matrix
+    return P_f @ term.input_matrix / eps
+
+
+def fast_part(system: SingularSystem, terms, P_f, taus, eps: float) -> np.ndarray:
+    """``F1``: the coefficient of ``1/eps`` in the derivative form, on ``(eta, phi_r)``.
+
+    ``F1 = P_f A_f + A_f^T P_f`` when no term enters at the fast rate; each fast_rate term
+    ``r`` (``eps eta' += E_r phi_r``, multiplier ``tau_r`` at ``eps``) adds its block
+    ``[[t_r k_r^2 S_r^T S_r, P_f E_r], [E_r^T P_f, -t_r I]]`` with ``t_r = eps tau_r`` (the
+    multiplier that keeps the form affine in ``1/eps`` is ``tau_r = t_r / eps``, ``t_r``
+    fixed). ``F(1/eps') = F(1/eps) + (1/eps' - 1/eps) F1`` for the same ``t_r``, so
+    ``F1 <= 0`` carries a certificate at ``eps`` to every ``eps' < eps``; the rows are
+    ``eta`` then each fast_rate term's ``phi_r``, in the order of ``terms``.
+    """
+    N = system.N
+    rate = [(t, tau) for t, tau in zip(terms, taus) if t.enters == "fast_rate"]
+    size = N + sum(t.input_matrix.shape[1] for t, _ in rate)
+    out = np.zeros((size, size))
+    out[:N, :N] = P_f @ system.A_f + system.A_f.T @ P_f
+    start = N
+    for t, tau in rate:
+        m = t.input_matrix.shape[1]
+        out[:N, :N] += eps * tau * t.gain**2 * t.selector.T @ t.selector
+        out[:N, start:start + m] = P_f @ t.input_matrix
+        out[start:start + m, :N] = (P_f @ t.input_matrix).T
+        out[start:start + m, start:start + m] = -eps * tau * np.eye(m)
+        start += m
+    return out
 
 
 def place_block(block, rows, cols, size: int):

@@ -13,7 +13,9 @@ from ...exceptions import ConfigError
 from ..matrices import check_matrix, frozen_matrix
 from ..tight import impulse_response, l1_of_response
 
-_ENTERS = ("slow", "fast")
+_ENTERS = ("slow", "fast", "fast_rate")
+#: A constant input enters at the rate of its equation only (no ``fast_rate``).
+_CONSTANT_ENTERS = ("slow", "fast")
 _ACTS_ON = ("x", "eta")
 _METHODS = ("analytic", "interval", "sampled")
 #: The powers of eps an exact coupling may scale with (:class:`NormBound`).
@@ -23,7 +25,8 @@ EPS_POWERS = (0, 1)
 def _check_term(term, *, acts_on: bool) -> None:
     """Shared invariants of :class:`NormBound` and :class:`ConstantBound` (freezes the input
     matrix)."""
-    choices = [("enters", _ENTERS), ("method", _METHODS)] + ([("acts_on", _ACTS_ON)] if acts_on else [])
+    choices = [("enters", _ENTERS if acts_on else _CONSTANT_ENTERS), ("method", _METHODS)] \
+        + ([("acts_on", _ACTS_ON)] if acts_on else [])
     for name, allowed in choices:
         if getattr(term, name) not in allowed:
             raise ValueError(f"{term.label}: {name} must be one of {allowed}")
@@ -45,9 +48,14 @@ class NormBound:
     ----------
     label : str
         Short name, e.g. ``"phi_eta3"``.
-    enters : {"slow", "fast"}
-        The equation ``phi`` enters: ``x' += input_matrix @ phi`` (slow) or
-        ``eta' += input_matrix @ phi`` (fast; the ``eps`` of ``eps eta'`` cancels).
+    enters : {"slow", "fast", "fast_rate"}
+        The equation ``phi`` enters: ``x' += input_matrix @ phi`` (slow),
+        ``eta' += input_matrix @ phi`` (fast; the ``eps`` of ``eps eta'`` cancels), or
+        ``eps eta' += input_matrix @ phi`` (fast_rate: a coupling inside the fast subsystem
+        at its own rate, like ``A_f eta``, e.g. a one-way cascade of two fast subsystems).
+        A fast_rate term acts on eta and is not exact: it enters the part of the derivative
+        that scales with ``1/eps``, which must stay negative semidefinite (see
+        :mod:`lrctl.stability.singular`).
     input_matrix : ndarray, shape (n, m) or (N, m)
         ``G_i`` or ``F_j``.
     acts_on : {"x", "eta"}
@@ -88,6 +96,10 @@ class NormBound:
             raise ValueError(f"{self.label}: eps_power must be one of {EPS_POWERS}, and 0 "
                              f"unless exact; got {self.eps_power}")
         object.__setattr__(self, "exact", bool(self.exact))
+        if self.enters == "fast_rate" and (self.acts_on != "eta" or self.exact):
+            raise ValueError(f"{self.label}: a fast_rate term acts on eta and is a norm bound "
+                             f"(acts_on 'eta', exact False); got acts_on {self.acts_on!r}, "
+                             f"exact {self.exact}")
         object.__setattr__(self, "selector",
                            frozen_matrix(self.selector, f"{self.label}: selector"))
 
@@ -333,6 +345,18 @@ class SingularSystem:
                     term.label, f"input_matrix {term.input_matrix.shape} must have {rows} rows "
                                 f"and selector {term.selector.shape} {cols} columns")
         return terms
+
+
+def fast_rate_reason(terms) -> str | None:
+    """Why the fast part of a system is more than ``A_f``: its ``fast_rate`` couplings among
+    ``terms``, named; None when there are none.
+
+    The impulse split of Remark 1 (the homogeneous solution ``e^{A_f t / eps} eta(0)``) and
+    the cross-term LMI assume that it is ``A_f`` alone, so they refuse such a system with
+    this sentence instead of ignoring the couplings.
+    """
+    rate = [t.label for t in terms if t.enters == "fast_rate"]
+    return f"couplings at the fast rate ({', '.join(rate)})" if rate else None
 
 
 def level_in_domain(domain, P_x: np.ndarray) -> tuple[float, tuple]:
