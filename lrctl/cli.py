@@ -180,8 +180,10 @@ def simulate(scenario, mode, eps, t_final, settle, out_dir, fmt, no_plots, timeo
     sc = scenario_from(scenario, mode=mode, eps=eps, t_final=t_final, settle_time=settle, max_wall_s=timeout)
     out = OutputFolder(out_dir, "--out")
     try:
+        omega = sc.observer.filter_bandwidth  # an eps-scaled filter's at this eps (--eps)
         _log(f"simulating {escape(repr(sc.name))}: mode {sc.simulation.mode}, eps = {sc.observer.eps:g} s, "
-             f"t_final = {sc.simulation.t_final:g} s")
+             + (f"carrier filter omega = {omega:.4g} rad/s, " if omega is not None else "")
+             + f"t_final = {sc.simulation.t_final:g} s")
         with _run_progress(enabled=not as_json) as progress:
             result = lrctl.simulate(sc, mode=sc.simulation.mode, progress=progress)
         doc = summary(result)

@@ -13,6 +13,8 @@ both ends of the tested range finish.
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -124,6 +126,19 @@ def test_a_change_of_eps_rescales_the_filter(default_sc, tmp_path):
     frozen = simulate(fixed(half, RATIO / 0.01))
     assert moved.ok and np.array_equal(moved.states, rescaled.states)
     assert np.max(np.abs(moved.series["beta_f"] - frozen.series["beta_f"])) > 1e-6
+
+
+def test_the_cli_eps_override_rescales_the_filter_and_says_so(default_sc, tmp_path):
+    path = tmp_path / "scaled.toml"
+    path.write_text(dumps(scaled(default_sc)))
+    proc = run_lrctl("simulate", path, "--eps", "0.005", "--t-final", "1.5", "--no-plots", "--json",
+                     "--out", tmp_path / "out", timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "eps = 0.005 s, carrier filter omega = 100 rad/s" in proc.stderr
+    # The run is the fixed-bandwidth run at 0.5 / 0.005 = 100 rad/s, not at 50.
+    doc = json.loads(proc.stdout)
+    ref = simulate(fixed(default_sc, 100.0), eps=0.005, t_final=1.5)
+    assert doc["errors"]["x"]["max"] == ref.errors["x"].max
 
 
 @pytest.mark.parametrize("ratio", CARRIER_RATIO_RANGE)
