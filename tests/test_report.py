@@ -550,6 +550,26 @@ def test_the_carrier_section_shows_the_designs_side_by_side(short_data, short_ht
     assert scenario_runs[0].run is short_data.ehgo and again.runs[0].run is not short_data.ehgo
 
 
+def test_the_carrier_section_of_an_eps_scaled_scenario(short_data):
+    """A scenario that flies the filter at omega = c/eps: its own c is compared beside the
+    report's (RATIO), the section names it and discusses it, and says what its certificate is
+    (the comparison is computed on the scenario; the rest of the data is the default's)."""
+    from lrctl.reporting.carrier import RATIO, Design, compare
+
+    sc = short_data.scenario.replace(**{"observer.carrier": "filter", "observer.carrier_bandwidth_ratio": 0.5})
+    carrier = compare(sc, short_data.certificate)
+    assert carrier.ratio == 0.5 and carrier.designs[-2:] == (Design(ratio=0.5), Design(ratio=RATIO))
+    html = build.render_html(dataclasses.replace(short_data, scenario=sc, carrier=carrier), generated="x")
+    section = html[html.index('<section id="carrier">'):]
+    section = section[:section.index("</section>")]
+    assert "this scenario flies the command filter at ω = 0.5/ε = 50 rad/s" in section
+    assert section.count('data-design="filter, ω = 0.5/ε = 50 rad/s"') == 2  # the scenario and the hover at eps
+    assert 'data-design="filter, ω = 0.5/ε = 100 rad/s"' in section  # the hover at eps/2
+    u2 = [peak for _, peak in carrier.scaled_hover_u2]
+    assert len(u2) == 2 and str(escape(presentation.fmt(u2[1], "N m", 3))) in section
+    assert "at c = 0.5, ε &lt;" in section and "it does not follow ω as ε changes" in section
+
+
 def test_without_empirical_the_sweep_is_said_to_be_missing(short_html):
     html = short_html
     assert "not run (--no-empirical)" in html

@@ -198,7 +198,9 @@ class FilterLag:
 
 @dataclasses.dataclass(frozen=True)
 class CarrierComparison:
-    """Everything the section shows: the runs, the paper's coupling, the filter's lag."""
+    """Everything the section shows: the runs, the paper's coupling, the filter's lag, and
+    ``ratio``, the eps-scaled filter the section discusses (the scenario's own, else
+    :data:`RATIO`)."""
 
     runs: tuple
     designs: tuple
@@ -206,6 +208,7 @@ class CarrierComparison:
     u1_inf: float
     u1_method: str
     lag: FilterLag
+    ratio: float
 
     def case(self, case: str, eps: float | None = None) -> list[DesignRun]:
         return [r for r in self.runs if r.case == case and (eps is None or r.eps == eps)]
@@ -236,14 +239,10 @@ class CarrierComparison:
         return min(done, key=lambda r: r.u2_peak) if done else None
 
     @property
-    def ratio(self) -> float:
-        return RATIO
-
-    @property
     def scaled_hover_u2(self) -> list[tuple[float, float]]:
-        """``(eps, peak |u2|)`` of the filter at omega = :data:`RATIO` / eps on the hover."""
+        """``(eps, peak |u2|)`` of the filter at omega = ``ratio`` / eps on the hover."""
         return [(r.eps, r.u2_peak) for r in self.runs
-                if r.case == "hover" and r.design == Design(ratio=RATIO) and r.errors is not None]
+                if r.case == "hover" and r.design == Design(ratio=self.ratio) and r.errors is not None]
 
     @property
     def paper_peaking(self) -> list[tuple[float, float]]:
@@ -291,7 +290,8 @@ def compare(scenario: Scenario, certificate: Certificate, tick=None, known: Sequ
                     observer_rate=min(abs(p) for p in scenario.observer.poles) / eps)
     return CarrierComparison(runs=tuple(runs), designs=compared,
                              coupling_ratio=paper_coupling_ratio(design_scenario(scenario, PAPER), u1_inf),
-                             u1_inf=u1_inf, u1_method=how, lag=lag)
+                             u1_inf=u1_inf, u1_method=how, lag=lag,
+                             ratio=scenario.observer.carrier_bandwidth_ratio or RATIO)
 
 
 def runs_needed(scenario: Scenario) -> int:
