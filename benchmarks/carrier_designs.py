@@ -260,8 +260,9 @@ def certify(scenario, omegas) -> None:
         consts = filter_constants(sc, construction)
         start = time.perf_counter()
         result = filter_eps_star(sc, construction, P_beta.P)
-        print(f"  w = {w:g} rad/s: lag 2 sup|beta^c'|/w = {filter_lag(consts.rate_sup, w):.4g} rad "
-              f"(sup |beta^c'| = {consts.rate_sup:.4g} rad/s, sampled); eps*_LMI = {result.lmi.eps_star:.4g} "
+        print(f"  w = {w:g} rad/s: lag 2 sup|beta^c'|/w = {filter_lag(consts.rate_sampled, w):.4g} rad "
+              f"(sup |beta^c'| = {consts.rate_sampled:.4g} rad/s sampled, {consts.rate_sup:.4g} "
+              f"{consts.rate_method}); eps*_LMI = {result.lmi.eps_star:.4g} "
               f"({result.lmi.reason}); eps*_Khalil = {result.khalil.eps_star:.4g} ({result.khalil.message}); "
               f"{time.perf_counter() - start:.0f} s")
 

@@ -135,8 +135,15 @@ def test_verify_puts_the_filter_coupling_inside_the_certificate(filter_cert):
     assert plant.system.n == 10 and plant.jerk is None
     check = next(c for c in filter_cert.checks if c.name == "eps <= certified eps* (LMI)")
     assert check.passed == (plant.lmi.feasible and filter_cert.eps <= plant.lmi.eps_star)
-    sampled = next(c for c in filter_cert.caveats if c.name == "sampled constants are used as bounds")
-    assert "b0_command_rate" in sampled.detail and "command filter" in sampled.detail
+    # sup |beta^c'| is interval-proven (lrctl.intervals.proven_command_rate, read back from
+    # the cache verify wrote), its sample beside it and below it; the saturation level of the
+    # third carrier estimate is sigma_beta's analytic bound: nothing sampled is left.
+    consts = C.filter_constants(filter_cert.scenario, filter_cert.tight)
+    rate = next(c for c in plant.inputs if c.label == "b0_command_rate")
+    assert (rate.method, rate.bound) == ("interval", consts.rate_sup) == ("interval", consts.rate_proven.upper)
+    assert consts.rate_sampled <= consts.rate_sup and f"sampled {consts.rate_sampled:.6g}" in rate.formula
+    assert filter_cert.sampled_in_verdict == ()
+    assert not any(c.name == "sampled constants are used as bounds" for c in filter_cert.caveats)
 
 
 # --------------------------------------------------------------------------- the filter's lag

@@ -259,6 +259,25 @@ def intersect(a: Interval, b: Interval) -> Interval:
     return Interval(np.maximum(a.lo, b.lo), np.minimum(a.hi, b.hi))
 
 
+def floored(v, floor: float):
+    """``max(v, floor)`` over boxes: the enclosure raised to at least ``floor``.
+
+    On the domain ``v >= floor`` (proven), so this is ``v`` there; on the parts of a box
+    outside the domain it is the Lipschitz function ``max(v, floor)``, whose generalized
+    derivative lies between 0 and ``v'``: where the floor acts on a box, the derivative
+    enclosure is widened to hold 0, so the mean-value form (Clarke's mean value theorem)
+    stays sound on the whole box, not only on its part in the domain.
+    """
+    if isinstance(v, Dual):
+        acts = Interval.lift(innermost(v.v)).lo < floor
+        d = Interval.lift(v.d)
+        d = Interval(np.where(acts, np.minimum(d.lo, 0.0), d.lo),
+                     np.where(acts, np.maximum(d.hi, 0.0), d.hi))
+        return Dual(floored(v.v, floor), d, v.level)
+    v = Interval.lift(v)
+    return Interval(np.maximum(v.lo, floor), np.maximum(v.hi, floor))
+
+
 def centred(f: Callable[[list], Interval], x: Sequence[Interval], *,
             balls: Sequence[Sequence[int]] = (), level: int = MEAN_VALUE) -> tuple:
     """Natural enclosure of ``f`` over the boxes ``x``, intersected with its mean-value form.

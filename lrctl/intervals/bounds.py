@@ -8,6 +8,8 @@
     part is cached per inputs (:mod:`lrctl.intervals.cache`); the sampled values are not.
 :func:`proven_jerk_residual`
     :func:`lrctl.intervals.jerk_residual_bound`, cached the same way.
+:func:`proven_command_rate`
+    :func:`command_rate_bound` (``sup |beta^c'|`` for the command filter), cached the same way.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from .arithmetic import centred
 from .branch_and_bound import Maximum, maximize
 from .cache import cached, proof_inputs
 from .carrier import CARRIER_BALLS, CARRIER_VARIABLES, CarrierSpace
+from .command_rate import RateSpace
 from .constants import (allocation_gain, attitude, direction_factor, thrust, thrust_enclosure,
                         thrust_floor, vertical_thrust)
 from .domain import COMMAND_BALL, COMMAND_VARIABLES, CommandSpace, ProofDomain
@@ -52,6 +55,12 @@ CARRIER_RTOL = 0.05
 #: boxes (about 2 100 on the default scenario, 2 500 on certifiable.toml).
 CARRIER_REFERENCE_EVALUATIONS = 4_000
 CARRIER_REFERENCE_RTOL = 0.01
+#: Budget (boxes, per sign) and relative tolerance of ``sup |beta^c'|`` (:func:`command_rate_bound`):
+#: about 0.1 ms a box, so some 5 s per verify, once (cached). It converges on
+#: analysis/certifiable.toml's thin domain; on the default's thick one it stops on the budget,
+#: far above its sample (README, "Proven sup |beta^c'|").
+RATE_EVALUATIONS = 20_000
+RATE_RTOL = 0.01
 
 
 @dataclass(frozen=True)
@@ -495,6 +504,13 @@ def _maximum_from_json(doc: dict) -> Maximum:
     return Maximum(**{**doc, "argmax": tuple(doc["argmax"])})
 
 
+def _cached_maximum(kind: str, compute, inputs: dict, cache: bool) -> Maximum:
+    """``compute(**inputs)``, a :class:`Maximum`, through :func:`cached` (one that stopped on
+    a wall clock is not written)."""
+    return cached(kind, compute, inputs, encode=_maximum_json, decode=_maximum_from_json,
+                  keep=lambda m: m.stopped != "time", cache=cache)[0]
+
+
 def proven_jerk_residual(scenario: Scenario, P_e, c_e: float, P_beta, c_beta: float, h0, *,
                          max_evaluations: int, rtol: float, cache: bool = True) -> Maximum:
     """:func:`lrctl.intervals.jerk_residual_bound` on the proof inputs of ``scenario``,
@@ -516,5 +532,59 @@ def proven_jerk_residual(scenario: Scenario, P_e, c_e: float, P_beta, c_beta: fl
                   c_e=float(c_e), P_beta=np.asarray(P_beta, dtype=float), c_beta=float(c_beta),
                   h0=np.asarray(h0, dtype=float), max_evaluations=int(max_evaluations),
                   rtol=float(rtol))
-    return cached("jerk-residual", jerk_residual_bound, inputs, encode=_maximum_json,
-                  decode=_maximum_from_json, keep=lambda m: m.stopped != "time", cache=cache)[0]
+    return _cached_maximum("jerk-residual", jerk_residual_bound, inputs, cache)
+
+
+def command_rate_bound(scenario: Scenario, P_e, c_e: float, delta: float, thrust_floor: float, *,
+                       max_evaluations: int = RATE_EVALUATIONS, rtol: float = RATE_RTOL) -> Maximum:
+    """``sup |beta^c'|`` along the state-feedback field over ``[0, t_final] x Omega_e x
+    {|beta - beta^c| <= delta}``: branch and bound on both signs of the mean-value form of
+    :meth:`lrctl.intervals.command_rate.RateSpace.rate`.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    P_e, c_e : ndarray (6, 6), float
+        ``Omega_e = {e^T P_e e <= c_e}``.
+    delta : float
+        Bound on ``|beta - beta^c|`` [rad].
+    thrust_floor : float
+        A proven lower bound on ``u1^c`` over the domain [N], or 0 (none).
+    max_evaluations : int
+        Boxes per sign.
+    rtol : float
+
+    Returns
+    -------
+    Maximum
+        ``upper`` the proven bound [rad/s] (``inf`` when an enclosure stays unbounded, e.g.
+        without a thrust floor), ``lower`` the largest ``|beta^c'|`` found at a point of the
+        domain.
+    """
+    space = RateSpace(scenario, P_e, c_e, delta, thrust_floor)
+    return _sup_abs(space.rate, space.lo, space.hi, CARRIER_BALLS, feasible=space.feasible,
+                    project=space.project, collapsible=space.collapsible, scale=space.scale(),
+                    rtol=rtol, max_evaluations=max_evaluations)
+
+
+def proven_command_rate(scenario: Scenario, P_e, c_e: float, delta: float, thrust_floor: float, *,
+                        max_evaluations: int = RATE_EVALUATIONS, rtol: float = RATE_RTOL,
+                        cache: bool = True) -> Maximum:
+    """:func:`command_rate_bound` on the proof inputs of ``scenario``, cached as
+    :func:`proven_bounds` is (the key: every argument, and the code).
+
+    Parameters
+    ----------
+    scenario, P_e, c_e, delta, thrust_floor, max_evaluations, rtol
+        As :func:`command_rate_bound`.
+    cache : bool, optional
+        False: compute it, and read and write nothing.
+
+    Returns
+    -------
+    Maximum
+    """
+    inputs = dict(scenario=proof_inputs(scenario), P_e=np.asarray(P_e, dtype=float),
+                  c_e=float(c_e), delta=float(delta), thrust_floor=float(thrust_floor),
+                  max_evaluations=int(max_evaluations), rtol=float(rtol))
+    return _cached_maximum("command-rate", command_rate_bound, inputs, cache)

@@ -165,7 +165,7 @@ class CarrierSpace:
         self.loop = IntervalLoop(scenario.with_(true_plant=None), scenario.simulation.t_final)
         self.R_e = np.sqrt(max(c_e, 0.0)) * np.linalg.cholesky(np.linalg.inv(P_e))
         self.R_b = np.sqrt(max(c_beta, 0.0)) * np.linalg.cholesky(np.linalg.inv(P_beta))
-        pieces = np.concatenate([_cut(a, b) for a, b in self.loop.interval_reference.pieces])
+        pieces = np.concatenate([time_pieces(a, b) for a, b in self.loop.interval_reference.pieces])
         half = np.array([1.0 if c_e > 0 else 0.0] * 6 + [1.0 if c_beta > 0 else 0.0] * 2)
         self.lo = np.column_stack([pieces[:, 0], np.tile(-half, (len(pieces), 1))])
         self.hi = np.column_stack([pieces[:, 1], np.tile(half, (len(pieces), 1))])
@@ -267,10 +267,10 @@ class CarrierSpace:
         return total.sqrt(), smear, np.full((2, n, len(x)), np.nan)
 
 
-def _cut(a: float, b: float) -> np.ndarray:
-    """``[a, b]`` cut into pieces of at most :data:`CARRIER_TIME_PIECE`, rows ``(lo, hi)``;
-    the edges are shared and the last is ``b`` itself (a box must not leave its segment)."""
-    edges = np.linspace(a, b, max(1, int(np.ceil((b - a) / CARRIER_TIME_PIECE))) + 1)
+def time_pieces(a: float, b: float, piece: float = CARRIER_TIME_PIECE) -> np.ndarray:
+    """``[a, b]`` cut into pieces of at most ``piece`` [s], rows ``(lo, hi)``; the edges are
+    shared and the last is ``b`` itself (a box must not leave its segment)."""
+    edges = np.linspace(a, b, max(1, int(np.ceil((b - a) / piece))) + 1)
     edges[0], edges[-1] = a, b
     return np.column_stack([edges[:-1], edges[1:]])
 

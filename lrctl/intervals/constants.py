@@ -12,7 +12,7 @@ import numpy as np
 
 from ..model import generalized_force, mass_solve
 from ..scenario import Scenario
-from .arithmetic import HALF_PI, Interval, centred, intersect
+from .arithmetic import HALF_PI, Interval, centred, floored, intersect
 from .branch_and_bound import Maximum, maximize
 from .domain import COMMAND_BALL, CommandSpace
 from .dual import Dual, innermost
@@ -53,35 +53,16 @@ def attitude(space: CommandSpace, x, vertical_floor: float = 0.0):
 
     ``vertical_floor``: a proven lower bound on :func:`vertical_thrust` over the domain;
     when it is positive the vertical component is replaced by ``max(it, vertical_floor)``
-    (:func:`_floored`; the same on the domain), which keeps atan2 away from its cut (the
-    enclosure inside ``(-pi/2, pi/2)``) and its derivative finite (denominator
-    ``>= vertical_floor^2``) on every box, also where a box reaches outside the domain.
-    Without it a box whose vertical component may be negative gets ``[-pi, pi]`` where the
-    angle may wrap.
+    (:func:`~lrctl.intervals.arithmetic.floored`; the same on the domain), which keeps
+    atan2 away from its cut (the enclosure inside ``(-pi/2, pi/2)``) and its derivative
+    finite (denominator ``>= vertical_floor^2``) on every box, also where a box reaches
+    outside the domain. Without it a box whose vertical component may be negative gets
+    ``[-pi, pi]`` where the angle may wrap.
     """
     num, den = space.world_thrust(x)
     if vertical_floor > 0.0:
-        den = _floored(den, vertical_floor)
+        den = floored(den, vertical_floor)
     return _wrap_guard(np.arctan2(num, den))
-
-
-def _floored(v, floor: float):
-    """``max(v, floor)`` over boxes: the enclosure raised to at least ``floor``.
-
-    On the domain ``v >= floor`` (proven), so this is ``v`` there; on the parts of a box
-    outside the domain it is the Lipschitz function ``max(v, floor)``, whose generalized
-    derivative lies between 0 and ``v'``: where the floor acts on a box, the derivative
-    enclosure is widened to hold 0, so the mean-value form (Clarke's mean value theorem)
-    stays sound on the whole box, not only on its part in the domain.
-    """
-    if isinstance(v, Dual):
-        acts = Interval.lift(innermost(v.v)).lo < floor
-        d = Interval.lift(v.d)
-        d = Interval(np.where(acts, np.minimum(d.lo, 0.0), d.lo),
-                     np.where(acts, np.maximum(d.hi, 0.0), d.hi))
-        return Dual(_floored(v.v, floor), d, v.level)
-    v = Interval.lift(v)
-    return Interval(np.maximum(v.lo, floor), np.maximum(v.hi, floor))
 
 
 def _wrap_guard(beta):

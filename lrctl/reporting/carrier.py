@@ -279,7 +279,10 @@ def compare(scenario: Scenario, certificate: Certificate, tick=None, known: Sequ
             tick()
     construction = certificate.tight
     u1_inf, how = thrust_floor(construction)
-    consts = filter_constants(design_scenario(scenario, Design(omega=BANDWIDTHS[0])), construction)
+    # The lag's necessary bandwidth from the sampled sup |beta^c'| (a lower estimate: still a
+    # necessary condition); verify's certificate uses the proven one.
+    consts = filter_constants(design_scenario(scenario, Design(omega=BANDWIDTHS[0])), construction,
+                              prove=False)
     delta, eps = certificate.delta, certificate.eps
     room = (1.0 - min(FILTER_SPLITS)) * delta
     filters = [(d.label(eps), d.omega or d.ratio / eps) for d in compared if d != PAPER]

@@ -29,7 +29,8 @@ The couplings, added to those of :func:`lrctl.stability.plant_eps.comparison_sys
   |w^ - w|``).
 - ``beta^c'`` into z1: ``beta^c' = beta^c'_sf + d beta^c / d q2 . (q2' - q2'_sf)`` exactly
   (``beta^c(t, q1, q2)`` does not depend on q2'), where ``_sf`` is the state-feedback field
-  at the same state. ``|beta^c'_sf|`` is a non-vanishing input (sampled sup on the domain);
+  at the same state. ``|beta^c'_sf|`` is a non-vanishing input (its sup on the domain by interval branch and
+  bound, :func:`lrctl.intervals.proven_command_rate`, the sampled one beside it);
   ``q2' - q2'_sf`` is the sum of the e2 perturbations of the plant's comparison system
   other than e_beta (estimates in v, Coriolis, attitude allocation), each bounded there; and
   ``|d beta^c / d q2| <= ||Pi|| (k2 lambda_max(M) + 2 a sup |alpha_dot|) / inf u1^c``
@@ -106,6 +107,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..closed_loop import FILTER_AT, initial_state
+from ..intervals import Maximum, proven_command_rate
 from ..observer import fast_matrix, observer_coefficients
 from ..reference import disturbance_derivatives
 from ..scenario import CHANNELS, Scenario
@@ -157,10 +159,18 @@ class FilterConstants:
     rate_gain : float
         ``|d beta^c / d q2| <= rate_gain``.
     rate_sup : float
-        Sampled ``sup |beta^c'|`` along the state-feedback field on the domain.
+        ``sup |beta^c'|`` along the state-feedback field on the domain, as the certificate
+        uses it: the interval bound when it is finite, else the sampled value.
     rate_points : int
+        Domain points behind ``rate_sampled``.
     u1_method : str
         ``"interval"`` or ``"sampled"``: how ``u1_inf`` was obtained.
+    rate_sampled : float
+        The sampled ``sup |beta^c'|`` (a lower estimate, beside the bound).
+    rate_method : str
+        ``"interval"`` or ``"sampled"``: how ``rate_sup`` was obtained.
+    rate_proven : lrctl.intervals.Maximum or None
+        The branch and bound of :func:`lrctl.intervals.proven_command_rate` (None: not run).
     """
 
     omega: float
@@ -171,6 +181,20 @@ class FilterConstants:
     rate_sup: float
     rate_points: int
     u1_method: str = "sampled"
+    rate_sampled: float = math.nan
+    rate_method: str = "sampled"
+    rate_proven: Maximum | None = None
+
+    def rate_text(self) -> str:
+        """How ``rate_sup`` was obtained, with the sampled value beside the bound."""
+        sampled = f"sampled {self.rate_sampled:.6g} over {self.rate_points} points (jets)"
+        m = self.rate_proven
+        if self.rate_method == "interval":
+            return (f"interval (branch and bound, {m.evaluations} boxes, "
+                    f"{'converged' if m.converged else 'stopped on ' + m.stopped}; best point "
+                    f"{m.lower:.6g}; {sampled})")
+        why = "" if m is None else f"; the interval bound is {m.upper:.6g}, unusable"
+        return f"{sampled}{why}"
 
 
 def angle_lipschitz(pi_norm: float, u1_inf: float, force_error_max: float) -> float:
@@ -197,26 +221,42 @@ def thrust_floor(construction: Construction) -> tuple[float, str]:
     return float(construction.domain.evaluation.u1_inf), "sampled"
 
 
-def filter_constants(scenario: Scenario, construction: Construction) -> FilterConstants:
-    """:class:`FilterConstants` on the domain of ``construction``."""
+def filter_constants(scenario: Scenario, construction: Construction, *,
+                     prove: bool = True) -> FilterConstants:
+    """:class:`FilterConstants` on the domain of ``construction``.
+
+    ``sup |beta^c'|`` is :func:`lrctl.intervals.proven_command_rate`'s bound over the
+    domain, ``[0, t_final] x Omega_e x {|beta - beta^c| <= delta}`` (with the proven ``inf
+    u1^c`` as its thrust floor when there is one), and the sampled supremum over
+    :data:`RATE_POINTS` points of the same domain beside it; the sampled one alone when the
+    bound is unbounded or ``prove`` is False.
+    """
     b = construction.plant.bounds
     om = construction.omega
     u1_inf, how = thrust_floor(construction)
     pi_norm = max(1.0, 1.0 / scenario.plant.L)
     samples = DomainSampler(scenario, om.rule.P)(om.c_e, om.delta)
     take = np.linspace(0, samples.n - 1, min(RATE_POINTS, samples.n)).astype(int)
-    loop = StateFeedback(scenario, disturbance_known=True)
+    # The certificate is the model's: the state-feedback loop on [plant], as the bound's.
+    loop = StateFeedback(scenario.with_(true_plant=None), disturbance_known=True)
     X = np.zeros((8, take.size))
     X[0:3], X[3:6] = samples.q1[take].T, samples.q2[take].T
     t = samples.t[take].astype(float)
     # beta^c does not depend on beta; beta^c' does (through q2'): place beta, then read it.
     X[6] = loop.carrier_command(t, X)[2] + samples.beta_tilde1[take]
-    rate = np.abs(loop.carrier_command(t, X)[3])
+    sampled = float(np.abs(loop.carrier_command(t, X)[3]).max())
+    proven = None
+    if prove and math.isfinite(om.c_e):
+        proven = proven_command_rate(scenario, om.rule.P, om.c_e, om.delta,
+                                     u1_inf if how == "interval" else 0.0)
+    usable = proven is not None and math.isfinite(proven.upper)
     return FilterConstants(
         omega=float(scenario.observer.filter_bandwidth), pi_norm=pi_norm, u1_inf=u1_inf,
         nu_gain=angle_lipschitz(pi_norm, u1_inf, b.force_error_max),
         rate_gain=command_rate_gain(pi_norm, b.k[1], b.lambda_max_M, b.a, b.rate_true, u1_inf),
-        rate_sup=float(rate.max()), rate_points=int(take.size), u1_method=how)
+        rate_sup=float(proven.upper) if usable else sampled, rate_points=int(take.size),
+        u1_method=how, rate_sampled=sampled, rate_method="interval" if usable else "sampled",
+        rate_proven=proven)
 
 
 def _pad(M: np.ndarray, rows: int | None = None, cols: int | None = None) -> np.ndarray:
@@ -302,7 +342,7 @@ def filter_system(scenario: Scenario, construction: Construction, P_beta: np.nda
     inputs = tuple(sigma_inputs) + (ConstantBound(
         "b0_command_rate", "slow", z1_row, consts.rate_sup,
         f"z1' gets -beta^c'_sf: sup |beta^c'| = {consts.rate_sup:.6g} along the state-feedback "
-        f"field on the domain (sampled, {consts.rate_points} points, jets)", "sampled"),)
+        f"field on the domain ({consts.rate_text()})", consts.rate_method),)
     z2_max = 10.0 * (consts.rate_sup + 1.0)
     domain = tuple(DomainFactor(f.label, _pad(f.selector, cols=N_SLOW), f.weight, f.level)
                    for f in paper_domain) + (

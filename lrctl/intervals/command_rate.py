@@ -1,0 +1,128 @@
+"""The carrier command's rate ``beta^c'`` along the state-feedback field, enclosed over the
+domain (part of :mod:`lrctl.intervals`): :class:`RateSpace`, whose supremum
+:func:`lrctl.intervals.bounds.command_rate_bound` bounds.
+
+``beta^c'`` is what the command filter's lag is driven by (``z1' = z2 - beta^c'``,
+:mod:`lrctl.stability.carrier`). Its domain is the proof's: ``t`` in ``[0, t_final]``,
+``e`` in ``Omega_e = {e^T P_e e <= c_e}`` and ``beta = beta^c + beta~1`` with ``|beta~1| <=
+delta`` (``q2'`` depends on ``beta``; nothing depends on ``beta_dot``).
+
+Coordinates
+-----------
+:class:`~lrctl.intervals.carrier.CarrierSpace`'s ``e = R w`` mixes every error into every
+entry, and on a thick domain (the default scenario's ``|e1| <= 0.71``) the enclosures of the
+rate stay hundreds of times too wide whatever the branch and bound does. Here the errors are
+``y = (e1_alpha, e2_alpha, u_x, u_y, e2_x, e2_y)`` with ``u = k1 e1 + k2 e2``, in that order,
+and ``y = sqrt(c_e) R w`` with ``R R^T = T P_e^-1 T^T`` (``y = T e``) lower triangular, so
+``|w| <= 1`` is exactly Omega_e. The allocation (6) reads ``alpha = alpha^d + e1_alpha``,
+``alpha_dot = alpha^d' + e2_alpha`` and ``v = q_ddot^d - sigma_q - u`` (``u_alpha = k1
+e1_alpha + k2 e2_alpha``): the first four entries of ``y``, hence of ``w``. ``e2_x`` and
+``e2_y`` enter only ``v' = q_dddot^d - sigma_q' - k1 e2 - k2 e2'``, linearly, which the
+mean-value form over the ball holds exactly. Along the state-feedback field ``e2' = -u +
+e_beta`` with ``e_beta = M^-1 (tau(u1, u3, beta^c + beta~1) - tau(u1, u3, beta^c))``, written
+with ``(A, B)`` of :func:`~lrctl.intervals.allocation.polar_parts` (``u1 (cos, sin)(beta^c +
+h) = (A c - B s, A s + B c)`` at the angle ``alpha + h``, ``u1 cos(beta^c + h - alpha) = A cos
+h - B sin h``, ``h = beta~1 / 2``) so that no angle is formed, and
+``beta^c' = alpha_dot + (A B' - B A') / (A^2 + B^2)`` (``beta^c = alpha + atan2(B, A)``; the
+same derivative on every branch). ``A^2 + B^2 = (u1^c)^2`` is
+:func:`~lrctl.intervals.arithmetic.floored` to the square of a proven ``inf u1^c``.
+
+The same closed loop as :class:`lrctl.closed_loop.StateFeedback` (the model, the known
+disturbance): the tests hold :meth:`RateSpace.rate` against its ``beta^c'`` at points.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..jets import Jet
+from ..model import mass_solve
+from ..scenario import Scenario
+from .arithmetic import floored
+from .carrier import CarrierSpace, IntervalLoop, time_pieces
+from .allocation import polar_parts
+
+#: Longest time box the rate's branch and bound starts from [s]: longer than
+#: :data:`~lrctl.intervals.carrier.CARRIER_TIME_PIECE`, since on a thick domain the errors,
+#: not the time, widen the enclosures, and every starting box must be cut in those first
+#: (on the default scenario 0.1 s gives a bound 3.9x below 0.01 s for the same boxes; on
+#: analysis/certifiable.toml 1.6 % above it).
+RATE_TIME_PIECE = 0.1
+#: Names of the branch-and-bound variables (``wb2`` is held at 0: the rate does not depend on
+#: ``beta~2``; it keeps :class:`CarrierSpace`'s layout and geometry).
+RATE_VARIABLES = ("t", "w1", "w2", "w3", "w4", "w5", "w6", "wb1", "wb2")
+
+
+def error_coordinates(k1: float, k2: float) -> np.ndarray:
+    """``T`` with ``y = T e``, ``e = (e1_x, e1_y, e1_alpha, e2_x, e2_y, e2_alpha)`` and ``y =
+    (e1_alpha, e2_alpha, u_x, u_y, e2_x, e2_y)``, ``u = k1 e1 + k2 e2`` (module docstring)."""
+    T = np.zeros((6, 6))
+    T[0, 2] = T[1, 5] = T[4, 3] = T[5, 4] = 1.0
+    T[2, 0], T[2, 3] = k1, k2
+    T[3, 1], T[3, 4] = k1, k2
+    return T
+
+
+class RateSpace(CarrierSpace):
+    """``beta^c'`` over boxes of :data:`RATE_VARIABLES` (module docstring), with
+    :class:`CarrierSpace`'s geometry (a unit ball of ``w``; ``wb1`` in ``[-1, 1]``).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    P_e, c_e : ndarray (6, 6), float
+        ``Omega_e``.
+    delta : float
+        ``|beta - beta^c| <= delta`` [rad].
+    thrust_floor : float
+        A proven lower bound on ``u1^c`` over the domain [N] (0: none; the enclosures are
+        then unbounded wherever ``A^2 + B^2`` may reach 0).
+    """
+
+    def __init__(self, scenario: Scenario, P_e, c_e: float, delta: float, thrust_floor: float = 0.0):
+        super().__init__(scenario, P_e, c_e, np.eye(2), float(delta) ** 2)
+        g = scenario.gains
+        self.k1, self.k2 = g.k1, g.k2
+        T = error_coordinates(g.k1, g.k2)
+        G = T @ np.linalg.inv(np.asarray(P_e, dtype=float)) @ T.T
+        self.R_y = np.sqrt(max(c_e, 0.0)) * np.linalg.cholesky(0.5 * (G + G.T))
+        self.delta, self.floor = float(delta), float(thrust_floor)
+        pieces = np.concatenate([time_pieces(a, b, RATE_TIME_PIECE)
+                                 for a, b in self.loop.interval_reference.pieces])
+        self.lo = np.column_stack([pieces[:, 0], np.tile(self.lo[0, 1:], (len(pieces), 1))])
+        self.hi = np.column_stack([pieces[:, 1], np.tile(self.hi[0, 1:], (len(pieces), 1))])
+        self.lo[:, 8] = self.hi[:, 8] = 0.0
+
+    def scale(self) -> np.ndarray:
+        """Sizes for blind bisection: :data:`RATE_TIME_PIECE` in t, the ball elsewhere."""
+        return np.concatenate([[RATE_TIME_PIECE], super().scale()[1:]])
+
+    def rate(self, x):
+        """``beta^c'`` along the state-feedback field over boxes (a list of nine intervals,
+        or duals of them)."""
+        loop: IntervalLoop = self.loop
+        k1, k2, p = self.k1, self.k2, loop.p
+        t, w, b1 = x[0], x[1:7], self.delta * x[7]
+        y = [sum((w[j] * float(self.R_y[i, j]) for j in range(1, i + 1)), w[0] * float(self.R_y[i, 0]))
+             for i in range(6)]
+        e1a, e2a, ux, uy, e2x, e2y = y
+        qd, sig = loop.signals(t)
+        u = (ux, uy, k1 * e1a + k2 * e2a)
+        alpha, alpha_dot = qd[0, 2] + e1a, qd[1, 2] + e2a
+        v = [qd[2, j] - sig[0, j] - u[j] for j in range(3)]
+        A, B, _ = polar_parts(alpha, alpha_dot, *v, p)
+        half = 0.5 * b1
+        c, s = np.cos(alpha + half), np.sin(alpha + half)
+        step = 2.0 * np.sin(half)
+        r0 = -(A * c - B * s) * step
+        r1 = -(A * s + B * c) * step
+        r2 = p[2] * (A * np.cos(half) - B * np.sin(half)) * step
+        e_beta = mass_solve(alpha, r0, r1, r2, p)
+        e2 = (e2x, e2y, e2a)
+        e2_rate = [e_beta[j] - u[j] for j in range(3)]
+        v_rate = [qd[3, j] - sig[1, j] - k1 * e2[j] - k2 * e2_rate[j] for j in range(3)]
+        alpha_j = Jet(alpha, alpha_dot, 0.0)
+        alpha_dot_j = Jet(alpha_dot, qd[2, 2] + e2_rate[2], 0.0)
+        Aj, Bj, _ = polar_parts(alpha_j, alpha_dot_j, *(Jet(v[j], v_rate[j], 0.0) for j in range(3)), p)
+        turn = A * Bj.d1 - B * Aj.d1
+        return alpha_dot + turn / floored(A * A + B * B, self.floor * self.floor)
