@@ -20,6 +20,7 @@ import pytest
 from lrctl.control import allocate
 from lrctl.simulation import StateFeedback, simulate
 from lrctl.stability import carrier as C
+from lrctl.stability.carrier_design import carrier_design
 from lrctl.stability.certificate import verify
 from lrctl.stability.construction import Construction, DomainFacts
 from lrctl.stability.domain import DomainEvaluation
@@ -113,7 +114,7 @@ def test_paper_caveat_carries_the_coupling_ratio(default_sc):
     assert np.isclose(C.paper_coupling_ratio(default_sc.with_(eps=0.005), 12.57), 4 * a)
     assert np.isclose(C.paper_coupling_ratio(default_sc, 2 * 12.57), a / 2)
     assert 2400 < a < 2500  # |rho| lambda_max(M) / (eps^2 ||A0|| 12.57 N) at eps = 0.01
-    out = C.carrier_design(default_sc, _paper_construction(default_sc, 12.57), None)
+    out = carrier_design(default_sc, _paper_construction(default_sc, 12.57), None)
     text = {t.label: t.reason for t in out.plant.excluded}["beta_measurement"]
     assert f"{a:.4g}" in text and "1/eps^2" in text and "observer.carrier = 'filter'" in text
 

@@ -102,6 +102,17 @@ def _joint_lines(result, para) -> list:
                 f"the chain uses the {used} domain")
 
 
+def _lag_lines(result, para) -> list:
+    """The eps-scaled filter's lag bound (part of its certificate), when it has one."""
+    lag = result.tight.carrier_lag
+    if lag is None:
+        return []
+    return para(f"command filter at w = {number(lag.ratio)}/eps: |beta_f - beta^c| <= "
+                f"{number(lag.initial)} + {number(lag.lag)} (lag) + {number(lag.nu)} (nu) = "
+                f"{number(lag.total)} {'<=' if lag.holds else '>'} delta - delta_b = "
+                f"{number(lag.room)} rad along the loop at eps = {number(lag.eps_bar)}")
+
+
 def render_table(result, width: int = WIDTH) -> str:
     """The checks, the eps* bracket against the configured eps, and the caveats, as text.
 
@@ -140,6 +151,7 @@ def render_table(result, width: int = WIDTH) -> str:
         *(para(f"cross-term LMI: (0, {number(lmi.extension.a)}] block-diagonal, "
                 f"[{number(lmi.extension.a)}, {number(lmi.extension.b)}] with the x-eta cross term "
                 f"({lmi.extension.solves} solves)") if lmi.extension is not None else []),
+        *_lag_lines(result, para),
         *para(f"configured eps = {number(result.eps)}: "
               + ("inside the certified interval" if lmi.feasible and result.eps <= lmi.eps_star
                  else "NOT certified")),

@@ -42,7 +42,7 @@ from ..observer import observer_coefficients
 from ..scenario import Scenario
 from .construction import (Construction, DomainFacts, Factor, Omega, domain_level, factors,
                            paper_construction, tight_construction)
-from .carrier import carrier_design
+from .carrier_design import carrier_design
 from .document import document
 from .domain import DomainEvaluation, DomainSampler, lipschitz_from_thrust
 from .hypotheses import Lemma1, proof_checks
@@ -52,7 +52,7 @@ from .joint import JointCertificate, joint_certificate
 from .lyapunov import LyapunovSolution, lyapunov_solution, sharpened_lyapunov
 from .observer_constants import ObserverConstants, observer_constants
 from .peaking import PeakingInterval, peaking_interval
-from .plant_eps import PlantEpsStar, initial_errors
+from .plant_eps import N_FAST, PlantEpsStar, initial_errors
 from .provenance import constants, sampled_in_verdict
 from .threads import one_blas_thread
 
@@ -348,7 +348,8 @@ def verify(scenario: Scenario, *, delta: float | None = None, eps: float | None 
     lap("joint")
     tight = carrier_design(sc, tight_construction(sc, P_e, P_beta, grid, joint=joint,
                                                   lmi_progress=lmi_progress), P_beta.P)
-    peaking = peaking_interval(sc, tight, tight.plant.initial.eta0,
+    # The observers' errors peak, not the eps-scaled filter's two states appended after them.
+    peaking = peaking_interval(sc, tight, tuple(v[:N_FAST] for v in tight.plant.initial.eta0),
                                eps_hi=max(eps, tight.plant.lmi.eps_star))
     lap("tight")
     paper = paper_construction(sc, P_e, P_beta, grid)

@@ -165,13 +165,17 @@ class DomainFacts:
 
 @dataclass(frozen=True)
 class Construction:
-    """Omega, the domain facts, Lemma 1 and eps* of one construction."""
+    """Omega, the domain facts, Lemma 1 and eps* of one construction; ``carrier_lag`` is the
+    bound on ``|beta_f - beta^c|`` along the loop of the eps-scaled command filter
+    (:class:`~lrctl.stability.carrier.FilterLagBound`, part of its certificate; None for
+    the other carrier designs)."""
 
     name: str
     omega: Omega
     domain: DomainFacts
     lemma1: Lemma1
     plant: PlantEpsStar
+    carrier_lag: object | None = None
 
 
 def domain_level(sc: Scenario, fp: FixedPoint, rule: OmegaERule, grid: ReferenceGrid):

@@ -70,7 +70,12 @@ __all__ = ["SCHEMA_VERSION", "VIEWS", "View", "document", "to_plain"]
 #: certificate covers ``(0, a]``), ``rate``, ``rho``, ``level``, ``lambda_max_vertices``,
 #: ``columns``, ``solves``, ``history`` (``[b, certified, rho, rates tried]`` per candidate)
 #: and ``reason``. The scenario's ``certificate`` table may hold ``cross_term_solves``.
-SCHEMA_VERSION = 7
+#: 8: ``carrier_lag`` (null unless ``observer.carrier = "filter"`` with
+#: ``carrier_bandwidth_ratio``): the bound on ``|beta_f - beta^c|`` along the loop that is
+#: part of the eps-scaled filter's certificate (``eps_bar``, ``ratio``, ``initial``, ``lag``,
+#: ``nu``, ``total``, ``room``, ``holds``, ``eta``); a term's ``enters`` may be
+#: ``"fast_rate"`` (a coupling inside the fast subsystem at its own rate).
+SCHEMA_VERSION = 8
 
 
 def _complex(z) -> list:
@@ -199,6 +204,8 @@ def construction_document(cons, scenario) -> dict:
         "comparison_system": _comparison_system(plant),
         "khalil": plant.khalil,
         "lmi": plant.lmi,
+        "carrier_lag": None if cons.carrier_lag is None else dict(
+            to_plain(cons.carrier_lag), total=cons.carrier_lag.total, holds=cons.carrier_lag.holds),
     }
 
 

@@ -125,7 +125,7 @@ EPS_HI = 1.0
 #: Relative tolerance of the LMI bisection (and of the order check khalil <= lmi).
 LMI_TOL = 0.01
 N_SLOW, N_FAST = 8, 12
-_E2_ROWS = (3, 4, 5)
+E2_ROWS = (3, 4, 5)
 _BETA2_ROW = 7
 _BETA1_COL = 6
 
@@ -445,7 +445,7 @@ def comparison_system(scenario: Scenario, bounds: PlantBounds, *, weight: float,
     b = bounds
     k1, k2, k3, k4 = b.k
     s = weight
-    e2_in = s * _rows(N_SLOW, _E2_ROWS)
+    e2_in = s * _rows(N_SLOW, E2_ROWS)
     coriolis = (b.a / b.m) * (b.rate_hat + b.rate_true)
     alpha2 = _select(N_FAST, [eta_index(2, 1)])
     per_component = [_select(N_FAST, [eta_index(ch, k) for ch in range(3)]) for k in range(3)]
@@ -462,12 +462,12 @@ def comparison_system(scenario: Scenario, bounds: PlantBounds, *, weight: float,
         for ch in range(3):
             for k, label in enumerate(("k1 eps^2 eta1", "k2 eps eta2", "eta3")):
                 out.append(NormBound(
-                    f"estimate_{names[ch]}_{k + 1}", "slow", s * _rows(N_SLOW, [_E2_ROWS[ch]]), "eta",
+                    f"estimate_{names[ch]}_{k + 1}", "slow", s * _rows(N_SLOW, [E2_ROWS[ch]]), "eta",
                     _select(N_FAST, [eta_index(ch, k)]), c[k],
                     f"e2_{names[ch]}' gets {label} exactly (k1 x~1 + k2 x~2 + x~3)", "analytic",
                     exact and k > 0, int(exact and k == 1)))
         out.append(NormBound(
-            "coriolis", "slow", s * _rows(N_SLOW, _E2_ROWS[:2]), "eta", alpha2, eps_bar * coriolis,
+            "coriolis", "slow", s * _rows(N_SLOW, E2_ROWS[:2]), "eta", alpha2, eps_bar * coriolis,
             "|M^-1 (bias(w_hat) - bias(w))| = (a/m)|w_hat^2 - w^2| <= (a/m)(|w_hat| + |w|) eps |eta_alpha,2|",
             "analytic"))
         for k, label in enumerate(("k1 eps^2", "k2 eps", "1")):

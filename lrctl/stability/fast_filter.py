@@ -1,0 +1,285 @@
+"""The command filter at the observer's speed: ``observer.carrier = "filter"`` with
+``carrier_bandwidth_ratio = c``, ``w = c / eps`` (:mod:`lrctl.closed_loop`), in the certificate.
+
+With ``w = c / eps`` the filter belongs to the fast subsystem. In ``zeta = (z1, eps z2)``
+(``z1 = beta_f - beta^c``, ``z2 = beta_f'``)::
+
+    eps zeta1' = zeta2 - eps beta^c'
+    eps zeta2' = -c^2 zeta1 - 2 c zeta2 - c^2 nu
+
+so ``zeta`` joins eta with ``A_zeta = [[0, 1], [-c^2, -2c]]``, independent of eps
+(:func:`fast_filter_system`). The couplings:
+
+- ``-c^2 nu``, ``|nu| <= nu_gain |tau^c-hat - tau^c|``, is a coupling *inside* the fast
+  subsystem at its own rate (a ``fast_rate`` term of :mod:`lrctl.stability.singular`): a
+  one-way cascade platform observer -> filter with eps-independent gains
+  ``c^2 nu_gain lambda_max(M) (k1 eps^2, k2 eps, 1)`` on the platform's eta components
+  (and the Coriolis part). Unlike the paper's ``rho nu / eps^2`` it does not grow as eps
+  shrinks;
+- ``-eps beta^c'`` is an ordinary slow-to-fast input: ``beta^c'_sf`` (constant bound) and
+  ``(d beta^c / d q2)(q2' - q2'_sf)`` (the rate terms, as for the fixed filter of
+  :mod:`lrctl.stability.carrier`);
+- the platform sees ``ell |zeta1|`` (fast to slow, as ``eta3`` does);
+- the lag: ``z1 = O(eps)`` in steady state (``zeta1 = -2 eps beta^c' / c - nu``), so it
+  vanishes with eps instead of binding (the fixed-bandwidth filter's
+  ``2 sup |beta^c'| / w``).
+
+Omega: Omega_e and ``Omega_b = {b^T P_beta b <= delta_b^2 / (P_beta^-1)_11}`` in the LMI,
+``b = (beta - beta_f, beta_dot - beta_f')``; and ``|zeta1| <= delta -
+delta_b`` (so that ``|beta - beta^c| <= delta``, where the domain's constants hold) by a
+bound along the loop, :func:`filter_lag_bound`, not by V: the platform observer's error is
+driven by ``sigma'`` and its own Coriolis mismatch only (not by x, nor by zeta), so it has an
+a-priori bound ``|eta_{j,k}(t)| <= sup_s |e_k^T e^{A0 s} eta_j(0)| + eps_bar (L1_{k,3} b_j +
+L1_{k,2} coriolis |eta_alpha,2|)`` (``L1_{k,m} = int |e_k^T e^{A0 s} e_m| ds``, alpha first),
+and the filter is linear: ``zeta1`` from ``-beta^c'`` has the nonnegative impulse response
+``(1 + w t) e^{-w t}`` (L1 norm ``2/w = 2 eps/c``), from ``-nu`` ``w^2 t e^{-w t}`` (L1 norm 1),
+and from ``zeta(0) = (beta(0) - beta^c(0), 0)`` (the filter starts at rest on the measured
+attitude) at most ``|zeta1(0)|``. So ``|zeta1(t)| <= |zeta1(0)| + (2 eps_bar / c) sup |beta^c'|
++ sup |nu|`` with ``sup |beta^c'|`` and ``sup |nu|`` from the terms' gains at those eta bounds;
+the bound grows with eps_bar, and eps* is capped where it reaches ``delta - delta_b``
+(posing ``|zeta1| <= delta - delta_b`` as a level of ``eta^T P_f eta`` instead needs ``P_f =
+O(1)`` and an O(1) ultimate bound from the fast inputs: measured on the default scenario,
+``rho`` about 6000 at eps = 1e-3). An initial estimation error that peaks is not covered
+(the impulse bound takes the fast part to be ``A_f`` alone): the search says so.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..scenario import CHANNELS, Scenario
+from .bisection import log_bisect
+from .carrier import ACCELERATION_TERMS, N_SLOW_PAPER, PAPER_CARRIER_TERMS, filter_initial
+from .carrier_constants import FilterConstants, filter_constants
+from .construction import Construction
+from .plant_eps import (E2_ROWS, EPS_HI, LMI_TOL, PlantEpsStar, comparison_system, constant_inputs,
+                        domain_factors, eta_index, excluded_terms)
+from .singular import (ConstantBound, InitialCondition, LMICertificate, NormBound, SingularSystem,
+                       khalil_eps_star, lmi_eps_star)
+from .tight import impulse_response, l1_of_response
+
+__all__ = ["FAST_FILTER_SPLITS", "FilterLagBound", "fast_filter_eps_star", "fast_filter_system",
+           "filter_lag_bound"]
+
+#: Fractions of delta given to ``|beta - beta_f|`` (the rest to ``|beta_f - beta^c|``, which
+#: the lag bound needs most of): on the default scenario at c = 2 the split 0.125 certifies
+#: 2.89e-3, 0.25 2.62e-3 and 0.5 1.77e-3 (capped by the lag bound); each split is a full
+#: search (about 70, 40 and 13 s).
+FAST_FILTER_SPLITS = (0.125, 0.25)
+
+
+def _padded(M: np.ndarray, rows: int, cols: int) -> np.ndarray:
+    """``M`` in the top-left corner of a rows x cols zero matrix."""
+    out = np.zeros((rows, cols))
+    out[:M.shape[0], :M.shape[1]] = M
+    return out
+
+
+def fast_filter_system(scenario: Scenario, construction: Construction, P_beta: np.ndarray,
+                       consts: FilterConstants, ratio: float, split: float) -> SingularSystem:
+    """The comparison system of the filter at ``w = ratio / eps`` (module docstring), with
+    ``delta_b = split delta``: slow ``(s e, b)`` (8), fast ``(eta, zeta)`` (14)."""
+    plant, om = construction.plant, construction.omega
+    b, s, c = plant.bounds, plant.weight, float(ratio)
+    delta_b = split * om.delta
+    c_b = delta_b**2 / float(np.linalg.inv(P_beta)[0, 0])
+    base = comparison_system(scenario, b, weight=s)
+    n, N = base.n, base.N + 2
+    z1, z2 = base.N, base.N + 1
+    A_f = _padded(base.A_f, N, N)
+    A_f[z1, z2], A_f[z2, z1], A_f[z2, z2] = 1.0, -c * c, -2.0 * c
+    zeta1_row, zeta2_row = np.eye(N)[:, [z1]], np.eye(N)[:, [z2]]
+    e2_in = s * np.eye(n)[:, list(E2_ROWS)]
+    components = [np.eye(N)[[eta_index(ch, k) for ch in range(3)]] for k in range(3)]
+    alpha2 = np.eye(N)[[eta_index(2, 1)]]
+    nu = c * c * consts.nu_gain
+    nu_method = "sampled" if consts.u1_method == "sampled" else "analytic"
+    how = (f"eps zeta2' gets -c^2 nu, c = {c:g}, |nu| <= {consts.nu_gain:.6g} |tau^c-hat - tau^c| "
+           f"(angle of the allocation, inf u1^c {consts.u1_method})")
+
+    def on_eta(t: NormBound) -> NormBound:
+        """A term of the 8 + 12 system on the 8 + 14 one (zeta appended to eta)."""
+        G = t.input_matrix if t.enters == "slow" else _padded(t.input_matrix, N, t.input_matrix.shape[1])
+        S = t.selector if t.acts_on == "x" else _padded(t.selector, t.selector.shape[0], N)
+        return dataclasses.replace(t, input_matrix=G, selector=S)
+
+    def terms(eps_bar: float):
+        paper = [on_eta(t) for t in base.terms_at(eps_bar)]
+        out = list(paper)
+        out.append(NormBound(
+            "e_beta_filter", "slow", e2_in, "eta", zeta1_row.T, b.lipschitz,
+            "|e_beta| <= ell |beta - beta^c| <= ell |b1| + ell |zeta1|, zeta1 = beta_f - beta^c",
+            "analytic"))
+        out += [NormBound(
+            f"rate_{t.label}", "fast", zeta1_row, t.acts_on, t.selector, consts.rate_gain * t.gain,
+            f"eps zeta1' gets -eps (d beta^c/d q2)(q2' - q2'_sf), |d beta^c/d q2| <= "
+            f"{consts.rate_gain:.6g} (inf u1^c {consts.u1_method}) times [{t.formula}]",
+            "sampled" if "sampled" in (t.method, consts.u1_method) else "analytic")
+            for t in paper if t.label.startswith(ACCELERATION_TERMS)]
+        weights = (b.k[0] * eps_bar**2, b.k[1] * eps_bar, 1.0)
+        out += [NormBound(f"nu_{k + 1}", "fast_rate", zeta2_row, "eta", components[k],
+                          nu * b.lambda_max_M * weights[k],
+                          f"{how}: lambda_max(M) {label} |eta_(x,y,alpha),{k + 1}|", nu_method)
+                for k, label in enumerate(("k1 eps^2", "k2 eps", "1"))]
+        out.append(NormBound("nu_coriolis", "fast_rate", zeta2_row, "eta", alpha2,
+                             nu * b.a * (b.rate_hat + b.rate_true) * eps_bar,
+                             f"{how}: a (|w_hat| + |w|) eps |eta_alpha,2|", nu_method))
+        return out
+
+    sigma_inputs = tuple(dataclasses.replace(cb, input_matrix=_padded(cb.input_matrix, N, 1))
+                         for cb in constant_inputs(scenario, 0.0)[:len(CHANNELS)])
+    inputs = sigma_inputs + (ConstantBound(
+        "b0_command_rate", "fast", zeta1_row, consts.rate_sup,
+        f"eps zeta1' gets -eps beta^c'_sf: sup |beta^c'| = {consts.rate_sup:.6g} along the "
+        f"state-feedback field on the domain ({consts.rate_text()})", consts.rate_method),)
+    _, paper_initial = filter_initial(scenario, s)
+    zeta0 = paper_initial.x0[N_SLOW_PAPER:]       # (beta_f - beta^c, beta_f') at t = 0
+    if zeta0[1] != 0.0:
+        raise ValueError("the fast filter's zeta2(0) = eps beta_f'(0) must be 0 (the filter starts at rest)")
+    eta0 = tuple(np.concatenate([v, [zeta0[0] if k == 0 else 0.0, 0.0]])
+                 for k, v in enumerate(paper_initial.eta0))
+    labels = paper_initial.labels + (("zeta1 (beta_f - beta^c)", "zeta2 (eps beta_f')")
+                                     if paper_initial.labels else ())
+    initial = InitialCondition(x0=paper_initial.x0[:N_SLOW_PAPER], eta0=eta0, labels=labels)
+    domain = domain_factors(om.rule.P, om.c_e, P_beta, c_b, s)
+    return SingularSystem(A_x=base.A_x, A_f=A_f, terms=terms,
+                          name=f"plant with the command filter at w = {c:g}/eps",
+                          constant_inputs=inputs, domain=domain, initial=initial)
+
+
+@dataclass(frozen=True)
+class FilterLagBound:
+    """``|zeta1(t)| = |beta_f - beta^c| <= total`` along the loop for every eps in ``(0, eps_bar]``
+    while x stays in Omega (module docstring, :func:`filter_lag_bound`).
+
+    Attributes
+    ----------
+    eps_bar, ratio : float
+    initial : float
+        ``|zeta1(0)| = |beta(0) - beta^c(0)|``.
+    lag : float
+        ``(2 eps_bar / c) sup |beta^c'|``.
+    nu : float
+        ``sup |nu|`` from the platform observer's a-priori error bound.
+    room : float
+        ``delta - delta_b``.
+    eta : ndarray (9,)
+        The a-priori bounds on ``|eta|`` of the platform channels (x, y, alpha; three each).
+    """
+
+    eps_bar: float
+    ratio: float
+    initial: float
+    lag: float
+    nu: float
+    room: float
+    eta: np.ndarray
+
+    @property
+    def total(self) -> float:
+        return self.initial + self.lag + self.nu
+
+    @property
+    def holds(self) -> bool:
+        return self.total <= self.room
+
+
+#: Terms that enter the platform observer's error equations (rows of eta of x, y, alpha).
+_PLATFORM_FAST_TERMS = ("observer_model",)
+
+
+def _abs_norm(selector: np.ndarray, bounds: np.ndarray) -> float:
+    """A bound on ``|S v|`` for ``|v_i| <= bounds_i``: ``|| |S| bounds ||`` (inf where an
+    unbounded entry is reached)."""
+    A = np.abs(selector)
+    return float(np.linalg.norm([sum(a * b for a, b in zip(row, bounds) if a > 0.0) for row in A]))
+
+
+def filter_lag_bound(system: SingularSystem, consts: FilterConstants, ratio: float,
+                     room: float, eps_bar: float) -> FilterLagBound:
+    """:class:`FilterLagBound` of :func:`fast_filter_system` at ``eps_bar`` (module docstring).
+
+    Raises ValueError when a term other than ``observer_model`` enters the platform
+    observer's error equations (the a-priori bound would not cover it)."""
+    terms = system.terms_at(eps_bar)
+    platform = [eta_index(ch, k) for ch in range(3) for k in range(3)]
+    for t in terms:
+        if t.enters != "slow" and np.any(t.input_matrix[platform]) and t.label not in _PLATFORM_FAST_TERMS:
+            raise ValueError(f"{t.label} enters the platform observer's errors: the filter's lag bound does not cover it")
+    A0 = system.A_f[:3, :3]
+    times, X = impulse_response(A0, np.eye(3))
+    L1 = np.array([[float(l1_of_response(times, X[:, :, [m]], np.eye(3)[[k]], per_row=False)[0])
+                    for m in range(3)] for k in range(3)])
+    initial = system.initial
+    peaks = any(np.any(v[platform]) for v in initial.eta0[1:])
+    b0 = {c.label: c.bound for c in system.constant_inputs}
+    om = next(t for t in terms if t.label == "observer_model")
+    eta = np.full(system.N, np.inf)
+    for ch in (2, 0, 1):                     # alpha first: x and y see its eta2
+        v0 = initial.eta0[0][[eta_index(ch, k) for k in range(3)]]
+        hom = np.full(3, np.inf) if peaks else np.max(np.abs(X @ v0), axis=0).reshape(-1)
+        drive = L1[:, 2] * b0[f"b0_{CHANNELS[ch]}"]
+        if ch < 2:
+            drive = drive + L1[:, 1] * om.gain * eta[eta_index(2, 1)]
+        eta[[eta_index(ch, k) for k in range(3)]] = hom + eps_bar * drive
+    rate = consts.rate_sup + sum(t.gain * _abs_norm(t.selector, eta) for t in terms if t.label.startswith("rate_"))
+    nu = sum(t.gain * _abs_norm(t.selector, eta) for t in terms if t.enters == "fast_rate") / ratio**2
+    zeta1 = abs(float(initial.eta0[0][system.N - 2]))
+    return FilterLagBound(eps_bar=eps_bar, ratio=ratio, initial=zeta1, lag=2.0 * eps_bar * rate / ratio,
+                          nu=nu, room=room, eta=eta[platform])
+
+
+def _lag_cap(system, consts, ratio, room, eps_hi) -> tuple[float, FilterLagBound]:
+    """The largest eps_bar <= eps_hi whose :func:`filter_lag_bound` holds (0.0 when none
+    does down to 1e-9 eps_hi), and the bound there (at 1e-9 eps_hi when none holds)."""
+    def bound(e):
+        return filter_lag_bound(system, consts, ratio, room, e)
+
+    if bound(eps_hi).holds:
+        return eps_hi, bound(eps_hi)
+    lo = 1e-9 * eps_hi
+    if not bound(lo).holds:
+        return 0.0, bound(lo)
+    cap = log_bisect(lambda e: bound(e).holds, lo, eps_hi, rtol=1e-4).lo
+    return cap, bound(cap)
+
+
+def fast_filter_eps_star(scenario: Scenario, construction: Construction, P_beta: np.ndarray,
+                         ratio: float, *, splits=FAST_FILTER_SPLITS, eps_hi: float = EPS_HI,
+                         tol: float = LMI_TOL) -> tuple[PlantEpsStar, FilterLagBound]:
+    """eps* of :func:`fast_filter_system` (the family ``w = ratio / eps``, every eps in
+    ``(0, eps*]``): the LMI's best over ``splits`` of delta, each capped where its
+    :func:`filter_lag_bound` stops holding, and Khalil's on that split; with the lag bound at
+    eps* (at the cap when nothing is certified)."""
+    consts = filter_constants(scenario, construction)
+    best = None
+    for split in splits:
+        system = fast_filter_system(scenario, construction, P_beta, consts, ratio, split)
+        cap, lag = _lag_cap(system, consts, ratio, (1.0 - split) * construction.omega.delta, eps_hi)
+        if cap == 0.0:
+            lmi = LMICertificate(0.0, False, False, f"not certified: the filter's lag bound |beta_f - beta^c| <= {lag.total:.4g} rad "
+                                 f"exceeds delta - delta_b = {lag.room:.4g} rad at every eps",
+                                 0.0, "", None, None, (), None, None, None, (), (), bounded=True)
+        else:
+            lmi = lmi_eps_star(system, eps_hi=cap, tol=tol, eps_check=scenario.observer.eps)
+            if lmi.capped and cap < eps_hi:
+                lmi = dataclasses.replace(lmi, capped=False, reason=(
+                    f"capped by the filter's lag bound: |beta_f - beta^c| <= {lag.total:.4g} rad "
+                    f"reaches delta - delta_b = {lag.room:.4g} rad at eps = {cap:.6g}"))
+        if lmi.feasible:
+            lag = filter_lag_bound(system, consts, ratio, lag.room, lmi.eps_star)
+        if best is None or (lmi.feasible and (not best[1].feasible or lmi.eps_star > best[1].eps_star)):
+            best = (system, lmi, lag, cap)
+    system, lmi, lag, cap = best
+    khalil = khalil_eps_star(system, eps_hi=cap) if cap > 0.0 else khalil_eps_star(system, eps_hi=1e-9)
+    errors, _ = filter_initial(scenario, construction.plant.weight)
+    excluded = tuple(t for t in excluded_terms(scenario) if t.label not in PAPER_CARRIER_TERMS)
+    plant = PlantEpsStar(khalil=khalil, lmi=lmi, bounds=construction.plant.bounds,
+                         weight=construction.plant.weight,
+                         terms=tuple(lmi.terms if lmi.feasible else khalil.terms), excluded=excluded,
+                         inputs=system.constant_inputs, domain=system.domain, initial=system.initial,
+                         errors=errors, jerk=None, system=system)
+    return plant, lag
