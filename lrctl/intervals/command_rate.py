@@ -42,12 +42,12 @@ from .arithmetic import floored
 from .carrier import CarrierSpace, IntervalLoop, time_pieces
 from .allocation import polar_parts
 
-#: Longest time box the rate's branch and bound starts from [s]: longer than
+#: Longest time box the rate's branch and bound starts from [s]: a hundred times
 #: :data:`~lrctl.intervals.carrier.CARRIER_TIME_PIECE`, since on a thick domain the errors,
-#: not the time, widen the enclosures, and every starting box must be cut in those first
-#: (on the default scenario 0.1 s gives a bound 3.9x below 0.01 s for the same boxes; on
-#: analysis/certifiable.toml 1.6 % above it).
-RATE_TIME_PIECE = 0.1
+#: not the time, widen the enclosures, and every starting box must be cut in those first.
+#: Measured on 20 000 boxes a sign: the default scenario's bound 143.5 (0.1 s: 184.8; 0.01 s:
+#: 708); analysis/certifiable.toml's converges either way (0.0042885, 0.1 s: 0.0042796).
+RATE_TIME_PIECE = 1.0
 #: Names of the branch-and-bound variables (``wb2`` is held at 0: the rate does not depend on
 #: ``beta~2``; it keeps :class:`CarrierSpace`'s layout and geometry).
 RATE_VARIABLES = ("t", "w1", "w2", "w3", "w4", "w5", "w6", "wb1", "wb2")
