@@ -61,7 +61,7 @@ from .singular import (ConstantBound, InitialCondition, LMICertificate, NormBoun
                        khalil_eps_star, lmi_eps_star)
 from .tight import impulse_response, l1_of_response
 
-__all__ = ["FAST_FILTER_SPLITS", "FilterLagBound", "fast_filter_eps_star", "fast_filter_system",
+__all__ = ["FAST_FILTER_SPLITS", "QUADRATURE_PAD", "FilterLagBound", "fast_filter_eps_star", "fast_filter_system",
            "filter_lag_bound"]
 
 #: Fractions of delta given to ``|beta - beta_f|`` (the rest to ``|beta_f - beta^c|``, which
@@ -198,6 +198,31 @@ def _abs_norm(selector: np.ndarray, bounds: np.ndarray) -> float:
     return float(np.linalg.norm([sum(a * b for a, b in zip(row, bounds) if a > 0.0) for row in A]))
 
 
+#: Relative pad on a sampled L1 norm or peak of an impulse response (4001 samples over 40
+#: time constants, :func:`~lrctl.stability.tight.impulse_response`): the trapezoid's O(dt^2)
+#: error, measured 2.8e-6 on the default observer's responses whose exact L1 is known (and
+#: a simulation reached one of those bounds to 1e-8, tests/test_fast_filter.py).
+QUADRATURE_PAD = 1e-3
+
+
+def _l1_norms(A0: np.ndarray, times: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """``L1[k, m] = int |e_k^T e^{A0 s} e_m| ds``: exactly ``|(A0^-1)_km|`` for a response of
+    one sign on the samples (its integral is ``-(A0^-1)_km``; between samples of one sign a
+    response of the form polynomial times exponential keeps it), else the trapezoid padded
+    by :data:`QUADRATURE_PAD`."""
+    exact = np.abs(np.linalg.inv(A0))
+    out = np.empty((3, 3))
+    for k in range(3):
+        for m in range(3):
+            h = X[:, k, m]
+            if np.all(h >= 0.0) or np.all(h <= 0.0):
+                out[k, m] = exact[k, m]
+            else:
+                out[k, m] = (1.0 + QUADRATURE_PAD) * float(
+                    l1_of_response(times, X[:, :, [m]], np.eye(3)[[k]], per_row=False)[0])
+    return out
+
+
 def filter_lag_bound(system: SingularSystem, consts: FilterConstants, ratio: float,
                      room: float, eps_bar: float) -> FilterLagBound:
     """:class:`FilterLagBound` of :func:`fast_filter_system` at ``eps_bar`` (module docstring).
@@ -211,8 +236,7 @@ def filter_lag_bound(system: SingularSystem, consts: FilterConstants, ratio: flo
             raise ValueError(f"{t.label} enters the platform observer's errors: the filter's lag bound does not cover it")
     A0 = system.A_f[:3, :3]
     times, X = impulse_response(A0, np.eye(3))
-    L1 = np.array([[float(l1_of_response(times, X[:, :, [m]], np.eye(3)[[k]], per_row=False)[0])
-                    for m in range(3)] for k in range(3)])
+    L1 = _l1_norms(A0, times, X)
     initial = system.initial
     peaks = any(np.any(v[platform]) for v in initial.eta0[1:])
     b0 = {c.label: c.bound for c in system.constant_inputs}
@@ -220,7 +244,7 @@ def filter_lag_bound(system: SingularSystem, consts: FilterConstants, ratio: flo
     eta = np.full(system.N, np.inf)
     for ch in (2, 0, 1):                     # alpha first: x and y see its eta2
         v0 = initial.eta0[0][[eta_index(ch, k) for k in range(3)]]
-        hom = np.full(3, np.inf) if peaks else np.max(np.abs(X @ v0), axis=0).reshape(-1)
+        hom = np.full(3, np.inf) if peaks else QUADRATURE_PAD * np.max(np.abs(X @ v0), axis=0).reshape(-1)
         drive = L1[:, 2] * b0[f"b0_{CHANNELS[ch]}"]
         if ch < 2:
             drive = drive + L1[:, 1] * om.gain * eta[eta_index(2, 1)]

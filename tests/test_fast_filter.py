@@ -1,0 +1,85 @@
+"""The eps-scaled command filter's certificate (lrctl.stability.fast_filter), on the default
+scenario flown with ``carrier = "filter"``, ``carrier_bandwidth_ratio = 2``.
+
+What it claims, held against the simulator at the certified eps* and below: the slow state
+stays in the certificate's Omega (Omega_e and Omega_b in the filter's coordinates
+``b = (beta - beta_f, beta_dot - beta_f')``), ``|beta_f - beta^c|`` stays under the lag
+bound, and the platform observer's errors under their a-priori bounds. And what it is: no
+caveat, no sampled constant, the cascade coupling at the fast rate in its terms.
+"""
+
+import numpy as np
+import pytest
+
+from lrctl.empirical import omega_e_level
+from lrctl.scenario import default_scenario
+from lrctl.simulation import simulate
+from lrctl.stability.fast_filter import FAST_FILTER_SPLITS, filter_lag_bound
+
+RATIO = 2.0
+SCENARIO = default_scenario().replace(**{"observer.carrier": "filter",
+                                         "observer.carrier_bandwidth_ratio": RATIO})
+PLATFORM = ("x", "y", "alpha")
+
+
+@pytest.fixture(scope="module")
+def cert(verified):
+    return verified(SCENARIO)
+
+
+def test_the_certificate_covers_the_loop_as_built(cert):
+    lmi = cert.plant.lmi
+    assert lmi.feasible and 0.0 < cert.eps_star.lmi < SCENARIO.observer.eps
+    assert cert.caveats == () and cert.sampled_in_verdict == ()
+    assert [c.name for c in cert.failed] == ["eps <= certified eps* (LMI)"]
+    rate_terms = [t for t in cert.plant.terms if t.enters == "fast_rate"]
+    assert [t.label for t in rate_terms] == ["nu_1", "nu_2", "nu_3", "nu_coriolis"]
+    assert {t.label for t in cert.plant.excluded}.isdisjoint({"varsigma_beta_rate", "beta_measurement"})
+    lag = cert.tight.carrier_lag
+    assert lag.holds and lag.eps_bar == cert.eps_star.lmi and lag.ratio == RATIO
+    assert lag.total == pytest.approx(lag.initial + lag.lag + lag.nu)
+    assert lag.room in [pytest.approx((1 - s) * SCENARIO.certificate.delta) for s in FAST_FILTER_SPLITS]
+
+
+def test_the_lag_bound_grows_with_eps(cert):
+    """Each part is nondecreasing in eps_bar, so holding at eps* covers (0, eps*]."""
+    system, lag = cert.plant.system, cert.tight.carrier_lag
+    from lrctl.stability.carrier_constants import filter_constants
+
+    consts = filter_constants(SCENARIO, cert.tight)
+    values = [filter_lag_bound(system, consts, RATIO, lag.room, e) for e in
+              np.geomspace(1e-3, 1.0, 5) * lag.eps_bar]
+    for a, b in zip(values, values[1:]):
+        assert a.total <= b.total and np.all(a.eta <= b.eta)
+    assert values[-1].total == pytest.approx(lag.total, rel=1e-12)
+
+
+def _platform_errors(run, eps):
+    """``|eta|`` of the platform observers along the run, ``(x~1/eps^2, x~2/eps, x~3)`` per
+    channel, in the order of the lag bound's ``eta``."""
+    s = run.series
+    cols = []
+    for ch in PLATFORM:
+        cols += [np.abs(s[f"e1_{ch}_err"]) / eps**2, np.abs(s[f"e2_{ch}_err"]) / eps,
+                 np.abs(s[f"sigma_{ch}_err"])]
+    return np.stack(cols, axis=1)
+
+
+@pytest.mark.parametrize("fraction", [1.0, 0.5])
+def test_the_loop_stays_where_the_certificate_says(cert, fraction):
+    eps = fraction * cert.eps_star.lmi
+    run = simulate(SCENARIO.replace(**{"observer.eps": eps}), mode="ehgo")
+    assert run.ok, run.message
+    om, plant, lag = cert.omega, cert.plant, cert.tight.carrier_lag
+    assert np.max(omega_e_level(run, om.rule.P)) <= om.c_e
+    s = run.series
+    b = np.stack([s["beta"] - s["beta_f"], s["beta_dot"] - s["beta_f_dot"]], axis=1)
+    omega_b = next(f for f in plant.domain if f.label == "Omega_beta")
+    assert np.max(np.einsum("ni,ij,nj->n", b, omega_b.weight, b)) <= omega_b.level
+    assert np.max(np.abs(s["beta_f"] - s["beta_c_true"])) <= lag.total
+    # The observer's errors reach their bounds (a slow sinusoidal sigma' is nearly the
+    # constant input that attains an L1 bound): the slack is the integrator's rtol.
+    reached = np.max(_platform_errors(run, eps), axis=0)
+    assert np.all(reached <= lag.eta * (1 + 10 * SCENARIO.simulation.rtol))
+    if fraction == 1.0:
+        assert np.max(reached / lag.eta) > 0.99
