@@ -182,15 +182,42 @@ def _lookup(data, path: str):
     return node
 
 
-def _check_path(field: str, path: str, data: dict, *, numeric: bool) -> None:
-    """``path`` must name a scalar field of the base scenario (numeric for MC draws)."""
+def _check_path(field: str, path: str, data: dict, *, numeric: bool, base: Scenario | None = None,
+                probe=None) -> None:
+    """``path`` must name a scalar field of the base scenario (numeric for MC draws).
+
+    A field the base leaves out (an optional key, absent: ``observer.carrier_bandwidth_ratio``
+    on the paper's design) is not an unknown axis: the error says so, and, when ``probe`` (a
+    value of the axis) cannot be set on ``base``, what the base's own rules say it needs."""
     paths = leaf_paths(data)
     if path not in paths:
+        if _absent(data, path):
+            raise ConfigError(field, _absent_detail(path, base, probe))
         hint = _suggest(path, paths)
         raise ConfigError(field, f"unknown axis {path!r}{hint}")
     value = _lookup(data, path)
     if numeric and (isinstance(value, bool) or not isinstance(value, (int, float))):
         raise ConfigError(field, f"{path!r} is {value!r}, not a number; only numeric fields can be drawn")
+
+
+def _absent(data: dict, path: str) -> bool:
+    """Whether ``path`` names a key of ``data`` whose value is None (left out of the base)."""
+    try:
+        return _lookup(data, path) is None
+    except (KeyError, IndexError, TypeError):   # not a key of the scenario, or below an absent table
+        return False
+
+
+def _absent_detail(path: str, base: Scenario | None, probe) -> str:
+    """The error of an axis on a field the base leaves out (:func:`_check_path`)."""
+    detail = (f"{path!r} is a scenario field that the base leaves out (absent); a study varies only "
+              f"fields its base sets: set it in the base scenario")
+    if base is not None and probe is not None:
+        try:
+            base.replace(**{path: probe})
+        except ConfigError as err:
+            detail += f" (on this base, {path} = {probe!r} gives: {err})"
+    return detail
 
 
 def _suggest(key: str, names) -> str:
@@ -238,13 +265,14 @@ def _number(field: str, value) -> float:
     return float(value)
 
 
-def _load_grid(table: dict, data: dict) -> dict:
+def _load_grid(table: dict, data: dict, base: Scenario) -> dict:
     grid = {}
     for path, values in _flatten(table).items():
         field = f"grid.{path}"
         if path_tokens(path) is None:
             raise ConfigError(field, f"{path!r} is not a field path like 'observer.eps' or 'disturbance.x[0].phase'")
-        _check_path(field, path, data, numeric=False)
+        probe = values[0] if isinstance(values, list) and values else None
+        _check_path(field, path, data, numeric=False, base=base, probe=probe)
         if not isinstance(values, list):
             raise ConfigError(field, f"{values!r} has the wrong type; expected a list of values")
         if not values:
@@ -260,7 +288,7 @@ def _load_grid(table: dict, data: dict) -> dict:
     return grid
 
 
-def _load_mc(table: dict, data: dict) -> tuple[int, int, tuple[Draw, ...]]:
+def _load_mc(table: dict, data: dict, base: Scenario) -> tuple[int, int, tuple[Draw, ...]]:
     _keys(table, _MC_KEYS, "monte_carlo.")
     draws, seed = table["draws"], table["seed"]
     if isinstance(draws, bool) or not isinstance(draws, int) or draws < 1:
@@ -274,7 +302,8 @@ def _load_mc(table: dict, data: dict) -> tuple[int, int, tuple[Draw, ...]]:
             field = f"monte_carlo.{kind}.{path}"
             if path_tokens(path) is None:
                 raise ConfigError(field, f"{path!r} is not a field path like 'plant.m_Q'")
-            _check_path(field, path, data, numeric=True)
+            probe = value[0] if kind == "uniform" and isinstance(value, list) and value else None
+            _check_path(field, path, data, numeric=True, base=base, probe=probe)
             if any(p.path == path for p in params):
                 raise ConfigError(field, "is drawn twice; draw each field by one distribution")
             if kind == "uniform":
@@ -339,10 +368,10 @@ def loads(text: str, *, source: str = "<string>", root: Path | None = None) -> S
     data = to_dict(scenario)
     if grid_table is None and mc_table is None:
         raise ConfigError("grid", "missing; a study needs a [grid] or a [monte_carlo] table (or both)")
-    grid = _load_grid(grid_table, data) if grid_table is not None else {}
+    grid = _load_grid(grid_table, data, scenario) if grid_table is not None else {}
     if grid_table is not None and not grid:
         raise ConfigError("grid", "is empty; allowed: at least one axis, e.g. \"observer.eps\" = [0.005, 0.01]")
-    draws, seed, params = _load_mc(mc_table, data) if mc_table is not None else (1, None, ())
+    draws, seed, params = _load_mc(mc_table, data, scenario) if mc_table is not None else (1, None, ())
     scheduler = None
     if dask_table is not None:
         _keys(dask_table, _DASK_KEYS, "dask.")

@@ -106,6 +106,37 @@ def test_bad_study_exits_2_with_one_line(folder):
     assert len(lines) == 1 and "grid.observer.esp" in lines[0] and "Traceback" not in proc.stderr
 
 
+RATIO_AXIS = 'name = "ratio"\nbase = "{base}"\nverify = false\n[grid]\n"observer.carrier_bandwidth_ratio" = [1.0, 2.0]\n'
+
+
+def test_an_axis_the_base_leaves_out_is_named_absent_not_unknown(folder):
+    """The paper's design leaves carrier_bandwidth_ratio out: the error says it is a field the
+    base does not set, and what the base needs for it, in one line with exit 2."""
+    bad = folder / "ratio.toml"
+    bad.write_text(RATIO_AXIS.format(base="default"))
+    proc = run_lrctl("sweep", bad, "--out", folder / "ratio-out")
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, lines
+    assert "grid.observer.carrier_bandwidth_ratio:" in lines[0] and "unknown axis" not in lines[0]
+    assert "leaves out (absent)" in lines[0] and "only with carrier = 'filter'" in lines[0]
+    # A draw has no value to probe: the same words without the base's rule; a field that is
+    # not in the scenario at all is still an unknown axis.
+    mc = 'name = "r"\nbase = "default"\nverify = false\n[monte_carlo]\ndraws = 2\nseed = 1\n[monte_carlo.relative]\n'
+    with pytest.raises(ConfigError, match="leaves out \\(absent\\); a study varies only fields its base sets"):
+        study(folder, mc + '"observer.carrier_bandwidth_ratio" = 0.1\n')
+    with pytest.raises(ConfigError, match="unknown axis 'observer.carrier_ratio'"):
+        study(folder, mc + '"observer.carrier_ratio" = 0.1\n')
+
+
+def test_a_base_that_sets_the_ratio_sweeps_it(folder, default_sc):
+    base = default_sc.replace(**{"observer.carrier": "filter", "observer.carrier_bandwidth_ratio": 0.5})
+    (folder / "filter.toml").write_text(dumps(base))
+    runs = study(folder, RATIO_AXIS.format(base="filter.toml")).runs()
+    assert [r.scenario.observer.carrier_bandwidth_ratio for r in runs] == [1.0, 2.0]
+    assert [r.scenario.observer.filter_bandwidth for r in runs] == [100.0, 200.0]
+
+
 # --------------------------------------------------------------------------- draws
 
 
