@@ -18,7 +18,9 @@ and ``y = sqrt(c_e) R w`` with ``R R^T = T P_e^-1 T^T`` (``y = T e``) lower tria
 ``alpha_dot = alpha^d' + e2_alpha`` and ``v = q_ddot^d - sigma_q - u`` (``u_alpha = k1
 e1_alpha + k2 e2_alpha``): the first four entries of ``y``, hence of ``w``. ``e2_x`` and
 ``e2_y`` enter only ``v' = q_dddot^d - sigma_q' - k1 e2 - k2 e2'``, linearly, which the
-mean-value form over the ball holds exactly. Along the state-feedback field ``e2' = -u +
+mean-value form over the ball holds exactly. Every linear part (``u_alpha``, and ``-k1 e2 + k2
+u`` in ``v'``) is one combination of ``w``, so that each ``w_j`` appears once in it (an exact
+enclosure), and ``e_beta = 2 sin(h) M^-1 r'`` takes its factor once, after the solve. Along the state-feedback field ``e2' = -u +
 e_beta`` with ``e_beta = M^-1 (tau(u1, u3, beta^c + beta~1) - tau(u1, u3, beta^c))``, written
 with ``(A, B)`` of :func:`~lrctl.intervals.allocation.polar_parts` (``u1 (cos, sin)(beta^c +
 h) = (A c - B s, A s + B c)`` at the angle ``alpha + h``, ``u1 cos(beta^c + h - alpha) = A cos
@@ -45,8 +47,8 @@ from .allocation import polar_parts
 #: Longest time box the rate's branch and bound starts from [s]: a hundred times
 #: :data:`~lrctl.intervals.carrier.CARRIER_TIME_PIECE`, since on a thick domain the errors,
 #: not the time, widen the enclosures, and every starting box must be cut in those first.
-#: Measured on 20 000 boxes a sign: the default scenario's bound 143.5 (0.1 s: 184.8; 0.01 s:
-#: 708); analysis/certifiable.toml's converges either way (0.0042885, 0.1 s: 0.0042796).
+#: Measured on 20 000 boxes a sign: the default scenario's bound 64.3 (from 0.1 s: 83.6);
+#: analysis/certifiable.toml's converges either way.
 RATE_TIME_PIECE = 1.0
 #: Names of the branch-and-bound variables (``wb2`` is held at 0: the rate does not depend on
 #: ``beta~2``; it keeps :class:`CarrierSpace`'s layout and geometry).
@@ -82,11 +84,19 @@ class RateSpace(CarrierSpace):
     def __init__(self, scenario: Scenario, P_e, c_e: float, delta: float, thrust_floor: float = 0.0):
         super().__init__(scenario, P_e, c_e, np.eye(2), float(delta) ** 2)
         g = scenario.gains
-        self.k1, self.k2 = g.k1, g.k2
+        self.k1, self.k2 = k1, k2 = g.k1, g.k2
         T = error_coordinates(g.k1, g.k2)
         G = T @ np.linalg.inv(np.asarray(P_e, dtype=float)) @ T.T
         self.R_y = np.sqrt(max(c_e, 0.0)) * np.linalg.cholesky(0.5 * (G + G.T))
         self.delta, self.floor = float(delta), float(thrust_floor)
+        # The linear parts, each one combination of w (every w_j once: exact enclosures):
+        # rows e1_alpha, e2_alpha, u_x, u_y, u_alpha, and v' + k2 e_beta - (q_dddot^d - sigma') =
+        # -k1 e2 + k2 u (e2 = (e2_x, e2_y, e2_alpha)).
+        Y = self.R_y
+        u_alpha = k1 * Y[0] + k2 * Y[1]
+        e2, u = (Y[4], Y[5], Y[1]), (Y[2], Y[3], u_alpha)
+        self.linear = np.vstack([Y[0], Y[1], Y[2], Y[3], u_alpha] +
+                                [-k1 * e2[j] + k2 * u[j] for j in range(3)])
         pieces = np.concatenate([time_pieces(a, b, RATE_TIME_PIECE)
                                  for a, b in self.loop.interval_reference.pieces])
         self.lo = np.column_stack([pieces[:, 0], np.tile(self.lo[0, 1:], (len(pieces), 1))])
@@ -101,28 +111,31 @@ class RateSpace(CarrierSpace):
         """``beta^c'`` along the state-feedback field over boxes (a list of nine intervals,
         or duals of them)."""
         loop: IntervalLoop = self.loop
-        k1, k2, p = self.k1, self.k2, loop.p
+        k2, p = self.k2, loop.p
         t, w, b1 = x[0], x[1:7], self.delta * x[7]
-        y = [sum((w[j] * float(self.R_y[i, j]) for j in range(1, i + 1)), w[0] * float(self.R_y[i, 0]))
-             for i in range(6)]
-        e1a, e2a, ux, uy, e2x, e2y = y
+        e1a, e2a, ux, uy, ua, *shear = [_combination(row, w) for row in self.linear]
         qd, sig = loop.signals(t)
-        u = (ux, uy, k1 * e1a + k2 * e2a)
+        u = (ux, uy, ua)
         alpha, alpha_dot = qd[0, 2] + e1a, qd[1, 2] + e2a
         v = [qd[2, j] - sig[0, j] - u[j] for j in range(3)]
         A, B, _ = polar_parts(alpha, alpha_dot, *v, p)
         half = 0.5 * b1
         c, s = np.cos(alpha + half), np.sin(alpha + half)
+        # M^-1 is linear: the factor 2 sin(h) of every entry of r multiplies its solution once.
         step = 2.0 * np.sin(half)
-        r0 = -(A * c - B * s) * step
-        r1 = -(A * s + B * c) * step
-        r2 = p[2] * (A * np.cos(half) - B * np.sin(half)) * step
-        e_beta = mass_solve(alpha, r0, r1, r2, p)
-        e2 = (e2x, e2y, e2a)
+        unit = mass_solve(alpha, -(A * c - B * s), -(A * s + B * c),
+                          p[2] * (A * np.cos(half) - B * np.sin(half)), p)
+        e_beta = [step * unit[j] for j in range(3)]
         e2_rate = [e_beta[j] - u[j] for j in range(3)]
-        v_rate = [qd[3, j] - sig[1, j] - k1 * e2[j] - k2 * e2_rate[j] for j in range(3)]
+        v_rate = [qd[3, j] - sig[1, j] + shear[j] - k2 * e_beta[j] for j in range(3)]
         alpha_j = Jet(alpha, alpha_dot, 0.0)
         alpha_dot_j = Jet(alpha_dot, qd[2, 2] + e2_rate[2], 0.0)
         Aj, Bj, _ = polar_parts(alpha_j, alpha_dot_j, *(Jet(v[j], v_rate[j], 0.0) for j in range(3)), p)
         turn = A * Bj.d1 - B * Aj.d1
         return alpha_dot + turn / floored(A * A + B * B, self.floor * self.floor)
+
+
+def _combination(row: np.ndarray, w) -> object:
+    """``sum_j row_j w_j`` over the entries of ``w``, skipping the zero coefficients."""
+    terms = [w[j] * float(c) for j, c in enumerate(row) if c != 0.0]
+    return sum(terms[1:], terms[0]) if terms else 0.0 * w[0]
