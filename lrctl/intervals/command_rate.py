@@ -20,7 +20,8 @@ e1_alpha + k2 e2_alpha``): the first four entries of ``y``, hence of ``w``. ``e2
 ``e2_y`` enter only ``v' = q_dddot^d - sigma_q' - k1 e2 - k2 e2'``, linearly, which the
 mean-value form over the ball holds exactly. Every linear part (``u_alpha``, and ``-k1 e2 + k2
 u`` in ``v'``) is one combination of ``w``, so that each ``w_j`` appears once in it (an exact
-enclosure), and ``e_beta = 2 sin(h) M^-1 r'`` takes its factor once, after the solve. Along the state-feedback field ``e2' = -u +
+enclosure), and ``e_beta = 2 sin(h) M^-1 r'`` takes its factor once, after ``M^-1``
+reduced by hand to one factor ``A cos h - B sin h`` per entry. Along the state-feedback field ``e2' = -u +
 e_beta`` with ``e_beta = M^-1 (tau(u1, u3, beta^c + beta~1) - tau(u1, u3, beta^c))``, written
 with ``(A, B)`` of :func:`~lrctl.intervals.allocation.polar_parts` (``u1 (cos, sin)(beta^c +
 h) = (A c - B s, A s + B c)`` at the angle ``alpha + h``, ``u1 cos(beta^c + h - alpha) = A cos
@@ -38,7 +39,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..jets import Jet
-from ..model import mass_solve
+from ..model import mass_terms
 from ..scenario import Scenario
 from .arithmetic import floored
 from .carrier import CarrierSpace, IntervalLoop, time_pieces
@@ -47,7 +48,8 @@ from .allocation import polar_parts
 #: Longest time box the rate's branch and bound starts from [s]: a hundred times
 #: :data:`~lrctl.intervals.carrier.CARRIER_TIME_PIECE`, since on a thick domain the errors,
 #: not the time, widen the enclosures, and every starting box must be cut in those first.
-#: Measured on 20 000 boxes a sign: the default scenario's bound 64.3 (from 0.1 s: 83.6);
+#: Measured on 20 000 boxes a sign (before the last rewrite of e_beta): the default
+#: scenario's bound 64.3 (from 0.1 s: 83.6);
 #: analysis/certifiable.toml's converges either way.
 RATE_TIME_PIECE = 1.0
 #: Names of the branch-and-bound variables (``wb2`` is held at 0: the rate does not depend on
@@ -89,6 +91,8 @@ class RateSpace(CarrierSpace):
         G = T @ np.linalg.inv(np.asarray(P_e, dtype=float)) @ T.T
         self.R_y = np.sqrt(max(c_e, 0.0)) * np.linalg.cholesky(0.5 * (G + G.T))
         self.delta, self.floor = float(delta), float(thrust_floor)
+        m, a, J = mass_terms(self.loop.p)
+        self.kappa = (self.loop.p[2] - a / m) / (J - a * a / m)
         # The linear parts, each one combination of w (every w_j once: exact enclosures):
         # rows e1_alpha, e2_alpha, u_x, u_y, u_alpha, and v' + k2 e_beta - (q_dddot^d - sigma') =
         # -k1 e2 + k2 u (e2 = (e2_x, e2_y, e2_alpha)).
@@ -112,6 +116,7 @@ class RateSpace(CarrierSpace):
         or duals of them)."""
         loop: IntervalLoop = self.loop
         k2, p = self.k2, loop.p
+        m, a, _ = mass_terms(p)
         t, w, b1 = x[0], x[1:7], self.delta * x[7]
         e1a, e2a, ux, uy, ua, *shear = [_combination(row, w) for row in self.linear]
         qd, sig = loop.signals(t)
@@ -121,11 +126,15 @@ class RateSpace(CarrierSpace):
         A, B, _ = polar_parts(alpha, alpha_dot, *v, p)
         half = 0.5 * b1
         c, s = np.cos(alpha + half), np.sin(alpha + half)
-        # M^-1 is linear: the factor 2 sin(h) of every entry of r multiplies its solution once.
+        # e_beta = 2 sin(h) M^-1 r', r' = (-(A c - B s), -(A s + B c), L K) at the angle
+        # alpha + h, K = A cos h - B sin h: with (cos alpha, sin alpha) . (r'_0, r'_1) = -K,
+        # M^-1 (lrctl.model.mass_solve) reduces to x2 = kappa K, kappa = (L - a/m) / (J - a^2/m),
+        # and (r'_0 + a cos(alpha) x2, r'_1 + a sin(alpha) x2) / m: K enters once per entry.
         step = 2.0 * np.sin(half)
-        unit = mass_solve(alpha, -(A * c - B * s), -(A * s + B * c),
-                          p[2] * (A * np.cos(half) - B * np.sin(half)), p)
-        e_beta = [step * unit[j] for j in range(3)]
+        K = A * np.cos(half) - B * np.sin(half)
+        x2 = self.kappa * K
+        e_beta = [step * ((a * np.cos(alpha) * x2 - (A * c - B * s)) / m),
+                  step * ((a * np.sin(alpha) * x2 - (A * s + B * c)) / m), step * x2]
         e2_rate = [e_beta[j] - u[j] for j in range(3)]
         v_rate = [qd[3, j] - sig[1, j] + shear[j] - k2 * e_beta[j] for j in range(3)]
         alpha_j = Jet(alpha, alpha_dot, 0.0)
