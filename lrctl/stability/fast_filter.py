@@ -15,7 +15,11 @@ so ``zeta`` joins eta with ``A_zeta = [[0, 1], [-c^2, -2c]]``, independent of ep
   one-way cascade platform observer -> filter with eps-independent gains
   ``c^2 nu_gain lambda_max(M) (k1 eps^2, k2 eps, 1)`` on the platform's eta components
   (and the Coriolis part). Unlike the paper's ``rho nu / eps^2`` it does not grow as eps
-  shrinks;
+  shrinks. ``nu_gain = (arcsin r / r) ||Pi|| / inf u1^c`` with ``r = ||Pi|| F / inf u1^c``
+  is taken at the force error ``F`` that the platform errors' a-priori bound below allows
+  (:func:`force_error_bound`; 0.02 N on the default scenario at eps*), not at the one the
+  saturation levels allow (there ``r >= 1`` and the factor is pi): the bound holds along the loop for
+  every eps in ``(0, eps_bar]`` and grows with eps_bar, as the terms' gains must;
 - ``-eps beta^c'`` is an ordinary slow-to-fast input: ``beta^c'_sf`` (constant bound) and
   ``(d beta^c / d q2)(q2' - q2'_sf)`` (the rate terms, as for the fixed filter of
   :mod:`lrctl.stability.carrier`);
@@ -53,7 +57,7 @@ import numpy as np
 from ..scenario import CHANNELS, Scenario
 from .bisection import log_bisect
 from .carrier import ACCELERATION_TERMS, N_SLOW_PAPER, PAPER_CARRIER_TERMS, filter_initial
-from .carrier_constants import FilterConstants, filter_constants
+from .carrier_constants import FilterConstants, angle_lipschitz, filter_constants
 from .construction import Construction
 from .plant_eps import (E2_ROWS, EPS_HI, LMI_TOL, PlantEpsStar, comparison_system, constant_inputs,
                         domain_factors, eta_index, excluded_terms)
@@ -62,7 +66,7 @@ from .singular import (ConstantBound, InitialCondition, LMICertificate, NormBoun
 from .tight import impulse_response, l1_of_response
 
 __all__ = ["FAST_FILTER_SPLITS", "QUADRATURE_PAD", "FilterLagBound", "fast_filter_eps_star", "fast_filter_system",
-           "filter_lag_bound"]
+           "filter_lag_bound", "force_error_bound", "platform_error_bounds"]
 
 #: Fractions of delta given to ``|beta - beta_f|`` (the rest to ``|beta_f - beta^c|``, which
 #: the lag bound needs most of): on the default scenario at c = 2 the split 0.125 certifies
@@ -95,10 +99,7 @@ def fast_filter_system(scenario: Scenario, construction: Construction, P_beta: n
     e2_in = s * np.eye(n)[:, list(E2_ROWS)]
     components = [np.eye(N)[[eta_index(ch, k) for ch in range(3)]] for k in range(3)]
     alpha2 = np.eye(N)[[eta_index(2, 1)]]
-    nu = c * c * consts.nu_gain
     nu_method = "sampled" if consts.u1_method == "sampled" else "analytic"
-    how = (f"eps zeta2' gets -c^2 nu, c = {c:g}, |nu| <= {consts.nu_gain:.6g} |tau^c-hat - tau^c| "
-           f"(angle of the allocation, inf u1^c {consts.u1_method})")
 
     def on_eta(t: NormBound) -> NormBound:
         """A term of the 8 + 12 system on the 8 + 14 one (zeta appended to eta)."""
@@ -106,9 +107,24 @@ def fast_filter_system(scenario: Scenario, construction: Construction, P_beta: n
         S = t.selector if t.acts_on == "x" else _padded(t.selector, t.selector.shape[0], N)
         return dataclasses.replace(t, input_matrix=G, selector=S)
 
+    def nu_gain(eps_bar: float, base_terms) -> tuple[float, float]:
+        """``(|nu| / |tau^c-hat - tau^c|, force error)``: the angle's Lipschitz constant at the
+        force error the platform errors' a-priori bound allows (nondecreasing in eps_bar),
+        not at the one the saturation levels allow (``consts.nu_gain``), when smaller."""
+        coriolis = next(t.gain for t in base_terms if t.label == "observer_model")
+        eta = platform_error_bounds(base.A_f[:3, :3], sigma_bounds, platform_eta0, coriolis, eps_bar)
+        force = force_error_bound(b, eta, eps_bar)
+        return min(consts.nu_gain, angle_lipschitz(consts.pi_norm, consts.u1_inf, force)), force
+
     def terms(eps_bar: float):
-        paper = [on_eta(t) for t in base.terms_at(eps_bar)]
+        base_terms = base.terms_at(eps_bar)
+        paper = [on_eta(t) for t in base_terms]
         out = list(paper)
+        gain, force = nu_gain(eps_bar, base_terms)
+        nu = c * c * gain
+        how = (f"eps zeta2' gets -c^2 nu, c = {c:g}, |nu| <= {gain:.6g} |tau^c-hat - tau^c| (angle of "
+               f"the allocation at the force error {force:.4g} N of the platform errors' a-priori "
+               f"bound, inf u1^c {consts.u1_method})")
         out.append(NormBound(
             "e_beta_filter", "slow", e2_in, "eta", zeta1_row.T, b.lipschitz,
             "|e_beta| <= ell |beta - beta^c| <= ell |b1| + ell |zeta1|, zeta1 = beta_f - beta^c",
@@ -131,6 +147,8 @@ def fast_filter_system(scenario: Scenario, construction: Construction, P_beta: n
 
     sigma_inputs = tuple(dataclasses.replace(cb, input_matrix=_padded(cb.input_matrix, N, 1))
                          for cb in constant_inputs(scenario, 0.0)[:len(CHANNELS)])
+    sigma_bounds = {cb.label: cb.bound for cb in sigma_inputs}
+    platform = [eta_index(ch, k) for ch in range(3) for k in range(3)]
     inputs = sigma_inputs + (ConstantBound(
         "b0_command_rate", "fast", zeta1_row, consts.rate_sup,
         f"eps zeta1' gets -eps beta^c'_sf: sup |beta^c'| = {consts.rate_sup:.6g} along the "
@@ -141,6 +159,7 @@ def fast_filter_system(scenario: Scenario, construction: Construction, P_beta: n
         raise ValueError("the fast filter's zeta2(0) = eps beta_f'(0) must be 0 (the filter starts at rest)")
     eta0 = tuple(np.concatenate([v, [zeta0[0] if k == 0 else 0.0, 0.0]])
                  for k, v in enumerate(paper_initial.eta0))
+    platform_eta0 = tuple(v[platform] for v in paper_initial.eta0)
     labels = paper_initial.labels + (("zeta1 (beta_f - beta^c)", "zeta2 (eps beta_f')")
                                      if paper_initial.labels else ())
     initial = InitialCondition(x0=paper_initial.x0[:N_SLOW_PAPER], eta0=eta0, labels=labels)
@@ -223,6 +242,40 @@ def _l1_norms(A0: np.ndarray, times: np.ndarray, X: np.ndarray) -> np.ndarray:
     return out
 
 
+def platform_error_bounds(A0: np.ndarray, inputs: dict, eta0: tuple, coriolis: float,
+                          eps_bar: float) -> np.ndarray:
+    """The a-priori bounds on ``|eta|`` of the platform observers (x, y, alpha; three each,
+    in eta's order) for every eps in ``(0, eps_bar]`` and every t while x stays in Omega
+    (module docstring): ``inputs`` the bounds ``b0_x, b0_y, b0_alpha`` on ``sigma'``,
+    ``eta0`` the platform part of the initial condition by power of ``1/eps`` (a part that
+    peaks makes the bounds infinite), ``coriolis`` the gain of the observer-model term on
+    ``eta_alpha,2``."""
+    times, X = impulse_response(A0, np.eye(3))
+    L1 = _l1_norms(A0, times, X)
+    peaks = any(np.any(v) for v in eta0[1:])
+    eta = np.zeros(9)
+    for ch in (2, 0, 1):                     # alpha first: x and y see its eta2
+        rows = [eta_index(ch, k) for k in range(3)]
+        v0 = eta0[0][rows]
+        hom = np.full(3, np.inf) if peaks else (1.0 + QUADRATURE_PAD) * np.max(np.abs(X @ v0), axis=0).reshape(-1)
+        drive = L1[:, 2] * inputs[f"b0_{CHANNELS[ch]}"]
+        if ch < 2:
+            drive = drive + L1[:, 1] * coriolis * eta[eta_index(2, 1)]
+        eta[rows] = hom + eps_bar * drive
+    return eta
+
+
+def force_error_bound(bounds, eta: np.ndarray, eps_bar: float) -> float:
+    """``|tau^c-hat - tau^c| <= lambda_max(M) |k1 x~1 + k2 x~2 + x~3| + a (|w_hat| + |w|)
+    |w_hat - w|`` at the platform error bounds ``eta`` (:func:`platform_error_bounds`), for
+    every eps in ``(0, eps_bar]``."""
+    k1, k2 = bounds.k[0], bounds.k[1]
+    per_channel = [k1 * eps_bar**2 * eta[eta_index(ch, 0)] + k2 * eps_bar * eta[eta_index(ch, 1)]
+                   + eta[eta_index(ch, 2)] for ch in range(3)]
+    return float(bounds.lambda_max_M * np.linalg.norm(per_channel)
+                 + bounds.a * (bounds.rate_hat + bounds.rate_true) * eps_bar * eta[eta_index(2, 1)])
+
+
 def filter_lag_bound(system: SingularSystem, consts: FilterConstants, ratio: float,
                      room: float, eps_bar: float) -> FilterLagBound:
     """:class:`FilterLagBound` of :func:`fast_filter_system` at ``eps_bar`` (module docstring).
@@ -234,24 +287,13 @@ def filter_lag_bound(system: SingularSystem, consts: FilterConstants, ratio: flo
     for t in terms:
         if t.enters != "slow" and np.any(t.input_matrix[platform]) and t.label not in _PLATFORM_FAST_TERMS:
             raise ValueError(f"{t.label} enters the platform observer's errors: the filter's lag bound does not cover it")
-    A0 = system.A_f[:3, :3]
-    times, X = impulse_response(A0, np.eye(3))
-    L1 = _l1_norms(A0, times, X)
-    initial = system.initial
-    peaks = any(np.any(v[platform]) for v in initial.eta0[1:])
-    b0 = {c.label: c.bound for c in system.constant_inputs}
     om = next(t for t in terms if t.label == "observer_model")
     eta = np.full(system.N, np.inf)
-    for ch in (2, 0, 1):                     # alpha first: x and y see its eta2
-        v0 = initial.eta0[0][[eta_index(ch, k) for k in range(3)]]
-        hom = np.full(3, np.inf) if peaks else QUADRATURE_PAD * np.max(np.abs(X @ v0), axis=0).reshape(-1)
-        drive = L1[:, 2] * b0[f"b0_{CHANNELS[ch]}"]
-        if ch < 2:
-            drive = drive + L1[:, 1] * om.gain * eta[eta_index(2, 1)]
-        eta[[eta_index(ch, k) for k in range(3)]] = hom + eps_bar * drive
+    eta[platform] = platform_error_bounds(system.A_f[:3, :3], {c.label: c.bound for c in system.constant_inputs},
+                                          tuple(v[platform] for v in system.initial.eta0), om.gain, eps_bar)
     rate = consts.rate_sup + sum(t.gain * _abs_norm(t.selector, eta) for t in terms if t.label.startswith("rate_"))
     nu = sum(t.gain * _abs_norm(t.selector, eta) for t in terms if t.enters == "fast_rate") / ratio**2
-    zeta1 = abs(float(initial.eta0[0][system.N - 2]))
+    zeta1 = abs(float(system.initial.eta0[0][system.N - 2]))
     return FilterLagBound(eps_bar=eps_bar, ratio=ratio, initial=zeta1, lag=2.0 * eps_bar * rate / ratio,
                           nu=nu, room=room, eta=eta[platform])
 
