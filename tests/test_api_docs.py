@@ -194,6 +194,7 @@ QUOTED = [
     ("c_β̃ = 2.62·10⁻²", "verify_paper", "c_beta"),
     ("δ_max = 0.168", "verify_paper", "delta_max"),
     ("LMI ε\\* = 1.00·10⁻²", "verify_paper", "eps_star.lmi"),
+    ("comparison system up to 1.005·10⁻²", "verify_paper", "eps_star.lmi"),
     ("δ_max = 0.183", "verify_certifiable", "delta_max"),
     ("Khalil 2.6·10⁻⁴", "verify_certifiable", "eps_star.khalil"),
     ("LMI 1.14·10⁻¹", "verify_certifiable", "eps_star.lmi"),
