@@ -563,7 +563,7 @@ def command_rate_bound(scenario: Scenario, P_e, c_e: float, delta: float, thrust
     """
     space = RateSpace(scenario, P_e, c_e, delta, thrust_floor)
     return _sup_abs(space.rate, space.lo, space.hi, CARRIER_BALLS, feasible=space.feasible,
-                    project=space.project, collapsible=space.collapsible, scale=space.scale(),
+                    contract=space.contract, project=space.project, collapsible=space.collapsible, scale=space.scale(),
                     rtol=rtol, max_evaluations=max_evaluations)
 
 

@@ -42,7 +42,8 @@ from ..jets import Jet
 from ..model import mass_terms
 from ..scenario import Scenario
 from .arithmetic import floored
-from .carrier import CarrierSpace, IntervalLoop, time_pieces
+from .branch_and_bound import ball_contract
+from .carrier import CARRIER_BALLS, CarrierSpace, IntervalLoop, time_pieces
 from .allocation import polar_parts
 
 #: Longest time box the rate's branch and bound starts from [s]: a hundred times
@@ -110,6 +111,15 @@ class RateSpace(CarrierSpace):
     def scale(self) -> np.ndarray:
         """Sizes for blind bisection: :data:`RATE_TIME_PIECE` in t, the ball elsewhere."""
         return np.concatenate([[RATE_TIME_PIECE], super().scale()[1:]])
+
+    @staticmethod
+    def contract(lo, hi) -> tuple:
+        """Boxes shrunk to the bounding box of their part in the unit balls (exact,
+        :func:`~lrctl.intervals.branch_and_bound.ball_contract`). On the default scenario's
+        thick domain the boxes that hold the bound sit on the sphere ``|w| = 1``, where a box
+        keeps corners up to ``sqrt(6)`` from the centre without it: measured on 20 000
+        boxes a sign, the bound 30.0 without, 18.9 with."""
+        return ball_contract(lo, hi, CARRIER_BALLS)
 
     def rate(self, x):
         """``beta^c'`` along the state-feedback field over boxes (a list of nine intervals,
