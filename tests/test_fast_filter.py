@@ -35,6 +35,8 @@ def test_the_certificate_covers_the_loop_as_built(cert):
     rate_terms = [t for t in cert.plant.terms if t.enters == "fast_rate"]
     assert [t.label for t in rate_terms] == ["nu_1", "nu_2", "nu_3", "nu_coriolis"]
     assert {t.label for t in cert.plant.excluded}.isdisjoint({"varsigma_beta_rate", "beta_measurement"})
+    second = next(c for c in cert.constants if c.name == "beta_c_ddot_sup")
+    assert "varsigma_beta" not in second.how and "do not use it" in second.how
     lag = cert.tight.carrier_lag
     assert lag.holds and lag.eps_bar == cert.eps_star.lmi and lag.ratio == RATIO
     assert lag.total == pytest.approx(lag.initial + lag.lag + lag.nu)

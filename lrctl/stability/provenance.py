@@ -155,7 +155,9 @@ def constants(construction, eps_star, checks) -> tuple:
                   if dom.beta_c_ddot_bound is None else
                   "sup |beta^c''| by interval branch and bound over the domain, time included")
                  + _UNPROVEN * (proven is not None and dom.beta_c_ddot_bound is None)
-                 + ", behind the varsigma_beta saturation level", dom.beta_c_ddot_sampled,
+                 + (", behind the varsigma_beta saturation level" if jerk is not None else
+                    " (reported: the command filter's saturation levels and certificate do not "
+                    "use it)"), dom.beta_c_ddot_sampled,
                  _interval(proven, "beta_c_ddot_sup")),
         Constant("lemma1_rate", construction.lemma1.rate, "analytic",
                  "Lemma 1: rate of V = d V_e + V_beta"),
