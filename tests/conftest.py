@@ -7,6 +7,7 @@ certificate is computed once per run for all xdist workers (:func:`verified`).
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -178,3 +179,60 @@ def verified(tmp_path_factory):
         return _CERTIFICATES[key]
 
     return shared
+
+
+@pytest.fixture(scope="session")
+def filter_certified(verified, default_sc, tmp_path_factory):
+    """The suite's one real computation of the eps-scaled filter's certificate (about 40-60 s):
+    :func:`lrctl.reporting.carrier.scaled_certificate` of the default scenario at
+    :data:`~lrctl.reporting.carrier.RATIO` on its shared certificate, with the call it makes to
+    ``fast_filter_eps_star`` recorded (``calls``: its arguments and what it returned). Stored
+    for all xdist workers like :func:`verified`; the report tests that are about rendering
+    hand it to the report in place of a fresh computation (:func:`recorded_filter`)."""
+    import cloudpickle
+
+    from lrctl.aot import file_lock
+    from lrctl.reporting import carrier
+
+    base = tmp_path_factory.getbasetemp()
+    folder = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "verified"
+    folder.mkdir(exist_ok=True)
+    path = folder / "filter-certified.pkl"
+    with file_lock(folder / "filter-certified.lock"):
+        if path.is_file():
+            return cloudpickle.loads(path.read_bytes())
+        calls = []
+        real = carrier.fast_filter_eps_star
+
+        def spy(*args, **kwargs):
+            out = real(*args, **kwargs)
+            calls.append((args, kwargs, out))
+            return out
+
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(carrier, "fast_filter_eps_star", spy)
+            scaled = carrier.scaled_certificate(default_sc, verified(default_sc), carrier.RATIO)
+        recorded = {"scaled": scaled, "calls": calls}
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_bytes(cloudpickle.dumps(recorded))
+        os.replace(tmp, path)
+    return recorded
+
+
+@contextlib.contextmanager
+def recorded_fast_filter(certified):
+    """Within it, the report's ``fast_filter_eps_star`` returns the recorded result of
+    :func:`filter_certified` (``certified``), whatever the scenario: for tests about
+    rendering. Yields the list of the calls made to it (their positional arguments)."""
+    from lrctl.reporting import carrier
+
+    calls = []
+    scaled = certified["scaled"]
+
+    def recorded(*args, **kwargs):
+        calls.append(args)
+        return scaled.plant, scaled.lag
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(carrier, "fast_filter_eps_star", recorded)
+        yield calls

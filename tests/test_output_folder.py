@@ -258,13 +258,19 @@ def test_report_names_keep_the_whole_scenario_name():
         assert len(stem) <= STEM_LIMIT and stem.isascii()
 
 
-def test_report_of_paper_v2_does_not_overwrite_paper(tmp_path, default_sc):
+def test_report_of_paper_v2_does_not_overwrite_paper(tmp_path, default_sc, filter_certified, capsys):
+    """In this process, so that the carrier section's eps-scaled filter certificate is the
+    suite's recorded one (conftest.filter_certified), not a fresh 40 s computation."""
+    from lrctl.cli import main
     from lrctl.scenario import dumps
+
+    from conftest import recorded_fast_filter
 
     path = tmp_path / "v2.toml"
     path.write_text(dumps(default_sc.replace(**{"name": "paper.v2", "simulation.t_final": 2.0,
                                                 "simulation.settle_time": 0.5})), encoding="utf-8")
     out = tmp_path / "reports"
-    proc = run_lrctl("report", path, "--format", "html", "--no-empirical", "--out", out, timeout=600)
-    assert proc.returncode == 0, proc.stderr
+    with recorded_fast_filter(filter_certified):
+        code = main(["report", str(path), "--format", "html", "--no-empirical", "--out", str(out)])
+    assert code == 0, capsys.readouterr().err
     assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == ["paper.v2.html"]

@@ -22,6 +22,7 @@ import subprocess
 import sys
 from html.parser import HTMLParser
 
+import numpy as np
 import pytest
 from markupsafe import escape
 
@@ -32,7 +33,7 @@ from lrctl.reporting import build, presentation
 from lrctl.scenario import dumps
 from lrctl.stability.hypotheses import Check, saturation_checks
 
-from conftest import MARKUP_NAME
+from conftest import MARKUP_NAME, recorded_fast_filter
 
 slow = pytest.mark.slow
 
@@ -111,13 +112,15 @@ def scenario_file(scenario_files, kind):
     return scenario_files[kind]
 
 
-def _lrctl(verified, *args):
+def _lrctl(verified, *args, certified=None):
     """``lrctl ARGS`` in this process (exit code, stdout, stderr), with ``sys.argv`` as the
     console script has it (the report quotes its command line). The certificates verify and
-    the report compute are the run's shared ones (conftest.verified)."""
+    the report compute are the run's shared ones (conftest.verified); with ``certified``
+    (conftest.filter_certified) the eps-scaled filter's certificate is its recorded one."""
     args = [str(a) for a in args]
     out, err = io.StringIO(), io.StringIO()
-    with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+    recorded = recorded_fast_filter(certified) if certified else contextlib.nullcontext()
+    with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), recorded:
         mp.setattr(lrctl, "verify", verified)  # what the CLI's verify calls
         mp.setattr(build, "verify", verified)  # what the report's gather calls
         mp.setattr(sys, "argv", ["lrctl", *args])
@@ -129,11 +132,13 @@ _REPORTS = {}
 
 
 @pytest.fixture(scope="session")
-def report(tmp_path_factory, scenario_file, kind, verified):
-    """``lrctl report SCENARIO --out DIR`` (html and pdf, --empirical by default)."""
+def report(tmp_path_factory, scenario_file, kind, verified, filter_certified):
+    """``lrctl report SCENARIO --out DIR`` (html and pdf, --empirical by default), with the
+    recorded eps-scaled filter's certificate (conftest.filter_certified)."""
     if kind not in _REPORTS:
         out = tmp_path_factory.mktemp(f"report-{kind}")
-        code, stdout, stderr = _lrctl(verified, "report", scenario_file, "--out", out)
+        code, stdout, stderr = _lrctl(verified, "report", scenario_file, "--out", out,
+                                      certified=filter_certified)
         assert code == 0, stderr
         html = sorted(out.glob("*.html"))
         pdf = sorted(out.glob("*.pdf"))
@@ -174,10 +179,14 @@ def pdf_text(report):
 
 
 @pytest.fixture(scope="session")
-def short_data(default_sc):
-    """A 3 s run of the default scenario gathered in-process without --empirical."""
+def short_data(default_sc, filter_certified):
+    """A 3 s run of the default scenario gathered in-process without --empirical, with the
+    recorded eps-scaled filter's certificate (conftest.filter_certified: the default's)."""
     sc = default_sc.replace(**{"simulation.t_final": 3.0})
-    return build.gather(sc, empirical=False, command_line="lrctl report short.toml")
+    with recorded_fast_filter(filter_certified) as calls:
+        data = build.gather(sc, empirical=False, command_line="lrctl report short.toml")
+    assert len(calls) == 1  # one certificate per report
+    return data
 
 
 # --------------------------------------------------------------------------- structure
@@ -518,7 +527,7 @@ def test_a_failed_check_reads_its_reason_from_its_cause(short_data):
     assert str(view.note) == ""  # the reason says it; the ASCII note is not repeated
 
 
-def test_the_carrier_section_shows_the_designs_side_by_side(short_data, short_html):
+def test_the_carrier_section_shows_the_designs_side_by_side(short_data, short_html, filter_certified):
     from lrctl.reporting.carrier import compare, runs_needed
     from lrctl.stability.carrier import filter_lag, lag_bandwidth
 
@@ -529,45 +538,141 @@ def test_the_carrier_section_shows_the_designs_side_by_side(short_data, short_ht
     assert scenario_runs[0].errors["x"] == short_data.ehgo.errors["x"].max_after_settle
     assert c.hover_eps == [short_data.scenario.observer.eps, short_data.scenario.observer.eps / 2]
     assert c.lag.room == pytest.approx(0.75 * short_data.certificate.delta)
-    assert c.lag.needed == lag_bandwidth(c.lag.rate_sup, c.lag.room)
-    assert all(lag == filter_lag(c.lag.rate_sup, w) for _, w, lag in c.lag.lags)
-    assert c.lag.lags[-1][1] == c.ratio / c.lag.eps  # the eps-scaled filter at the scenario's eps
+    assert c.lag.needed == lag_bandwidth(c.lag.rate_sampled, c.lag.room)
+    assert c.lag.rate_bound >= c.lag.rate_sampled  # verify's bound is above the sample
+    assert all((sampled, bound) == (filter_lag(c.lag.rate_sampled, w), filter_lag(c.lag.rate_bound, w))
+               for _, _, w, sampled, bound in c.lag.lags)
+    assert c.lag.lags[-1][2] == c.ratio / c.lag.eps  # the eps-scaled filter at the scenario's eps
     section = short_html[short_html.index('<section id="carrier">'):]
     section = section[:section.index("</section>")]
     assert 'id="fig-carrier"' in section and "<svg" in section
     assert section.count("<tr data-design=") == len(c.runs)
     for text in (fmt(c.coupling_ratio), fmt(c.coupling_ratio * 4), fmt(scenario_runs[0].errors["x"], "m", 3),
-                 fmt(c.lag.needed, "rad/s", 3), fmt(c.lag.rate_sup, "rad/s")):
+                 fmt(c.lag.needed, "rad/s", 3), fmt(c.lag.rate_sampled, "rad/s"), fmt(c.lag.rate_bound, "rad/s")):
         assert str(escape(text)) in section, text
-    for text in ("ε-scaled filter", f"c &gt; {fmt(c.lag.needed * c.lag.eps, digits=3)}"):
+    for text in ("filter, ω = c/ε", f"c &gt; {fmt(c.lag.needed * c.lag.eps, digits=3)}"):
         assert text in section, text
     ticks = []
-    again = compare(short_data.scenario, short_data.certificate, tick=lambda: ticks.append(1))
-    assert len(ticks) == runs_needed(short_data.scenario) == len(again.runs)
+    with recorded_fast_filter(filter_certified):
+        again = compare(short_data.scenario, short_data.certificate, tick=lambda: ticks.append(1))
+    assert len(ticks) == runs_needed(short_data.scenario) == len(again.runs) + 1  # and the certificate
     assert [r.u2_peak for r in again.runs] == [r.u2_peak for r in c.runs]  # deterministic
     # The report's own ehgo run is the paper row's (reused, not run again); without it the
     # paper row is simulated and equal.
     assert scenario_runs[0].run is short_data.ehgo and again.runs[0].run is not short_data.ehgo
 
 
-def test_the_carrier_section_of_an_eps_scaled_scenario(short_data):
-    """A scenario that flies the filter at omega = c/eps: its own c is compared beside the
-    report's (RATIO), the section names it and discusses it, and says what its certificate is
-    (the comparison is computed on the scenario; the rest of the data is the default's)."""
-    from lrctl.reporting.carrier import RATIO, Design, compare
+def _carrier_section(html: str) -> str:
+    section = html[html.index('<section id="carrier">'):]
+    return section[:section.index("</section>")]
+
+
+def _certificate_rows(section: str) -> dict:
+    """``{data-certificate: the row's HTML}`` of the section's table of certificates."""
+    return dict(re.findall(r'<tr data-certificate="([^"]+)">(.*?)</tr>', section, flags=re.S))
+
+
+def test_the_filter_certificate_is_fast_filter_eps_star_on_the_reports_construction(
+        filter_certified, verified, default_sc):
+    """The suite's one real computation (conftest.filter_certified): the report's eps-scaled
+    filter's certificate is what fast_filter_eps_star returns, called once, on the report's
+    tight construction and P_beta, for the filter at RATIO; on the default scenario it is for
+    the loop as built, with no caveat, and its lag bound holds at eps*."""
+    from lrctl.reporting.carrier import RATIO, Design, design_scenario
+
+    cert = verified(default_sc)
+    scaled, ((args, kwargs, returned),) = filter_certified["scaled"], filter_certified["calls"]
+    scenario, construction, P_beta, ratio = args
+    assert scenario == design_scenario(default_sc, Design(ratio=RATIO)) and ratio == RATIO and not kwargs
+    assert np.array_equal(P_beta, cert.lyapunov.P_beta.P)
+    assert (construction.omega.c_e, construction.omega.delta) == (cert.tight.omega.c_e, cert.tight.omega.delta)
+    assert scaled.plant is returned[0] and scaled.lag is returned[1] and not scaled.own
+    assert scaled.eps_star == returned[0].lmi.eps_star > 0.0 and scaled.caveats == ()
+    assert scaled.lag.holds and scaled.lag.eps_bar == scaled.eps_star
+    assert scaled.rate_lag <= scaled.lag.lag and scaled.command_rate.method == "interval"
+
+
+def test_the_carrier_section_shows_each_designs_certificate(short_data, short_html, filter_certified):
+    """The table of certificates: the paper's (its eps*, its caveats: the carrier coupling
+    outside), the eps-scaled filter's (the recorded fast_filter_eps_star result: eps*, no
+    caveat, the lag bound's parts and what binds), the fixed filters' (not certified, and why);
+    no NaN anywhere in the section."""
+    from lrctl.reporting.carrier import RATIO
+
+    fmt, cert = presentation.fmt, short_data.certificate
+    scaled = filter_certified["scaled"]
+    c = short_data.carrier
+    assert c.scaled.plant is scaled.plant and c.scaled.ratio == RATIO and not c.scaled.own
+    section = _carrier_section(short_html)
+    rows = _certificate_rows(section)
+    assert set(rows) == {"paper", "scaled", *(label for d, label, *_ in c.lag.lags if d.omega is not None)}
+    paper = rows["paper"]
+    assert fmt(cert.eps_star.lmi, "s") in paper and "comparison system" in paper
+    assert f"{len(cert.caveats)}: " in paper and cert.caveats  # the paper's design has caveats
+    assert any("beta_measurement" in c.name for c in cert.caveats)  # the carrier coupling
+    assert fmt(scaled.eps_star, "s") in rows["scaled"] and "the loop as built" in rows["scaled"]
+    assert rows["scaled"].rstrip().endswith("<td>none</td>")
+    for d, label, w, sampled, bound in c.lag.lags:
+        if d.omega is not None:
+            assert bound >= c.lag.room and "not certified" in rows[label]
+            assert str(escape(fmt(bound, "rad", 3))) in rows[label]
+    lag = scaled.lag
+    for value in (lag.initial, lag.lag, lag.nu, lag.total, lag.room):
+        assert fmt(value, "rad", 3) in section
+    assert f"every ε ≤ {fmt(scaled.eps_star, 's')} for the loop as built, with no caveat" in section
+    assert ("The lag bound ends" in section) == c.scaled.lag_binds
+    assert fmt(scaled.command_rate.bound, "rad/s") in section
+    assert not re.search(r"\bnan\b", section, flags=re.I)
+
+
+def test_a_ratio_scenario_reports_its_own_filter_certificate(short_data, filter_certified):
+    """A scenario that flies the filter at omega = c/eps: the section's certificate is the
+    report's own (verify's, in certificate.tight), not a second computation (fast_filter_eps_star
+    is not called); its c is compared beside RATIO's in the runs. The certificate here is the
+    default's with the recorded filter certificate put in, as verify puts it."""
+    from lrctl.reporting import carrier as rc
 
     sc = short_data.scenario.replace(**{"observer.carrier": "filter", "observer.carrier_bandwidth_ratio": 0.5})
-    carrier = compare(sc, short_data.certificate)
-    assert carrier.ratio == 0.5 and carrier.designs[-2:] == (Design(ratio=0.5), Design(ratio=RATIO))
-    html = build.render_html(dataclasses.replace(short_data, scenario=sc, carrier=carrier), generated="x")
-    section = html[html.index('<section id="carrier">'):]
-    section = section[:section.index("</section>")]
+    scaled = filter_certified["scaled"]
+    tight = dataclasses.replace(short_data.certificate.tight, plant=scaled.plant, carrier_lag=scaled.lag)
+    cert = dataclasses.replace(short_data.certificate, tight=tight)
+    with recorded_fast_filter(filter_certified) as calls:
+        carrier = rc.compare(sc, cert)
+    assert calls == []
+    assert carrier.scaled.own and carrier.scaled.plant is scaled.plant and carrier.scaled.ratio == 0.5
+    assert carrier.ratio == 0.5 and carrier.designs[-2:] == (rc.Design(ratio=0.5), rc.Design(ratio=rc.RATIO))
+    html = build.render_html(dataclasses.replace(short_data, scenario=sc, certificate=cert, carrier=carrier),
+                             generated="x")
+    section = _carrier_section(html)
     assert "this scenario flies the command filter at ω = 0.5/ε = 50 rad/s" in section
     assert section.count('data-design="filter, ω = 0.5/ε = 50 rad/s"') == 2  # the scenario and the hover at eps
     assert 'data-design="filter, ω = 0.5/ε = 100 rad/s"' in section  # the hover at eps/2
     u2 = [peak for _, peak in carrier.scaled_hover_u2]
     assert len(u2) == 2 and str(escape(presentation.fmt(u2[1], "N m", 3))) in section
-    assert "at c = 0.5, ε &lt;" in section and "it does not follow ω as ε changes" in section
+    assert "at c = 0.5, ε &lt;" in section and "is this report’s own certificate" in section
+    rows = _certificate_rows(section)
+    assert "not computed in this report" in rows["paper"]
+    assert presentation.fmt(scaled.eps_star, "s") in rows["scaled"]
+    assert "does not follow" not in section
+
+
+def test_a_filter_certificate_that_certifies_nothing_says_so_and_why(short_data, filter_certified):
+    """No eps certified: the row says "0 (none certified)" and "not certified", the text gives
+    the LMI's reason, and no number of the empty certificate is rendered as if it held."""
+    from lrctl.reporting.carrier import ScaledCertificate
+
+    scaled = filter_certified["scaled"]
+    reason = "not certified: the filter's lag bound exceeds delta - delta_b at every eps"
+    lmi = dataclasses.replace(scaled.plant.lmi, eps_star=0.0, feasible=False, reason=reason)
+    failed = ScaledCertificate(scaled.ratio, dataclasses.replace(scaled.plant, lmi=lmi), scaled.lag, own=False)
+    carrier = dataclasses.replace(short_data.carrier, scaled=failed)
+    html = build.render_html(dataclasses.replace(short_data, carrier=carrier), generated="x")
+    section = _carrier_section(html)
+    row = _certificate_rows(section)["scaled"]
+    assert "0 (none certified)" in row and "not certified" in row
+    assert "not certified: " + presentation.typeset(reason) in section
+    assert "for the loop as built, with" not in section
+    assert not re.search(r"\bnan\b", section, flags=re.I)
 
 
 def test_without_empirical_the_sweep_is_said_to_be_missing(short_html):

@@ -77,11 +77,14 @@ def test_figures_and_context(folder):
     assert ctx["x"] == "observer.eps" and ctx["best"][0]["interior"] and ctx["runs"] == 6
 
 
-def test_report_has_the_study_section(folder, tmp_path):
+def test_report_has_the_study_section(folder, tmp_path, filter_certified):
     import lrctl
 
-    written = lrctl.report(lrctl.load_scenario(folder / "base.toml"), out=tmp_path, formats=["html"],
-                           empirical=False, study=folder / "tiny.toml", study_out=tmp_path / "sweep")
+    from conftest import recorded_fast_filter
+
+    with recorded_fast_filter(filter_certified):  # the carrier section's certificate: not this test's
+        written = lrctl.report(lrctl.load_scenario(folder / "base.toml"), out=tmp_path, formats=["html"],
+                               empirical=False, study=folder / "tiny.toml", study_out=tmp_path / "sweep")
     html = written[0].read_text()
     section = html[html.index('<section id="study">'):]
     for key in ("fig-study-tradeoff", "fig-study-distribution", "fig-study-omega"):

@@ -18,13 +18,21 @@ whose loop on a case is one already run (the same omega at the case's eps, or th
 own ehgo run of the scenario) reuses that run: the two simulate bit for bit alike
 (tests/test_carrier_ratio.py), so the report pays for each distinct loop once.
 
-Beside the runs, what each design's certificate can say, from numbers :func:`lrctl.verify`
-already computed: for the paper's design the gain of its carrier coupling against the
-carrier observer's own ``A0`` (:func:`lrctl.stability.carrier.paper_coupling_ratio`, which
-grows like ``1/eps^2``); for the filter the lag ``2 sup |beta^c'| / w`` against the room
-``delta - delta_b`` its domain leaves (:func:`lrctl.stability.carrier.filter_lag`), the
-bandwidth that room needs, and that bandwidth against the observer's own speed; for the
-eps-scaled filter the same lag, ``2 eps sup |beta^c'| / c``, is O(eps).
+Beside the runs, what each design's certificate proves:
+
+- the paper's: the report's own certificate (:func:`lrctl.verify`) when the scenario flies
+  it, which is for its comparison system (the carrier coupling is a caveat), and the gain
+  of that coupling against the carrier observer's own ``A0``
+  (:func:`lrctl.stability.carrier.paper_coupling_ratio`, growing like ``1/eps^2``);
+- the eps-scaled filter's, for the loop as built: :func:`scaled_certificate`, the
+  scenario's own when it flies that filter, else one call of
+  :func:`lrctl.stability.fast_filter.fast_filter_eps_star` on the report's tight
+  construction (the expensive part of the section: tens of seconds);
+- the fixed filters': the lag ``2 sup |beta^c'| / w`` against the room ``delta - delta_b``
+  their domain leaves (:func:`lrctl.stability.carrier.filter_lag`), with the sampled
+  ``sup |beta^c'|`` (a lower estimate: a necessary bandwidth for any certificate) and with
+  the bound verify uses (a lag above the room there means verify's comparison system has
+  no certificate: a constant rate at that bound drives ``|beta_f - beta^c|`` out of it).
 """
 
 from __future__ import annotations
@@ -39,16 +47,22 @@ from ..scenario import Scenario
 from ..simulation import Simulation, simulate
 from ..stability.carrier import FILTER_SPLITS, filter_constants, filter_lag, lag_bandwidth, paper_coupling_ratio, thrust_floor
 from ..stability.certificate import Certificate
+from ..stability.fast_filter import FilterLagBound, fast_filter_eps_star
+from ..stability.plant_eps import PlantEpsStar
+from ..stability.provenance import sampled_in_verdict
 
 #: Command-filter bandwidths compared with the paper's design [rad/s] (the scenario's own is
 #: added when it is a filter design).
 BANDWIDTHS = (20.0, 60.0, 200.0)
-#: The eps-scaled filter compared, omega = RATIO / eps (``observer.carrier_bandwidth_ratio``).
-#: 1 rather than 0.5: on the default scenario the lag 2 eps sup|beta^c'| / c fits the room its
-#: domain leaves only for c > 0.66 at eps = 0.01 (c = 0.5 only below eps = 0.0075); c = 1
-#: tracks closer to the paper's design and costs a hover u2 peak four times c = 0.5's
-#: (README, "The carrier channel": c = 0.25, 0.5, 1 measured).
-RATIO = 1.0
+#: The eps-scaled filter compared, omega = RATIO / eps (``observer.carrier_bandwidth_ratio``),
+#: and certified (:func:`scaled_certificate`). 2: on the default scenario its certificate for
+#: the loop as built reaches eps* = 3.93e-4 against 2.10e-4 at c = 1 (measured with
+#: fast_filter_eps_star on the report's construction, 60-64 s each at load 3-4); it tracks
+#: closer than c = 1 and its hover u2 peak is four times c = 1's (the feed-forward's c^2).
+RATIO = 2.0
+#: The lag bound "binds" when, at the certified eps*, it fills the room to within this
+#: fraction (its cap is bisected to rtol 1e-4 in eps, and the bound grows about linearly).
+LAG_BINDS = 1e-3
 #: The hover case: the initial platform disturbance estimate (the true one is 0) [m/s^2,
 #: m/s^2, rad/s^2], its duration [s] and the eps factors it is run at.
 HOVER_ESTIMATE = (-0.5, -0.5, 0.0)
@@ -163,30 +177,38 @@ def design_run(scenario: Scenario, design: Design, case: str, run: Simulation | 
 
 @dataclasses.dataclass(frozen=True)
 class FilterLag:
-    """The filter's lag against its domain (:func:`lrctl.stability.carrier.filter_lag`).
+    """The fixed filter's lag against its domain (:func:`lrctl.stability.carrier.filter_lag`).
 
     Attributes
     ----------
-    rate_sup : float
-        Sampled ``sup |beta^c'|`` on the certificate's domain [rad/s].
+    rate_sampled : float
+        Sampled ``sup |beta^c'|`` on the certificate's domain [rad/s]: a lower estimate.
     rate_points : int
+    rate_bound : float
+        The ``sup |beta^c'|`` verify's filter certificates use [rad/s] (the interval bound
+        when it is finite, else the sampled value).
+    rate_method : str
+        ``"interval"`` or ``"sampled"``: how ``rate_bound`` was obtained.
     delta : float
         The certificate's delta [rad].
     room : float
         The most ``delta - delta_b`` verify tries, ``(1 - min FILTER_SPLITS) delta`` [rad].
-    lags : tuple of (str, float, float)
-        ``(label, w, 2 sup |beta^c'| / w)`` per compared filter design, ``w`` at ``eps``.
+    lags : tuple of (Design, str, float, float, float)
+        ``(design, label, w, 2 rate_sampled / w, 2 rate_bound / w)`` per compared filter
+        design, ``w`` at ``eps``.
     needed : float
-        ``2 sup |beta^c'| / room``: below it no filter certificate exists [rad/s].
+        ``2 rate_sampled / room``: below it no filter certificate exists [rad/s].
     needed_any_split : float
-        ``2 sup |beta^c'| / delta``: the same for any split (``delta_b -> 0``) [rad/s].
+        ``2 rate_sampled / delta``: the same for any split (``delta_b -> 0``) [rad/s].
     eps : float
     observer_rate : float
         The slowest mode of the EHGO's error, ``min |pole| / eps`` [rad/s].
     """
 
-    rate_sup: float
+    rate_sampled: float
     rate_points: int
+    rate_bound: float
+    rate_method: str
     delta: float
     room: float
     lags: tuple
@@ -197,10 +219,85 @@ class FilterLag:
 
 
 @dataclasses.dataclass(frozen=True)
+class ScaledCertificate:
+    """The certificate of the filter at ``w = ratio / eps`` for the loop as built
+    (:func:`lrctl.stability.fast_filter.fast_filter_eps_star`).
+
+    Attributes
+    ----------
+    ratio : float
+    plant : PlantEpsStar
+        Its comparison system's eps* (LMI and Khalil), terms and inputs.
+    lag : FilterLagBound
+        ``|beta_f - beta^c| <= initial + lag + nu`` along the loop, at eps* (at the cap when
+        nothing is certified).
+    own : bool
+        True when it is the report's own certificate (the scenario flies this filter), not
+        a second computation.
+    """
+
+    ratio: float
+    plant: PlantEpsStar
+    lag: FilterLagBound
+    own: bool
+
+    @property
+    def eps_star(self) -> float:
+        """The LMI's certified eps* [s] (0.0 when none is)."""
+        return self.plant.lmi.eps_star if self.plant.lmi.feasible else 0.0
+
+    @property
+    def khalil(self) -> float:
+        return self.plant.khalil.eps_star
+
+    @property
+    def caveats(self) -> tuple:
+        """What its certificate does not cover: the couplings its comparison system leaves
+        out and the sampled constants its terms and inputs use (empty: none)."""
+        return tuple(t.label for t in self.plant.excluded) + sampled_in_verdict((), self.plant)
+
+    @property
+    def lag_share(self) -> float:
+        """``lag.total / lag.room`` at eps*."""
+        return self.lag.total / self.lag.room
+
+    @property
+    def lag_binds(self) -> bool:
+        """The lag bound, not the LMI, ends the certified interval (module docstring:
+        :data:`LAG_BINDS`)."""
+        return self.eps_star == 0.0 and not self.lag.holds or (
+            self.eps_star > 0.0 and not self.plant.lmi.capped and self.lag_share >= 1.0 - LAG_BINDS)
+
+    @property
+    def command_rate(self):
+        """Its LMI's command-rate input, ``sup |beta^c'|`` (a ConstantBound: bound, method)."""
+        return next(c for c in self.plant.inputs if c.label == "b0_command_rate")
+
+    @property
+    def rate_lag(self) -> float:
+        """The part of ``lag.lag`` that ``sup |beta^c'|`` alone drives, ``(2 eps* / c) sup
+        |beta^c'|`` [rad] (the rest: the rate terms at the a-priori eta bounds)."""
+        return 2.0 * self.lag.eps_bar * self.command_rate.bound / self.ratio
+
+
+def scaled_certificate(scenario: Scenario, certificate: Certificate, ratio: float) -> ScaledCertificate:
+    """The eps-scaled filter's certificate at ``ratio``: ``certificate``'s own when the
+    scenario flies that filter (nothing is computed), else
+    :func:`~lrctl.stability.fast_filter.fast_filter_eps_star` on ``certificate``'s tight
+    construction and ``P_beta`` (what ``lrctl verify`` computes for that scenario)."""
+    obs, tight = scenario.observer, certificate.tight
+    if obs.carrier == "filter" and obs.carrier_bandwidth_ratio == ratio and tight.carrier_lag is not None:
+        return ScaledCertificate(ratio, tight.plant, tight.carrier_lag, own=True)
+    plant, lag = fast_filter_eps_star(design_scenario(scenario, Design(ratio=ratio)), tight,
+                                      certificate.lyapunov.P_beta.P, ratio)
+    return ScaledCertificate(ratio, plant, lag, own=False)
+
+
+@dataclasses.dataclass(frozen=True)
 class CarrierComparison:
-    """Everything the section shows: the runs, the paper's coupling, the filter's lag, and
+    """Everything the section shows: the runs, the paper's coupling, the fixed filter's lag,
     ``ratio``, the eps-scaled filter the section discusses (the scenario's own, else
-    :data:`RATIO`)."""
+    :data:`RATIO`), and ``scaled``, its certificate."""
 
     runs: tuple
     designs: tuple
@@ -209,6 +306,23 @@ class CarrierComparison:
     u1_method: str
     lag: FilterLag
     ratio: float
+    scaled: ScaledCertificate
+    own: Design
+
+    def fixed_verdict(self, design: Design, lag_bound: float) -> str:
+        """What the report says of a fixed filter's certificate: ``"own"`` (the report's
+        certificate is it), ``"excluded"`` (its lag with verify's ``sup |beta^c'|``,
+        ``lag_bound``, leaves no room: no certificate of its comparison system exists) or
+        ``"not computed"``."""
+        if design == self.own:
+            return "own"
+        return "excluded" if lag_bound >= self.lag.room else "not computed"
+
+    @property
+    def fixed_excluded(self) -> list[float]:
+        """The omegas [rad/s] of the fixed filters whose verdict is ``"excluded"``."""
+        return [design.omega for design, _, _, _, bound in self.lag.lags
+                if design.omega is not None and self.fixed_verdict(design, bound) == "excluded"]
 
     def case(self, case: str, eps: float | None = None) -> list[DesignRun]:
         return [r for r in self.runs if r.case == case and (eps is None or r.eps == eps)]
@@ -251,6 +365,16 @@ class CarrierComparison:
                 if r.case == "hover" and r.design == PAPER and r.errors is not None]
 
 
+def own_design(scenario: Scenario) -> Design:
+    """The design ``scenario`` flies."""
+    obs = scenario.observer
+    if obs.carrier != "filter":
+        return PAPER
+    if obs.carrier_bandwidth_ratio is not None:
+        return Design(ratio=obs.carrier_bandwidth_ratio)
+    return Design(omega=obs.carrier_bandwidth)
+
+
 def designs(scenario: Scenario) -> tuple:
     """The paper's design, the filter at :data:`BANDWIDTHS` and at :data:`RATIO`, with the
     scenario's own filter (fixed or eps-scaled) when it flies one."""
@@ -261,8 +385,9 @@ def designs(scenario: Scenario) -> tuple:
 
 
 def compare(scenario: Scenario, certificate: Certificate, tick=None, known: Sequence[Simulation] = ()) -> CarrierComparison:
-    """Run every design on both cases and gather the certificate's carrier numbers;
-    ``tick()`` after each design. ``known``: ehgo runs already made (the report's own run of
+    """Run every design on both cases and gather the certificate's carrier numbers, the
+    eps-scaled filter's certificate (:func:`scaled_certificate`) among them; ``tick()`` after
+    each design and after that certificate. ``known``: ehgo runs already made (the report's own run of
     the scenario); a design whose :func:`loop_key` is one of theirs, or of a design run
     before it, reuses that run."""
     tick = tick or (lambda: None)
@@ -279,27 +404,31 @@ def compare(scenario: Scenario, certificate: Certificate, tick=None, known: Sequ
             tick()
     construction = certificate.tight
     u1_inf, how = thrust_floor(construction)
-    # The lag's necessary bandwidth from the sampled sup |beta^c'| (a lower estimate: still a
-    # necessary condition); verify's certificate uses the proven one.
-    consts = filter_constants(design_scenario(scenario, Design(omega=BANDWIDTHS[0])), construction,
-                              prove=False)
+    # The same constants verify's filter certificates use: the proven sup |beta^c'| (cached
+    # per scenario), the sampled one beside it.
+    consts = filter_constants(design_scenario(scenario, Design(omega=BANDWIDTHS[0])), construction)
     delta, eps = certificate.delta, certificate.eps
     room = (1.0 - min(FILTER_SPLITS)) * delta
-    filters = [(d.label(eps), d.omega or d.ratio / eps) for d in compared if d != PAPER]
-    lag = FilterLag(rate_sup=consts.rate_sup, rate_points=consts.rate_points, delta=delta, room=room,
-                    lags=tuple((label, w, filter_lag(consts.rate_sup, w)) for label, w in filters),
-                    needed=lag_bandwidth(consts.rate_sup, room),
-                    needed_any_split=lag_bandwidth(consts.rate_sup, delta), eps=eps,
+    filters = [(d, d.label(eps), d.omega or d.ratio / eps) for d in compared if d != PAPER]
+    lag = FilterLag(rate_sampled=consts.rate_sampled, rate_points=consts.rate_points,
+                    rate_bound=consts.rate_sup, rate_method=consts.rate_method, delta=delta, room=room,
+                    lags=tuple((d, label, w, filter_lag(consts.rate_sampled, w), filter_lag(consts.rate_sup, w))
+                               for d, label, w in filters),
+                    needed=lag_bandwidth(consts.rate_sampled, room),
+                    needed_any_split=lag_bandwidth(consts.rate_sampled, delta), eps=eps,
                     observer_rate=min(abs(p) for p in scenario.observer.poles) / eps)
+    ratio = scenario.observer.carrier_bandwidth_ratio or RATIO
+    scaled = scaled_certificate(scenario, certificate, ratio)
+    tick()
     return CarrierComparison(runs=tuple(runs), designs=compared,
                              coupling_ratio=paper_coupling_ratio(design_scenario(scenario, PAPER), u1_inf),
-                             u1_inf=u1_inf, u1_method=how, lag=lag,
-                             ratio=scenario.observer.carrier_bandwidth_ratio or RATIO)
+                             u1_inf=u1_inf, u1_method=how, lag=lag, ratio=ratio,
+                             scaled=scaled, own=own_design(scenario))
 
 
 def runs_needed(scenario: Scenario) -> int:
     """How many times :func:`compare` ticks."""
-    return (1 + len(HOVER_EPS_FACTORS)) * len(designs(scenario))
+    return (1 + len(HOVER_EPS_FACTORS)) * len(designs(scenario)) + 1
 
 
 #: Lower limits of the figure's log axes (a run's round-off would stretch them to 1e-300).
