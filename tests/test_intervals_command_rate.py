@@ -18,7 +18,7 @@ from lrctl.intervals import bounds as bounds_module
 from lrctl.intervals import cache as cache_module
 from lrctl.intervals.arithmetic import centred
 from lrctl.intervals.carrier import CARRIER_BALLS
-from lrctl.intervals.command_rate import error_coordinates
+from lrctl.intervals.command_rate import angle_rate, error_coordinates
 from lrctl.intervals.dual import MEAN_VALUE, Dual
 from lrctl.scenario import default_scenario, load
 from lrctl.simulation import lyapunov_weights
@@ -76,7 +76,7 @@ def test_rate_matches_the_simulator_at_points_and_covers_omega_e(path, c_e, delt
 
 
 @pytest.mark.parametrize("path, c_e, delta", DOMAINS)
-@pytest.mark.parametrize("half", [0.02, 0.2])
+@pytest.mark.parametrize("half", [0.02, 0.2, 0.5])
 def test_enclosures_hold_every_point_of_their_box(path, c_e, delta, half):
     """Natural and mean-value enclosures over random boxes (cut to the domain's ranges) hold
     the simulator's rate at points drawn inside them."""
@@ -98,6 +98,32 @@ def test_enclosures_hold_every_point_of_their_box(path, c_e, delta, half):
         for enc in (natural, mean_value):
             tol = 1e-9 * (1.0 + np.abs(want))
             assert np.all(((enc.lo <= want + tol) & (want - tol <= enc.hi)) | ~inside)
+
+
+def test_angle_rate_holds_every_point_of_random_boxes_and_tightens_the_quotient():
+    """Random boxes of (A, B, A', B'), some straddling 0 in A or B (that form is then
+    unbounded) and some of points: the intersection with the two divided-through forms holds
+    (A B' - B A') / (A^2 + B^2) at points drawn in each box, sampled <= enclosed always; it
+    is never wider than the quotient's natural enclosure, and narrower on most boxes."""
+    n = 400
+    centre = RNG.uniform(-5.0, 5.0, (4, n))
+    half = RNG.uniform(0.0, 3.0, (4, n)) * (RNG.random((4, n)) < 0.9)
+    lo, hi = centre - half, centre + half
+    A, B, Ad, Bd = (Interval(lo[k], hi[k]) for k in range(4))
+    natural = (A * Bd - B * Ad) / (A * A + B * B)
+    out = angle_rate(natural, A, B, Ad, Bd)
+    assert np.all(out.lo >= natural.lo) and np.all(out.hi <= natural.hi)
+    far = (A.lo > 0) | (A.hi < 0) | (B.lo > 0) | (B.hi < 0)
+    assert np.mean(out.width[far] < 0.9 * natural.width[far]) > 0.5
+    for _ in range(50):
+        a, b, ad, bd = lo + RNG.random(lo.shape) * (hi - lo)
+        q = (a * bd - b * ad) / (a * a + b * b)
+        tol = 1e-12 * (1.0 + np.abs(q))
+        assert np.all((out.lo <= q + tol) & (q - tol <= out.hi))
+    # at a point: one number, the quotient's, up to rounding
+    x = [Interval(np.array([v])) for v in (1.5, -2.0, 0.3, 4.0)]
+    point = angle_rate((x[0] * x[3] - x[1] * x[2]) / (x[0] * x[0] + x[1] * x[1]), *x)
+    assert abs(point.lo[0] - (1.5 * 4.0 + 2.0 * 0.3) / 6.25) < 1e-14 and point.width[0] < 1e-14
 
 
 def _dense_sup(sc, space, n):

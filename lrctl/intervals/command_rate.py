@@ -41,7 +41,7 @@ import numpy as np
 from ..jets import Jet
 from ..model import mass_terms
 from ..scenario import Scenario
-from .arithmetic import floored
+from .arithmetic import Interval, floored, intersect
 from .branch_and_bound import ball_contract
 from .carrier import CARRIER_BALLS, CarrierSpace, IntervalLoop, time_pieces
 from .allocation import polar_parts
@@ -151,7 +151,45 @@ class RateSpace(CarrierSpace):
         alpha_dot_j = Jet(alpha_dot, qd[2, 2] + e2_rate[2], 0.0)
         Aj, Bj, _ = polar_parts(alpha_j, alpha_dot_j, *(Jet(v[j], v_rate[j], 0.0) for j in range(3)), p)
         turn = A * Bj.d1 - B * Aj.d1
-        return alpha_dot + turn / floored(A * A + B * B, self.floor * self.floor)
+        quotient = turn / floored(A * A + B * B, self.floor * self.floor)
+        if isinstance(quotient, Interval):  # not on the mean-value form's duals
+            quotient = angle_rate(quotient, A, B, Aj.d1, Bj.d1)
+        return alpha_dot + quotient
+
+
+def angle_rate(natural: Interval, A: Interval, B: Interval, A_rate: Interval,
+               B_rate: Interval) -> Interval:
+    """``natural``, an enclosure of ``(A B' - B A') / (A^2 + B^2)`` (the rate of ``atan2(B,
+    A)``), intersected with the same quotient divided through by ``B^2`` and by ``A^2``.
+
+    ``(r B' - A') / (B (1 + r^2))`` with ``r = A / B``, and ``(B' - r A') / (A (1 + r^2))``
+    with ``r = B / A``: equal to it at every point where ``B`` (``A``) is not 0, so each
+    encloses it over a box whose ``B`` (``A``) excludes 0, and is unbounded otherwise. ``A``
+    and ``B`` enter the numerator and the denominator of the quotient as one ratio, so the
+    box is not charged for a large ``|A B'|`` at a small ``A^2 + B^2``. On the default
+    scenario's thick domain the box that held the proven bound without it (20 000 boxes a
+    sign) has ``beta^c'`` enclosed in [-11.7, 18.9] without, [-10.5, 11.8] with it, its
+    points in [-1.3, 1.6]. Used on intervals only (the natural enclosure and the box
+    centres): the mean-value form's duals keep the first form.
+
+    Parameters
+    ----------
+    natural, A, B, A_rate, B_rate : Interval
+        The quotient's enclosure, ``A``, ``B``, ``A'``, ``B'`` over the same boxes.
+
+    Returns
+    -------
+    Interval
+    """
+    out = natural
+    for top, bottom, top_rate, bottom_rate, sign in ((A, B, A_rate, B_rate, 1.0),
+                                                     (B, A, B_rate, A_rate, -1.0)):
+        with np.errstate(divide="ignore", over="ignore", invalid="ignore"):  # unbounded: nan, inf
+            r = top / bottom
+            q = (bottom_rate * r - top_rate) / (bottom * (1.0 + r.square())) * sign
+        out = intersect(out, Interval(np.where(np.isnan(q.lo), -np.inf, q.lo),
+                                      np.where(np.isnan(q.hi), np.inf, q.hi)))
+    return out
 
 
 def _combination(row: np.ndarray, w) -> object:
