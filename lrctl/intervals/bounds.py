@@ -56,9 +56,9 @@ CARRIER_RTOL = 0.05
 CARRIER_REFERENCE_EVALUATIONS = 4_000
 CARRIER_REFERENCE_RTOL = 0.01
 #: Budget (boxes, per sign) and relative tolerance of ``sup |beta^c'|`` (:func:`command_rate_bound`):
-#: about 0.1 ms a box, so some 5 s per verify, once (cached). It converges on
-#: analysis/certifiable.toml's thin domain; on the default's thick one it stops on the budget,
-#: far above its sample (README, "Proven sup |beta^c'|").
+#: about 0.15 ms a box, so some 7 s per verify, once (cached). It converges on
+#: analysis/certifiable.toml's thin domain (in 3 s); on the default's thick one it stops on the
+#: budget at 15.5, 5.5x a polished sample 2.82 (40 000 boxes: 11.1, 11 s; README, "Proven sup |beta^c'|").
 RATE_EVALUATIONS = 20_000
 RATE_RTOL = 0.01
 
