@@ -43,7 +43,8 @@ import difflib
 import itertools
 import math
 import tomllib
-from dataclasses import dataclass
+import typing
+from dataclasses import dataclass, fields, is_dataclass
 from pathlib import Path
 
 import numpy as np
@@ -193,6 +194,11 @@ def _check_path(field: str, path: str, data: dict, *, numeric: bool, base: Scena
     if path not in paths:
         if _absent(data, path):
             raise ConfigError(field, _absent_detail(path, base, probe))
+        table = _absent_table(data, path)
+        if table is not None:
+            raise ConfigError(field, f"{path!r} is a field of the [{table}] table, which the base leaves out "
+                                     f"(absent); a study varies only fields its base sets: add [{table}] to the "
+                                     f"base scenario")
         hint = _suggest(path, paths)
         raise ConfigError(field, f"unknown axis {path!r}{hint}")
     value = _lookup(data, path)
@@ -206,6 +212,19 @@ def _absent(data: dict, path: str) -> bool:
         return _lookup(data, path) is None
     except (KeyError, IndexError, TypeError):   # not a key of the scenario, or below an absent table
         return False
+
+
+def _absent_table(data: dict, path: str) -> str | None:
+    """The optional table (``implementation``) that the base leaves out and whose field
+    ``path`` names (``implementation.rate_hz``), or None."""
+    tokens = path_tokens(path)
+    if not tokens or len(tokens) < 2 or data.get(tokens[0], 0) is not None:
+        return None
+    kind = typing.get_type_hints(Scenario).get(tokens[0])
+    tables = [t for t in typing.get_args(kind) if is_dataclass(t)]
+    if tables and tokens[1] in {f.name for f in fields(tables[0])}:
+        return tokens[0]
+    return None
 
 
 def _absent_detail(path: str, base: Scenario | None, probe) -> str:

@@ -127,6 +127,11 @@ def test_an_axis_the_base_leaves_out_is_named_absent_not_unknown(folder):
         study(folder, mc + '"observer.carrier_bandwidth_ratio" = 0.1\n')
     with pytest.raises(ConfigError, match="unknown axis 'observer.carrier_ratio'"):
         study(folder, mc + '"observer.carrier_ratio" = 0.1\n')
+    # A field of an optional table the base leaves out is named with its table.
+    with pytest.raises(ConfigError, match=r"a field of the \[implementation\] table, which the base leaves out"):
+        study(folder, mc + '"implementation.rate_hz" = 0.1\n')
+    with pytest.raises(ConfigError, match="unknown axis 'implementation.rate'"):
+        study(folder, mc + '"implementation.rate" = 0.1\n')
 
 
 def test_a_base_that_sets_the_ratio_sweeps_it(folder, default_sc):
