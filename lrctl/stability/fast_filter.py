@@ -69,10 +69,11 @@ __all__ = ["FAST_FILTER_SPLITS", "QUADRATURE_PAD", "FilterLagBound", "fast_filte
            "filter_lag_bound", "force_error_bound", "platform_error_bounds"]
 
 #: Fractions of delta given to ``|beta - beta_f|`` (the rest to ``|beta_f - beta^c|``, which
-#: the lag bound needs most of): on the default scenario at c = 2 the split 0.125 certifies
-#: 2.89e-3, 0.25 2.62e-3 and 0.5 1.77e-3 (capped by the lag bound); each split is a full
-#: search (about 70, 40 and 13 s).
-FAST_FILTER_SPLITS = (0.125, 0.25)
+#: the lag bound needs most of). Each split is a full search (20-40 s on the default), so one
+#: is tried: on the default scenario at c = 2 (proven sup |beta^c'| 15.5) the split 0.0625
+#: certifies 3.27e-3, 0.125 3.36e-3 and 0.25 3.05e-3, the LMI binding at each; with the
+#: bound at 143 the lag bound bound and 0.5 gave a third less than 0.125.
+FAST_FILTER_SPLITS = (0.125,)
 
 
 def _padded(M: np.ndarray, rows: int, cols: int) -> np.ndarray:
