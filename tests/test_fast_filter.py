@@ -85,3 +85,16 @@ def test_the_loop_stays_where_the_certificate_says(cert, fraction):
     assert np.all(reached <= lag.eta * (1 + 10 * SCENARIO.simulation.rtol))
     if fraction == 1.0:
         assert np.max(reached / lag.eta) > 0.99
+
+
+def test_unused_room_goes_to_omega_b():
+    """A lag bound using less than half its room frees the rest for Omega_b (one more split,
+    keeping twice the bound for |zeta1|); one using more leaves the split alone."""
+    from lrctl.stability.fast_filter import FilterLagBound, _unused_room_split
+
+    def lag(total, room):
+        return FilterLagBound(eps_bar=1e-3, ratio=RATIO, initial=0.0, lag=total, nu=0.0, room=room,
+                              eta=np.zeros(9))
+
+    assert _unused_room_split(lag(0.02, 0.0875), 0.1) == pytest.approx(0.6)
+    assert _unused_room_split(lag(0.05, 0.0875), 0.1) is None

@@ -70,9 +70,10 @@ __all__ = ["FAST_FILTER_SPLITS", "QUADRATURE_PAD", "FilterLagBound", "fast_filte
 
 #: Fractions of delta given to ``|beta - beta_f|`` (the rest to ``|beta_f - beta^c|``, which
 #: the lag bound needs most of). Each split is a full search (20-40 s on the default), so one
-#: is tried: on the default scenario at c = 2 (proven sup |beta^c'| 15.5) the split 0.0625
-#: certifies 3.27e-3, 0.125 3.36e-3 and 0.25 3.05e-3, the LMI binding at each; with the
-#: bound at 143 the lag bound bound and 0.5 gave a third less than 0.125.
+#: is tried, and one more only when its lag bound leaves most of the room unused
+#: (:func:`_unused_room_split`): on the default scenario at c = 2 (proven sup |beta^c'| 15.5)
+#: the split 0.0625 certifies 3.27e-3, 0.125 3.36e-3 and 0.25 3.05e-3, the LMI binding at
+#: each.
 FAST_FILTER_SPLITS = (0.125,)
 
 
@@ -314,16 +315,33 @@ def _lag_cap(system, consts, ratio, room, eps_hi) -> tuple[float, FilterLagBound
     return cap, bound(cap)
 
 
+def _unused_room_split(lag: FilterLagBound, delta: float) -> float | None:
+    """The split that keeps twice the lag bound's ``total`` for ``|zeta1|`` and gives the rest
+    to Omega_b, when that is larger than the split ``lag`` was computed with (None else).
+
+    An LMI that stopped with the lag bound far below its room may certify more with a
+    larger Omega_b: on the default at c = 0.5, 0.25 certified 5.54e-4 where 0.125 certified
+    3.19e-4, whose lag bound used 0.022 of its 0.0875 rad."""
+    if not 2.0 * lag.total < lag.room:
+        return None
+    return 1.0 - 2.0 * lag.total / delta
+
+
 def fast_filter_eps_star(scenario: Scenario, construction: Construction, P_beta: np.ndarray,
                          ratio: float, *, splits=FAST_FILTER_SPLITS, eps_hi: float = EPS_HI,
                          tol: float = LMI_TOL) -> tuple[PlantEpsStar, FilterLagBound]:
     """eps* of :func:`fast_filter_system` (the family ``w = ratio / eps``, every eps in
     ``(0, eps*]``): the LMI's best over ``splits`` of delta, each capped where its
     :func:`filter_lag_bound` stops holding, and Khalil's on that split; with the lag bound at
-    eps* (at the cap when nothing is certified)."""
+    eps* (at the cap when nothing is certified).
+
+    When the best certificate's lag bound uses less than half its room, one more split is
+    tried (:func:`_unused_room_split`): the room it leaves goes to Omega_b."""
     consts = filter_constants(scenario, construction)
     best = None
-    for split in splits:
+    queue = list(splits)
+    while queue:
+        split = queue.pop(0)
         system = fast_filter_system(scenario, construction, P_beta, consts, ratio, split)
         cap, lag = _lag_cap(system, consts, ratio, (1.0 - split) * construction.omega.delta, eps_hi)
         if cap == 0.0:
@@ -340,6 +358,8 @@ def fast_filter_eps_star(scenario: Scenario, construction: Construction, P_beta:
             lag = filter_lag_bound(system, consts, ratio, lag.room, lmi.eps_star)
         if best is None or (lmi.feasible and (not best[1].feasible or lmi.eps_star > best[1].eps_star)):
             best = (system, lmi, lag, cap)
+        if not queue and split in splits and best[1].feasible:
+            queue = [x for x in [_unused_room_split(best[2], construction.omega.delta)] if x is not None]
     system, lmi, lag, cap = best
     khalil = khalil_eps_star(system, eps_hi=cap) if cap > 0.0 else khalil_eps_star(system, eps_hi=1e-9)
     errors, _ = filter_initial(scenario, construction.plant.weight)
