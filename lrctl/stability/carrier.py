@@ -80,7 +80,7 @@ from .singular import (ConstantBound, DomainFactor, InitialCondition, NormBound,
 
 __all__ = ["ACCELERATION_TERMS", "PAPER_CARRIER_TERMS",
            "FILTER_SPLITS", "FilterConstants", "thrust_floor", "angle_lipschitz", "command_rate_gain", "filter_constants", "filter_system", "filter_initial",
-           "filter_eps_star", "filter_lag", "lag_bandwidth", "paper_coupling_ratio"]
+           "filter_eps_star", "nu_terms", "filter_lag", "lag_bandwidth", "paper_coupling_ratio"]
 
 #: Fractions of delta given to ``|beta - beta_f|`` (the rest to ``|beta_f - beta^c|``).
 FILTER_SPLITS = (0.25, 0.5, 0.75)
@@ -145,8 +145,6 @@ def filter_system(scenario: Scenario, construction: Construction, P_beta: np.nda
     A_x[_Z1, _Z2], A_x[_Z2, _Z1], A_x[_Z2, _Z2] = 1.0, -w * w, -2.0 * w
     e2_in = s * _pad(np.eye(N_SLOW_PAPER)[:, list(E2_ROWS)], rows=N_SLOW)
     z1_row, z2_row = _unit(N_SLOW, _Z1), _unit(N_SLOW, _Z2)
-    components = [np.eye(base.N)[[eta_index(ch, k) for ch in range(3)]] for k in range(3)]
-    alpha2 = np.eye(base.N)[[eta_index(2, 1)]]
     nu = w * w * consts.nu_gain
 
     def terms(eps_bar: float):
@@ -161,17 +159,9 @@ def filter_system(scenario: Scenario, construction: Construction, P_beta: np.nda
             f"(inf u1^c {consts.u1_method}) times [{t.formula}]",
             "sampled" if "sampled" in (t.method, consts.u1_method) else "analytic")
             for t in paper if t.label.startswith(ACCELERATION_TERMS)]
-        c = (b.k[0] * eps_bar**2, b.k[1] * eps_bar, 1.0)
         how = (f"z2' gets -w^2 nu, |nu| <= {consts.nu_gain:.6g} |tau^c-hat - tau^c| (angle of the "
                f"allocation, inf u1^c {consts.u1_method}), w = {w:g}")
-        nu_method = "sampled" if consts.u1_method == "sampled" else "analytic"
-        out += [NormBound(f"nu_{k + 1}", "slow", z2_row, "eta", components[k], nu * b.lambda_max_M * c[k],
-                          f"{how}: lambda_max(M) {label} |eta_(x,y,alpha),{k + 1}|", nu_method)
-                for k, label in enumerate(("k1 eps^2", "k2 eps", "1"))]
-        out.append(NormBound("nu_coriolis", "slow", z2_row, "eta", alpha2,
-                             nu * b.a * (b.rate_hat + b.rate_true) * eps_bar,
-                             f"{how}: a (|w_hat| + |w|) eps |eta_alpha,2|", nu_method))
-        return out
+        return out + nu_terms("slow", z2_row, base.N, nu, b, eps_bar, how, consts.u1_method)
 
     inputs = tuple(sigma_inputs) + (ConstantBound(
         "b0_command_rate", "slow", z1_row, consts.rate_sup,
@@ -206,6 +196,27 @@ def filter_eps_star(scenario: Scenario, construction: Construction, P_beta: np.n
                         terms=tuple(lmi.terms if lmi.feasible else khalil.terms), excluded=excluded,
                         inputs=system.constant_inputs, domain=system.domain, initial=initial,
                         errors=errors, jerk=None, system=system)
+
+
+def nu_terms(enters: str, row: np.ndarray, N: int, nu: float, bounds, eps_bar: float, how: str,
+             u1_method: str) -> list:
+    """The bound on ``nu = beta^c - beta^c-hat`` as terms into ``row`` (``enters`` its
+    equation): ``nu`` (per unit of ``|tau^c-hat - tau^c|``, times the filter's ``w^2`` or
+    ``c^2``) times ``lambda_max(M) (k1 eps^2, k2 eps, 1)`` on the k-th components of the
+    platform's eta, and times ``a (|w_hat| + |w|) eps`` on ``eta_alpha,2``; ``N`` is the
+    length of eta, ``how`` the start of each formula."""
+    components = [np.eye(N)[[eta_index(ch, k) for ch in range(3)]] for k in range(3)]
+    alpha2 = np.eye(N)[[eta_index(2, 1)]]
+    method = "sampled" if u1_method == "sampled" else "analytic"
+    weights = (bounds.k[0] * eps_bar**2, bounds.k[1] * eps_bar, 1.0)
+    out = [NormBound(f"nu_{k + 1}", enters, row, "eta", components[k],
+                     nu * bounds.lambda_max_M * weights[k],
+                     f"{how}: lambda_max(M) {label} |eta_(x,y,alpha),{k + 1}|", method)
+           for k, label in enumerate(("k1 eps^2", "k2 eps", "1"))]
+    out.append(NormBound("nu_coriolis", enters, row, "eta", alpha2,
+                         nu * bounds.a * (bounds.rate_hat + bounds.rate_true) * eps_bar,
+                         f"{how}: a (|w_hat| + |w|) eps |eta_alpha,2|", method))
+    return out
 
 
 def filter_lag(rate_sup: float, omega: float) -> float:

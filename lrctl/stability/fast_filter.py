@@ -56,7 +56,7 @@ import numpy as np
 
 from ..scenario import CHANNELS, Scenario
 from .bisection import log_bisect
-from .carrier import ACCELERATION_TERMS, N_SLOW_PAPER, PAPER_CARRIER_TERMS, filter_initial
+from .carrier import ACCELERATION_TERMS, N_SLOW_PAPER, PAPER_CARRIER_TERMS, filter_initial, nu_terms
 from .carrier_constants import FilterConstants, angle_lipschitz, filter_constants
 from .construction import Construction
 from .plant_eps import (E2_ROWS, EPS_HI, LMI_TOL, PlantEpsStar, comparison_system, constant_inputs,
@@ -99,9 +99,6 @@ def fast_filter_system(scenario: Scenario, construction: Construction, P_beta: n
     A_f[z1, z2], A_f[z2, z1], A_f[z2, z2] = 1.0, -c * c, -2.0 * c
     zeta1_row, zeta2_row = np.eye(N)[:, [z1]], np.eye(N)[:, [z2]]
     e2_in = s * np.eye(n)[:, list(E2_ROWS)]
-    components = [np.eye(N)[[eta_index(ch, k) for ch in range(3)]] for k in range(3)]
-    alpha2 = np.eye(N)[[eta_index(2, 1)]]
-    nu_method = "sampled" if consts.u1_method == "sampled" else "analytic"
 
     def on_eta(t: NormBound) -> NormBound:
         """A term of the 8 + 12 system on the 8 + 14 one (zeta appended to eta)."""
@@ -137,15 +134,7 @@ def fast_filter_system(scenario: Scenario, construction: Construction, P_beta: n
             f"{consts.rate_gain:.6g} (inf u1^c {consts.u1_method}) times [{t.formula}]",
             "sampled" if "sampled" in (t.method, consts.u1_method) else "analytic")
             for t in paper if t.label.startswith(ACCELERATION_TERMS)]
-        weights = (b.k[0] * eps_bar**2, b.k[1] * eps_bar, 1.0)
-        out += [NormBound(f"nu_{k + 1}", "fast_rate", zeta2_row, "eta", components[k],
-                          nu * b.lambda_max_M * weights[k],
-                          f"{how}: lambda_max(M) {label} |eta_(x,y,alpha),{k + 1}|", nu_method)
-                for k, label in enumerate(("k1 eps^2", "k2 eps", "1"))]
-        out.append(NormBound("nu_coriolis", "fast_rate", zeta2_row, "eta", alpha2,
-                             nu * b.a * (b.rate_hat + b.rate_true) * eps_bar,
-                             f"{how}: a (|w_hat| + |w|) eps |eta_alpha,2|", nu_method))
-        return out
+        return out + nu_terms("fast_rate", zeta2_row, N, nu, b, eps_bar, how, consts.u1_method)
 
     sigma_inputs = tuple(dataclasses.replace(cb, input_matrix=_padded(cb.input_matrix, N, 1))
                          for cb in constant_inputs(scenario, 0.0)[:len(CHANNELS)])
