@@ -56,7 +56,7 @@ def _strict(doc):
 def test_json_schema_without_nan(result):
     doc = _strict(result.to_json())
     assert REQUIRED <= set(doc)
-    assert doc["schema_version"] == 7 and doc["construction"] == "tight"
+    assert doc["schema_version"] == 8 and doc["construction"] == "tight"
     # The paper's construction under "paper", with the same keys as the top level has.
     for key in ("P_e", "c_e", "c_beta", "lipschitz_e_beta", "fixed_point_converged",
                 "delta_max", "d_range", "fixed_point", "khalil", "lmi", "saturation"):
