@@ -36,7 +36,7 @@ from .errors import escape, show, truncate
 from .exceptions import ConfigError
 from . import sections
 from .sections import (  # the tables, re-exported: lrctl.scenario is the public module
-    PLATFORM_FORCES, CARRIERS, CARRIER_BANDWIDTH_RANGE, MASS_RANGE, INERTIA_RANGE, GAIN_RANGE, EPS_RANGE, DISTURBANCE_LIMIT,
+    PLATFORM_FORCES, CARRIERS, CARRIER_BANDWIDTH_RANGE, CARRIER_RATIO_RANGE, MASS_RANGE, INERTIA_RANGE, GAIN_RANGE, EPS_RANGE, DISTURBANCE_LIMIT,
     SATURATION_RANGE, POSE_LIMIT, MAX_OUTPUT_SAMPLES, MAX_CONTROL_SAMPLES, BYTES_PER_SAMPLE,
     MAX_SAMPLES_CERTIFICATE, MAX_SEED, MODES, CHANNELS, field_spec, no_control_characters,
     Plant, Gains, Saturation, Observer, Segment, Reference, Sinusoid, Disturbance,
