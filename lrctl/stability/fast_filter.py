@@ -295,11 +295,13 @@ def _lag_cap(system, consts, ratio, room, eps_hi) -> tuple[float, FilterLagBound
     def bound(e):
         return filter_lag_bound(system, consts, ratio, room, e)
 
-    if bound(eps_hi).holds:
-        return eps_hi, bound(eps_hi)
+    top = bound(eps_hi)
+    if top.holds:
+        return eps_hi, top
     lo = 1e-9 * eps_hi
-    if not bound(lo).holds:
-        return 0.0, bound(lo)
+    bottom = bound(lo)
+    if not bottom.holds:
+        return 0.0, bottom
     cap = log_bisect(lambda e: bound(e).holds, lo, eps_hi, rtol=1e-4).lo
     return cap, bound(cap)
 
@@ -350,7 +352,10 @@ def fast_filter_eps_star(scenario: Scenario, construction: Construction, P_beta:
         if not queue and split in splits and best[1].feasible:
             queue = [x for x in [_unused_room_split(best[2], construction.omega.delta)] if x is not None]
     system, lmi, lag, cap = best
-    khalil = khalil_eps_star(system, eps_hi=cap) if cap > 0.0 else khalil_eps_star(system, eps_hi=1e-9)
+    khalil = khalil_eps_star(system, eps_hi=cap if cap > 0.0 else eps_hi)
+    if cap == 0.0:   # no eps keeps the lag bound, so Khalil's constants hold at none either
+        khalil = dataclasses.replace(khalil, eps_star=0.0, feasible=False, capped=False,
+                                     message=lmi.reason)
     errors, _ = filter_initial(scenario, construction.plant.weight)
     excluded = tuple(t for t in excluded_terms(scenario) if t.label not in PAPER_CARRIER_TERMS)
     plant = PlantEpsStar(khalil=khalil, lmi=lmi, bounds=construction.plant.bounds,
