@@ -1,7 +1,9 @@
 """The carrier channel in the certificate (lrctl.stability.carrier).
 
 Checks: the allocation's ``||Pi|| = max(1, 1/L)`` against the SVD of the linear map
-``tau -> v``; the Lipschitz bound of the command angle ``nu`` and the bound on
+``tau -> v``; ``||Pi M||`` (steering_gain) against the allocation map and the mass matrix
+on a dense alpha grid; the Lipschitz bound of the command angle ``nu`` (alone and through
+the steered force error) and the bound on
 ``d beta^c / d q2`` are never exceeded on dense random samples (and the angle bound tends
 to the local derivative as the force error vanishes); the filter's slow coordinates
 ``z = (beta_f - beta^c, beta_f')`` obey ``z2' = -w^2 z1 - 2 w z2 - w^2 nu`` along a simulated
@@ -42,51 +44,84 @@ def test_allocation_map_norm_is_max_of_one_and_one_over_L(default_sc, L):
         assert np.isclose(np.linalg.norm(Pi, 2), max(1.0, 1.0 / L))
 
 
+def _Pi(alpha, p):
+    return np.column_stack([_v(np.eye(3)[i], alpha, p) for i in range(3)])
+
+
 def test_command_angle_bound_is_never_exceeded(default_sc):
+    """|Delta beta^c| <= angle_lipschitz(inf u1, A) |Pi d| for every force error d with
+    |Pi d| <= A, where the allocation's u1 >= inf u1."""
     p = default_sc.plant.as_array()
     rng = np.random.default_rng(7)
     u1_inf, worst = 6.0, 0.0
-    for F in (0.5, 3.0, 20.0):
-        gain = C.angle_lipschitz(1.0, u1_inf, F)
+    for A in (0.5, 3.0, 20.0):
+        gain = C.angle_lipschitz(u1_inf, A)
         for _ in range(3000):
             alpha = rng.uniform(-1.0, 1.0)
             tau = rng.normal(size=3) * 10.0
             if allocate(*tau, alpha, p)[0] < u1_inf:
                 continue
             d = rng.normal(size=3)
-            d *= F * rng.uniform() ** 0.3 / np.linalg.norm(d)
+            d *= A * rng.uniform() ** 0.3 / np.linalg.norm(_Pi(alpha, p) @ d)
             dbeta = allocate(*(tau + d), alpha, p)[2] - allocate(*tau, alpha, p)[2]
             dbeta = abs((dbeta + np.pi) % (2 * np.pi) - np.pi)
-            ratio = dbeta / np.linalg.norm(d) / gain
+            ratio = dbeta / np.linalg.norm(_Pi(alpha, p) @ d) / gain
             assert ratio <= 1.0 + 1e-12
             worst = max(worst, ratio)
     assert worst > 0.5  # the bound is not vacuous
-    assert np.isclose(C.angle_lipschitz(1.0, 6.0, 1e-9), 1.0 / 6.0)
-    assert C.angle_lipschitz(1.0, 6.0, 100.0) == pytest.approx(np.pi / 6.0)
+    assert np.isclose(C.angle_lipschitz(6.0, 1e-9), 1.0 / 6.0)
+    assert C.angle_lipschitz(6.0, 100.0) == pytest.approx(np.pi / 6.0)
 
 
-def test_command_rate_gain_bounds_the_gradient_in_q2(default_sc):
-    sc = default_sc
-    loop = StateFeedback(sc, disturbance_known=True)
-    g, plant = sc.gains, sc.plant.as_array()
-    from lrctl.model import mass_terms
+@pytest.mark.parametrize("L, m_Q, m_P, I_P", [(1.0, None, None, None), (0.4, 2.0, 0.5, 0.02), (2.5, 1.0, 0.8, 0.005)])
+def test_steering_gain_is_the_sup_over_alpha_of_Pi_M(default_sc, L, m_Q, m_P, I_P):
+    """||Pi(alpha) M(alpha)|| from the allocation map and the model's mass matrix, on a dense
+    alpha grid, equals steering_gain at every alpha (rotation invariance) and is below the
+    product ||Pi|| lambda_max(M) it replaces; |Pi (s, -c, 0)| = 1 (the Coriolis direction)."""
+    from lrctl.model import mass_matrix
 
-    m, a, J = mass_terms(plant)
-    lam = float(np.linalg.eigvalsh(np.array([[m, -a], [-a, J]]))[-1])
-    rng = np.random.default_rng(11)
-    worst = 0.0
-    for _ in range(300):
-        t = rng.uniform(0.0, 10.0)
-        qd, sig = loop.signals(t)
-        q1 = qd[0] + rng.normal(scale=0.2, size=3)
-        q2 = qd[1] + rng.normal(scale=0.5, size=3)
-        u1 = loop.command(qd, sig, q1, q2, order=0)[0]
-        h = 1e-6
-        grad = np.array([(loop.command(qd, sig, q1, q2 + h * e, order=0)[2]
-                          - loop.command(qd, sig, q1, q2 - h * e, order=0)[2]) / (2 * h) for e in np.eye(3)])
-        bound = C.command_rate_gain(max(1.0, 1.0 / sc.plant.L), g.k2, lam, a, abs(q2[2]), u1)
-        worst = max(worst, np.linalg.norm(grad) / bound)
-    assert 0.2 < worst <= 1.0 + 1e-6
+    p = default_sc.plant.as_array().copy()
+    p[2] = L
+    names = list(default_sc.plant.__dataclass_fields__)
+    for name, value in (("m_Q", m_Q), ("m_P", m_P), ("I_P", I_P)):
+        if value is not None:
+            p[names.index(name)] = value
+    gain = C.steering_gain(p)
+    norms = []
+    for alpha in np.linspace(-np.pi, np.pi, 361):
+        Pi, M = _Pi(alpha, p), mass_matrix(alpha, p)
+        norms.append(np.linalg.norm(Pi @ M, 2))
+        assert np.isclose(np.linalg.norm(Pi @ [np.sin(alpha), -np.cos(alpha), 0.0]), 1.0)
+    assert np.allclose(norms, gain, rtol=1e-12)
+    assert gain < max(1.0, 1.0 / L) * np.linalg.eigvalsh(mass_matrix(0.0, p))[-1]
+
+
+def test_nu_bound_chain_is_never_exceeded(default_sc):
+    """End to end: the command angle moves by at most angle_lipschitz(inf u1, A) A for the force
+    error d = M u + a (w_hat^2 - w^2) (s, -c, 0) of an estimate error u in v and a rate error,
+    with A = ||Pi M|| |u| + a |w_hat^2 - w^2| (the bound nu_terms and steered_error_bound use)."""
+    from lrctl.model import mass_matrix, mass_terms
+
+    p = default_sc.plant.as_array()
+    a = mass_terms(p)[1]
+    steering = C.steering_gain(p)
+    rng = np.random.default_rng(5)
+    u1_inf, worst = 5.0, 0.0
+    for _ in range(4000):
+        alpha = rng.uniform(-np.pi, np.pi)
+        tau = rng.normal(size=3) * 8.0
+        if allocate(*tau, alpha, p)[0] < u1_inf:
+            continue
+        u = rng.normal(size=3) * rng.choice([0.01, 0.1, 1.0])
+        w, w_hat = rng.normal(size=2) * 2.0
+        d = mass_matrix(alpha, p) @ u + a * (w_hat**2 - w**2) * np.array([np.sin(alpha), -np.cos(alpha), 0.0])
+        A = steering * np.linalg.norm(u) + a * abs(w_hat**2 - w**2)
+        nu = allocate(*(tau + d), alpha, p)[2] - allocate(*tau, alpha, p)[2]
+        nu = abs((nu + np.pi) % (2 * np.pi) - np.pi)
+        ratio = nu / (C.angle_lipschitz(u1_inf, A) * A)
+        assert ratio <= 1.0 + 1e-12
+        worst = max(worst, ratio)
+    assert worst > 0.3
 
 
 def test_filter_slow_coordinates_along_a_run(default_sc):

@@ -56,6 +56,27 @@ def test_the_lag_bound_grows_with_eps(cert):
     assert values[-1].total == pytest.approx(lag.total, rel=1e-12)
 
 
+def test_the_tight_thrust_floor_is_never_above_a_dense_sample(cert):
+    """The filter's inf u1^c (lrctl.intervals.proven_thrust_floor on the certificate's domain):
+    below the smallest u1^c of a dense sample of that domain drawn by lrctl.stability's own
+    sampler (the simulator's allocation, independently of lrctl.intervals), at least the loose
+    bound of proven_bounds, within its 5 % tolerance of its own lowest point, and the floor
+    the filter's constants use."""
+    from lrctl.intervals import FLOOR_TIGHT_RTOL, proven_thrust_floor
+    from lrctl.stability.carrier_constants import filter_constants
+    from lrctl.stability.domain import DomainSampler, evaluate_domain
+
+    om = cert.tight.omega
+    m = proven_thrust_floor(SCENARIO, om.rule.P, om.c_e, om.delta)
+    floor, lowest = -m.upper, -m.lower
+    dense = evaluate_domain(DomainSampler(SCENARIO, om.rule.P, samples=20_000, seed=3)(om.c_e, om.delta), SCENARIO).u1_inf
+    assert 0.0 < floor <= lowest <= dense * (1 + 1e-12)
+    assert m.converged and lowest <= (1 + FLOOR_TIGHT_RTOL) * floor * (1 + 1e-12)
+    loose = cert.tight.domain.proven.u1_inf.value
+    assert loose < floor
+    assert filter_constants(SCENARIO, cert.tight).u1_inf == floor
+
+
 def _platform_errors(run, eps):
     """``|eta|`` of the platform observers along the run, ``(x~1/eps^2, x~2/eps, x~3)`` per
     channel, in the order of the lag bound's ``eta``."""

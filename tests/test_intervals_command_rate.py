@@ -186,3 +186,29 @@ def test_cache_reads_back_and_every_input_is_in_the_key(monkeypatch, tmp_path):
                (sc, args, {"max_evaluations": 7}), (sc.with_(plant={"m_Q": 2.0}), args, {})]
     for n, (s, a, kw) in enumerate(changed, start=2):
         assert proven_command_rate(s, *a, **kw).upper == 1.0 + n and len(calls) == n
+
+
+def test_tight_thrust_floor_cache_reads_back_and_its_inputs_are_in_the_key(monkeypatch, tmp_path):
+    """lrctl.intervals.proven_thrust_floor: read back exactly; a changed Omega_e, delta, budget,
+    tolerance or plant computes again; the observer does not."""
+    from lrctl.intervals import proven_thrust_floor
+    from lrctl.intervals import tight_floor
+
+    monkeypatch.setattr(cache_module, "cache_dir", lambda: tmp_path)
+    calls = []
+
+    def stand_in(*args, **kwargs):
+        calls.append(kwargs)
+        return bounds_module.Maximum(upper=-1.0 - len(calls), lower=-9.0, argmax=(0.0,) * 8,
+                                     evaluations=len(calls), converged=True)
+
+    monkeypatch.setattr(tight_floor, "thrust_floor_bound", stand_in)
+    sc = _scenario(CERTIFIABLE)
+    P_e = lyapunov_weights(sc.gains)[0]
+    args = (P_e, 8e-6, 2.5e-4)
+    first = proven_thrust_floor(sc, *args)
+    assert proven_thrust_floor(sc.with_(eps=0.05), *args) == first and len(calls) == 1
+    changed = [(sc, (2 * P_e, *args[1:]), {}), (sc, (P_e, 9e-6, 2.5e-4), {}), (sc, (P_e, 8e-6, 3e-4), {}),
+               (sc, args, {"max_evaluations": 7}), (sc, args, {"rtol": 0.1}), (sc.with_(plant={"m_Q": 2.0}), args, {})]
+    for n, (s, a, kw) in enumerate(changed, start=2):
+        assert proven_thrust_floor(s, *a, **kw).upper == -1.0 - n and len(calls) == n

@@ -504,9 +504,9 @@ def _maximum_from_json(doc: dict) -> Maximum:
     return Maximum(**{**doc, "argmax": tuple(doc["argmax"])})
 
 
-def _cached_maximum(kind: str, compute, inputs: dict, cache: bool) -> Maximum:
-    """``compute(**inputs)``, a :class:`Maximum`, through :func:`cached` (one that stopped on
-    a wall clock is not written)."""
+def cached_maximum(kind: str, compute, inputs: dict, cache: bool) -> Maximum:
+    """``compute(**inputs)``, a :class:`Maximum`, through :func:`cached` under ``kind`` (one
+    that stopped on a wall clock is not written)."""
     return cached(kind, compute, inputs, encode=_maximum_json, decode=_maximum_from_json,
                   keep=lambda m: m.stopped != "time", cache=cache)[0]
 
@@ -532,7 +532,7 @@ def proven_jerk_residual(scenario: Scenario, P_e, c_e: float, P_beta, c_beta: fl
                   c_e=float(c_e), P_beta=np.asarray(P_beta, dtype=float), c_beta=float(c_beta),
                   h0=np.asarray(h0, dtype=float), max_evaluations=int(max_evaluations),
                   rtol=float(rtol))
-    return _cached_maximum("jerk-residual", jerk_residual_bound, inputs, cache)
+    return cached_maximum("jerk-residual", jerk_residual_bound, inputs, cache)
 
 
 def command_rate_bound(scenario: Scenario, P_e, c_e: float, delta: float, thrust_floor: float, *,
@@ -587,4 +587,4 @@ def proven_command_rate(scenario: Scenario, P_e, c_e: float, delta: float, thrus
     inputs = dict(scenario=proof_inputs(scenario), P_e=np.asarray(P_e, dtype=float),
                   c_e=float(c_e), delta=float(delta), thrust_floor=float(thrust_floor),
                   max_evaluations=int(max_evaluations), rtol=float(rtol))
-    return _cached_maximum("command-rate", command_rate_bound, inputs, cache)
+    return cached_maximum("command-rate", command_rate_bound, inputs, cache)

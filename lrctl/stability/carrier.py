@@ -22,11 +22,14 @@ The couplings, added to those of :func:`lrctl.stability.plant_eps.comparison_sys
   tau^c`` and ``u1^c = |v|``, with ``||Pi|| = max(1, 1/L)`` (``Pi = [s; c](-s, c, 0) +
   [c; -s](0, 0, 1/L)``, two orthogonal rank-one parts). The angle ``theta`` between ``v`` and
   ``v + d`` has ``sin theta <= |d| / |v|`` and is below pi/2 when ``|d| < |v|``, so ``|nu| <=
-  (arcsin r / r) ||Pi|| |tau^c-hat - tau^c| / inf u1^c`` with ``r = ||Pi|| F / inf u1^c``,
-  ``F`` the largest force error the saturation allows (``pi`` in place of ``arcsin r / r``
-  when ``r >= 1``). ``|tau^c-hat - tau^c|`` is bounded as in the attitude terms of
-  :mod:`lrctl.stability.plant_eps` (``lambda_max(M) |k1 x~1 + k2 x~2 + x~3| + a (|w^| + |w|)
-  |w^ - w|``).
+  (arcsin r / r) |Pi (tau^c-hat - tau^c)| / inf u1^c`` with ``r = A / inf u1^c``, ``A`` a bound
+  on ``|Pi (tau^c-hat - tau^c)|`` (``pi`` in place of ``arcsin r / r`` when ``r >= 1``).
+  ``tau^c-hat - tau^c = M (k1 x~1 + k2 x~2 + x~3) + a (w_hat^2 - w^2) (s, -c, 0)`` (the
+  attitude terms of :mod:`lrctl.stability.plant_eps`), and ``Pi M = U E M(0) T^T`` with ``U``
+  orthogonal (:func:`~lrctl.stability.carrier_constants.steering_gain`), so
+  ``|Pi (tau^c-hat - tau^c)| <= ||E M(0)|| |k1 x~1 + k2 x~2 + x~3| + a (|w^| + |w|) |w^ - w|``
+  (``|Pi (s, -c, 0)| = 1``); ``||E M(0)|| <= ||Pi|| lambda_max(M)``, 1.49x smaller on the
+  default plant.
 - ``beta^c'`` into z1: ``beta^c' = beta^c'_sf + d beta^c / d q2 . (q2' - q2'_sf)`` exactly
   (``beta^c(t, q1, q2)`` does not depend on q2'), where ``_sf`` is the state-feedback field
   at the same state. ``|beta^c'_sf|`` is a non-vanishing input (its sup on the domain by interval branch and
@@ -35,7 +38,8 @@ The couplings, added to those of :func:`lrctl.stability.plant_eps.comparison_sys
   other than e_beta (estimates in v, Coriolis, attitude allocation), each bounded there; and
   ``|d beta^c / d q2| <= ||Pi|| (k2 lambda_max(M) + 2 a sup |alpha_dot|) / inf u1^c``
   (``tau^c = M v + bias``, ``dv/dq2 = -k2 I``, ``d bias / d alpha_dot = 2 a alpha_dot (s, -c,
-  0)``).
+  0)``), and with ``||Pi M|| = ||E M(0)||`` in place of ``||Pi|| lambda_max(M)`` and ``|Pi (s, -c,
+  0)| = 1``: ``|d beta^c / d q2| <= (k2 ||E M(0)|| + 2 a sup |alpha_dot|) / inf u1^c``.
 - The carrier channel's fast input is ``sigma_beta'`` alone (analytic): no ``beta^c'''``, no
   sector gains.
 
@@ -70,7 +74,7 @@ from ..observer import fast_matrix, observer_coefficients
 from ..reference import disturbance_derivatives
 from ..scenario import CHANNELS, Scenario
 from .carrier_constants import (FilterConstants, angle_lipschitz, command_rate_gain,
-                                filter_constants, thrust_floor)
+                                filter_constants, steering_gain, thrust_floor)
 from .construction import Construction
 from .plant_eps import (E2_ROWS, EPS_HI, LMI_TOL, InitialErrors, PlantEpsStar, comparison_system,
                         constant_inputs, domain_factors, eta_index, excluded_terms, initial_condition,
@@ -79,7 +83,7 @@ from .singular import (ConstantBound, DomainFactor, InitialCondition, NormBound,
                        khalil_eps_star, lmi_eps_star)
 
 __all__ = ["ACCELERATION_TERMS", "PAPER_CARRIER_TERMS",
-           "FILTER_SPLITS", "FilterConstants", "thrust_floor", "angle_lipschitz", "command_rate_gain", "filter_constants", "filter_system", "filter_initial",
+           "FILTER_SPLITS", "FilterConstants", "thrust_floor", "angle_lipschitz", "command_rate_gain", "steering_gain", "filter_constants", "filter_system", "filter_initial",
            "filter_eps_star", "nu_terms", "filter_lag", "lag_bandwidth", "paper_coupling_ratio"]
 
 #: Fractions of delta given to ``|beta - beta_f|`` (the rest to ``|beta_f - beta^c|``).
@@ -159,9 +163,9 @@ def filter_system(scenario: Scenario, construction: Construction, P_beta: np.nda
             f"(inf u1^c {consts.u1_method}) times [{t.formula}]",
             "sampled" if "sampled" in (t.method, consts.u1_method) else "analytic")
             for t in paper if t.label.startswith(ACCELERATION_TERMS)]
-        how = (f"z2' gets -w^2 nu, |nu| <= {consts.nu_gain:.6g} |tau^c-hat - tau^c| (angle of the "
+        how = (f"z2' gets -w^2 nu, |nu| <= {consts.nu_gain:.6g} |Pi (tau^c-hat - tau^c)| (angle of the "
                f"allocation, inf u1^c {consts.u1_method}), w = {w:g}")
-        return out + nu_terms("slow", z2_row, base.N, nu, b, eps_bar, how, consts.u1_method)
+        return out + nu_terms("slow", z2_row, base.N, nu, b, consts.steering, eps_bar, how, consts.u1_method)
 
     inputs = tuple(sigma_inputs) + (ConstantBound(
         "b0_command_rate", "slow", z1_row, consts.rate_sup,
@@ -198,20 +202,21 @@ def filter_eps_star(scenario: Scenario, construction: Construction, P_beta: np.n
                         errors=errors, jerk=None, system=system)
 
 
-def nu_terms(enters: str, row: np.ndarray, N: int, nu: float, bounds, eps_bar: float, how: str,
-             u1_method: str) -> list:
+def nu_terms(enters: str, row: np.ndarray, N: int, nu: float, bounds, steering: float, eps_bar: float,
+             how: str, u1_method: str) -> list:
     """The bound on ``nu = beta^c - beta^c-hat`` as terms into ``row`` (``enters`` its
-    equation): ``nu`` (per unit of ``|tau^c-hat - tau^c|``, times the filter's ``w^2`` or
-    ``c^2``) times ``lambda_max(M) (k1 eps^2, k2 eps, 1)`` on the k-th components of the
-    platform's eta, and times ``a (|w_hat| + |w|) eps`` on ``eta_alpha,2``; ``N`` is the
-    length of eta, ``how`` the start of each formula."""
+    equation): ``nu`` (per unit of ``|Pi (tau^c-hat - tau^c)|``, times the filter's ``w^2`` or
+    ``c^2``) times ``||Pi M|| (k1 eps^2, k2 eps, 1)`` (``steering``,
+    :func:`~lrctl.stability.carrier_constants.steering_gain`) on the k-th components of the
+    platform's eta, and times ``a (|w_hat| + |w|) eps`` on ``eta_alpha,2`` (``|Pi (s, -c, 0)| =
+    1``); ``N`` is the length of eta, ``how`` the start of each formula."""
     components = [np.eye(N)[[eta_index(ch, k) for ch in range(3)]] for k in range(3)]
     alpha2 = np.eye(N)[[eta_index(2, 1)]]
     method = "sampled" if u1_method == "sampled" else "analytic"
     weights = (bounds.k[0] * eps_bar**2, bounds.k[1] * eps_bar, 1.0)
     out = [NormBound(f"nu_{k + 1}", enters, row, "eta", components[k],
-                     nu * bounds.lambda_max_M * weights[k],
-                     f"{how}: lambda_max(M) {label} |eta_(x,y,alpha),{k + 1}|", method)
+                     nu * steering * weights[k],
+                     f"{how}: ||Pi M|| = {steering:.6g} times {label} |eta_(x,y,alpha),{k + 1}|", method)
            for k, label in enumerate(("k1 eps^2", "k2 eps", "1"))]
     out.append(NormBound("nu_coriolis", enters, row, "eta", alpha2,
                          nu * bounds.a * (bounds.rate_hat + bounds.rate_true) * eps_bar,

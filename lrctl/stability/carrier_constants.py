@@ -5,7 +5,9 @@ derived, in its module docstring).
 
 ``sup |beta^c'|`` along the state-feedback field is interval-proven
 (:func:`lrctl.intervals.proven_command_rate`), with the sampled value beside it; ``inf u1^c``
-is the domain's interval bound when it is proven positive (:func:`thrust_floor`).
+is the domain's interval bound when it is proven positive (:func:`thrust_floor`), raised to
+the tighter one of :func:`lrctl.intervals.proven_thrust_floor` (the couplings divide by it:
+5.419 N against 4.458 N on the default scenario).
 """
 
 from __future__ import annotations
@@ -15,14 +17,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..intervals import Maximum, proven_command_rate
+from ..intervals import Maximum, proven_command_rate, proven_thrust_floor
+from ..model import mass_matrix
 from ..scenario import Scenario
 from ..simulation import StateFeedback
 from .construction import Construction
 from .domain import DomainSampler
 
-__all__ = ["RATE_POINTS", "FilterConstants", "angle_lipschitz", "command_rate_gain", "thrust_floor",
-           "filter_constants"]
+__all__ = ["RATE_POINTS", "FilterConstants", "angle_lipschitz", "command_rate_gain", "steering_gain",
+           "thrust_floor", "filter_constants"]
 
 #: Domain points behind the sampled ``sup |beta^c'|``.
 RATE_POINTS = 4000
@@ -38,10 +41,14 @@ class FilterConstants:
         Filter bandwidth [rad/s].
     pi_norm : float
         ``||Pi|| = max(1, 1/L)``.
+    steering : float
+        ``sup_alpha ||Pi(alpha) M(alpha)||`` (:func:`steering_gain`).
     u1_inf : float
-        ``inf u1^c`` on the domain (sampled).
+        ``inf u1^c`` on the domain: the larger of the domain's interval bound and
+        :func:`lrctl.intervals.proven_thrust_floor` (``u1_method`` "interval"), or sampled.
     nu_gain : float
-        ``|nu| <= nu_gain |tau^c-hat - tau^c|``.
+        ``|nu| <= nu_gain |Pi (tau^c-hat - tau^c)|``, at the force error the saturation
+        levels allow.
     rate_gain : float
         ``|d beta^c / d q2| <= rate_gain``.
     rate_sup : float
@@ -61,6 +68,7 @@ class FilterConstants:
 
     omega: float
     pi_norm: float
+    steering: float
     u1_inf: float
     nu_gain: float
     rate_gain: float
@@ -83,19 +91,36 @@ class FilterConstants:
         return f"{sampled}{why}"
 
 
-def angle_lipschitz(pi_norm: float, u1_inf: float, force_error_max: float) -> float:
-    """``|nu| / |tau^c-hat - tau^c|`` bound: ``(arcsin r / r) ||Pi|| / inf u1^c``, ``r =
-    ||Pi|| F / inf u1^c`` (``pi`` for ``arcsin r / r`` when ``r >= 1``), the docstring of :mod:`lrctl.stability.carrier`."""
-    r = pi_norm * force_error_max / u1_inf
+def angle_lipschitz(u1_inf: float, steered_error_max: float) -> float:
+    """``|nu| / |Pi (tau^c-hat - tau^c)|`` bound: ``(arcsin r / r) / inf u1^c``, ``r =
+    A / inf u1^c`` with ``A >= |Pi (tau^c-hat - tau^c)|`` (``pi`` for ``arcsin r / r`` when
+    ``r >= 1``), the docstring of :mod:`lrctl.stability.carrier`: the command is the angle of
+    ``v = Pi tau``, and the force error moves ``v`` by ``Pi`` of it."""
+    r = steered_error_max / u1_inf
     factor = 1.0 if r == 0.0 else (math.asin(r) / r if r < 1.0 else math.pi)
-    return factor * pi_norm / u1_inf
+    return factor / u1_inf
 
 
-def command_rate_gain(pi_norm: float, k2: float, lambda_max_M: float, a: float, rate: float,
-                      u1_inf: float) -> float:
-    """``|d beta^c / d q2| <= ||Pi|| (k2 lambda_max(M) + 2 a |alpha_dot|) / u1^c`` (module
-    docstring) for ``|alpha_dot| <= rate`` and ``u1^c >= u1_inf``."""
-    return pi_norm * (k2 * lambda_max_M + 2.0 * a * rate) / u1_inf
+def steering_gain(plant: np.ndarray) -> float:
+    """``sup_alpha ||Pi(alpha) M(alpha)||``, exactly: the gain from an error in ``v`` (the
+    stabilizing input, ``tau = M v + bias``) to the error in ``Pi tau`` that turns the command.
+
+    ``Pi(alpha) = U(alpha) E T(alpha)^T`` with ``U = [[s, c], [c, -s]]`` orthogonal, ``E =
+    [[0, 1, 0], [0, 0, 1/L]]`` and ``T = diag(R(alpha), 1)``; ``M(alpha) = T M(0) T^T``
+    (:func:`~lrctl.stability.domain.lipschitz_from_thrust`). So ``Pi M = U E M(0) T^T`` and its
+    norm is ``||E M(0)||`` for every alpha, at most ``||Pi|| lambda_max(M)`` (1.49x smaller on the
+    default plant: 2.128 against 3.162). The Coriolis direction ``(s, -c, 0)`` has ``|Pi (s, -c,
+    0)| = 1`` exactly (``T^T (s, -c, 0) = (0, -1, 0)``)."""
+    E = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0 / plant[2]]])
+    return float(np.linalg.norm(E @ mass_matrix(0.0, plant), 2))
+
+
+def command_rate_gain(steering: float, k2: float, a: float, rate: float, u1_inf: float) -> float:
+    """``|d beta^c / d q2| <= (k2 ||Pi M|| + 2 a |alpha_dot|) / u1^c`` (the docstring of
+    :mod:`lrctl.stability.carrier`: ``d tau^c / d q2 = -k2 M + 2 a alpha_dot (s, -c, 0) e3^T``,
+    ``|Pi (s, -c, 0)| = 1``) for ``|alpha_dot| <= rate``, ``u1^c >= u1_inf`` and ``steering =
+    ||Pi M||`` (:func:`steering_gain`)."""
+    return (k2 * steering + 2.0 * a * rate) / u1_inf
 
 
 def thrust_floor(construction: Construction) -> tuple[float, str]:
@@ -115,12 +140,17 @@ def filter_constants(scenario: Scenario, construction: Construction, *,
     domain, ``[0, t_final] x Omega_e x {|beta - beta^c| <= delta}`` (with the proven ``inf
     u1^c`` as its thrust floor when there is one), and the sampled supremum over
     :data:`RATE_POINTS` points of the same domain beside it; the sampled one alone when the
-    bound is unbounded or ``prove`` is False.
+    bound is unbounded or ``prove`` is False. ``inf u1^c``, when the domain's bound proves it
+    positive, is raised to :func:`lrctl.intervals.proven_thrust_floor`'s (unless ``prove``
+    is False).
     """
     b = construction.plant.bounds
     om = construction.omega
     u1_inf, how = thrust_floor(construction)
+    if how == "interval" and prove:   # the couplings divide by it: the tighter floor, same domain
+        u1_inf = max(u1_inf, -float(proven_thrust_floor(scenario, om.rule.P, om.c_e, om.delta).upper))
     pi_norm = max(1.0, 1.0 / scenario.plant.L)
+    steering = steering_gain(scenario.plant.as_array())
     samples = DomainSampler(scenario, om.rule.P)(om.c_e, om.delta)
     take = np.linspace(0, samples.n - 1, min(RATE_POINTS, samples.n)).astype(int)
     # The certificate is the model's: the state-feedback loop on [plant], as the bound's.
@@ -137,9 +167,9 @@ def filter_constants(scenario: Scenario, construction: Construction, *,
                                      u1_inf if how == "interval" else 0.0)
     usable = proven is not None and math.isfinite(proven.upper)
     return FilterConstants(
-        omega=float(scenario.observer.filter_bandwidth), pi_norm=pi_norm, u1_inf=u1_inf,
-        nu_gain=angle_lipschitz(pi_norm, u1_inf, b.force_error_max),
-        rate_gain=command_rate_gain(pi_norm, b.k[1], b.lambda_max_M, b.a, b.rate_true, u1_inf),
+        omega=float(scenario.observer.filter_bandwidth), pi_norm=pi_norm, steering=steering, u1_inf=u1_inf,
+        nu_gain=angle_lipschitz(u1_inf, pi_norm * b.force_error_max),
+        rate_gain=command_rate_gain(steering, b.k[1], b.a, b.rate_true, u1_inf),
         rate_sup=float(proven.upper) if usable else sampled, rate_points=int(take.size),
         u1_method=how, rate_sampled=sampled, rate_method="interval" if usable else "sampled",
         rate_proven=proven)

@@ -10,16 +10,18 @@ With ``w = c / eps`` the filter belongs to the fast subsystem. In ``zeta = (z1, 
 so ``zeta`` joins eta with ``A_zeta = [[0, 1], [-c^2, -2c]]``, independent of eps
 (:func:`fast_filter_system`). The couplings:
 
-- ``-c^2 nu``, ``|nu| <= nu_gain |tau^c-hat - tau^c|``, is a coupling *inside* the fast
+- ``-c^2 nu``, ``|nu| <= nu_gain |Pi (tau^c-hat - tau^c)|``, is a coupling *inside* the fast
   subsystem at its own rate (a ``fast_rate`` term of :mod:`lrctl.stability.singular`): a
   one-way cascade platform observer -> filter with eps-independent gains
-  ``c^2 nu_gain lambda_max(M) (k1 eps^2, k2 eps, 1)`` on the platform's eta components
-  (and the Coriolis part). Unlike the paper's ``rho nu / eps^2`` it does not grow as eps
-  shrinks. ``nu_gain = (arcsin r / r) ||Pi|| / inf u1^c`` with ``r = ||Pi|| F / inf u1^c``
-  is taken at the force error ``F`` that the platform errors' a-priori bound below allows
-  (:func:`force_error_bound`; 0.02 N on the default scenario at eps*), not at the one the
-  saturation levels allow (there ``r >= 1`` and the factor is pi): the bound holds along the loop for
-  every eps in ``(0, eps_bar]`` and grows with eps_bar, as the terms' gains must;
+  ``c^2 nu_gain ||Pi M|| (k1 eps^2, k2 eps, 1)`` on the platform's eta components
+  (and the Coriolis part; ``||Pi M||`` of
+  :func:`~lrctl.stability.carrier_constants.steering_gain`). Unlike the paper's ``rho nu /
+  eps^2`` it does not grow as eps shrinks. ``nu_gain = (arcsin r / r) / inf u1^c`` with ``r =
+  A / inf u1^c`` is taken at the bound ``A`` on ``|Pi (tau^c-hat - tau^c)|`` that the
+  platform errors' a-priori bound below allows (:func:`steered_error_bound`), not at the one
+  the saturation levels allow (there ``r >= 1`` and the factor is pi): the bound holds
+  along the loop for every eps in ``(0, eps_bar]`` and grows with eps_bar, as the terms'
+  gains must. ``inf u1^c`` is the tight floor of :func:`lrctl.intervals.proven_thrust_floor`;
 - ``-eps beta^c'`` is an ordinary slow-to-fast input: ``beta^c'_sf`` (constant bound) and
   ``(d beta^c / d q2)(q2' - q2'_sf)`` (the rate terms, as for the fixed filter of
   :mod:`lrctl.stability.carrier`);
@@ -66,7 +68,7 @@ from .singular import (ConstantBound, InitialCondition, LMICertificate, NormBoun
 from .tight import impulse_response, l1_of_response
 
 __all__ = ["FAST_FILTER_SPLITS", "QUADRATURE_PAD", "FilterLagBound", "fast_filter_eps_star", "fast_filter_system",
-           "filter_lag_bound", "force_error_bound", "platform_error_bounds"]
+           "filter_lag_bound", "platform_error_bounds", "steered_error_bound"]
 
 #: Fractions of delta given to ``|beta - beta_f|`` (the rest to ``|beta_f - beta^c|``, which
 #: the lag bound needs most of). Each split is a full search (20-40 s on the default), so one
@@ -107,13 +109,14 @@ def fast_filter_system(scenario: Scenario, construction: Construction, P_beta: n
         return dataclasses.replace(t, input_matrix=G, selector=S)
 
     def nu_gain(eps_bar: float, base_terms) -> tuple[float, float]:
-        """``(|nu| / |tau^c-hat - tau^c|, force error)``: the angle's Lipschitz constant at the
-        force error the platform errors' a-priori bound allows (nondecreasing in eps_bar),
-        not at the one the saturation levels allow (``consts.nu_gain``), when smaller."""
+        """``(|nu| / |Pi (tau^c-hat - tau^c)|, its bound)``: the angle's Lipschitz constant at
+        the steered force error the platform errors' a-priori bound allows (nondecreasing in
+        eps_bar), not at the one the saturation levels allow (``consts.nu_gain``), when
+        smaller."""
         coriolis = next(t.gain for t in base_terms if t.label == "observer_model")
         eta = platform_error_bounds(base.A_f[:3, :3], sigma_bounds, platform_eta0, coriolis, eps_bar)
-        force = force_error_bound(b, eta, eps_bar)
-        return min(consts.nu_gain, angle_lipschitz(consts.pi_norm, consts.u1_inf, force)), force
+        force = steered_error_bound(b, consts.steering, eta, eps_bar)
+        return min(consts.nu_gain, angle_lipschitz(consts.u1_inf, force)), force
 
     def terms(eps_bar: float):
         base_terms = base.terms_at(eps_bar)
@@ -121,9 +124,9 @@ def fast_filter_system(scenario: Scenario, construction: Construction, P_beta: n
         out = list(paper)
         gain, force = nu_gain(eps_bar, base_terms)
         nu = c * c * gain
-        how = (f"eps zeta2' gets -c^2 nu, c = {c:g}, |nu| <= {gain:.6g} |tau^c-hat - tau^c| (angle of "
-               f"the allocation at the force error {force:.4g} N of the platform errors' a-priori "
-               f"bound, inf u1^c {consts.u1_method})")
+        how = (f"eps zeta2' gets -c^2 nu, c = {c:g}, |nu| <= {gain:.6g} |Pi (tau^c-hat - tau^c)| (angle "
+               f"of the allocation at the steered force error {force:.4g} N of the platform errors' "
+               f"a-priori bound, inf u1^c {consts.u1_method})")
         out.append(NormBound(
             "e_beta_filter", "slow", e2_in, "eta", zeta1_row.T, b.lipschitz,
             "|e_beta| <= ell |beta - beta^c| <= ell |b1| + ell |zeta1|, zeta1 = beta_f - beta^c",
@@ -134,7 +137,7 @@ def fast_filter_system(scenario: Scenario, construction: Construction, P_beta: n
             f"{consts.rate_gain:.6g} (inf u1^c {consts.u1_method}) times [{t.formula}]",
             "sampled" if "sampled" in (t.method, consts.u1_method) else "analytic")
             for t in paper if t.label.startswith(ACCELERATION_TERMS)]
-        return out + nu_terms("fast_rate", zeta2_row, N, nu, b, eps_bar, how, consts.u1_method)
+        return out + nu_terms("fast_rate", zeta2_row, N, nu, b, consts.steering, eps_bar, how, consts.u1_method)
 
     sigma_inputs = tuple(dataclasses.replace(cb, input_matrix=_padded(cb.input_matrix, N, 1))
                          for cb in constant_inputs(scenario, 0.0)[:len(CHANNELS)])
@@ -256,14 +259,15 @@ def platform_error_bounds(A0: np.ndarray, inputs: dict, eta0: tuple, coriolis: f
     return eta
 
 
-def force_error_bound(bounds, eta: np.ndarray, eps_bar: float) -> float:
-    """``|tau^c-hat - tau^c| <= lambda_max(M) |k1 x~1 + k2 x~2 + x~3| + a (|w_hat| + |w|)
-    |w_hat - w|`` at the platform error bounds ``eta`` (:func:`platform_error_bounds`), for
-    every eps in ``(0, eps_bar]``."""
+def steered_error_bound(bounds, steering: float, eta: np.ndarray, eps_bar: float) -> float:
+    """``|Pi (tau^c-hat - tau^c)| <= ||Pi M|| |k1 x~1 + k2 x~2 + x~3| + a (|w_hat| + |w|)
+    |w_hat - w|`` (``steering = ||Pi M||``,
+    :func:`~lrctl.stability.carrier_constants.steering_gain`) at the platform error bounds
+    ``eta`` (:func:`platform_error_bounds`), for every eps in ``(0, eps_bar]``."""
     k1, k2 = bounds.k[0], bounds.k[1]
     per_channel = [k1 * eps_bar**2 * eta[eta_index(ch, 0)] + k2 * eps_bar * eta[eta_index(ch, 1)]
                    + eta[eta_index(ch, 2)] for ch in range(3)]
-    return float(bounds.lambda_max_M * np.linalg.norm(per_channel)
+    return float(steering * np.linalg.norm(per_channel)
                  + bounds.a * (bounds.rate_hat + bounds.rate_true) * eps_bar * eta[eta_index(2, 1)])
 
 
