@@ -5,6 +5,12 @@ one ehgo run per eps, each held to Omega (``e^T P_e e <= c_e`` and ``V_beta <= c
 every output sample, ``P_e`` and the levels those of the certificate). It sits above the
 simulator and below the stability layer, which only passes Omega in, so the certificate
 never reaches into the simulator's internals.
+
+A run ends at ``simulation.t_final``, the certificate's claim does not. When the scenario
+ends at rest, a run also counts as leaving Omega when the loop's linearization at its rest
+point is not Hurwitz at that eps (:mod:`lrctl.rest_point`): every trajectory then leaves,
+later. On ``analysis/certifiable.toml`` this moves the empirical eps* from 0.488 s (runs to
+t = 10 s that stay inside) to 0.26 s (the loop at rest is unstable above 0.259 s).
 """
 
 from __future__ import annotations
@@ -17,6 +23,7 @@ import numpy as np
 
 from .output import tracking_errors
 from .reference import ReferenceTrajectory
+from .rest_point import RestPoint, max_real, rest_limit
 from .scenario import Scenario
 from .simulation import simulate
 from .stability.bisection import log_bisect
@@ -27,6 +34,8 @@ __all__ = ["EmpiricalBracket", "EmpiricalRun", "empirical_eps", "omega_e_level",
 BISECTION_RTOL = 0.02
 #: When every grid run stays inside, eps is doubled up to this value [s] to find an exit.
 EPS_MAX = 2.0
+#: The rest point's scan of eps starts at the grid's smallest eps or this [s], whichever is lower.
+REST_EPS_LO = 1e-3
 
 
 @dataclass(frozen=True)
@@ -34,9 +43,13 @@ class EmpiricalRun:
     """One ehgo simulation of the sweep.
 
     ``inside`` means: status "ok", ``e^T P_e e <= c_e`` and ``V_beta <= c_beta`` at every
-    output sample (``V_e_max`` is the max of ``e^T P_e e``). ``t_exit`` is the first time it failed (None when inside). ``errors`` holds the
-    post-settle max tracking error per channel (``lrctl.output.tracking_errors``), None
-    for a diverged run; the report's eps sweep is drawn from it.
+    output sample (``V_e_max`` is the max of ``e^T P_e e``), and, when the scenario ends at
+    rest, the loop at rest locally stable at this eps (``rest_max_real < 0``, the largest
+    real part of its Jacobian's eigenvalues [1/s]; None when the scenario does not end at
+    rest). ``t_exit`` is the first time a sample failed (None when every sample is inside,
+    also for a run that fails only at rest). ``errors`` holds the post-settle max tracking
+    error per channel (``lrctl.output.tracking_errors``), None for a diverged run; the
+    report's eps sweep is drawn from it.
     """
 
     eps: float
@@ -47,6 +60,7 @@ class EmpiricalRun:
     t_exit: float | None
     message: str
     errors: dict | None
+    rest_max_real: float | None = None
 
 
 @dataclass(frozen=True)
@@ -56,10 +70,10 @@ class EmpiricalBracket:
     Attributes
     ----------
     eps_star : float or None
-        The smallest eps found whose run diverged or left Omega, after the bisection (the
-        true exit lies in ``[largest_inside, eps_star]``, to ``rtol``, if the set of eps
-        that stay inside is an interval). None: every run stayed inside up to
-        :data:`EPS_MAX`.
+        The smallest eps found whose run diverged or left Omega (or stayed inside to
+        t_final with the loop at rest unstable), after the bisection (the true exit lies in
+        ``[largest_inside, eps_star]``, to ``rtol``, if the set of eps that stay inside is
+        an interval). None: every run stayed inside up to :data:`EPS_MAX`.
     largest_inside : float or None
         The largest eps found whose run stayed inside below ``eps_star`` (None: none did).
     grid_eps_star : float or None
@@ -70,6 +84,10 @@ class EmpiricalBracket:
         The levels of Omega the runs were held to.
     rtol : float
         The relative width the bisection stopped at.
+    rest : RestPoint or None
+        The loop at rest (:func:`lrctl.rest_point.rest_limit` on the grid's range up to
+        :data:`EPS_MAX`): where its linearization loses Hurwitz-ness, or why it does not
+        apply.
     """
 
     eps_star: float | None
@@ -79,12 +97,16 @@ class EmpiricalBracket:
     c_beta: float
     grid_eps_star: float | None = None
     rtol: float = BISECTION_RTOL
+    rest: RestPoint | None = None
 
 
 def empirical_eps(scenario: Scenario, *, P_e, c_e: float, c_beta: float,
                   rtol: float = BISECTION_RTOL,
                   progress: Callable[[int, int, EmpiricalRun], None] | None = None) -> EmpiricalBracket:
     """The smallest eps at which the ehgo loop leaves Omega: a grid, then a bisection.
+
+    Each run is held to Omega to t_final and, when the scenario ends at rest, to a
+    stable rest point (:func:`run_at`).
 
     ``certificate.eps_grid`` (ascending) brackets the exit between the last grid eps whose
     run stayed inside and the first that left; :func:`~lrctl.bisection.log_bisect`
@@ -106,12 +128,13 @@ def empirical_eps(scenario: Scenario, *, P_e, c_e: float, c_beta: float,
         bisection's expected number of runs once the grid has found an exit).
     """
     grid = sorted(float(e) for e in scenario.certificate.eps_grid)
+    rest = rest_limit(scenario, eps_lo=min(grid[0] if grid else REST_EPS_LO, REST_EPS_LO), eps_hi=EPS_MAX)
     runs = []
     steps = math.ceil(math.log2(math.log(2.0) / math.log1p(rtol))) if len(grid) else 0
     total = [len(grid)]
 
     def run(eps):
-        r = run_at(scenario, eps, P_e=P_e, c_e=c_e, c_beta=c_beta)
+        r = run_at(scenario, eps, P_e=P_e, c_e=c_e, c_beta=c_beta, rest=rest)
         runs.append(r)
         if progress is not None:
             progress(len(runs), max(total[0], len(runs)), r)
@@ -130,26 +153,33 @@ def empirical_eps(scenario: Scenario, *, P_e, c_e: float, c_beta: float,
     first_out = min(outside) if outside else None
     if first_out is None:
         return EmpiricalBracket(None, max(inside) if inside else None, tuple(runs), float(c_e),
-                                float(c_beta), None, rtol)
+                                float(c_beta), None, rtol, rest)
     lo = max((e for e in inside if e < first_out), default=None)
     if lo is None:
         return EmpiricalBracket(first_out, None, tuple(runs), float(c_e), float(c_beta),
-                                first_out, rtol)
+                                first_out, rtol, rest)
     total[0] = len(runs) + steps
     bracket = log_bisect(lambda e: run(e).inside, lo, first_out, rtol=rtol)
     return EmpiricalBracket(bracket.hi, bracket.lo, tuple(runs), float(c_e), float(c_beta),
-                            first_out, rtol)
+                            first_out, rtol, rest)
 
 
-def run_at(scenario: Scenario, eps: float, *, P_e, c_e: float, c_beta: float) -> EmpiricalRun:
-    """One ehgo run at ``eps``, held to ``Omega = {e^T P_e e <= c_e} x {V_beta <= c_beta}``."""
+def run_at(scenario: Scenario, eps: float, *, P_e, c_e: float, c_beta: float,
+           rest: RestPoint | None = None) -> EmpiricalRun:
+    """One ehgo run at ``eps``, held to ``Omega = {e^T P_e e <= c_e} x {V_beta <= c_beta}``
+    and, when ``rest`` applies, to a rest point that is locally stable at ``eps``."""
     result = simulate(scenario.replace(**{"observer.eps": float(eps)}), mode="ehgo")
     V_e = omega_e_level(result, P_e)
     V_b = result.series["V_beta"]
     bad = ~((V_e <= c_e) & (V_b <= c_beta))  # NaN counts as outside
-    inside = result.ok and not bool(np.any(bad))
+    growth = max_real(scenario, rest, eps) if rest is not None and rest.applies else None
+    stays = result.ok and not bool(np.any(bad))
+    inside = stays and (growth is None or growth < 0.0)
     if inside:
         t_exit, why = None, "stayed inside Omega"
+    elif stays:
+        t_exit, why = None, (f"stayed inside Omega to t = {result.t_stop:.4g} s, but the loop at rest "
+                             f"is unstable (max Re lambda = {growth:.4g} 1/s): it leaves Omega later")
     elif np.any(bad):
         t_exit = float(result.t[np.argmax(bad)])
         why = f"left Omega at t = {t_exit:.4g} s"
@@ -161,7 +191,7 @@ def run_at(scenario: Scenario, eps: float, *, P_e, c_e: float, c_beta: float) ->
     return EmpiricalRun(float(eps), result.status, inside, _finite_max(V_e), _finite_max(V_b),
                         t_exit, why,
                         None if errors is None else
-                        {ch: e["max_after_settle"] for ch, e in errors.items()})
+                        {ch: e["max_after_settle"] for ch, e in errors.items()}, growth)
 
 
 def omega_e_level(result, P_e) -> np.ndarray:

@@ -56,7 +56,7 @@ def _strict(doc):
 def test_json_schema_without_nan(result):
     doc = _strict(result.to_json())
     assert REQUIRED <= set(doc)
-    assert doc["schema_version"] == 8 and doc["construction"] == "tight"
+    assert doc["schema_version"] == 9 and doc["construction"] == "tight"
     # The paper's construction under "paper", with the same keys as the top level has.
     for key in ("P_e", "c_e", "c_beta", "lipschitz_e_beta", "fixed_point_converged",
                 "delta_max", "d_range", "fixed_point", "khalil", "lmi", "saturation"):
@@ -327,14 +327,15 @@ def test_sharpened_constants_side_by_side(result):
 
 @pytest.mark.slow
 def test_empirical_order_check(certifiable):
-    """certifiable.toml stays in its certified Omega at eps = 0.32 and leaves it at 0.64: the
-    exit is bisected between them, lies above the LMI's eps*, and the order check says so."""
-    sc = certifiable.scenario.replace(**{"certificate.eps_grid": [0.32, 0.64],
+    """certifiable.toml stays in its certified Omega at eps = 0.16 and leaves it at 0.32 (the
+    loop at rest is unstable there): the exit is bisected between them, lies above the
+    LMI's eps*, and the order check says so."""
+    sc = certifiable.scenario.replace(**{"certificate.eps_grid": [0.16, 0.32],
                                          "certificate.cross_term_solves": None})
     r = C.verify(sc, empirical=True)
     emp = r.empirical
-    assert [run.eps for run in emp.runs][:2] == [0.32, 0.64] and emp.grid_eps_star == 0.64
-    assert 0.32 <= emp.largest_inside < emp.eps_star <= 0.64
+    assert [run.eps for run in emp.runs][:2] == [0.16, 0.32] and emp.grid_eps_star == 0.32
+    assert 0.16 <= emp.largest_inside < emp.eps_star <= 0.32
     assert emp.eps_star / emp.largest_inside <= 1 + 1.01 * emp.rtol
     doc = _strict(r.to_json())
     assert doc["eps_star"]["empirical"] == emp.eps_star

@@ -15,10 +15,12 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @pytest.mark.slow
 def test_exit_from_omega_is_bisected(verified):
-    """certifiable.toml, held to its certified Omega, stays inside at eps = 0.16 and 0.32 and
-    leaves it at 0.64. Each grid run's verdict is re-derived from an independent simulation
-    (e computed here from the states and the reference); the bisection then brackets the
-    exit to rtol, every probe's verdict consistent with the bracket."""
+    """certifiable.toml, held to its certified Omega, stays inside at eps = 0.16; at 0.32 its
+    run stays inside to t_final but the loop at rest is unstable, and at 0.64 the run leaves.
+    Each grid run's samples are re-derived from an independent simulation (e computed here
+    from the states and the reference); the bisection then brackets the exit to rtol, every
+    probe's verdict consistent with the bracket, and the bracket holds the rest point's
+    limit (it binds: the runs themselves stay inside up to 0.488)."""
     sc = load(ROOT / "analysis" / "certifiable.toml").replace(
         **{"certificate.eps_grid": [0.64, 0.16, 0.32]})
     # verify reads certificate.eps_grid only with empirical=True: the Omega of certifiable.toml
@@ -40,12 +42,15 @@ def test_exit_from_omega_is_bisected(verified):
                       s["alpha_dot"] - qd[:, 1, 2]], axis=1)
         V_e = np.einsum("ni,ij,nj->n", e, P, e)
         assert np.allclose(V_e, omega_e_level(sim, P))
-        inside = sim.ok and bool(np.all(V_e <= c_e) and np.all(s["V_beta"] <= c_beta))
-        assert runs[eps].inside == inside
-    assert runs[0.16].inside and runs[0.32].inside and not runs[0.64].inside
-    assert bracket.grid_eps_star == 0.64
-    assert 0.32 <= bracket.largest_inside < bracket.eps_star <= 0.64
+        samples_inside = sim.ok and bool(np.all(V_e <= c_e) and np.all(s["V_beta"] <= c_beta))
+        assert runs[eps].inside == (samples_inside and runs[eps].rest_max_real < 0.0)
+        assert (runs[eps].t_exit is None) == samples_inside
+    assert runs[0.16].inside and not runs[0.32].inside and not runs[0.64].inside
+    assert runs[0.32].t_exit is None and runs[0.32].rest_max_real > 0.0
+    assert "loop at rest is unstable" in runs[0.32].message
+    assert bracket.grid_eps_star == 0.32
+    assert 0.16 <= bracket.largest_inside < bracket.eps_star <= 0.32
     assert bracket.eps_star / bracket.largest_inside <= 1 + 1.01 * bracket.rtol
     for r in bracket.runs:
         assert r.inside == (r.eps <= bracket.largest_inside)
-    assert runs[bracket.eps_star].t_exit is not None
+    assert bracket.largest_inside <= bracket.rest.eps_limit <= bracket.eps_star

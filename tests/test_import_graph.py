@@ -41,7 +41,8 @@ LAYERS = [
                                "lrctl.output", "lrctl.plots"]),
     # intervals (a package; its modules share this layer): the proven constants of the domain
     # (beside the sampled ones of stability.domain)
-    ("stability", ["lrctl.stability", "lrctl.empirical", "lrctl.intervals"]),
+    # rest_point: the loop's linearization at rest, the empirical eps*'s check beyond t_final
+    ("stability", ["lrctl.stability", "lrctl.empirical", "lrctl.rest_point", "lrctl.intervals"]),
     # studies run simulate and verify over many scenarios
     ("study", ["lrctl.study", "lrctl.sweeping"]),
     ("report", ["lrctl.reporting"]),

@@ -135,6 +135,8 @@ def render_table(result, width: int = WIDTH) -> str:
     empirical = "not run" if emp is None else (
         number(emp.eps_star) if emp.eps_star is not None else f"> {number(max(r.eps for r in emp.runs))}")
     largest = "" if emp is None else f" (largest eps inside Omega: {number(emp.largest_inside)})"
+    rest = "" if emp is None or emp.rest is None else (
+        f"; loop at rest: {emp.rest.reason}" if emp.rest.applies else "; no rest-point check")
     passed = len(result.checks) - len(result.failed)
     lines = [
         *para(f"lrctl verify: scenario {result.scenario.name!r}, delta = {number(result.delta)} rad, "
@@ -147,7 +149,7 @@ def render_table(result, width: int = WIDTH) -> str:
         *_grid(header, rows, width),
         "",
         *para(f"eps* bracket: Khalil {number(khalil.eps_star)} <= LMI {number(lmi.eps_star)}"
-              f"{' (capped)' if lmi.capped else ''} <= empirical {empirical}{largest}"),
+              f"{' (capped)' if lmi.capped else ''} <= empirical {empirical}{largest}{rest}"),
         *(para(f"cross-term LMI: (0, {number(lmi.extension.a)}] block-diagonal, "
                 f"[{number(lmi.extension.a)}, {number(lmi.extension.b)}] with the x-eta cross term "
                 f"({lmi.extension.solves} solves)") if lmi.extension is not None else []),

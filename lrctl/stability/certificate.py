@@ -140,7 +140,7 @@ class Certificate:
     >>> print(f"paper's construction: {cert.paper.plant.lmi.eps_star:.2g}")
     paper's construction: 0.0078
     >>> cert.to_json()["schema_version"]
-    8
+    9
     """
 
     scenario: Scenario

@@ -75,7 +75,12 @@ __all__ = ["SCHEMA_VERSION", "VIEWS", "View", "document", "to_plain"]
 #: part of the eps-scaled filter's certificate (``eps_bar``, ``ratio``, ``initial``, ``lag``,
 #: ``nu``, ``total``, ``room``, ``holds``, ``eta``); a term's ``enters`` may be
 #: ``"fast_rate"`` (a coupling inside the fast subsystem at its own rate).
-SCHEMA_VERSION = 8
+#: 9: ``empirical.rest`` (the loop at rest after the last segment, :mod:`lrctl.rest_point`:
+#: ``applies``, ``reason``, ``t``, ``state``, ``residual``, ``eps_limit``, ``eps_lo``,
+#: ``eps_hi``) and each run's ``rest_max_real``. ``empirical.eps_star`` changes meaning: a run
+#: that stays in Omega to t_final while the loop at rest is unstable at its eps counts as
+#: leaving (on certifiable.toml 0.488 -> 0.26).
+SCHEMA_VERSION = 9
 
 
 def _complex(z) -> list:
