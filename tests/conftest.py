@@ -182,41 +182,34 @@ def verified(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
-def filter_certified(verified, default_sc, tmp_path_factory):
-    """The suite's one real computation of the eps-scaled filter's certificate (about 40-60 s):
-    :func:`lrctl.reporting.carrier.scaled_certificate` of the default scenario at
-    :data:`~lrctl.reporting.carrier.RATIO` on its shared certificate, with the call it makes to
-    ``fast_filter_eps_star`` recorded (``calls``: its arguments and what it returned). Stored
-    for all xdist workers like :func:`verified`; the report tests that are about rendering
-    hand it to the report in place of a fresh computation (:func:`recorded_filter`)."""
-    import cloudpickle
+def filter_certified(verified, default_sc):
+    """The eps-scaled filter's certificate as the report computes it for the default scenario:
+    :func:`lrctl.reporting.carrier.scaled_certificate` at :data:`~lrctl.reporting.carrier.RATIO`
+    on the default's shared certificate (its ``own=False`` path), with the one call it makes to
+    ``fast_filter_eps_star`` recorded (``calls``: its arguments and what it returned).
 
-    from lrctl.aot import file_lock
+    The call is answered with what ``verify`` of the default flown with that filter
+    (``flown``: :func:`verified` of ``design_scenario(default, Design(ratio=RATIO))``, the
+    scenario tests/test_fast_filter.py verifies) got from its own ``fast_filter_eps_star``
+    call: the same function on the same inputs (test_report's
+    ``test_the_report_and_verify_ask_fast_filter_eps_star_the_same`` proves it input by input),
+    so the suite computes this certificate once (in ``flown``, about 20 s), not twice. The
+    report tests that are about rendering hand it to the report in place of a fresh
+    computation (:func:`recorded_fast_filter`)."""
     from lrctl.reporting import carrier
 
-    base = tmp_path_factory.getbasetemp()
-    folder = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "verified"
-    folder.mkdir(exist_ok=True)
-    path = folder / "filter-certified.pkl"
-    with file_lock(folder / "filter-certified.lock"):
-        if path.is_file():
-            return cloudpickle.loads(path.read_bytes())
-        calls = []
-        real = carrier.fast_filter_eps_star
+    flown = verified(carrier.design_scenario(default_sc, carrier.Design(ratio=carrier.RATIO)))
+    calls = []
 
-        def spy(*args, **kwargs):
-            out = real(*args, **kwargs)
-            calls.append((args, kwargs, out))
-            return out
+    def answered(*args, **kwargs):
+        out = (flown.tight.plant, flown.tight.carrier_lag)
+        calls.append((args, kwargs, out))
+        return out
 
-        with pytest.MonkeyPatch.context() as mp:
-            mp.setattr(carrier, "fast_filter_eps_star", spy)
-            scaled = carrier.scaled_certificate(default_sc, verified(default_sc), carrier.RATIO)
-        recorded = {"scaled": scaled, "calls": calls}
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_bytes(cloudpickle.dumps(recorded))
-        os.replace(tmp, path)
-    return recorded
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(carrier, "fast_filter_eps_star", answered)
+        scaled = carrier.scaled_certificate(default_sc, verified(default_sc), carrier.RATIO)
+    return {"scaled": scaled, "calls": calls, "flown": flown}
 
 
 @contextlib.contextmanager

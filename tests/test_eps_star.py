@@ -570,3 +570,32 @@ def test_negligible_input_bound_keeps_khalils_point_finite():
         c_max, _ = level_in_domain(system.domain, cert.P_x)
         gamma_w = sigmas[0] * 1.0**2 + sigmas[1] * tiny**2
         assert max(X0 @ cert.P_x @ X0, gamma_w / cert.rate) < c_max
+
+
+def test_balanced_blocks_pose_the_same_lmi(bounded_pair):
+    """The balanced posing (``lmi_eps_star(balanced=True)``, bounded_lmi.BALANCE_FLOOR) is a
+    congruence of the same LMI in rescaled multipliers: at each rate its smallest rho is the
+    unbalanced one's (to the solver's accuracy), its answer passes the same re-check, and the
+    search certifies the same eps* (to the outer tolerance)."""
+    from lrctl.stability.singular.bounded_lmi import BALANCE_FLOOR, BoundedSearch, balance
+
+    assert balance(4.0) == 0.5 and balance(1.0) == 1.0
+    assert balance(1e-12) == balance(BALANCE_FLOOR) == pytest.approx(1.0 / math.sqrt(BALANCE_FLOOR))
+    system, _, cert = bounded_pair
+    plain = BoundedSearch(system, eps_hi=10.0, tol=0.01, eps_lo=1e-5, max_steps=25)
+    balanced = BoundedSearch(system, eps_hi=10.0, tol=0.01, eps_lo=1e-5, max_steps=25, balanced=True)
+    eps = 0.5 * cert.eps_star
+    a, b = plain.rates(eps), balanced.rates(eps)
+    assert balanced.family.balanced and not plain.family.balanced
+    compared = 0
+    for s in np.linspace(a.lo, a.hi, 7)[1:-1]:
+        ra, rb = a.rho(s), b.rho(s)
+        assert math.isfinite(ra) == math.isfinite(rb)
+        if math.isfinite(ra):
+            assert rb == pytest.approx(ra, rel=1e-3)
+            compared += 1
+        point = b.tried[s][1][2]
+        assert (point is None) == (a.tried[s][1][2] is None)   # the same re-check passed, or failed
+    assert compared >= 2
+    assert np.any(np.abs(balanced.family.balance - 1.0) > 0.1) and np.all(plain.family.balance == 1.0)
+    assert balanced.run().eps_star == pytest.approx(cert.eps_star, rel=0.02)

@@ -574,22 +574,98 @@ def _certificate_rows(section: str) -> dict:
 
 def test_the_filter_certificate_is_fast_filter_eps_star_on_the_reports_construction(
         filter_certified, verified, default_sc):
-    """The suite's one real computation (conftest.filter_certified): the report's eps-scaled
-    filter's certificate is what fast_filter_eps_star returns, called once, on the report's
-    tight construction and P_beta, for the filter at RATIO; on the default scenario it is for
-    the loop as built, with no caveat, and its lag bound holds at eps*."""
+    """The report's eps-scaled filter's certificate (conftest.filter_certified) is what its one
+    fast_filter_eps_star call returns, made on the report's tight construction and P_beta, for
+    the filter at RATIO; on the default scenario it is for the loop as built, with no caveat,
+    and its lag bound holds at eps*."""
     from lrctl.reporting.carrier import RATIO, Design, design_scenario
 
     cert = verified(default_sc)
     scaled, ((args, kwargs, returned),) = filter_certified["scaled"], filter_certified["calls"]
     scenario, construction, P_beta, ratio = args
     assert scenario == design_scenario(default_sc, Design(ratio=RATIO)) and ratio == RATIO and not kwargs
-    assert np.array_equal(P_beta, cert.lyapunov.P_beta.P)
-    assert (construction.omega.c_e, construction.omega.delta) == (cert.tight.omega.c_e, cert.tight.omega.delta)
+    assert construction is cert.tight and P_beta is cert.lyapunov.P_beta.P
     assert scaled.plant is returned[0] and scaled.lag is returned[1] and not scaled.own
     assert scaled.eps_star == returned[0].lmi.eps_star > 0.0 and scaled.caveats == ()
     assert scaled.lag.holds and scaled.lag.eps_bar == scaled.eps_star
     assert scaled.rate_lag <= scaled.lag.lag and scaled.command_rate.method == "interval"
+
+
+def _differences(a, b, path: str = "") -> list[str]:
+    """Where ``a`` and ``b`` differ: dataclasses field by field, arrays entry by entry
+    (exactly), sequences and mappings item by item, anything else by ``==``."""
+    if dataclasses.is_dataclass(a) and not isinstance(a, type):
+        if type(a) is not type(b):
+            return [f"{path}: {type(a).__name__} vs {type(b).__name__}"]
+        return [d for f in dataclasses.fields(a) for d in _differences(getattr(a, f.name), getattr(b, f.name), f"{path}.{f.name}")]
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return [] if np.array_equal(a, b, equal_nan=True) else [f"{path}: arrays differ"]
+    if isinstance(a, (tuple, list)):
+        if len(a) != len(b):
+            return [f"{path}: {len(a)} vs {len(b)} items"]
+        return [d for i, (u, v) in enumerate(zip(a, b)) for d in _differences(u, v, f"{path}[{i}]")]
+    if isinstance(a, dict):
+        if a.keys() != b.keys():
+            return [f"{path}: keys differ"]
+        return [d for k in a for d in _differences(a[k], b[k], f"{path}[{k!r}]")]
+    return [] if a == b else [f"{path}: {a!r} vs {b!r}"]
+
+
+class _Asked(Exception):
+    """Stops fast_filter_eps_star at its LMI search (:func:`_asked`)."""
+
+
+def _asked(scenario, construction, P_beta, ratio) -> dict:
+    """What ``fast_filter_eps_star(scenario, construction, P_beta, ratio)`` hands its LMI search
+    (the system and the search's options, after the lag cap), stopped there: the search and
+    what follows it depend on nothing else but ``scenario`` and ``construction.plant``'s
+    bounds and weight."""
+    from lrctl.stability import fast_filter
+
+    asked = {}
+
+    def stop(system, **options):
+        asked.update(system=system, options=options)
+        raise _Asked
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(fast_filter, "lmi_eps_star", stop)
+        with pytest.raises(_Asked):
+            fast_filter.fast_filter_eps_star(scenario, construction, P_beta, ratio)
+    return asked
+
+
+def test_the_report_and_verify_ask_fast_filter_eps_star_the_same(filter_certified, verified, default_sc):
+    """The report's call (the default's construction, ``own=False``) and verify's of the
+    default flown with the filter at RATIO (its own construction, whose result the report
+    shows as ``own=True`` and conftest.filter_certified answers the report's call with) pose the
+    same search: the same scenario, ratio and P_beta, the same system (matrices, inputs,
+    domain, initial condition, and terms at eps from 1e-9 to 1 times the cap), the same
+    search options, and the same bounds and weight. So both compute one certificate, and the
+    suite computes it once. Also: the scenario is the one tests/test_fast_filter.py verifies."""
+    import test_fast_filter
+    from lrctl.reporting.carrier import RATIO
+
+    flown = filter_certified["flown"]
+    ((args, _, _),) = filter_certified["calls"]
+    scenario, construction, P_beta, ratio = args
+    assert dumps(scenario) == dumps(flown.scenario) == dumps(test_fast_filter.SCENARIO)
+    assert ratio == RATIO == test_fast_filter.RATIO == flown.scenario.observer.carrier_bandwidth_ratio
+    assert np.array_equal(P_beta, flown.lyapunov.P_beta.P)
+    # The report's construction is the default's, not the flown scenario's (whose domain
+    # checks the filter design's carrier estimate, not the paper's): the same search all the same.
+    assert construction is not flown.tight and _differences(construction.domain, flown.tight.domain)
+    report, own = _asked(*args), _asked(flown.scenario, flown.tight, flown.lyapunov.P_beta.P, ratio)
+    assert report["options"] == own["options"] and report["options"]["eps_hi"] > 0.0
+    a, b = report["system"], own["system"]
+    for name in ("name", "A_x", "A_f", "constant_inputs", "domain", "initial"):
+        assert not _differences(getattr(a, name), getattr(b, name), name)
+    for eps in np.geomspace(1e-9, 1.0, 7) * report["options"]["eps_hi"]:
+        assert not _differences(a.terms_at(eps), b.terms_at(eps), f"terms at {eps:.3g}")
+    assert not _differences(construction.plant.bounds, flown.tight.plant.bounds)
+    assert np.array_equal(construction.plant.weight, flown.tight.plant.weight)
+    # And the answer the report was given is verify's own.
+    assert filter_certified["scaled"].plant is flown.tight.plant and flown.tight.carrier_lag is not None
 
 
 def test_the_carrier_section_shows_each_designs_certificate(short_data, short_html, filter_certified):

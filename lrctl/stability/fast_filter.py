@@ -52,6 +52,7 @@ O(1)`` and an O(1) ultimate bound from the fast inputs: measured on the default 
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -236,6 +237,19 @@ def _l1_norms(A0: np.ndarray, times: np.ndarray, X: np.ndarray) -> np.ndarray:
     return out
 
 
+@functools.lru_cache(maxsize=8)
+def _responses(A0: bytes) -> tuple:
+    """``(times, X, L1)`` of the 3 x 3 observer matrix ``A0`` (its bytes): the impulse
+    responses and :func:`_l1_norms`, the same at every eps_bar, so computed once (a search
+    asks for the bounds about 50 times)."""
+    A = np.frombuffer(A0, dtype=float).reshape(3, 3)
+    times, X = impulse_response(A, np.eye(3))
+    times.flags.writeable = X.flags.writeable = False
+    L1 = _l1_norms(A, times, X)
+    L1.flags.writeable = False
+    return times, X, L1
+
+
 def platform_error_bounds(A0: np.ndarray, inputs: dict, eta0: tuple, coriolis: float,
                           eps_bar: float) -> np.ndarray:
     """The a-priori bounds on ``|eta|`` of the platform observers (x, y, alpha; three each,
@@ -244,8 +258,7 @@ def platform_error_bounds(A0: np.ndarray, inputs: dict, eta0: tuple, coriolis: f
     ``eta0`` the platform part of the initial condition by power of ``1/eps`` (a part that
     peaks makes the bounds infinite), ``coriolis`` the gain of the observer-model term on
     ``eta_alpha,2``."""
-    times, X = impulse_response(A0, np.eye(3))
-    L1 = _l1_norms(A0, times, X)
+    times, X, L1 = _responses(np.asarray(A0, dtype=float).tobytes())
     peaks = any(np.any(v) for v in eta0[1:])
     eta = np.zeros(9)
     for ch in (2, 0, 1):                     # alpha first: x and y see its eta2
@@ -344,7 +357,7 @@ def fast_filter_eps_star(scenario: Scenario, construction: Construction, P_beta:
                                  f"exceeds delta - delta_b = {lag.room:.4g} rad at every eps",
                                  0.0, "", None, None, (), None, None, None, (), (), bounded=True)
         else:
-            lmi = lmi_eps_star(system, eps_hi=cap, tol=tol, eps_check=scenario.observer.eps)
+            lmi = lmi_eps_star(system, eps_hi=cap, tol=tol, eps_check=scenario.observer.eps, balanced=True)
             if lmi.capped and cap < eps_hi:
                 lmi = dataclasses.replace(lmi, capped=False, reason=(
                     f"capped by the filter's lag bound: |beta_f - beta^c| <= {lag.total:.4g} rad "

@@ -52,12 +52,37 @@ ALPHA_DECADES = 7.0
 #: Factor of the expansion of the certified eps before the bracket is shrunk: EXPANSION
 #: while rho is below NEAR (far from the boundary, where rho hardly moves with eps), else
 #: NEAR_EXPANSION (every candidate above eps* costs a full search over alpha).
+#:
+#: From eps_lo (no Khalil certificate to start from), while rho is below NEAR, the factor is
+#: at least ``NEAR / rho``: where rho would reach NEAR if it grew only linearly in eps. It
+#: grows faster (about like eps^1.8 on the eps-scaled filter's system), so this seldom
+#: passes eps* by much, and passing it only brackets it sooner. On the eps-scaled filter at
+#: c = 2 (no Khalil certificate; rho about 1e-10 at eps_lo = 1e-6 eps_hi) it goes to eps_hi at
+#: once, where factors of 16 took five candidates. From Khalil's eps* (already near the
+#: LMI's) the factors stay as they were.
 EXPANSION = 16.0
 NEAR = 0.1
 NEAR_EXPANSION = 4.0
 #: The statuses that prove the semidefinite part infeasible (an inaccurate one too: a
 #: pruning can only lower eps*, never certify).
 _PROVEN = ("infeasible", "infeasible_inaccurate")
+#: The balance of a term's block with coefficient ``g`` when the search is ``balanced``
+#: (:class:`_BoundedFamily`): ``a = 1 / sqrt(max(g, BALANCE_FLOOR))``. The block's variable is
+#: then ``a u``, its coupling ``P G / a`` (or ``Q F / a``) and its S-procedure coefficient
+#: ``(a g)^2``: both about ``sqrt(g)``, so the best multiplier is of order one whatever the
+#: gain. Unbalanced (``a = 1``: coupling ``P G``, coefficient ``g^2``) the best multiplier of
+#: a term with a tiny gain is about ``1/g``; on the eps-scaled filter's system (``g^2`` down
+#: to 1e-13) CLARABEL crept towards it: 114 iterations ending "AlmostSolved" at rho 0.985,
+#: where the balanced problem takes 34 to "Solved" at rho 0.924 (default scenario at c = 2,
+#: eps = 3.3e-3, alpha = 1.5). The floor bounds the rescaling of a block's rows (``a <=
+#: 100``), so that the solver's residuals, scaled back by up to ``a^2``, stay below the
+#: re-check's slack (without it, gains down to 1e-24 at eps = 3.6e-9 failed the re-check).
+BALANCE_FLOOR = 1e-4
+
+
+def balance(g: float) -> float:
+    """The balance ``a`` of a term's block with coefficient ``g`` (:data:`BALANCE_FLOOR`)."""
+    return 1.0 / math.sqrt(max(g, BALANCE_FLOOR))
 
 
 @functools.cache
@@ -100,15 +125,22 @@ class _BoundedFamily:
     see :func:`~.bounded_recheck.recheck_scale`. Terms with ``k_i = 0`` and inputs with ``b_k = 0`` are left
     out. Parameters: ``eps_bar``, ``alpha``, ``alpha eps_bar``, the ``g^2`` and the margin
     diagonal.
+
+    ``balanced``: each term's block is posed in the variable ``a u`` instead, ``a`` its balance
+    (:func:`balance`): coupling ``P G / a`` (or ``Q F / a``), S-procedure coefficient ``(a g)^2``,
+    the margin of its rows ``m D / a^2`` (the congruence ``diag(1, 1, 1/a)`` of ``T M T <= -m D``:
+    the same set, so the re-check is unchanged) and the multiplier returned as ``tau (s a)^2``
+    (:meth:`point`). Parameters then also ``1 / a``.
     """
 
     def __init__(self, system: SingularSystem, terms, margin: float, level_margin: float,
-                 impulse: bool = False):
+                 impulse: bool = False, balanced: bool = False):
         import cvxpy as cp
 
         n, N = system.n, system.N
         self.key = _bounded_key(terms)
         self.margin = margin
+        self.balanced = balanced
         self.active = [i for i, t in enumerate(terms) if t.gain > 0.0 and not t.exact]
         # Exact linear couplings are substituted, one constraint per vertex in eps (exact.py).
         self.exact = [i for i, t in enumerate(terms) if t.gain > 0.0 and t.exact]
@@ -129,6 +161,8 @@ class _BoundedFamily:
         self.alpha_eps = cp.Parameter(nonneg=True)
         self.gains_sq = cp.Parameter(len(used), nonneg=True)
         self.bounds_sq = cp.Parameter(len(consts), nonneg=True)
+        self.couplings = cp.Parameter(len(used), nonneg=True) if balanced else None
+        self.balance = np.ones(len(used))
         self.margins = cp.Parameter(size, nonneg=True)
 
         def place(block, rows, cols):
@@ -136,13 +170,11 @@ class _BoundedFamily:
 
         x_idx, eta_idx = np.arange(n), np.arange(n, n + N)
 
-        def input_block(inp, idx, multiplier):
-            """``[P B; Q B]`` in the row of the state ``inp`` enters, its transpose, and
-            ``-multiplier I`` on the input's own diagonal block."""
-            if inp.enters == "slow":
-                coupling = place(self.P @ inp.input_matrix, x_idx, idx)
-            else:
-                coupling = place(self.Q @ inp.input_matrix, eta_idx, idx)
+        def input_block(inp, idx, multiplier, scale=None):
+            """``[P B; Q B]`` (times ``scale``, if any) in the row of the state ``inp`` enters,
+            its transpose, and ``-multiplier I`` on the input's own diagonal block."""
+            B = (self.P if inp.enters == "slow" else self.Q) @ inp.input_matrix
+            coupling = place(B if scale is None else scale * B, x_idx if inp.enters == "slow" else eta_idx, idx)
             return coupling + coupling.T - multiplier * place(np.eye(len(idx)), idx, idx)
 
         M = place(self.P @ system.A_x + system.A_x.T @ self.P + self.alpha * self.P, x_idx, x_idx)
@@ -155,7 +187,7 @@ class _BoundedFamily:
             v_idx = x_idx if term.acts_on == "x" else eta_idx
             M = M + self.gains_sq[i] * self.taus[i] * place(term.selector.T @ term.selector,
                                                              v_idx, v_idx)
-            M = M + input_block(term, idx, self.taus[i])
+            M = M + input_block(term, idx, self.taus[i], self.couplings[i] if balanced else None)
             start += m
         for k, c in enumerate(consts):
             m = c.input_matrix.shape[1]
@@ -189,11 +221,14 @@ class _BoundedFamily:
         scales = block_scales(system, terms, eps)
         g = [scales[i][2] for i in self.active]
         b = [scales[len(terms) + k][2] for k in self.inputs]
-        self.gains_sq.value = np.array([v * v for v in g])
+        if self.balanced:
+            self.balance = np.array([balance(v) for v in g])
+            self.couplings.value = 1.0 / self.balance
+        self.gains_sq.value = (np.array(g, dtype=float) * self.balance) ** 2
         self.bounds_sq.value = np.array([v * v for v in b])
         margins = [1.0] * (system.n + system.N)
-        for i in self.active:
-            margins += [1.0 / max(1.0, scales[i][2] ** 2)] * scales[i][3]
+        for i, a in zip(self.active, self.balance):
+            margins += [1.0 / (max(1.0, scales[i][2] ** 2) * a * a)] * scales[i][3]
         for k in self.inputs:
             margins += [1.0 / max(1.0, scales[len(terms) + k][2] ** 2)] * scales[len(terms) + k][3]
         self.margins.value = self.margin * np.array(margins)
@@ -205,13 +240,13 @@ class _BoundedFamily:
 
     def point(self, system: SingularSystem, terms):
         """``(P_x, P_f, taus, sigmas)`` of the solver answer, multipliers in the physical
-        variables (``tau s^2``, ``sigma s^2`` with ``s`` of :func:`block_scales`; 0 for
-        left-out terms and inputs)."""
+        variables (``tau (s a)^2``, ``sigma s^2`` with ``s`` of :func:`block_scales` and ``a``
+        the term's balance, 1 unless ``balanced``; 0 for left-out terms and inputs)."""
         eps = float(self.eps.value)
         taus = np.zeros(len(terms))
         values = np.asarray(self.taus.value, dtype=float).reshape(-1)
-        for i, v in zip(self.active, values):
-            taus[i] = v * input_scale(terms[i].enters, eps) ** 2
+        for i, v, a in zip(self.active, values, self.balance):
+            taus[i] = v * (input_scale(terms[i].enters, eps) * a) ** 2
         sigmas = np.zeros(len(system.constant_inputs))
         values = np.asarray(self.sigmas.value, dtype=float).reshape(-1) if self.inputs else ()
         for k, v in zip(self.inputs, values):
@@ -238,7 +273,8 @@ class BoundedSearch:
        golden-section search), and without a Khalil certificate at ``eps_lo``; if that
        fails, nothing is certified.
     2. From the largest certified eps the bracket is expanded by factors of :data:`EXPANSION`
-       (:data:`NEAR_EXPANSION` once rho is above :data:`NEAR`), then shrunk to ``tol`` by
+       (from ``eps_lo``, or ``NEAR / rho`` when larger; :data:`NEAR_EXPANSION` once rho is
+       above :data:`NEAR`), then shrunk to ``tol`` by
        :func:`~lrctl.stability.bisection.log_illinois` on the score ``ln rho``
        (:meth:`score`): the bracket is a bisection's, the steps fewer.
     3. At each candidate eps the search over alpha starts from a predicted rate
@@ -255,8 +291,9 @@ class BoundedSearch:
 
     def __init__(self, system: SingularSystem, *, eps_hi: float, tol: float, eps_lo: float,
                  max_steps: int, rate_points: int = RATE_GRID_POINTS,
-                 eps_check: float | None = None):
+                 eps_check: float | None = None, balanced: bool = False):
         self.system = system
+        self.balanced = balanced
         self.eps_check = eps_check
         self.eps_hi, self.tol, self.eps_lo, self.max_steps = eps_hi, tol, eps_lo, max_steps
         self.rate_points = rate_points
@@ -309,7 +346,8 @@ class BoundedSearch:
         zsys, margin = self.zsys, self.margin
         terms = zsys.terms_at(eps)
         if self.family is None or self.family.key != _bounded_key(terms):
-            self.family = _BoundedFamily(zsys, terms, POSED_MARGIN, LEVEL_MARGIN, self.impulse)
+            self.family = _BoundedFamily(zsys, terms, POSED_MARGIN, LEVEL_MARGIN, self.impulse,
+                                         self.balanced)
         family = self.family
         impulse = impulse_gains(zsys, terms, eps) if self.impulse else None
 
@@ -441,8 +479,11 @@ class BoundedSearch:
                 "feasible with V(0) and the ultimate bound inside Omega "
                 f"({history[-1].note if history else 'no candidate'})")
         eps, f_lo, f_hi = lo, math.log(max(self.last_rho, 1e-300)), math.inf
+        from_floor = lo == eps_lo
         while len(history) < self.max_steps:
             factor = EXPANSION if f_lo < math.log(NEAR) else NEAR_EXPANSION
+            if from_floor and f_lo < math.log(NEAR):
+                factor = max(factor, NEAR * math.exp(-f_lo))
             nxt = min(factor * eps, eps_hi)
             if nxt <= eps:
                 break

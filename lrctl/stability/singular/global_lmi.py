@@ -105,7 +105,8 @@ def _recheckable(outcome, family) -> bool:
 
 def lmi_eps_star(system: SingularSystem, *, eps_hi: float = 1.0, tol: float = 0.01,
                  eps_lo: float | None = None, margin: float = 1.0,
-                 max_steps: int = 25, eps_check: float | None = None) -> LMICertificate:
+                 max_steps: int = 25, eps_check: float | None = None,
+                 balanced: bool = False) -> LMICertificate:
     """The largest ``eps_bar`` whose LMI certifies every ``eps`` in ``(0, eps_bar]``.
 
     For a candidate ``eps_bar`` the variables are ``P_x >> 0``, ``P_f >> 0`` (so
@@ -152,6 +153,14 @@ def lmi_eps_star(system: SingularSystem, *, eps_hi: float = 1.0, tol: float = 0.
         Strictly inside the search's final bracket it is solved directly
         (:class:`~.configured.ConfiguredSolve`, in ``LMICertificate.configured``), and
         certified it is ``eps_star``. Ignored without a domain.
+    balanced : bool, optional
+        Bounded mode only: pose each term's block balanced
+        (:data:`~.bounded_lmi.BALANCE_FLOOR`), the same set in variables whose best
+        multipliers are of order one. On the eps-scaled filter's system (many terms with
+        gains down to 1e-7) it halves the CPU of the search (3.5 times fewer interior-point
+        iterations a solve, which end "Solved" at a lower rho instead of "AlmostSolved");
+        on the paper design's systems the answers moved by -20 % to +4 % (measured on
+        analysis/certifiable.toml, where their rho is flat in alpha), so it is off by default.
 
     With a domain (``system.bounded``) the certificate is the invariance LMI of the module
     docstring instead, with a search over the rate alpha (:class:`~.rate_search.RateSearch`:
@@ -183,7 +192,7 @@ def lmi_eps_star(system: SingularSystem, *, eps_hi: float = 1.0, tol: float = 0.
         raise ConfigError("tol", f"must be > 0, got {tol}")
     if system.bounded:
         return BoundedSearch(system, eps_hi=eps_hi, tol=tol, eps_lo=eps_lo, max_steps=max_steps,
-                             eps_check=eps_check).run()
+                             eps_check=eps_check, balanced=balanced).run()
     family = None
     history = []
     best = None
