@@ -27,7 +27,7 @@ Beside the runs, what each design's certificate proves:
 - the eps-scaled filter's, for the loop as built: :func:`scaled_certificate`, the
   scenario's own when it flies that filter, else one call of
   :func:`lrctl.stability.fast_filter.fast_filter_eps_star` on the report's tight
-  construction (the expensive part of the section: tens of seconds);
+  construction (the expensive part of the section: about 13 s of CPU on the default);
 - the fixed filters': the lag ``2 sup |beta^c'| / w`` against the room ``delta - delta_b``
   their domain leaves (:func:`lrctl.stability.carrier.filter_lag`), with the sampled
   ``sup |beta^c'|`` (a lower estimate: a necessary bandwidth for any certificate) and with

@@ -72,7 +72,7 @@ __all__ = ["FAST_FILTER_SPLITS", "QUADRATURE_PAD", "FilterLagBound", "fast_filte
            "filter_lag_bound", "platform_error_bounds", "steered_error_bound"]
 
 #: Fractions of delta given to ``|beta - beta_f|`` (the rest to ``|beta_f - beta^c|``, which
-#: the lag bound needs most of). Each split is a full search (20-40 s on the default), so one
+#: the lag bound needs most of). Each split is a full search (about 13 s of CPU on the default), so one
 #: is tried, and one more only when its lag bound leaves most of the room unused
 #: (:func:`_unused_room_split`): on the default scenario at c = 2 (proven sup |beta^c'| 15.5)
 #: the split 0.0625 certifies 3.27e-3, 0.125 3.36e-3 and 0.25 3.05e-3, the LMI binding at
