@@ -56,25 +56,31 @@ def test_the_lag_bound_grows_with_eps(cert):
     assert values[-1].total == pytest.approx(lag.total, rel=1e-12)
 
 
-def test_the_tight_thrust_floor_is_never_above_a_dense_sample(cert):
-    """The filter's inf u1^c (lrctl.intervals.proven_thrust_floor on the certificate's domain):
-    below the smallest u1^c of a dense sample of that domain drawn by lrctl.stability's own
-    sampler (the simulator's allocation, independently of lrctl.intervals), at least the loose
-    bound of proven_bounds, within its 5 % tolerance of its own lowest point, and the floor
-    the filter's constants use."""
-    from lrctl.intervals import FLOOR_TIGHT_RTOL, proven_thrust_floor
+def test_the_tight_thrust_bounds_hold_a_dense_sample(cert):
+    """The filter's inf u1^c and sup u1^c (lrctl.intervals.proven_thrust_floor / _sup on the
+    certificate's domain): the floor below, the sup above every u1^c of a dense sample of that
+    domain drawn by lrctl.stability's own sampler (the simulator's allocation, independently
+    of lrctl.intervals); the floor at least the loose bound of proven_bounds and within its
+    5 % tolerance of its own lowest point, the sup below the loose one; the filter's constants
+    use the floor, and ell at the sup when it is below the domain's ell."""
+    from lrctl.intervals import FLOOR_TIGHT_RTOL, proven_thrust_floor, proven_thrust_sup
     from lrctl.stability.carrier_constants import filter_constants
-    from lrctl.stability.domain import DomainSampler, evaluate_domain
+    from lrctl.stability.domain import DomainSampler, evaluate_domain, lipschitz_from_thrust
 
     om = cert.tight.omega
     m = proven_thrust_floor(SCENARIO, om.rule.P, om.c_e, om.delta)
+    top = proven_thrust_sup(SCENARIO, om.rule.P, om.c_e, om.delta)
     floor, lowest = -m.upper, -m.lower
-    dense = evaluate_domain(DomainSampler(SCENARIO, om.rule.P, samples=20_000, seed=3)(om.c_e, om.delta), SCENARIO).u1_inf
-    assert 0.0 < floor <= lowest <= dense * (1 + 1e-12)
+    dense = evaluate_domain(DomainSampler(SCENARIO, om.rule.P, samples=20_000, seed=3)(om.c_e, om.delta), SCENARIO)
+    assert 0.0 < floor <= lowest <= dense.u1_inf * (1 + 1e-12)
     assert m.converged and lowest <= (1 + FLOOR_TIGHT_RTOL) * floor * (1 + 1e-12)
-    loose = cert.tight.domain.proven.u1_inf.value
-    assert loose < floor
-    assert filter_constants(SCENARIO, cert.tight).u1_inf == floor
+    assert top.lower <= top.upper and dense.u1_sup <= top.upper * (1 + 1e-12)
+    loose = cert.tight.domain.proven
+    assert loose.u1_inf.value < floor and top.upper < loose.u1_sup.value
+    consts = filter_constants(SCENARIO, cert.tight)
+    assert consts.u1_inf == floor
+    ell = lipschitz_from_thrust(top.upper, SCENARIO, direction=True)
+    assert consts.lipschitz == min(ell, cert.tight.plant.bounds.lipschitz) < cert.tight.plant.bounds.lipschitz
 
 
 def _platform_errors(run, eps):

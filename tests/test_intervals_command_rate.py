@@ -192,7 +192,7 @@ def test_tight_thrust_floor_cache_reads_back_and_its_inputs_are_in_the_key(monke
     """lrctl.intervals.proven_thrust_floor: read back exactly; a changed Omega_e, delta, budget,
     tolerance or plant computes again; the observer does not."""
     from lrctl.intervals import proven_thrust_floor
-    from lrctl.intervals import tight_floor
+    from lrctl.intervals import tight_thrust
 
     monkeypatch.setattr(cache_module, "cache_dir", lambda: tmp_path)
     calls = []
@@ -202,7 +202,7 @@ def test_tight_thrust_floor_cache_reads_back_and_its_inputs_are_in_the_key(monke
         return bounds_module.Maximum(upper=-1.0 - len(calls), lower=-9.0, argmax=(0.0,) * 8,
                                      evaluations=len(calls), converged=True)
 
-    monkeypatch.setattr(tight_floor, "thrust_floor_bound", stand_in)
+    monkeypatch.setattr(tight_thrust, "thrust_floor_bound", stand_in)
     sc = _scenario(CERTIFIABLE)
     P_e = lyapunov_weights(sc.gains)[0]
     args = (P_e, 8e-6, 2.5e-4)

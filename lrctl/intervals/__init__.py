@@ -47,9 +47,10 @@ bounds
     :func:`proven_bounds`, :func:`compute_bounds`, :func:`carrier_bounds`, :class:`Bounds`,
     :class:`Bound`, :func:`proven_jerk_residual` (the jerk residual, cached),
     :func:`command_rate_bound` and :func:`proven_command_rate` (``sup |beta^c'|``, cached).
-tight_floor
-    :func:`thrust_floor_bound` and :func:`proven_thrust_floor`: ``inf u1^c`` to a tight
-    tolerance, for the command filter's couplings (cached).
+tight_thrust
+    :func:`thrust_floor_bound`, :func:`proven_thrust_floor`, :func:`thrust_sup_bound` and
+    :func:`proven_thrust_sup`: ``inf u1^c`` and ``sup u1^c`` to a tight tolerance, for the
+    command filter's couplings (cached).
 """
 
 from .arithmetic import (HALF_PI, LIBM_ABS_ERROR, Interval, centred, centred_partial, floored,
@@ -58,7 +59,8 @@ from .bounds import (CARRIER_EVALUATIONS, MAX_EVALUATIONS, RATE_EVALUATIONS, RTO
                      VERIFY_EVALUATIONS, Bound, Bounds, carrier_bounds, command_rate_bound,
                      compute_bounds, proven_bounds, proven_command_rate, proven_jerk_residual)
 from .command_rate import RATE_VARIABLES, RateSpace
-from .tight_floor import FLOOR_TIGHT_EVALUATIONS, FLOOR_TIGHT_RTOL, proven_thrust_floor, thrust_floor_bound
+from .tight_thrust import (FLOOR_TIGHT_EVALUATIONS, FLOOR_TIGHT_RTOL, SUP_TIGHT_EVALUATIONS, proven_thrust_floor,
+                           proven_thrust_sup, thrust_floor_bound, thrust_sup_bound)
 from .cache import cache_dir, cached, inputs_key, proof_inputs
 from .allocation import polar_allocation, polar_parts
 from .branch_and_bound import Maximum, ball_contract, maximize
@@ -80,7 +82,8 @@ __all__ = [
     "attitude_direction", "direction_factor", "allocation_gain",
     "CARRIER_VARIABLES", "CarrierSpace", "IntervalLoop", "jerk_residual_bound",
     "RATE_VARIABLES", "RateSpace", "RATE_EVALUATIONS", "command_rate_bound", "proven_command_rate",
-    "FLOOR_TIGHT_EVALUATIONS", "FLOOR_TIGHT_RTOL", "thrust_floor_bound", "proven_thrust_floor",
+    "FLOOR_TIGHT_EVALUATIONS", "FLOOR_TIGHT_RTOL", "SUP_TIGHT_EVALUATIONS", "thrust_floor_bound",
+    "proven_thrust_floor", "thrust_sup_bound", "proven_thrust_sup",
     "MAX_EVALUATIONS", "RTOL", "VERIFY_EVALUATIONS", "CARRIER_EVALUATIONS", "Bound", "Bounds",
     "compute_bounds", "carrier_bounds", "cache_dir", "proven_bounds", "proven_jerk_residual",
     "proof_inputs", "inputs_key", "cached",

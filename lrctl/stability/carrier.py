@@ -138,7 +138,9 @@ def filter_system(scenario: Scenario, construction: Construction, P_beta: np.nda
                   consts: FilterConstants, split: float) -> SingularSystem:
     """The filter design's comparison system (module docstring) with ``delta_b = split delta``."""
     plant, om = construction.plant, construction.omega
-    b, s, w = plant.bounds, plant.weight, consts.omega
+    # ell of e_beta (on b1 and on z1) at the filter constants' tighter sup u1^c
+    b = dataclasses.replace(plant.bounds, lipschitz=consts.lipschitz)
+    s, w = plant.weight, consts.omega
     delta_b, delta_z = split * om.delta, (1.0 - split) * om.delta
     c_b = delta_b**2 / float(np.linalg.inv(P_beta)[0, 0])
     sigma_inputs = constant_inputs(scenario, 0.0)[:len(CHANNELS)]  # sigma' per channel, analytic

@@ -17,12 +17,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..intervals import Maximum, proven_command_rate, proven_thrust_floor
+from ..intervals import Maximum, proven_command_rate, proven_thrust_floor, proven_thrust_sup
 from ..model import mass_matrix
 from ..scenario import Scenario
 from ..simulation import StateFeedback
 from .construction import Construction
-from .domain import DomainSampler
+from .domain import DomainSampler, lipschitz_from_thrust
 
 __all__ = ["RATE_POINTS", "FilterConstants", "angle_lipschitz", "command_rate_gain", "steering_gain",
            "thrust_floor", "filter_constants"]
@@ -43,6 +43,11 @@ class FilterConstants:
         ``||Pi|| = max(1, 1/L)``.
     steering : float
         ``sup_alpha ||Pi(alpha) M(alpha)||`` (:func:`steering_gain`).
+    lipschitz : float
+        ell of ``|e_beta| <= ell |beta - beta^c|`` for the filter's couplings: the smaller of the
+        domain's (analytic) one and :func:`~lrctl.stability.domain.lipschitz_from_thrust` at
+        :func:`lrctl.intervals.proven_thrust_sup`'s bound (the same mean-value argument with a
+        tighter ``sup u1^c``).
     u1_inf : float
         ``inf u1^c`` on the domain: the larger of the domain's interval bound and
         :func:`lrctl.intervals.proven_thrust_floor` (``u1_method`` "interval"), or sampled.
@@ -69,6 +74,7 @@ class FilterConstants:
     omega: float
     pi_norm: float
     steering: float
+    lipschitz: float
     u1_inf: float
     nu_gain: float
     rate_gain: float
@@ -141,14 +147,19 @@ def filter_constants(scenario: Scenario, construction: Construction, *,
     u1^c`` as its thrust floor when there is one), and the sampled supremum over
     :data:`RATE_POINTS` points of the same domain beside it; the sampled one alone when the
     bound is unbounded or ``prove`` is False. ``inf u1^c``, when the domain's bound proves it
-    positive, is raised to :func:`lrctl.intervals.proven_thrust_floor`'s (unless ``prove``
-    is False).
+    positive, is raised to :func:`lrctl.intervals.proven_thrust_floor`'s, and ell lowered to
+    the one of :func:`lrctl.intervals.proven_thrust_sup`'s bound when smaller (unless
+    ``prove`` is False).
     """
     b = construction.plant.bounds
     om = construction.omega
     u1_inf, how = thrust_floor(construction)
+    lipschitz = b.lipschitz
     if how == "interval" and prove:   # the couplings divide by it: the tighter floor, same domain
         u1_inf = max(u1_inf, -float(proven_thrust_floor(scenario, om.rule.P, om.c_e, om.delta).upper))
+    if prove and math.isfinite(om.c_e):   # and multiply by ell: a tighter sup u1^c, same domain
+        u1_sup = float(proven_thrust_sup(scenario, om.rule.P, om.c_e, om.delta).upper)
+        lipschitz = min(lipschitz, lipschitz_from_thrust(u1_sup, scenario, direction=True))
     pi_norm = max(1.0, 1.0 / scenario.plant.L)
     steering = steering_gain(scenario.plant.as_array())
     samples = DomainSampler(scenario, om.rule.P)(om.c_e, om.delta)
@@ -167,7 +178,8 @@ def filter_constants(scenario: Scenario, construction: Construction, *,
                                      u1_inf if how == "interval" else 0.0)
     usable = proven is not None and math.isfinite(proven.upper)
     return FilterConstants(
-        omega=float(scenario.observer.filter_bandwidth), pi_norm=pi_norm, steering=steering, u1_inf=u1_inf,
+        omega=float(scenario.observer.filter_bandwidth), pi_norm=pi_norm, steering=steering, lipschitz=lipschitz,
+        u1_inf=u1_inf,
         nu_gain=angle_lipschitz(u1_inf, pi_norm * b.force_error_max),
         rate_gain=command_rate_gain(steering, b.k[1], b.a, b.rate_true, u1_inf),
         rate_sup=float(proven.upper) if usable else sampled, rate_points=int(take.size),

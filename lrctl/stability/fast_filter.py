@@ -74,9 +74,10 @@ __all__ = ["FAST_FILTER_SPLITS", "QUADRATURE_PAD", "FilterLagBound", "fast_filte
 #: Fractions of delta given to ``|beta - beta_f|`` (the rest to ``|beta_f - beta^c|``, which
 #: the lag bound needs most of). Each split is a full search (about 13 s of CPU on the default), so one
 #: is tried, and one more only when its lag bound leaves most of the room unused
-#: (:func:`_unused_room_split`): on the default scenario at c = 2 (proven sup |beta^c'| 15.5)
-#: the split 0.0625 certifies 3.27e-3, 0.125 3.36e-3 and 0.25 3.05e-3, the LMI binding at
-#: each.
+#: (:func:`_unused_room_split`): on the default scenario at c = 2 (proven sup |beta^c'| 15.5,
+#: before the filter's constants were tightened) the split 0.0625 certified 3.27e-3, 0.125
+#: 3.36e-3 and 0.25 3.05e-3, the LMI binding at each; at c = 10 today 0.125 and 0.25 certify
+#: 9.60e-3 and 9.62e-3 (before the tighter ell).
 FAST_FILTER_SPLITS = (0.125,)
 
 
@@ -92,7 +93,9 @@ def fast_filter_system(scenario: Scenario, construction: Construction, P_beta: n
     """The comparison system of the filter at ``w = ratio / eps`` (module docstring), with
     ``delta_b = split delta``: slow ``(s e, b)`` (8), fast ``(eta, zeta)`` (14)."""
     plant, om = construction.plant, construction.omega
-    b, s, c = plant.bounds, plant.weight, float(ratio)
+    # ell of e_beta (on b1 and on zeta1) at the filter constants' tighter sup u1^c
+    b = dataclasses.replace(plant.bounds, lipschitz=consts.lipschitz)
+    s, c = plant.weight, float(ratio)
     delta_b = split * om.delta
     c_b = delta_b**2 / float(np.linalg.inv(P_beta)[0, 0])
     base = comparison_system(scenario, b, weight=s)
