@@ -56,8 +56,8 @@ from ..stability.provenance import sampled_in_verdict
 BANDWIDTHS = (20.0, 60.0, 200.0)
 #: The eps-scaled filter compared, omega = RATIO / eps (``observer.carrier_bandwidth_ratio``),
 #: and certified (:func:`scaled_certificate`). 2 rather than 1: on the default scenario its
-#: certificate for the loop as built reaches a larger eps* (6.09e-3 against 3.79e-3, README)
-#: and it tracks closer; not 4 or 8, which certify more (8.62e-3, 1.015e-2) but put 4 and 16
+#: certificate for the loop as built reaches a larger eps* (6.12e-3 against 3.79e-3, README)
+#: and it tracks closer; not 4 or 8, which certify more (8.32e-3, 1.038e-2) but put 4 and 16
 #: times c = 2's peak into u2 on the hover (the feed-forward's c^2: 48.5 N m at eps = 0.01
 #: for c = 2).
 RATIO = 2.0
