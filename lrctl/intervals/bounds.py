@@ -58,7 +58,7 @@ CARRIER_REFERENCE_RTOL = 0.01
 #: Budget (boxes, per sign) and relative tolerance of ``sup |beta^c'|`` (:func:`command_rate_bound`):
 #: about 0.15 ms a box, once per scenario (cached). It converges on analysis/certifiable.toml's
 #: thin domain; on the default's thick one it stops on the budget: 15.3 at 20 000, 8.69 at
-#: 80 000 (5.4x and 3.1x a polished sample 2.82; 19 s and 73 s at load 5). The eps-scaled
+#: 80 000 (5.4x and 3.1x a polished sample 2.82; 12.4 s of CPU cold at 80 000). The eps-scaled
 #: filter's certificate needs the tighter bound (README, "Proven sup |beta^c'|").
 RATE_EVALUATIONS = 80_000
 RATE_RTOL = 0.01

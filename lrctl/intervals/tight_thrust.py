@@ -10,7 +10,7 @@ direction at each box centre, in its mean-value form) and the same branch and bo
 ``[0, t_final] x Omega_e`` (``u1^c`` does not depend on beta), to :data:`FLOOR_TIGHT_RTOL`
 with :data:`FLOOR_TIGHT_EVALUATIONS` boxes, cached as the other proven results are.
 
-On the default scenario's domain: 5.419 N (converged, about 36 000 boxes, 11 s), where the
+On the default scenario's domain: 5.419 N (converged, about 36 000 boxes, 1.8 s of CPU), where the
 loose bound is 4.458 N and the lowest point found 5.683 N.
 
 ``sup u1^c`` likewise (:func:`thrust_sup_bound`): :func:`~lrctl.intervals.proven_bounds`
@@ -19,7 +19,7 @@ the analytic :class:`~lrctl.stability.domain.ThrustBound`); the filter's couplin
 |beta - beta^c|`` take the smaller of the two ells (:mod:`lrctl.stability.carrier_constants`).
 Its enclosure is :func:`~lrctl.intervals.constants.thrust_enclosure`, the same as there. On
 the default's domain, :data:`SUP_TIGHT_EVALUATIONS` boxes: 28.59 N (not converged; the
-largest point found 25.65 N, 8.6 s at load 5), against 36.27 N at 3 000 boxes.
+largest point found 25.65 N, 2.6 s of CPU), against 36.27 N at 3 000 boxes.
 """
 
 from __future__ import annotations
