@@ -407,3 +407,21 @@ def test_centred_partial_contains_the_derivative_and_is_inside_the_natural_one()
     enc, natural = centred_partial(h, x, 0)[0], partial(h, x, 0)
     assert np.all(enc.contains(lo[:, 2])) and np.all(enc.contains(lo[:, 2] + 0.01))
     assert np.max(enc.width) < 0.2 * np.min(natural.width)
+
+
+def test_reciprocal_near_zero_is_sound_and_quiet():
+    """1/x overflows for 0 < |x| < 1/DBL_MAX: the far bound is then infinite and the near
+    one DBL_MAX (it was inf - inf = nan, with an overflow warning); an interval that contains
+    0 gives the whole line. Each result encloses 1/x at the interval's ends (mpmath)."""
+    lo = np.array([1e-320, -1e-310, 1e-300, -1.0, 0.0, -5e-324, 3e-309])
+    hi = np.array([1e-310, -1e-320, 2e-300, 1e-320, 5e-324, 0.0, 1.0])
+    with np.errstate(all="raise"):
+        r = Interval(lo, hi).reciprocal()
+    assert not np.any(np.isnan(r.lo) | np.isnan(r.hi))
+    for i in range(len(lo)):
+        for end in (lo[i], hi[i]):
+            if end != 0.0:
+                assert_encloses(r, 1 / mpmath.mpf(float(end)), i)
+    assert r.lo[0] == np.finfo(np.float64).max and r.hi[0] == np.inf
+    assert r.hi[1] == -np.finfo(np.float64).max and r.lo[1] == -np.inf
+    assert np.all(r.lo[3:6] == -np.inf) and np.all(r.hi[3:6] == np.inf)

@@ -32,6 +32,7 @@ from .dual import CENTRE, MEAN_VALUE, Dual, innermost
 #: are documented to within 4 ulps; glibc's within 1).
 LIBM_ABS_ERROR = 2e-15
 _INF = np.inf
+_MAX = np.finfo(np.float64).max
 #: The types that wrap intervals (an operation with one of them is theirs to do).
 _WRAPPERS = (Jet, Dual)
 #: Number types multiplied by :meth:`Interval.__mul__`'s two-product way.
@@ -154,11 +155,20 @@ class Interval:
     __pow__ = integer_power
 
     def reciprocal(self) -> "Interval":
-        """``{1/x}``; unbounded when the interval contains 0."""
+        """``{1/x}``; unbounded when the interval contains 0.
+
+        ``1/x`` overflows to ``+-inf`` for ``0 < |x| < 1/DBL_MAX`` (about 5.6e-309, the
+        subnormals): at the endpoint far from 0 the infinite bound is right; at the near one
+        (``1/hi`` of a positive interval, ``1/lo`` of a negative one) the rounding step would
+        make it ``inf - inf = nan``, and ``+-DBL_MAX`` is a sound bound there (the exact
+        ``1/x`` lies beyond it). Entries that contain 0 overflow too (``_down(0)`` is
+        ``-2^-1073``), and are replaced by the whole line."""
         zero = (self.lo <= 0.0) & (self.hi >= 0.0)
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             lo, hi = _down(1.0 / self.hi), _up(1.0 / self.lo)
-        return Interval(np.where(zero, -_INF, lo), np.where(zero, _INF, hi))
+        lo = np.where(zero, -_INF, np.where(np.isnan(lo) & ~np.isnan(self.hi), _MAX, lo))
+        hi = np.where(zero, _INF, np.where(np.isnan(hi) & ~np.isnan(self.lo), -_MAX, hi))
+        return Interval(lo, hi)
 
     def __truediv__(self, o):
         if isinstance(o, _WRAPPERS):
