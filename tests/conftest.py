@@ -123,12 +123,13 @@ def state_default(default_sc):
 
 #: The modules that hold the suite's longest computations (verify on several scenarios each,
 #: the reports, 14 verifies at the ends of the tested ranges, a full verify per hypothesis
-#: draw, the command filter's certificate), in decreasing cost as measured on the whole suite
-#: (286, 217, 191, 164, 76, 47 s). They are collected first: xdist hands out whole modules
+#: draw, the command filter's certificate on perturbed scenarios, the command filter's
+#: certificate), in decreasing cost as measured on the whole suite (286, 217, 191, 164, about
+#: 100, 76, 47 s). They are collected first: xdist hands out whole modules
 #: (``--dist loadscope`` in pyproject.toml, so a module's fixtures are computed by one worker
 #: only), and a long module that starts last would leave the other worker idle at the end.
 LONGEST_FIRST = ["test_certificate.py", "test_report.py", "test_scenario.py", "test_stability_soundness.py",
-                 "test_carrier_certificate.py", "test_output_folder.py"]
+                 "test_fast_filter_soundness.py", "test_carrier_certificate.py", "test_output_folder.py"]
 
 
 def pytest_collection_modifyitems(session, config, items):

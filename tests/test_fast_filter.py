@@ -11,15 +11,13 @@ caveat, no sampled constant, the cascade coupling at the fast rate in its terms.
 import numpy as np
 import pytest
 
-from lrctl.empirical import omega_e_level
+from fast_filter_checks import held
 from lrctl.scenario import default_scenario
-from lrctl.simulation import simulate
 from lrctl.stability.fast_filter import FAST_FILTER_SPLITS, filter_lag_bound
 
 RATIO = 2.0
 SCENARIO = default_scenario().replace(**{"observer.carrier": "filter",
                                          "observer.carrier_bandwidth_ratio": RATIO})
-PLATFORM = ("x", "y", "alpha")
 
 
 @pytest.fixture(scope="module")
@@ -83,35 +81,13 @@ def test_the_tight_thrust_bounds_hold_a_dense_sample(cert):
     assert consts.lipschitz == min(ell, cert.tight.plant.bounds.lipschitz) < cert.tight.plant.bounds.lipschitz
 
 
-def _platform_errors(run, eps):
-    """``|eta|`` of the platform observers along the run, ``(x~1/eps^2, x~2/eps, x~3)`` per
-    channel, in the order of the lag bound's ``eta``."""
-    s = run.series
-    cols = []
-    for ch in PLATFORM:
-        cols += [np.abs(s[f"e1_{ch}_err"]) / eps**2, np.abs(s[f"e2_{ch}_err"]) / eps,
-                 np.abs(s[f"sigma_{ch}_err"])]
-    return np.stack(cols, axis=1)
-
-
 @pytest.mark.parametrize("fraction", [1.0, 0.5])
 def test_the_loop_stays_where_the_certificate_says(cert, fraction):
-    eps = fraction * cert.eps_star.lmi
-    run = simulate(SCENARIO.replace(**{"observer.eps": eps}), mode="ehgo")
-    assert run.ok, run.message
-    om, plant, lag = cert.omega, cert.plant, cert.tight.carrier_lag
-    assert np.max(omega_e_level(run, om.rule.P)) <= om.c_e
-    s = run.series
-    b = np.stack([s["beta"] - s["beta_f"], s["beta_dot"] - s["beta_f_dot"]], axis=1)
-    omega_b = next(f for f in plant.domain if f.label == "Omega_beta")
-    assert np.max(np.einsum("ni,ij,nj->n", b, omega_b.weight, b)) <= omega_b.level
-    assert np.max(np.abs(s["beta_f"] - s["beta_c_true"])) <= lag.total
+    margins = held(SCENARIO, cert.omega, cert.plant, cert.tight.carrier_lag, fraction * cert.eps_star.lmi)
     # The observer's errors reach their bounds (a slow sinusoidal sigma' is nearly the
     # constant input that attains an L1 bound): the slack is the integrator's rtol.
-    reached = np.max(_platform_errors(run, eps), axis=0)
-    assert np.all(reached <= lag.eta * (1 + 10 * SCENARIO.simulation.rtol))
     if fraction == 1.0:
-        assert np.max(reached / lag.eta) > 0.99
+        assert margins.platform > 0.99
 
 
 def test_unused_room_goes_to_omega_b():

@@ -1,0 +1,129 @@
+"""Soundness of the eps-scaled command filter's certificate (``observer.carrier = "filter"``,
+``carrier_bandwidth_ratio = c``, docs/theory.md §11) beyond the default scenario
+(tests/test_fast_filter.py): on hypothesis-perturbed scenarios
+(analysis/certifiable.toml flown with the filter: tests/test_fast_filter_certifiable.py).
+
+Each certified eps* is held against the simulator at eps* and below it
+(:func:`fast_filter_checks.held`: e in Omega_e, b in Omega_b, ``|beta_f - beta^c|`` under the
+lag bound, the platform observers' errors under their a-priori bounds), and against the
+empirical eps* (``verify --empirical``: the exit from Omega, on the scenario's eps grid and
+bisected): certified <= empirical, where the filter starts on the command (:func:`sound`
+says why only there). The runs cost little (a fraction of a second each), the certificates
+do.
+
+Cost: each filter certificate is a full search (about 40-60 s of one core). The draws keep
+the default's plant, gains, reference and disturbance, whose interval bounds the suite
+computes anyway (they are cached per those inputs, ``lrctl.intervals.cache``; a new plant
+costs about 90 s of branch and bound more), and perturb what the filter's own argument
+depends on: c, the observer's poles (the platform errors' a-priori bounds, the fast
+subsystem) and the initial attitude (the filter's initial lag ``|beta(0) - beta^c(0)|``).
+``LRCTL_FILTER_SOUNDNESS_PLANT=1`` also scales the masses, inertias, L and the gains
+(x0.8-1.2), ``LRCTL_FILTER_SOUNDNESS_EXAMPLES=N`` draws N scenarios (2 by default).
+"""
+
+import os
+
+import pytest
+from hypothesis import HealthCheck, example, given, settings
+from hypothesis import strategies as st
+from test_fast_filter import SCENARIO
+from test_stability_soundness import scale
+
+from fast_filter_checks import held
+from lrctl.stability.certificate import verify
+from lrctl.stability.plant_eps import LMI_TOL
+
+EXAMPLES = int(os.environ.get("LRCTL_FILTER_SOUNDNESS_EXAMPLES", "2"))
+PLANT = os.environ.get("LRCTL_FILTER_SOUNDNESS_PLANT") == "1"
+#: The check of :func:`lrctl.stability.certificate.verify` that fails when eps* is 0.
+EPS_CHECK = "eps <= certified eps* (LMI)"
+#: The one caveat a filter certificate may carry: a sampled constant in its verdict.
+SAMPLED = "sampled constants are used as bounds"
+
+#: The initial attitude [rad]: on the command (then verify --empirical's Omega agrees with the
+#: certificate's at the start, :func:`sound`) or off it by up to 5 mrad.
+beta0 = st.one_of(st.just(0.0), st.floats(-0.005, 0.005))
+plant_scale = st.floats(0.8, 1.2)
+plant_factors = (st.fixed_dictionaries({k: plant_scale for k in ("m_Q", "m_P", "L", "I_Q", "I_P", "k12", "k34")})
+                 if PLANT else st.just({}))
+
+
+def perturbed(*, ratio, pole, beta0, factors):
+    """SCENARIO (the default with the filter) with ``c = ratio``, the observer's poles
+    ``-pole`` (a triple pole), ``beta(0) = beta0`` and the plant and gain ``factors``."""
+    p, g = SCENARIO.plant, SCENARIO.gains
+    f = {k: 1.0 for k in ("m_Q", "m_P", "L", "I_Q", "I_P", "k12", "k34")} | factors
+    return SCENARIO.replace(**{
+        "observer.carrier_bandwidth_ratio": ratio, "observer.poles": [-pole] * 3,
+        "simulation.initial_state.beta": beta0,
+        "plant.m_Q": p.m_Q * f["m_Q"], "plant.m_P": p.m_P * f["m_P"], "plant.L": p.L * f["L"],
+        "plant.I_Q": p.I_Q * f["I_Q"], "plant.I_P": p.I_P * f["I_P"],
+        "gains.k1": g.k1 * f["k12"], "gains.k2": g.k2 * f["k12"],
+        "gains.k3": g.k3 * f["k34"], "gains.k4": g.k4 * f["k34"]})
+
+
+def sound(scenario) -> dict:
+    """verify ``scenario`` and hold its certificate against the simulator: at eps* and eps*/2
+    when certified, else check that the verdict says so and why."""
+    cert = verify(scenario, empirical=True)
+    es, lag, empirical = cert.eps_star, cert.tight.carrier_lag, cert.empirical.eps_star
+    if lag.initial == 0.0:
+        # verify --empirical holds the runs to the paper's Omega, V_beta of (beta - beta^c,
+        # beta_dot - beta^c'), not to the filter's Omega_b of (beta - beta_f, ...): a filter
+        # that starts off the command (beta(0) != beta^c(0)) has beta_f' - beta^c' =
+        # O(|zeta1(0)| / eps) at the start, which leaves that set at small eps only (measured:
+        # c = 1, poles -1.3, beta(0) = 0.0039 leaves it at eps = 0.00125 and stays in it from
+        # 0.0025 on, while the certificate's Omega holds at its eps* 2.12e-3 and at 0.00125).
+        # So the comparison is made only where the two sets agree at the start.
+        assert empirical is None or es.lmi < empirical
+    assert es.khalil <= es.lmi * (1 + LMI_TOL)
+    # No caveat says the loop is outside the certificate. A sampled constant in the verdict
+    # is said (off the default a thicker domain can leave an interval bound undecided, and
+    # the check then falls back to its samples: sup |beta^c| with the plant and gains x0.8).
+    assert [c.name for c in cert.caveats] == [SAMPLED] * bool(cert.sampled_in_verdict)
+    assert lag.eps_bar == es.lmi or es.lmi == 0.0
+    found = {"sampled": cert.sampled_in_verdict, "failed": [c.name for c in cert.failed], "lag": lag,
+             "empirical": empirical}
+    if es.lmi == 0.0:
+        # Not certified: the verdict fails on eps*, and the reason names what binds.
+        assert EPS_CHECK in [c.name for c in cert.failed]
+        reason = cert.plant.lmi.reason
+        if "lag bound" in reason:
+            assert not lag.holds and f"{lag.total:.4g}" in reason
+        else:
+            assert lag.holds and reason
+        return found | {"eps_star": 0.0, "reason": reason}
+    assert lag.holds
+    margins = [held(scenario, cert.omega, cert.plant, lag, f * es.lmi) for f in (1.0, 0.5)]
+    return found | {"eps_star": es.lmi, "margins": margins}
+
+
+@pytest.fixture(scope="module")
+def default_bounds(verified):
+    """The default's filter certificate (test_fast_filter.py's, shared): asked for first so
+    that the default plant's interval bounds are in the cache before a draw needs them (two
+    workers computing them at once would each pay for them)."""
+    return verified(SCENARIO)
+
+
+@pytest.mark.slow
+def test_perturbed_filter_is_sound(default_bounds):
+    outcomes = []
+
+    @settings(max_examples=EXAMPLES, deadline=None, database=None, derandomize=True,
+              suppress_health_check=[HealthCheck.too_slow])
+    @given(ratio=st.floats(1.0, 4.0), pole=scale, beta0=beta0, factors=plant_factors)
+    # An initial attitude 0.3 rad off the command leaves the lag bound no room at any eps: not
+    # certified, and the reason says so (the search stops before the LMI, so it costs little).
+    @example(ratio=2.0, pole=1.0, beta0=0.3, factors={})
+    def draw(ratio, pole, beta0, factors):
+        draws = dict(ratio=ratio, pole=pole, beta0=beta0, factors=factors)
+        outcomes.append((draws, sound(perturbed(**draws))))
+
+    draw()
+    for draws, outcome in outcomes:
+        print(draws, outcome)
+    assert any(o["eps_star"] > 0.0 for _, o in outcomes), outcomes
+    if not PLANT:   # the default's plant and gains: every constant of the verdict proven, as there
+        assert all(o["sampled"] == () for _, o in outcomes), outcomes
+    assert "lag bound" in next(o["reason"] for d, o in outcomes if d["beta0"] == 0.3)
