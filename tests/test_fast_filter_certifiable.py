@@ -1,10 +1,11 @@
 """analysis/certifiable.toml flown with the eps-scaled command filter at c = 2
 (``observer.carrier = "filter"``, ``carrier_bandwidth_ratio = 2``, docs/theory.md §11): the
-certificate that ``lrctl report`` computes for it (certified 0.01167, the configured 0.002
-inside), held against the simulator (:func:`fast_filter_checks.held`) and against the
-empirical eps* (the exit from the same Omega, as ``verify --empirical`` finds it).
+certificate that ``lrctl report`` computes for it (the same eps* as ``verify`` of that
+scenario; 0.02646 when written, the configured 0.002 inside), held against the simulator
+(:func:`fast_filter_checks.held`) and against the empirical eps* (the exit from Omega, as
+``verify --empirical`` finds it; 0.153 when written).
 
-Cost: the filter's search on certifiable's construction (about a minute of one core); the
+Cost: the filter's search on certifiable's construction (10-20 s of one core); the
 construction is test_stability_soundness.py's certificate of certifiable.toml (shared,
 :func:`verified`), and the runs cost a fraction of a second each.
 """

@@ -11,10 +11,10 @@ bisected): certified <= empirical, where the filter starts on the command (:func
 says why only there). The runs cost little (a fraction of a second each), the certificates
 do.
 
-Cost: each filter certificate is a full search (about 40-60 s of one core). The draws keep
+Cost: each draw is a full verify (15-20 s of one core on the default's plant). The draws keep
 the default's plant, gains, reference and disturbance, whose interval bounds the suite
 computes anyway (they are cached per those inputs, ``lrctl.intervals.cache``; a new plant
-costs about 90 s of branch and bound more), and perturb what the filter's own argument
+costs a minute or more of branch and bound), and perturb what the filter's own argument
 depends on: c, the observer's poles (the platform errors' a-priori bounds, the fast
 subsystem) and the initial attitude (the filter's initial lag ``|beta(0) - beta^c(0)|``).
 ``LRCTL_FILTER_SOUNDNESS_PLANT=1`` also scales the masses, inertias, L and the gains
