@@ -11,14 +11,17 @@ bisected): certified <= empirical, where the filter starts on the command (:func
 says why only there). The runs cost little (a fraction of a second each), the certificates
 do.
 
-Cost: each draw is a full verify (15-20 s of one core on the default's plant). The draws keep
-the default's plant, gains, reference and disturbance, whose interval bounds the suite
-computes anyway (they are cached per those inputs, ``lrctl.intervals.cache``; a new plant
-costs a minute or more of branch and bound), and perturb what the filter's own argument
-depends on: c, the observer's poles (the platform errors' a-priori bounds, the fast
-subsystem) and the initial attitude (the filter's initial lag ``|beta(0) - beta^c(0)|``).
-``LRCTL_FILTER_SOUNDNESS_PLANT=1`` also scales the masses, inertias, L and the gains
-(x0.8-1.2), ``LRCTL_FILTER_SOUNDNESS_EXAMPLES=N`` draws N scenarios (2 by default).
+A draw scales the default's masses, inertias, L and gains (x0.8-1.2) and draws what the
+filter's own argument depends on: c, the observer's poles (the platform errors' a-priori
+bounds, the fast subsystem) and the initial attitude (the filter's initial lag
+``|beta(0) - beta^c(0)|``). Off the default a verdict may use a sampled constant (a thicker
+domain can leave an interval bound undecided: sup |beta^c| with everything x0.8) or fail
+another check (saturation of e1 there); the certificate says so, and its eps* is held to
+the simulator all the same.
+
+Cost: each draw is a full verify with its own interval bounds (a new plant is a new cache
+key, ``lrctl.intervals.cache``): about 45 s of one core, so 2 draws by default;
+``LRCTL_FILTER_SOUNDNESS_EXAMPLES=N`` draws N.
 """
 
 import os
@@ -34,7 +37,6 @@ from lrctl.stability.certificate import verify
 from lrctl.stability.plant_eps import LMI_TOL
 
 EXAMPLES = int(os.environ.get("LRCTL_FILTER_SOUNDNESS_EXAMPLES", "2"))
-PLANT = os.environ.get("LRCTL_FILTER_SOUNDNESS_PLANT") == "1"
 #: The check of :func:`lrctl.stability.certificate.verify` that fails when eps* is 0.
 EPS_CHECK = "eps <= certified eps* (LMI)"
 #: The one caveat a filter certificate may carry: a sampled constant in its verdict.
@@ -42,10 +44,9 @@ SAMPLED = "sampled constants are used as bounds"
 
 #: The initial attitude [rad]: on the command (then verify --empirical's Omega agrees with the
 #: certificate's at the start, :func:`sound`) or off it by up to 5 mrad.
-beta0 = st.one_of(st.just(0.0), st.floats(-0.005, 0.005))
-plant_scale = st.floats(0.8, 1.2)
-plant_factors = (st.fixed_dictionaries({k: plant_scale for k in ("m_Q", "m_P", "L", "I_Q", "I_P", "k12", "k34")})
-                 if PLANT else st.just({}))
+initial_attitude = st.one_of(st.just(0.0), st.floats(-0.005, 0.005))
+#: The factors on the plant and the gains (those of the draws run by hand before this test).
+plant_factors = st.fixed_dictionaries({k: st.floats(0.8, 1.2) for k in ("m_Q", "m_P", "L", "I_Q", "I_P", "k12", "k34")})
 
 
 def perturbed(*, ratio, pole, beta0, factors):
@@ -77,9 +78,8 @@ def sound(scenario) -> dict:
         # So the comparison is made only where the two sets agree at the start.
         assert empirical is None or es.lmi < empirical
     assert es.khalil <= es.lmi * (1 + LMI_TOL)
-    # No caveat says the loop is outside the certificate. A sampled constant in the verdict
-    # is said (off the default a thicker domain can leave an interval bound undecided, and
-    # the check then falls back to its samples: sup |beta^c| with the plant and gains x0.8).
+    # No caveat says the loop is outside the certificate; a sampled constant in the verdict
+    # is said (module docstring).
     assert [c.name for c in cert.caveats] == [SAMPLED] * bool(cert.sampled_in_verdict)
     assert lag.eps_bar == es.lmi or es.lmi == 0.0
     found = {"sampled": cert.sampled_in_verdict, "failed": [c.name for c in cert.failed], "lag": lag,
@@ -98,21 +98,13 @@ def sound(scenario) -> dict:
     return found | {"eps_star": es.lmi, "margins": margins}
 
 
-@pytest.fixture(scope="module")
-def default_bounds(verified):
-    """The default's filter certificate (test_fast_filter.py's, shared): asked for first so
-    that the default plant's interval bounds are in the cache before a draw needs them (two
-    workers computing them at once would each pay for them)."""
-    return verified(SCENARIO)
-
-
 @pytest.mark.slow
-def test_perturbed_filter_is_sound(default_bounds):
+def test_perturbed_filter_is_sound():
     outcomes = []
 
     @settings(max_examples=EXAMPLES, deadline=None, database=None, derandomize=True,
               suppress_health_check=[HealthCheck.too_slow])
-    @given(ratio=st.floats(1.0, 4.0), pole=scale, beta0=beta0, factors=plant_factors)
+    @given(ratio=st.floats(1.0, 4.0), pole=scale, beta0=initial_attitude, factors=plant_factors)
     # An initial attitude 0.3 rad off the command leaves the lag bound no room at any eps: not
     # certified, and the reason says so (the search stops before the LMI, so it costs little).
     @example(ratio=2.0, pole=1.0, beta0=0.3, factors={})
@@ -124,6 +116,4 @@ def test_perturbed_filter_is_sound(default_bounds):
     for draws, outcome in outcomes:
         print(draws, outcome)
     assert any(o["eps_star"] > 0.0 for _, o in outcomes), outcomes
-    if not PLANT:   # the default's plant and gains: every constant of the verdict proven, as there
-        assert all(o["sampled"] == () for _, o in outcomes), outcomes
     assert "lag bound" in next(o["reason"] for d, o in outcomes if d["beta0"] == 0.3)
