@@ -1,7 +1,7 @@
 """analysis/certifiable.toml flown with the eps-scaled command filter at c = 2
 (``observer.carrier = "filter"``, ``carrier_bandwidth_ratio = 2``, docs/theory.md §11): the
-certificate that ``lrctl report`` computes for it (the same eps* as ``verify`` of that
-scenario; 0.02646 when written, the configured 0.002 inside), held against the simulator
+certificate that ``lrctl report`` computes for it (``verify`` of that scenario gave the same
+eps*, 0.011672 both, before the tightened constants; 0.02646 when written, the configured 0.002 inside), held against the simulator
 (:func:`fast_filter_checks.held`) and against the empirical eps* (the exit from Omega, as
 ``verify --empirical`` finds it; 0.153 when written).
 
