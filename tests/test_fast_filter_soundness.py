@@ -20,7 +20,8 @@ another check (saturation of e1 there); the certificate says so, and its eps* is
 the simulator all the same.
 
 Cost: each draw is a full verify with its own interval bounds (a new plant is a new cache
-key, ``lrctl.intervals.cache``): about 45 s of one core, so 2 draws by default;
+key, ``lrctl.intervals.cache``): 100 s of one core for the two draws and the example with
+an empty cache (load 1.2-1.9), so 2 draws by default;
 ``LRCTL_FILTER_SOUNDNESS_EXAMPLES=N`` draws N.
 """
 
