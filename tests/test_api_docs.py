@@ -197,7 +197,7 @@ QUOTED = [
     ("comparison system up to 1.005·10⁻²", "verify_paper", "eps_star.lmi"),
     ("δ_max = 0.183", "verify_certifiable", "delta_max"),
     ("Khalil 2.6·10⁻⁴", "verify_certifiable", "eps_star.khalil"),
-    ("LMI 1.14·10⁻¹", "verify_certifiable", "eps_star.lmi"),
+    ("LMI 1.41·10⁻¹", "verify_certifiable", "eps_star.lmi"),
     ("block-diagonal 8.8·10⁻²", "verify_certifiable", "lmi.extension.a"),
     ("max |x − x^d| = 0.0082 m", "simulate_paper", "errors.x.max_after_settle"),
 ]

@@ -2,6 +2,7 @@
 V_eps along the system, its three vertices are the Bernstein coefficients of the interval,
 and what it certifies holds at every eps of the interval, in eigenvalues and in simulation."""
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -12,8 +13,9 @@ import scipy.integrate
 from lrctl.scenario import load
 from lrctl.stability.singular import (ConstantBound, DomainFactor, InitialCondition, NormBound,
                                       SingularSystem, level_in_domain, lmi_eps_star)
-from lrctl.stability.singular.cross_term import (CrossTermOptions, bernstein_coefficients,
+from lrctl.stability.singular.cross_term import (CrossTermOptions, balanced, bernstein_coefficients,
                                                  cross_form, extended, form_size, vertex_values)
+from lrctl.stability.singular.lmi_form import LMICertificate
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -143,7 +145,9 @@ def small_extension():
     calls = []
     out = extended(system, lmi, CrossTermOptions(30, progress=lambda *a: calls.append(a)),
                    eps_hi=10.0)
-    assert calls == [(k, 30) for k in range(1, out.extension.solves + 1)]  # one per solve
+    # one per solve, counted over the whole chain (a last piece that certifies nothing spends some too)
+    assert calls == [(k, 30) for k in range(1, len(calls) + 1)]
+    assert sum(p.solves for p in (out.extension, *out.chain)) <= len(calls) <= 30
     return system, lmi, out
 
 
@@ -197,6 +201,49 @@ def test_simulations_on_the_interval_stay_in_the_certified_level(small_extension
     assert np.max(V) <= level * (1 + 1e-6) and np.max(np.linalg.norm(x, axis=0)) < 1.0
 
 
+def test_the_balanced_system_is_a_congruence_of_the_same_form():
+    """Each non-exact term's input posed as a phi (input G/a, gain a g): the balanced form with
+    multipliers tau' is T M T of the plain form with tau' a^2, T = 1/a on the term's rows
+    (so the two certify the same systems), the products G g unchanged, a fixed in eps."""
+    rng = np.random.default_rng(11)
+    system = _random_system(rng)
+    b = 0.2
+    posed, scales = balanced(system, b)
+    plain, bal = system.terms_at(b), posed.terms_at(b)
+    free = [t for t in plain if not t.exact]
+    assert set(scales) == {t.label for t in free}
+    for p, q in zip(plain, bal):
+        assert np.allclose(p.input_matrix * p.gain, q.input_matrix * q.gain)
+        assert p.exact or np.allclose(p.input_matrix, q.input_matrix * scales[p.label])
+    assert np.array_equal(posed.terms_at(0.05)[0].input_matrix, bal[0].input_matrix)
+    n, N = system.n, system.N
+    P, Q = np.cov(rng.standard_normal((n, 3 * n))), np.cov(rng.standard_normal((N, 3 * N)))
+    Nm = rng.standard_normal((n, N))
+    taus, sigmas = rng.uniform(0.1, 2.0, len(free)), rng.uniform(0.1, 2.0, 2)
+    a = np.array([scales[t.label] for t in free])
+    T = np.ones(form_size(system, plain))
+    row = n + N
+    for t, scale in zip(free, a):
+        T[row:row + t.input_matrix.shape[1]] = 1.0 / scale
+        row += t.input_matrix.shape[1]
+    for eps in (0.05, 0.2):
+        M_bal = cross_form(posed, bal, P, Nm, Q, taus, sigmas, eps, 0.5, b)
+        M_plain = cross_form(system, plain, P, Nm, Q, taus * a**2, sigmas, eps, 0.5, b)
+        assert np.allclose(M_bal, T[:, None] * M_plain * T[None, :], rtol=1e-12, atol=1e-12)
+
+
+def test_a_chain_must_follow_its_extension(small_extension):
+    _, _, out = small_extension
+    ext = out.extension
+    later = dataclasses.replace(ext, a=ext.b, b=2.0 * ext.b)
+    with pytest.raises(ValueError, match="end of its last interval"):
+        dataclasses.replace(out, chain=(later,))
+    with pytest.raises(ValueError, match="end to start"):
+        dataclasses.replace(out, eps_star=later.b, chain=(dataclasses.replace(later, a=1.5 * ext.b),))
+    assert dataclasses.replace(out, eps_star=later.b, chain=(later,)).chain == (later,)
+    assert isinstance(out, LMICertificate)
+
+
 def test_options_are_checked():
     with pytest.raises(ValueError, match="max_solves"):
         CrossTermOptions(0)
@@ -205,16 +252,21 @@ def test_options_are_checked():
 
 
 def test_certifiable_extension_holds_on_a_dense_eps_grid(verified):
-    """analysis/certifiable.toml asks for the extension: eps* (LMI) is the end of its interval,
-    and the interval's form (in the system's own coordinates, terms at b) is negative
-    definite on a dense grid of eps, not only at the three vertices."""
+    """analysis/certifiable.toml asks for the extension: eps* (LMI) is the end of its chain of
+    intervals, which follow each other from the block-diagonal eps*, and each interval's form
+    (in the system's own coordinates and the plain posing of its terms, terms at its b, with
+    the multipliers as stored) is negative definite on a dense grid of eps, not only at the
+    three vertices: the balanced solves re-checked independently of the balance."""
     cert = verified(load(ROOT / "analysis" / "certifiable.toml"))
     lmi, system = cert.plant.lmi, cert.plant.system
-    ext = lmi.extension
-    assert ext is not None and cert.eps_star.lmi == lmi.eps_star == ext.b > ext.a
-    terms = system.terms_at(ext.b)
-    for eps in np.linspace(ext.a, ext.b, 9):
-        M = cross_form(system, terms, ext.P_x, ext.N, ext.Q, ext.multipliers, ext.input_multipliers,
-                       float(eps), ext.rate, ext.b)
-        assert np.linalg.eigvalsh(M)[-1] < 0.0, eps
-    assert ext.N[:, [c for c in range(system.N) if c not in ext.columns]].any() == False  # noqa: E712
+    pieces = (lmi.extension, *lmi.chain)
+    assert lmi.extension is not None and len(lmi.chain) >= 1
+    assert cert.eps_star.lmi == lmi.eps_star == pieces[-1].b
+    assert all(p.a < p.b == q.a for p, q in zip(pieces, pieces[1:]))
+    for piece in pieces:
+        terms = system.terms_at(piece.b)
+        for eps in np.linspace(piece.a, piece.b, 9):
+            M = cross_form(system, terms, piece.P_x, piece.N, piece.Q, piece.multipliers,
+                           piece.input_multipliers, float(eps), piece.rate, piece.b)
+            assert np.linalg.eigvalsh(M)[-1] < 0.0, (piece.a, eps)
+        assert piece.N[:, [c for c in range(system.N) if c not in piece.columns]].any() == False  # noqa: E712

@@ -71,11 +71,14 @@ def test_perturbed_certifiable_is_sound(m_Q, m_P, L, I_Q, I_P, k12, k34, pole, a
 @pytest.mark.slow
 def test_certifiable_is_sound(verified):
     """(analysis/paper.toml, the default, is checked the same way in test_certificate.py.)
-    BASE asks for the cross-term extension: eps* is the end of its interval [a, b], so the
-    runs at eps* and at the interval's midpoint test the cross-term certificate, the run at
-    eps*/2 the block-diagonal one."""
+    BASE asks for the cross-term extension and its chain: eps* is the end of the last piece,
+    so the run at eps* tests the last piece's certificate, the runs at each piece's midpoint
+    test every piece, the run at eps*/2 the block-diagonal one."""
     result = verified(BASE)
     _sound(result)
-    ext = result.plant.lmi.extension
-    assert ext is not None and 0.5 * ext.b < ext.a < ext.b == result.eps_star.lmi
-    _held(result, 0.5 * (ext.a + ext.b))
+    lmi = result.plant.lmi
+    pieces = (lmi.extension, *lmi.chain)
+    assert lmi.extension is not None and pieces[-1].b == result.eps_star.lmi
+    assert 0.5 * result.eps_star.lmi < lmi.extension.a
+    for piece in pieces:
+        _held(result, 0.5 * (piece.a + piece.b))

@@ -151,8 +151,10 @@ def render_table(result, width: int = WIDTH) -> str:
         *para(f"eps* bracket: Khalil {number(khalil.eps_star)} <= LMI {number(lmi.eps_star)}"
               f"{' (capped)' if lmi.capped else ''} <= empirical {empirical}{largest}{rest}"),
         *(para(f"cross-term LMI: (0, {number(lmi.extension.a)}] block-diagonal, "
-                f"[{number(lmi.extension.a)}, {number(lmi.extension.b)}] with the x-eta cross term "
-                f"({lmi.extension.solves} solves)") if lmi.extension is not None else []),
+                + ", ".join(f"[{number(p.a)}, {number(p.b)}]" for p in (lmi.extension, *lmi.chain))
+                + f" each with its own x-eta cross term "
+                  f"({sum(p.solves for p in (lmi.extension, *lmi.chain))} solves)")
+          if lmi.extension is not None else []),
         *_lag_lines(result, para),
         *para(f"configured eps = {number(result.eps)}: "
               + ("inside the certified interval" if lmi.feasible and result.eps <= lmi.eps_star

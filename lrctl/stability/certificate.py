@@ -133,10 +133,11 @@ class Certificate:
     >>> cert.passed, len(cert.checks), cert.failed
     (True, 24, ())
     >>> print(f"{cert.eps_star.khalil:.2g} <= {cert.eps_star.lmi:.2g}")
-    0.00026 <= 0.11
-    >>> ext = cert.plant.lmi.extension   # the cross-term LMI (certificate.cross_term_solves)
-    >>> print(f"block-diagonal (0, {ext.a:.2g}], cross term [{ext.a:.2g}, {ext.b:.2g}]")
-    block-diagonal (0, 0.088], cross term [0.088, 0.11]
+    0.00026 <= 0.14
+    >>> lmi = cert.plant.lmi   # the cross-term LMI and its chain (certificate.cross_term_solves)
+    >>> print(f"block-diagonal (0, {lmi.extension.a:.2g}], then "
+    ...       + ", ".join(f"[{p.a:.3g}, {p.b:.3g}]" for p in (lmi.extension, *lmi.chain)))
+    block-diagonal (0, 0.088], then [0.0876, 0.12], [0.12, 0.133], [0.133, 0.138], [0.138, 0.141]
     >>> print(f"paper's construction: {cert.paper.plant.lmi.eps_star:.2g}")
     paper's construction: 0.0078
     >>> cert.to_json()["schema_version"]

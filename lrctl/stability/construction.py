@@ -197,8 +197,8 @@ def domain_level(sc: Scenario, fp: FixedPoint, rule: OmegaERule, grid: Reference
 #: The eta components the cross term of the extended LMI acts on
 #: (:mod:`~lrctl.stability.singular.cross_term`): eta3 of every channel (x~3, the error of
 #: the lumped-disturbance estimate), which enters the slow state with gain 1, the other
-#: components with eps or eps^2. On certifiable.toml all twelve certify 4 % more (0.119
-#: against 0.114), at three times the cost (200 s of CPU against about 60).
+#: components with eps or eps^2. On certifiable.toml all twelve certified 4 % more (0.119
+#: against 0.114, in the plain posing before the chain), at three times the cost.
 CROSS_TERM_COLUMNS = tuple(eta_index(channel, 2) for channel in range(4))
 
 

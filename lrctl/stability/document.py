@@ -79,7 +79,10 @@ __all__ = ["SCHEMA_VERSION", "VIEWS", "View", "document", "to_plain"]
 #: ``applies``, ``reason``, ``t``, ``state``, ``residual``, ``eps_limit``, ``eps_lo``,
 #: ``eps_hi``) and each run's ``rest_max_real``. ``empirical.eps_star`` changes meaning: a run
 #: that stays in Omega to t_final while the loop at rest is unstable at its eps counts as
-#: leaving (on certifiable.toml 0.488 -> 0.26).
+#: leaving (on certifiable.toml 0.488 -> 0.26). ``lmi.chain``: further cross-term pieces after
+#: ``lmi.extension`` (same fields), each starting where the last ended; ``eps_star.lmi`` is the
+#: end of the last. Their ``multipliers`` are for the terms as given (the pieces are solved with
+#: each term's input rescaled, ``cross_term.balanced``).
 SCHEMA_VERSION = 9
 
 

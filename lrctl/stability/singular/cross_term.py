@@ -66,7 +66,7 @@ import numpy as np
 from ..bisection import log_illinois
 from ..lmi import check_negative_definite, check_positive_definite
 from ..matrices import frozen_matrix, symmetric
-from .bounded_lmi import ALPHA_DECADES, BOUNDED_MARGIN, LEVEL_MARGIN, POSED_MARGIN, solve_fast
+from .bounded_lmi import ALPHA_DECADES, BOUNDED_MARGIN, LEVEL_MARGIN, POSED_MARGIN, balance, solve_fast
 from .lmi_form import LMICertificate, place_block, structure_key
 from .problem import (SingularSystem, fast_rate_reason, impulse_gains, impulse_kick,
                       in_coordinates, level_in_domain, preconditioner)
@@ -80,6 +80,8 @@ TOL = 0.01
 #: First candidate: ``b = a * FIRST``; then growth by ``GROWTH`` until one fails.
 FIRST = 1.1
 GROWTH = 1.25
+#: A chained piece's first candidate, from the end ``a`` of the last piece: ``b = a * CHAIN_FIRST``.
+CHAIN_FIRST = 1.02
 
 
 @dataclass(frozen=True)
@@ -437,10 +439,36 @@ def recheck(system: SingularSystem, terms, point, a: float, b: float, alpha: flo
     return bool(worst < -half and level < c_max), summary
 
 
+def balanced(system: SingularSystem, at: float) -> tuple[SingularSystem, dict]:
+    """The same system with each non-exact term's input posed as ``a phi``: input matrix
+    ``G / a``, gain ``a g`` (so ``(G / a)(a phi) = G phi`` and ``|a phi| <= a g |S v|``), with
+    ``a = balance(g)`` of its gain at ``at`` (fixed, so the input matrices do not move with
+    the interval's end), and ``{label: a}``.
+
+    Why: the multiplier of a term with a tiny gain is about ``1/g`` in the plain posing, and
+    CLARABEL stops short of it (as in the block-diagonal search,
+    :func:`~.bounded_lmi.balance`). On analysis/certifiable.toml the plain posing certified
+    [0.12, 0.1212] at rho 0.99 and nothing from 0.124, where the balanced one certifies
+    [0.13, 0.1313] at rho 0.42. A multiplier ``tau'`` of the balanced term is ``tau' a^2`` of
+    the plain one (:func:`extended` maps them back), so every certificate is re-checked on
+    the system as it was given."""
+    scales = {t.label: balance(t.gain) for t in system.terms_at(at) if t.gain > 0.0 and not t.exact}
+
+    def terms(eps_bar):
+        return [t if t.label not in scales else
+                dataclasses.replace(t, input_matrix=t.input_matrix / scales[t.label],
+                                    gain=t.gain * scales[t.label])
+                for t in system.terms(eps_bar)]
+
+    return dataclasses.replace(system, terms=terms), scales
+
+
 def extend(system: SingularSystem, R_inv: np.ndarray, a: float, options: CrossTermOptions, *,
-           eps_hi: float, impulse: bool, rate: float | None = None) -> CrossTermCertificate | None:
-    """The largest ``b`` (to :data:`TOL`, within ``options.max_solves`` solves) whose interval
-    ``[a, b]`` the cross-term LMI certifies; None when not even ``a *`` :data:`FIRST` is.
+           eps_hi: float, impulse: bool, rate: float | None = None, first: float = FIRST,
+           spent: int = 0) -> CrossTermCertificate | None:
+    """The largest ``b`` (to :data:`TOL`, within the ``options.max_solves - spent`` solves
+    left) whose interval ``[a, b]`` the cross-term LMI certifies; None when not even
+    ``a * first`` is (or no solve is left).
 
     ``system`` is in the preconditioned coordinates ``x = R z`` of the block-diagonal
     search (``R_inv`` takes the certificate back). Margins, solver and the range of rates
@@ -449,6 +477,7 @@ def extend(system: SingularSystem, R_inv: np.ndarray, a: float, options: CrossTe
     given, globally otherwise.
     """
     margin, posed_margin, level_margin = BOUNDED_MARGIN, POSED_MARGIN, LEVEL_MARGIN
+    budget = options.max_solves - spent
     log_alpha = rate_bounds(system.A_x, ALPHA_DECADES)
     state = dict(solves=0, family=None, best=None,
                  last_log=None if rate is None else math.log(rate))
@@ -463,14 +492,14 @@ def extend(system: SingularSystem, R_inv: np.ndarray, a: float, options: CrossTe
         gains = impulse_gains(system, terms, b) if impulse else None
 
         def at_rate(log_a):
-            if state["solves"] >= options.max_solves:
+            if state["solves"] >= budget:
                 return math.inf, ("budget", "", None)
             alpha = math.exp(log_a)
             family.set(system, terms, a, b, alpha)
             outcome = solve_fast(family.problem, posed_margin)
             state["solves"] += 1
             if options.progress is not None:
-                options.progress(state["solves"], options.max_solves)
+                options.progress(spent + state["solves"], options.max_solves)
             if family.P.value is None or outcome.status not in ("optimal", "optimal_inaccurate"):
                 return math.inf, (outcome.status, outcome.solver, None)
             point = family.point()
@@ -494,8 +523,8 @@ def extend(system: SingularSystem, R_inv: np.ndarray, a: float, options: CrossTe
         return max(math.log(value), 0.0) if math.isfinite(value) else math.inf
 
     lo, f_lo, hi, f_hi = None, None, None, None
-    b = min(a * FIRST, eps_hi)
-    while b > a and state["solves"] < options.max_solves:
+    b = min(a * first, eps_hi)
+    while b > a and state["solves"] < budget:
         f = score(b)
         if f >= 0.0:
             hi, f_hi = b, f
@@ -507,9 +536,9 @@ def extend(system: SingularSystem, R_inv: np.ndarray, a: float, options: CrossTe
     if lo is None:
         return None
     converged = hi is None
-    if hi is not None and state["solves"] < options.max_solves:
+    if hi is not None and state["solves"] < budget:
         bracket = log_illinois(score, lo, hi, f_lo=f_lo, f_hi=f_hi, rtol=TOL,
-                               max_steps=options.max_solves)
+                               max_steps=budget)
         converged = bracket.converged
     b, (P, N, Q, taus, sigmas), alpha, summary = state["best"]
     reason = (f"largest certified b ({state['solves']} LMI solves)"
@@ -522,12 +551,25 @@ def extend(system: SingularSystem, R_inv: np.ndarray, a: float, options: CrossTe
                                 history=tuple(history), reason=reason)
 
 
+def _plain_multipliers(piece: CrossTermCertificate, system: SingularSystem, scales: dict) -> CrossTermCertificate:
+    """``piece`` found on :func:`balanced` ``system``, with its term multipliers mapped back
+    to the plain posing (``tau = tau' a^2``, the terms at ``piece.b`` in order)."""
+    a = np.array([scales[t.label] for t in _active_terms(system.terms_at(piece.b)) if not t.exact])
+    return dataclasses.replace(piece, multipliers=piece.multipliers * a**2)
+
+
 def extended(system: SingularSystem, lmi: LMICertificate, options: CrossTermOptions, *,
              eps_hi: float) -> LMICertificate:
     """``lmi`` (the block-diagonal bounded certificate of ``system``) extended by
-    :func:`extend` from its eps*: the same certificate with ``eps_star`` the end of the
-    extension's interval and the extension in ``extension``; ``lmi`` itself when nothing
-    was certified, ``eps_hi`` was, or the extension certifies nothing beyond."""
+    :func:`extend` from its eps*, then chained: each further piece ``[b_k, b_(k+1)]`` has its
+    own ``V_eps``, searched from the end of the last with a first step of
+    :data:`CHAIN_FIRST`, until one certifies nothing or ``options.max_solves`` (for all the
+    pieces together) is spent. Every piece is posed on the :func:`balanced` system and
+    re-checked there; its multipliers are stored for ``system`` as given.
+
+    Returns the same certificate with ``eps_star`` the end of the last piece, the first piece
+    in ``extension`` and the others in ``chain``; ``lmi`` itself when nothing was certified,
+    ``eps_hi`` was, or the extension certifies nothing beyond."""
     if not (system.bounded and lmi.feasible) or lmi.capped:
         return lmi
     beyond = fast_rate_reason(system.terms_at(lmi.eps_star))
@@ -535,10 +577,23 @@ def extended(system: SingularSystem, lmi: LMICertificate, options: CrossTermOpti
         return dataclasses.replace(lmi, reason=f"{lmi.reason}; the cross-term LMI was not run: "
                                                f"its form does not take {beyond}")
     R = preconditioner(system)
-    extension = extend(in_coordinates(system, R), np.linalg.inv(R), lmi.eps_star, options,
-                       eps_hi=eps_hi, impulse=bool(system.initial.peaking), rate=lmi.rate)
-    if extension is None:
+    R_inv = np.linalg.inv(R)
+    posed, scales = balanced(in_coordinates(system, R), lmi.eps_star)
+    impulse = bool(system.initial.peaking)
+    pieces, spent, start, rate, first = [], 0, lmi.eps_star, lmi.rate, FIRST
+    while spent < options.max_solves and start < eps_hi:
+        piece = extend(posed, R_inv, start, options, eps_hi=eps_hi, impulse=impulse, rate=rate,
+                       first=first, spent=spent)
+        if piece is None:
+            break
+        pieces.append(_plain_multipliers(piece, system, scales))
+        spent, start, rate, first = spent + piece.solves, piece.b, piece.rate, CHAIN_FIRST
+    if not pieces:
         return lmi
-    reason = (f"{lmi.reason}; extended to {extension.b:.6g} by the cross-term LMI on "
-              f"[{extension.a:.6g}, {extension.b:.6g}] ({extension.reason})")
-    return dataclasses.replace(lmi, eps_star=extension.b, reason=reason, extension=extension)
+    intervals = ", ".join(f"[{p.a:.6g}, {p.b:.6g}]" for p in pieces)
+    ended = ("the solve budget ended the chain" if spent >= options.max_solves else
+             "the next piece certified nothing")
+    reason = (f"{lmi.reason}; extended to {pieces[-1].b:.6g} by the cross-term LMI on "
+              f"{intervals} ({spent} LMI solves; {ended})")
+    return dataclasses.replace(lmi, eps_star=pieces[-1].b, reason=reason, extension=pieces[0],
+                               chain=tuple(pieces[1:]))

@@ -76,10 +76,13 @@ class LMICertificate:
         The direct solve at the eps the search was asked about (bounded mode with
         ``eps_check``); None otherwise.
     extension : ~.cross_term.CrossTermCertificate or None
-        The cross-term LMI's certificate of ``[a, eps_star]``
+        The cross-term LMI's certificate of its first interval ``[a, b]``
         (:func:`~.cross_term.extended`, when it certified beyond the block-diagonal LMI):
-        ``P_x``, ``P_f`` and the fields above then certify ``(0, a]``, the extension the
-        rest.
+        ``P_x``, ``P_f`` and the fields above then certify ``(0, a]``, the extension and
+        ``chain`` the rest.
+    chain : tuple of ~.cross_term.CrossTermCertificate
+        Further cross-term pieces, each with its own Lyapunov function, each starting where
+        the last ended; ``eps_star`` is the end of the last.
     """
 
     eps_star: float
@@ -106,12 +109,16 @@ class LMICertificate:
     impulse_kick: float | None = None
     configured: object | None = None
     extension: object | None = None
+    chain: tuple = ()
 
     def __post_init__(self):
         if not self.eps_star >= 0.0 or self.feasible != (self.eps_star > 0.0):
             raise ValueError("feasible means eps_star > 0")
-        if self.extension is not None and self.extension.b != self.eps_star:
-            raise ValueError("with an extension, eps_star is the end of its interval")
+        pieces = ([] if self.extension is None else [self.extension]) + list(self.chain)
+        if pieces and pieces[-1].b != self.eps_star:
+            raise ValueError("with an extension, eps_star is the end of its last interval")
+        if any(p.b != q.a for p, q in zip(pieces, pieces[1:])) or (self.chain and self.extension is None):
+            raise ValueError("the chain's intervals must follow the extension's, end to start")
         if self.feasible and (self.P_x is None or self.P_f is None):
             raise ValueError("a feasible certificate carries P_x and P_f")
         for field in ("P_x", "P_f"):
