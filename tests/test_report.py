@@ -689,9 +689,17 @@ def test_the_carrier_section_shows_each_designs_certificate(short_data, short_ht
     assert fmt(scaled.eps_star, "s") in rows["scaled"] and "the loop as built" in rows["scaled"]
     assert rows["scaled"].rstrip().endswith("<td>none</td>")
     for d, label, w, sampled, bound in c.lag.lags:
-        if d.omega is not None:
-            assert bound >= c.lag.room and "not certified" in rows[label]
+        if d.omega is None:
+            continue
+        if bound >= c.lag.room:   # the lag with the proven sup |beta^c'| leaves no room
+            assert c.fixed_verdict(d, bound) == "excluded" and "not certified" in rows[label]
             assert str(escape(fmt(bound, "rad", 3))) in rows[label]
+        else:                     # room is left: the report points at verify for it
+            assert c.fixed_verdict(d, bound) == "not computed" and "not computed in this report" in rows[label]
+    # on the default, with the proven sup |beta^c'| (5.53 rad/s), the slowest fixed filter is
+    # excluded and the fastest (200 rad/s: lag 0.055 against 0.075) is not
+    verdicts = {c.fixed_verdict(d, bound) for d, _, _, _, bound in c.lag.lags if d.omega is not None}
+    assert verdicts == {"excluded", "not computed"}
     lag = scaled.lag
     for value in (lag.initial, lag.lag, lag.nu, lag.total, lag.room):
         assert fmt(value, "rad", 3) in section
