@@ -79,14 +79,18 @@ def reduced_grid_scenarios(default_sc):
     grids, so the empirical bracket costs a fraction of the shipped grids': test_report.py
     reports them and test_verify_cli.py checks their eps* order, on one certificate each
     (:func:`verified`). certifiable's grid lies below its exit, so its bracket is found by
-    doubling past the grid; the default's grid reaches a run that leaves Omega."""
+    doubling past the grid; the default's grid reaches a run that leaves Omega. certifiable's
+    runs without the cross-term chain (60 solves, about two minutes of CPU): these tests are
+    about the empirical bracket and the report's rendering, and the chain is tested on the
+    shipped scenario (test_cross_term, test_stability_soundness, the doctests)."""
     from pathlib import Path
 
     from lrctl.scenario import load
 
     certifiable = Path(__file__).resolve().parents[1] / "analysis" / "certifiable.toml"
     return {"default": default_sc.replace(**{"name": MARKUP_NAME, "certificate.eps_grid": [0.005, 0.01, 0.02]}),
-            "certifiable": load(certifiable).replace(**{"certificate.eps_grid": [0.001, 0.002, 0.004]})}
+            "certifiable": load(certifiable).replace(**{"certificate.eps_grid": [0.001, 0.002, 0.004],
+                                                        "certificate.cross_term_solves": None})}
 
 
 @pytest.fixture(scope="session")
