@@ -1,10 +1,11 @@
 """The empirical eps*: simulate the EHGO loop over eps and report when it leaves Omega.
 
 This is the simulation side of ``lrctl verify --empirical`` and of the report's eps sweep:
-one ehgo run per eps, each held to Omega (``e^T P_e e <= c_e`` and ``V_beta <= c_beta`` at
-every output sample, ``P_e`` and the levels those of the certificate). It sits above the
-simulator and below the stability layer, which only passes Omega in, so the certificate
-never reaches into the simulator's internals.
+one ehgo run per eps, each held to the certificate's Omega at every output sample, in the
+coordinates of its carrier design (:mod:`lrctl.held_set`: for a command filter Omega_beta is
+a set of ``b = (beta - beta_f, beta_dot - beta_f')``, not of the paper's ``beta~``). It sits
+above the simulator and below the stability layer, which only passes Omega in, so the
+certificate never reaches into the simulator's internals.
 
 A run ends at ``simulation.t_final``, the certificate's claim does not. When the scenario
 ends at rest, a run also counts as leaving Omega when the loop's linearization at its rest
@@ -21,14 +22,14 @@ from typing import Callable
 
 import numpy as np
 
+from .held_set import HeldFactor, factor_values, inside_samples, used
 from .output import tracking_errors
-from .reference import ReferenceTrajectory
 from .rest_point import RestPoint, max_real, rest_limit
 from .scenario import Scenario
 from .simulation import simulate
 from .stability.bisection import log_bisect
 
-__all__ = ["EmpiricalBracket", "EmpiricalRun", "empirical_eps", "omega_e_level", "run_at"]
+__all__ = ["EmpiricalBracket", "EmpiricalRun", "empirical_eps", "run_at"]
 
 #: Relative width of the bracket the bisection of the exit stops at.
 BISECTION_RTOL = 0.02
@@ -42,11 +43,11 @@ REST_EPS_LO = 1e-3
 class EmpiricalRun:
     """One ehgo simulation of the sweep.
 
-    ``inside`` means: status "ok", ``e^T P_e e <= c_e`` and ``V_beta <= c_beta`` at every
-    output sample (``V_e_max`` is the max of ``e^T P_e e``), and, when the scenario ends at
-    rest, the loop at rest locally stable at this eps (``rest_max_real < 0``, the largest
-    real part of its Jacobian's eigenvalues [1/s]; None when the scenario does not end at
-    rest). ``t_exit`` is the first time a sample failed (None when every sample is inside,
+    ``inside`` means: status "ok", every factor of Omega at or below its level at every
+    output sample (``used``: per factor label, the max of ``v^T W v / level``, None when no
+    sample is finite), and, when the scenario ends at rest, the loop at rest locally stable
+    at this eps (``rest_max_real < 0``, the largest real part of its Jacobian's eigenvalues
+    [1/s]; None when the scenario does not end at rest). ``t_exit`` is the first time a sample failed (None when every sample is inside,
     also for a run that fails only at rest). ``errors`` holds the post-settle max tracking
     error per channel (``lrctl.output.tracking_errors``), None for a diverged run; the
     report's eps sweep is drawn from it.
@@ -55,8 +56,7 @@ class EmpiricalRun:
     eps: float
     status: str
     inside: bool
-    V_e_max: float | None
-    V_beta_max: float | None
+    used: dict
     t_exit: float | None
     message: str
     errors: dict | None
@@ -80,8 +80,8 @@ class EmpiricalBracket:
         The smallest grid (or doubled) eps that left Omega (the value before the bisection).
     runs : tuple of EmpiricalRun
         The grid runs, ascending, then the bisection's runs in the order they were made.
-    c_e, c_beta : float
-        The levels of Omega the runs were held to.
+    held : tuple of HeldFactor
+        The factors of Omega the runs were held to (:mod:`lrctl.held_set`).
     rtol : float
         The relative width the bisection stopped at.
     rest : RestPoint or None
@@ -93,14 +93,13 @@ class EmpiricalBracket:
     eps_star: float | None
     largest_inside: float | None
     runs: tuple
-    c_e: float
-    c_beta: float
+    held: tuple
     grid_eps_star: float | None = None
     rtol: float = BISECTION_RTOL
     rest: RestPoint | None = None
 
 
-def empirical_eps(scenario: Scenario, *, P_e, c_e: float, c_beta: float,
+def empirical_eps(scenario: Scenario, held: tuple[HeldFactor, ...], *,
                   rtol: float = BISECTION_RTOL,
                   progress: Callable[[int, int, EmpiricalRun], None] | None = None) -> EmpiricalBracket:
     """The smallest eps at which the ehgo loop leaves Omega: a grid, then a bisection.
@@ -117,10 +116,9 @@ def empirical_eps(scenario: Scenario, *, P_e, c_e: float, c_beta: float,
     Parameters
     ----------
     scenario : Scenario
-    P_e : ndarray (6, 6)
-        The matrix of ``Omega_e = {e^T P_e e <= c_e}`` (the certificate's).
-    c_e, c_beta : float
-        Omega's levels; ``V_beta`` is the one the simulator logs (Lyapunov ``P_beta``).
+    held : tuple of HeldFactor
+        Omega, in the coordinates of the certificate's carrier design
+        (:func:`lrctl.stability.carrier_design.held_set`).
     rtol : float, optional
         Relative width of the final bracket.
     progress : callable, optional
@@ -134,7 +132,7 @@ def empirical_eps(scenario: Scenario, *, P_e, c_e: float, c_beta: float,
     total = [len(grid)]
 
     def run(eps):
-        r = run_at(scenario, eps, P_e=P_e, c_e=c_e, c_beta=c_beta, rest=rest)
+        r = run_at(scenario, eps, held, rest=rest)
         runs.append(r)
         if progress is not None:
             progress(len(runs), max(total[0], len(runs)), r)
@@ -152,26 +150,21 @@ def empirical_eps(scenario: Scenario, *, P_e, c_e: float, c_beta: float,
     inside = [r.eps for r in runs if r.inside]
     first_out = min(outside) if outside else None
     if first_out is None:
-        return EmpiricalBracket(None, max(inside) if inside else None, tuple(runs), float(c_e),
-                                float(c_beta), None, rtol, rest)
+        return EmpiricalBracket(None, max(inside) if inside else None, tuple(runs), held, None, rtol, rest)
     lo = max((e for e in inside if e < first_out), default=None)
     if lo is None:
-        return EmpiricalBracket(first_out, None, tuple(runs), float(c_e), float(c_beta),
-                                first_out, rtol, rest)
+        return EmpiricalBracket(first_out, None, tuple(runs), held, first_out, rtol, rest)
     total[0] = len(runs) + steps
     bracket = log_bisect(lambda e: run(e).inside, lo, first_out, rtol=rtol)
-    return EmpiricalBracket(bracket.hi, bracket.lo, tuple(runs), float(c_e), float(c_beta),
-                            first_out, rtol, rest)
+    return EmpiricalBracket(bracket.hi, bracket.lo, tuple(runs), held, first_out, rtol, rest)
 
 
-def run_at(scenario: Scenario, eps: float, *, P_e, c_e: float, c_beta: float,
+def run_at(scenario: Scenario, eps: float, held: tuple[HeldFactor, ...], *,
            rest: RestPoint | None = None) -> EmpiricalRun:
-    """One ehgo run at ``eps``, held to ``Omega = {e^T P_e e <= c_e} x {V_beta <= c_beta}``
-    and, when ``rest`` applies, to a rest point that is locally stable at ``eps``."""
+    """One ehgo run at ``eps``, held to Omega (the factors ``held``) and, when ``rest``
+    applies, to a rest point that is locally stable at ``eps``."""
     result = simulate(scenario.replace(**{"observer.eps": float(eps)}), mode="ehgo")
-    V_e = omega_e_level(result, P_e)
-    V_b = result.series["V_beta"]
-    bad = ~((V_e <= c_e) & (V_b <= c_beta))  # NaN counts as outside
+    bad = ~inside_samples(result, held)  # NaN counts as outside
     growth = max_real(scenario, rest, eps) if rest is not None and rest.applies else None
     stays = result.ok and not bool(np.any(bad))
     inside = stays and (growth is None or growth < 0.0)
@@ -181,29 +174,15 @@ def run_at(scenario: Scenario, eps: float, *, P_e, c_e: float, c_beta: float,
         t_exit, why = None, (f"stayed inside Omega to t = {result.t_stop:.4g} s, but the loop at rest "
                              f"is unstable (max Re lambda = {growth:.4g} 1/s): it leaves Omega later")
     elif np.any(bad):
-        t_exit = float(result.t[np.argmax(bad)])
-        why = f"left Omega at t = {t_exit:.4g} s"
+        first = int(np.argmax(bad))
+        t_exit = float(result.t[first])
+        over = [f.label for f in held if not factor_values(result, f)[first] <= f.level]
+        why = f"left Omega at t = {t_exit:.4g} s ({', '.join(over)})"
     else:
         t_exit, why = result.t_stop, result.message
     if not result.ok and why != result.message:
         why = f"{why}; {result.message}"
     errors = tracking_errors(result)
-    return EmpiricalRun(float(eps), result.status, inside, _finite_max(V_e), _finite_max(V_b),
-                        t_exit, why,
+    return EmpiricalRun(float(eps), result.status, inside, used(result, held), t_exit, why,
                         None if errors is None else
                         {ch: e["max_after_settle"] for ch, e in errors.items()}, growth)
-
-
-def omega_e_level(result, P_e) -> np.ndarray:
-    """``e(t)^T P_e e(t)`` along a simulation, ``e = (q1 - q^d, q1_dot - q_dot^d)``."""
-    qd = ReferenceTrajectory(result.scenario.reference)(result.t)
-    s = result.series
-    q = np.stack([s["x"], s["y"], s["alpha"]], axis=1)
-    qdot = np.stack([s["x_dot"], s["y_dot"], s["alpha_dot"]], axis=1)
-    e = np.concatenate([q - qd[:, 0, :], qdot - qd[:, 1, :]], axis=1)
-    return np.einsum("ni,ij,nj->n", e, np.asarray(P_e, dtype=float), e)
-
-
-def _finite_max(x: np.ndarray) -> float | None:
-    x = x[np.isfinite(x)]
-    return float(np.max(x)) if x.size else None

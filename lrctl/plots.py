@@ -73,10 +73,14 @@ def save_figure(fig, stem) -> list[Path]:
 MAX_POINTS = 2000
 
 
+def decimation(n: int) -> slice:
+    """Every k-th of ``n`` samples, so that a curve has at most :data:`MAX_POINTS` points."""
+    return slice(None, None, max(1, -(-n // MAX_POINTS)))
+
+
 def decimated(result):
-    """``(t, series)`` of a run at every k-th sample, so that a curve has at most
-    :data:`MAX_POINTS` points."""
-    every = slice(None, None, max(1, -(-result.t.size // MAX_POINTS)))
+    """``(t, series)`` of a run at :func:`decimation`'s samples."""
+    every = decimation(result.t.size)
     return result.t[every], {name: v[every] for name, v in result.series.items()}
 
 

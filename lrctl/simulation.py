@@ -459,6 +459,7 @@ def _signals(scenario: Scenario, mode: str, t: np.ndarray, x: np.ndarray, args, 
         series[f"{axis}_d"] = qd[:, 0, j]
     series["beta_c"] = u[:, 3]
     series["beta_c_true"] = beta_true[:, 0]
+    series["beta_c_true_dot"] = beta_true[:, 1]
     series["u1"], series["u2"], series["u3"] = u[:, 0], u[:, 1], u[:, 2]
     e = np.concatenate([x[:, 0:3] - qd[:, 0, :], x[:, 3:6] - qd[:, 1, :]], axis=1)
     b = np.stack([x[:, 6] - beta_true[:, 0], x[:, 7] - beta_true[:, 1]], axis=1)

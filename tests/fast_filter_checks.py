@@ -13,8 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lrctl.empirical import omega_e_level
+from lrctl.held_set import factor_values
 from lrctl.simulation import simulate
+from lrctl.stability.carrier_design import held_set
 
 PLATFORM = ("x", "y", "alpha")
 
@@ -55,25 +56,24 @@ class Margins:
     platform: float
 
 
-def held(scenario, omega, plant, lag, eps: float) -> Margins:
+def held(scenario, plant, lag, eps: float) -> Margins:
     """Simulate ``scenario`` at ``eps`` (ehgo) and assert that the run stays where the
-    certificate (``omega``, its ``plant``'s domain factors, its lag bound ``lag``) says;
-    return the margins. The platform errors' slack is 10 times the integrator's rtol: a slow
+    certificate (its ``plant``'s domain factors, its lag bound ``lag``) says; return the
+    margins. The platform errors' slack is 10 times the integrator's rtol: a slow
     sinusoidal ``sigma'`` nearly attains their L1 bounds."""
     run = simulate(scenario.replace(**{"observer.eps": float(eps)}), mode="ehgo")
     assert run.ok, run.message
     s = run.series
-    V_e = np.max(omega_e_level(run, omega.rule.P))
-    b = np.stack([s["beta"] - s["beta_f"], s["beta_dot"] - s["beta_f_dot"]], axis=1)
-    omega_b = next(f for f in plant.domain if f.label == "Omega_beta")
-    V_b = np.max(np.einsum("ni,ij,nj->n", b, omega_b.weight, b))
+    factors = {f.label: f for f in held_set(scenario, plant, lag)}
+    assert factors["Omega_beta"].coordinates == "b" and factors["filter_room"].level == lag.room**2
+    used_e, used_b = (float(np.max(factor_values(run, factors[k])) / factors[k].level)
+                      for k in ("Omega_e", "Omega_beta"))
     gap = np.max(np.abs(s["beta_f"] - s["beta_c_true"]))
     reached = np.max(platform_errors(run, eps), axis=0)
     used = np.divide(reached, lag.eta, out=np.zeros_like(reached), where=lag.eta > 0.0)  # 0 bounds 0
-    margins = Margins(eps=float(eps), omega_e=float(V_e / omega.c_e), omega_b=float(V_b / omega_b.level),
+    margins = Margins(eps=float(eps), omega_e=used_e, omega_b=used_b,
                       lag=float(gap / lag.total), platform=float(np.max(used)))
-    assert V_e <= omega.c_e, margins
-    assert V_b <= omega_b.level, margins
-    assert gap <= lag.total, margins
+    assert used_e <= 1.0 and used_b <= 1.0, margins
+    assert gap <= lag.total <= lag.room, margins
     assert np.all(reached <= lag.eta * (1 + 10 * scenario.simulation.rtol)), (margins, reached, lag.eta)
     return margins

@@ -12,7 +12,7 @@ from scipy.linalg import solve_continuous_lyapunov
 
 from lrctl.exceptions import ConfigError
 from lrctl.scenario import default_scenario, load
-from lrctl.empirical import omega_e_level
+from lrctl.held_set import used
 from lrctl.simulation import simulate
 from lrctl.stability import certificate as C, plant_eps as PE
 from lrctl.stability.hypotheses import Check
@@ -56,7 +56,7 @@ def _strict(doc):
 def test_json_schema_without_nan(result):
     doc = _strict(result.to_json())
     assert REQUIRED <= set(doc)
-    assert doc["schema_version"] == 9 and doc["construction"] == "tight"
+    assert doc["schema_version"] == 10 and doc["construction"] == "tight"
     # The paper's construction under "paper", with the same keys as the top level has.
     for key in ("P_e", "c_e", "c_beta", "lipschitz_e_beta", "fixed_point_converged",
                 "delta_max", "d_range", "fixed_point", "khalil", "lmi", "saturation"):
@@ -305,15 +305,14 @@ def test_invalid_overrides(scenario, kw):
 
 def test_runs_at_the_certified_eps_stay_inside_the_certified_omega(result, scenario):
     """Soundness on the default: at the certified eps* and at eps*/2 the ehgo loop stays in
-    the certified Omega (e^T P e <= c_e, V_beta <= c_beta) for the whole run."""
+    the certified Omega (e^T P e <= c_e, V_beta <= c_beta: ``Certificate.held``) for the whole run."""
     assert _check(result, "initial e in Omega_e").passed
     assert _check(result, "initial beta~ in Omega_beta").passed
     assert result.eps_star.lmi > 0.0
     for eps in (result.eps_star.lmi, 0.5 * result.eps_star.lmi):
         run = simulate(scenario.replace(**{"observer.eps": eps}), mode="ehgo")
         assert run.ok
-        assert np.max(omega_e_level(run, result.omega.rule.P)) <= result.omega.c_e
-        assert np.max(run.series["V_beta"]) <= result.omega.c_beta
+        assert max(used(run, result.held).values()) <= 1.0
 
 
 def test_sharpened_constants_side_by_side(result):

@@ -5,7 +5,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lrctl.empirical import empirical_eps, omega_e_level
+from lrctl.empirical import empirical_eps
+from lrctl.held_set import factor_values
 from lrctl.reference import ReferenceTrajectory
 from lrctl.scenario import load
 from lrctl.simulation import simulate
@@ -25,11 +26,15 @@ def test_exit_from_omega_is_bisected(verified):
         **{"certificate.eps_grid": [0.64, 0.16, 0.32]})
     # verify reads certificate.eps_grid only with empirical=True: the Omega of certifiable.toml
     # as shipped is this scenario's, computed once per run (conftest.verified).
-    omega = verified(load(ROOT / "analysis" / "certifiable.toml")).omega
+    cert = verified(load(ROOT / "analysis" / "certifiable.toml"))
+    omega, held = cert.omega, cert.held
     P, c_e, c_beta = omega.rule.P, omega.c_e, omega.c_beta
+    # The paper's design: Omega_e of e and Omega_beta of beta~, the construction's P and levels.
+    assert [(f.label, f.coordinates, f.level) for f in held] == [("Omega_e", "e", c_e), ("Omega_beta", "beta~", c_beta)]
+    assert np.array_equal(held[0].weight, P)
     calls = []
-    bracket = empirical_eps(sc, P_e=P, c_e=c_e, c_beta=c_beta,
-                            progress=lambda i, n, run: calls.append((i, run.eps)))
+    bracket = empirical_eps(sc, held, progress=lambda i, n, run: calls.append((i, run.eps)))
+    assert bracket.held == held
     assert [eps for _, eps in calls[:3]] == [0.16, 0.32, 0.64]      # the grid, ascending
     assert [i for i, _ in calls] == list(range(1, len(calls) + 1))
     runs = {r.eps: r for r in bracket.runs}
@@ -41,8 +46,11 @@ def test_exit_from_omega_is_bisected(verified):
                       s["x_dot"] - qd[:, 1, 0], s["y_dot"] - qd[:, 1, 1],
                       s["alpha_dot"] - qd[:, 1, 2]], axis=1)
         V_e = np.einsum("ni,ij,nj->n", e, P, e)
-        assert np.allclose(V_e, omega_e_level(sim, P))
+        assert np.allclose(V_e, factor_values(sim, held[0]))
+        # The paper's P_beta is the simulator's Lyapunov one: its V_beta is this factor.
+        assert np.allclose(s["V_beta"], factor_values(sim, held[1]), rtol=1e-9, atol=1e-15)
         samples_inside = sim.ok and bool(np.all(V_e <= c_e) and np.all(s["V_beta"] <= c_beta))
+        assert runs[eps].used["Omega_e"] == pytest.approx(np.max(V_e) / c_e, rel=1e-12)
         assert runs[eps].inside == (samples_inside and runs[eps].rest_max_real < 0.0)
         assert (runs[eps].t_exit is None) == samples_inside
     assert runs[0.16].inside and not runs[0.32].inside and not runs[0.64].inside

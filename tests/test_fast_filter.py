@@ -83,7 +83,7 @@ def test_the_tight_thrust_bounds_hold_a_dense_sample(cert):
 
 @pytest.mark.parametrize("fraction", [1.0, 0.5])
 def test_the_loop_stays_where_the_certificate_says(cert, fraction):
-    margins = held(SCENARIO, cert.omega, cert.plant, cert.tight.carrier_lag, fraction * cert.eps_star.lmi)
+    margins = held(SCENARIO, cert.plant, cert.tight.carrier_lag, fraction * cert.eps_star.lmi)
     # The observer's errors reach their bounds (a slow sinusoidal sigma' is nearly the
     # constant input that attains an L1 bound): the slack is the integrator's rtol.
     if fraction == 1.0:

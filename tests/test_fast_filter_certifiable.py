@@ -16,6 +16,7 @@ from test_stability_soundness import BASE
 from fast_filter_checks import held
 from lrctl.empirical import empirical_eps
 from lrctl.reporting.carrier import Design, design_scenario, scaled_certificate
+from lrctl.stability.carrier_design import held_set
 from lrctl.stability.plant_eps import LMI_TOL
 
 RATIO = 2.0
@@ -35,12 +36,12 @@ def test_certifiable_with_the_filter_is_sound(certifiable_filter):
     """At eps* and at the configured eps (inside) the loop stays in Omega; certified <=
     empirical (the exit from the same Omega, as ``verify --empirical`` finds it)."""
     scenario, base, scaled = certifiable_filter
-    eps_star, om = scaled.plant.lmi.eps_star, base.omega
+    eps_star = scaled.plant.lmi.eps_star
     assert scaled.plant.lmi.feasible and scaled.lag.holds and scaled.lag.eps_bar == eps_star
     assert scaled.plant.khalil.eps_star <= eps_star * (1 + LMI_TOL)
     assert eps_star > scenario.observer.eps
     for eps in (eps_star, scenario.observer.eps):
-        print(held(scenario, om, scaled.plant, scaled.lag, eps))
-    empirical = empirical_eps(scenario, P_e=om.rule.P, c_e=om.c_e, c_beta=om.c_beta)
+        print(held(scenario, scaled.plant, scaled.lag, eps))
+    empirical = empirical_eps(scenario, held_set(scenario, scaled.plant, scaled.lag))
     print(eps_star, empirical.largest_inside, empirical.eps_star)
     assert empirical.eps_star is None or eps_star < empirical.eps_star

@@ -7,8 +7,7 @@ Each certified eps* is held against the simulator at eps* and below it
 (:func:`fast_filter_checks.held`: e in Omega_e, b in Omega_b, ``|beta_f - beta^c|`` under the
 lag bound, the platform observers' errors under their a-priori bounds), and against the
 empirical eps* (``verify --empirical``: the exit from Omega, on the scenario's eps grid and
-bisected): certified <= empirical, where the filter starts on the command (:func:`sound`
-says why only there). The runs cost little (a fraction of a second each), the certificates
+bisected, held to the same Omega): certified <= empirical. The runs cost little (a fraction of a second each), the certificates
 do.
 
 A draw scales the default's masses, inertias, L and gains (x0.8-1.2) and draws what the
@@ -43,8 +42,7 @@ EPS_CHECK = "eps <= certified eps* (LMI)"
 #: The one caveat a filter certificate may carry: a sampled constant in its verdict.
 SAMPLED = "sampled constants are used as bounds"
 
-#: The initial attitude [rad]: on the command (then verify --empirical's Omega agrees with the
-#: certificate's at the start, :func:`sound`) or off it by up to 5 mrad.
+#: The initial attitude [rad]: on the command or off it by up to 5 mrad.
 initial_attitude = st.one_of(st.just(0.0), st.floats(-0.005, 0.005))
 #: The factors on the plant and the gains (those of the draws run by hand before this test).
 plant_factors = st.fixed_dictionaries({k: st.floats(0.8, 1.2) for k in ("m_Q", "m_P", "L", "I_Q", "I_P", "k12", "k34")})
@@ -69,15 +67,11 @@ def sound(scenario) -> dict:
     when certified, else check that the verdict says so and why."""
     cert = verify(scenario, empirical=True)
     es, lag, empirical = cert.eps_star, cert.tight.carrier_lag, cert.empirical.eps_star
-    if lag.initial == 0.0:
-        # verify --empirical holds the runs to the paper's Omega, V_beta of (beta - beta^c,
-        # beta_dot - beta^c'), not to the filter's Omega_b of (beta - beta_f, ...): a filter
-        # that starts off the command (beta(0) != beta^c(0)) has beta_f' - beta^c' =
-        # O(|zeta1(0)| / eps) at the start, which leaves that set at small eps only (measured:
-        # c = 1, poles -1.3, beta(0) = 0.0039 leaves it at eps = 0.00125 and stays in it from
-        # 0.0025 on, while the certificate's Omega holds at its eps* 2.12e-3 and at 0.00125).
-        # So the comparison is made only where the two sets agree at the start.
-        assert empirical is None or es.lmi < empirical
+    # verify --empirical holds the runs to the certificate's own Omega (Omega_b of b = (beta -
+    # beta_f, beta_dot - beta_f'), |beta_f - beta^c| within the filter's room): certified <=
+    # empirical also where the filter starts off the command.
+    assert empirical is None or es.lmi < empirical, (es.lmi, empirical)
+    assert [f.label for f in cert.empirical.held] == ["Omega_e", "Omega_beta", "filter_room"]
     assert es.khalil <= es.lmi * (1 + LMI_TOL)
     # No caveat says the loop is outside the certificate; a sampled constant in the verdict
     # is said (module docstring).
@@ -95,7 +89,7 @@ def sound(scenario) -> dict:
             assert lag.holds and reason
         return found | {"eps_star": 0.0, "reason": reason}
     assert lag.holds
-    margins = [held(scenario, cert.omega, cert.plant, lag, f * es.lmi) for f in (1.0, 0.5)]
+    margins = [held(scenario, cert.plant, lag, f * es.lmi) for f in (1.0, 0.5)]
     return found | {"eps_star": es.lmi, "margins": margins}
 
 
@@ -109,6 +103,10 @@ def test_perturbed_filter_is_sound():
     # An initial attitude 0.3 rad off the command leaves the lag bound no room at any eps: not
     # certified, and the reason says so (the search stops before the LMI, so it costs little).
     @example(ratio=2.0, pole=1.0, beta0=0.3, factors={})
+    # A filter that starts 3.9 mrad off the command: held to the paper's Omega_beta of beta~ (schema
+    # 9) the runs left it at eps = 0.00125, below the certified 2.12e-3; held to the certificate's
+    # Omega_b the empirical value lies above it.
+    @example(ratio=1.0, pole=1.3, beta0=0.0039, factors={})
     def draw(ratio, pole, beta0, factors):
         draws = dict(ratio=ratio, pole=pole, beta0=beta0, factors=factors)
         outcomes.append((draws, sound(perturbed(**draws))))

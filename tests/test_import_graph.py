@@ -42,7 +42,8 @@ LAYERS = [
     # intervals (a package; its modules share this layer): the proven constants of the domain
     # (beside the sampled ones of stability.domain)
     # rest_point: the loop's linearization at rest, the empirical eps*'s check beyond t_final
-    ("stability", ["lrctl.stability", "lrctl.empirical", "lrctl.rest_point", "lrctl.intervals"]),
+    # held_set: the certificate's Omega in the loop's logged coordinates (empirical, sweeps, report)
+    ("stability", ["lrctl.stability", "lrctl.held_set", "lrctl.empirical", "lrctl.rest_point", "lrctl.intervals"]),
     # studies run simulate and verify over many scenarios
     ("study", ["lrctl.study", "lrctl.sweeping"]),
     ("report", ["lrctl.reporting"]),

@@ -304,8 +304,13 @@ def test_the_empirical_bracket_and_the_sweep_are_in_it(report, verify_doc):
     text = report["text"]
     assert "Empirical bracket" in text
     assert verify_doc["empirical"] is not None
+    labels = [f["label"] for f in verify_doc["empirical"]["held"]]
+    assert labels[:2] == ["Omega_e", "Omega_beta"]
+    for label in labels:   # one column per factor of Omega the runs were held to
+        assert f"<th>max {label} / level</th>" in text
     for run in verify_doc["empirical"]["runs"]:
         assert build.fmt(run["eps"], "s") in text
+        assert all(build.fmt(run["used"][label]) in text for label in labels if run["used"][label] is not None)
     if verify_doc["eps_star"]["empirical"] is not None:
         assert f"simulated ε* (empirical)</span><span class=\"value\">{build.fmt(verify_doc['eps_star']['empirical'], 's')}" in text
     assert "least-squares fit on the x<sub>P</sub> error" in text

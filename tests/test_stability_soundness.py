@@ -12,12 +12,11 @@ by default; set ``LRCTL_SOUNDNESS_EXAMPLES`` for more.
 import os
 from pathlib import Path
 
-import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from lrctl.empirical import omega_e_level
+from lrctl.held_set import used
 from lrctl.scenario import load
 from lrctl.simulation import simulate
 from lrctl.stability.certificate import verify
@@ -35,9 +34,8 @@ BLOCK_DIAGONAL = BASE.replace(**{"certificate.cross_term_solves": None})
 def _held(result, eps):
     run = simulate(result.scenario.replace(**{"observer.eps": float(eps)}), mode="ehgo")
     assert run.ok, run.message
-    V_e = omega_e_level(run, result.omega.rule.P)
-    assert np.max(V_e) <= result.omega.c_e, (eps, np.max(V_e), result.omega.c_e)
-    assert np.max(run.series["V_beta"]) <= result.omega.c_beta
+    levels = used(run, result.held)
+    assert max(levels.values()) <= 1.0, (eps, levels)
 
 
 def _sound(result):

@@ -278,8 +278,7 @@ def figures(data: ReportData) -> dict:
         "fig-tracking-ehgo": tracking_figure(data.ehgo, title=""),
         "fig-tracking-nominal": tracking_figure(data.nominal, title=""),
         "fig-estimation": estimation_figure(data.ehgo, title=""),
-        "fig-lyapunov": fg.lyapunov_figure({"ehgo": data.ehgo, "nominal": data.nominal},
-                                           cert.omega.c_e, cert.omega.c_beta),
+        "fig-lyapunov": fg.omega_figure({"ehgo": data.ehgo, "nominal": data.nominal}, cert.held),
         "fig-poles": fg.poles_figure(sc, sc.certificate.eps_grid),
         "fig-sketch": fg.sketch_figure(data.ehgo, [f * t_final for f in SKETCH_FRACTIONS]),
     }
@@ -389,7 +388,8 @@ def disturbance_formula(terms) -> str:
 
 
 def _sweep_rows(data: ReportData) -> list[dict]:
-    """verify's empirical runs, each with its Omega ratios and the sweep's x error."""
+    """verify's empirical runs, each with ``max v^T W v / level`` per factor of Omega (in
+    ``empirical.held``'s order) and the sweep's x error."""
     emp = data.certificate.empirical
     if emp is None:
         return []
@@ -399,8 +399,7 @@ def _sweep_rows(data: ReportData) -> list[dict]:
         err = errors.get(run.eps)
         rows.append({
             "run": run,
-            "V_e_ratio": None if run.V_e_max is None else run.V_e_max / emp.c_e,
-            "V_beta_ratio": None if run.V_beta_max is None else run.V_beta_max / emp.c_beta,
+            "used": [run.used[f.label] for f in emp.held],
             "x_error": None if err is None else err["x"],
         })
     return rows

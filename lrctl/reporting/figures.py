@@ -3,7 +3,7 @@
 The figures of a single run (the paper's Fig. 2 and the estimation errors) come from
 :mod:`lrctl.plots`, which also fixes the palette and the rcParams that make the SVG
 deterministic; this module adds the eps* bracket of the summary, the reference and
-disturbances, the Lyapunov levels, the eps sweep, the observer poles and a sketch of the
+disturbances, the factors of Omega along the runs, the eps sweep, the observer poles and a sketch of the
 system. Every function takes numbers that :mod:`lrctl.reporting.build` computed and returns a
 matplotlib figure; :func:`inline_svg` turns one into an SVG fragment for the HTML.
 
@@ -21,7 +21,8 @@ import numpy as np
 from matplotlib.lines import Line2D
 from matplotlib.patches import FancyArrowPatch
 
-from ..plots import CHANNEL_COLOURS, PALETTE, decimated, figure_svg, plt
+from ..held_set import factor_values
+from ..plots import CHANNEL_COLOURS, PALETTE, decimated, decimation, figure_svg, plt
 from ..reference import disturbance_derivatives
 
 _METADATA = re.compile(r"\s*<metadata>.*?</metadata>", re.DOTALL)
@@ -160,29 +161,36 @@ def reference_figure(result):
 # --------------------------------------------------------------------------- runs
 
 
-def lyapunov_figure(results, c_e: float, c_beta: float):
-    """``V_e(t)/c_e`` and ``V_beta(t)/c_beta`` on a log axis; 1 is the boundary of Omega.
+def omega_figure(results, held):
+    """Each factor of Omega along the runs, ``v(t)^T W v(t) / level`` on a log axis; 1 is
+    its boundary (:mod:`lrctl.held_set`).
 
     Parameters
     ----------
     results : dict of label -> Simulation
-        Runs to compare (e.g. ``{"ehgo": ..., "nominal": ...}``); the first is drawn solid.
-    c_e, c_beta : float
-        Levels of Omega_e and Omega_beta from the certificate.
+        Runs to compare (e.g. ``{"ehgo": ..., "nominal": ...}``); the first is drawn solid. A
+        run that does not log a factor's coordinates (the nominal loop has no command filter)
+        is left out of that panel.
+    held : tuple of HeldFactor
+        The certificate's Omega (:attr:`lrctl.stability.certificate.Certificate.held`).
     """
-    fig, axes = plt.subplots(2, 1, figsize=(6.4, 4.6), sharex=True)
-    for ax, key, level, label in ((axes[0], "V_e", c_e, r"$V_e / c_e$"),
-                                  (axes[1], "V_beta", c_beta, r"$V_\beta / c_\beta$")):
-        runs = {name: decimated(result) for name, result in results.items()}
-        ratios = {name: series[key] / level for name, (_, series) in runs.items()}
-        for k, (name, ratio) in enumerate(ratios.items()):
-            ax.plot(runs[name][0], ratio, lw=1.0, ls="-" if k == 0 else "--", label=name)
+    fig, axes = plt.subplots(len(held), 1, figsize=(6.4, 1.2 + 1.7 * len(held)), sharex=True, squeeze=False)
+    for ax, factor in zip(axes[:, 0], held):
+        drawn = []
+        for k, (name, result) in enumerate(results.items()):
+            try:
+                ratio = factor_values(result, factor) / factor.level
+            except ValueError:
+                continue
+            every = decimation(result.t.size)
+            ax.plot(result.t[every], ratio[every], lw=1.0, ls="-" if k == 0 else "--", label=name)
+            drawn.append(ratio)
         ax.axhline(1.0, color="k", lw=1.0, ls=":", label=r"boundary of $\Omega$")
         ax.set_yscale("log")
-        ax.set_ylim(*_log_limits(np.concatenate(list(ratios.values()))))
-        ax.set_ylabel(label)
+        ax.set_ylim(*_log_limits(np.concatenate(drawn) if drawn else np.ones(1)))
+        ax.set_ylabel(factor.label.replace("_", " "), fontsize=8)
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, borderaxespad=0)
-    axes[-1].set_xlabel("t [s]")
+    axes[-1, 0].set_xlabel("t [s]")
     fig.subplots_adjust(left=0.11, right=0.78, top=0.97, bottom=0.1, hspace=0.1)
     return fig
 

@@ -42,7 +42,7 @@ from ..observer import observer_coefficients
 from ..scenario import Scenario
 from .construction import (Construction, DomainFacts, Factor, Omega, domain_level, factors,
                            paper_construction, tight_construction)
-from .carrier_design import carrier_design
+from .carrier_design import carrier_design, held_set
 from .document import document
 from .domain import DomainEvaluation, DomainSampler, lipschitz_from_thrust
 from .hypotheses import Lemma1, proof_checks
@@ -141,7 +141,7 @@ class Certificate:
     >>> print(f"paper's construction: {cert.paper.plant.lmi.eps_star:.2g}")
     paper's construction: 0.0078
     >>> cert.to_json()["schema_version"]
-    9
+    10
     """
 
     scenario: Scenario
@@ -200,6 +200,12 @@ class Certificate:
     @property
     def omega(self) -> Omega:
         return self.tight.omega
+
+    @property
+    def held(self) -> tuple:
+        """Omega in the loop's logged coordinates (:func:`~lrctl.stability.carrier_design.held_set`):
+        what a simulation of this loop is held to."""
+        return held_set(self.scenario, self.tight.plant, self.tight.carrier_lag)
 
     @property
     def domain(self) -> DomainFacts:
@@ -367,9 +373,7 @@ def verify(scenario: Scenario, *, delta: float | None = None, eps: float | None 
 
     bracket = None
     if empirical:
-        om = tight.omega
-        bracket = empirical_eps(sc, P_e=om.rule.P, c_e=om.c_e, c_beta=om.c_beta,
-                                progress=progress)
+        bracket = empirical_eps(sc, held_set(sc, tight.plant, tight.carrier_lag), progress=progress)
         lap("empirical")
 
     checks = tuple(proof_checks(sc, eps=eps, P_e=P_e, P_beta=P_beta, obs=obs, cons=tight,

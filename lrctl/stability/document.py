@@ -18,6 +18,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..held_set import HeldFactor
 from ..output import json_clean
 from .domain import SaturationBound
 from .hypotheses import Check, Lemma1
@@ -83,7 +84,13 @@ __all__ = ["SCHEMA_VERSION", "VIEWS", "View", "document", "to_plain"]
 #: ``lmi.extension`` (same fields), each starting where the last ended; ``eps_star.lmi`` is the
 #: end of the last. Their ``multipliers`` are for the terms as given (the pieces are solved with
 #: each term's input rescaled, ``cross_term.balanced``).
-SCHEMA_VERSION = 9
+#: 10: ``empirical.held`` replaces ``empirical.c_e`` and ``c_beta``: the factors of Omega the
+#: runs are held to (``label``, ``coordinates``, ``level``, ``formula``; :mod:`lrctl.held_set`),
+#: in the coordinates of the carrier design (for a command filter Omega_beta is a set of ``b =
+#: (beta - beta_f, beta_dot - beta_f')`` and ``|beta_f - beta^c|`` is held to its room; schema
+#: 9 held every design to the paper's ``beta~``). Each run's ``used`` (label -> ``max v^T W v /
+#: level``) replaces ``V_e_max`` and ``V_beta_max``; a run that leaves names the factors.
+SCHEMA_VERSION = 10
 
 
 def _complex(z) -> list:
@@ -141,6 +148,7 @@ VIEWS = {
     NormBound: View(omit=("input_matrix", "selector")),
     ConstantBound: View(omit=("input_matrix",)),
     DomainFactor: View(omit=("selector", "weight")),
+    HeldFactor: View(omit=("weight",), extra=lambda f: {"formula": f.formula}),
     JointEllipsoid: View(omit=("Q", "n_e"), extra=lambda j: {"valid": j.valid, "P": j.P}),
     JointCertificate: View(omit=("rule",), extra=lambda j: {"formula": j.rule.formula,
                                                             "P_e": j.rule.P}),

@@ -553,8 +553,9 @@ def extend(system: SingularSystem, R_inv: np.ndarray, a: float, options: CrossTe
 
 def _plain_multipliers(piece: CrossTermCertificate, system: SingularSystem, scales: dict) -> CrossTermCertificate:
     """``piece`` found on :func:`balanced` ``system``, with its term multipliers mapped back
-    to the plain posing (``tau = tau' a^2``, the terms at ``piece.b`` in order)."""
-    a = np.array([scales[t.label] for t in _active_terms(system.terms_at(piece.b)) if not t.exact])
+    to the plain posing (``tau = tau' a^2``, the terms at ``piece.b`` in order). A term with
+    no scale (gain 0 where the balance was fixed, positive at ``piece.b``) was posed plainly."""
+    a = np.array([scales.get(t.label, 1.0) for t in _active_terms(system.terms_at(piece.b)) if not t.exact])
     return dataclasses.replace(piece, multipliers=piece.multipliers * a**2)
 
 
