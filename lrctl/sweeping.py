@@ -4,13 +4,21 @@ One row per run: its position (``run``, ``point``, ``draw``), the value of every
 (columns named by the field path, e.g. ``observer.eps``), the run's ``scenario_sha256``,
 and the summary of ``lrctl simulate --json`` flattened (``status``, ``message``,
 ``t_stop``, ``x_max``, ``x_rms``, ``x_max_after_settle``, ... for x, y, alpha, beta,
-``V_e_max``, ``V_beta_max``, ``saturated_s`` (time with a rotor at a limit, NaN without
+``V_e_max``, ``V_beta_max`` (the Lyapunov functions of the simulator's ``V_e`` and
+``V_beta`` series, weighted with :func:`lrctl.simulation.lyapunov_weights`: not levels of the
+certificate's Omega), ``saturated_s`` (time with a rotor at a limit, NaN without
 ``[actuators]``), ``rate_limited_s`` (time with a rotor held by its rate limit, NaN without
 ``actuators.thrust_rate_max``), the integrator and its counts). With ``verify = true`` also
-the certificate's verdict (``verify_passed``, ``eps_star_khalil``, ``eps_star_lmi``,
-``c_e``, ``c_beta``, and ``certificate_sha256``: runs with the same one share it, see
-:func:`certificate_key`) and ``left_omega`` (V_e > c_e or V_beta > c_beta at some sample, or a
-diverged run). A diverged run is a row with ``status = "diverged"`` and NaN errors.
+the certificate's verdict (``verify_passed``, ``verify_message``, ``eps_star_khalil``,
+``eps_star_lmi`` and ``certificate_sha256``: runs with the same one share it, see
+:func:`certificate_key`) and the run held to that certificate's Omega
+(:attr:`lrctl.stability.certificate.Certificate.held`, in the coordinates of its carrier
+design, through :mod:`lrctl.held_set`): ``omega_used``, the largest over Omega's factors of
+``max_t v^T W v / level`` (<= 1 inside; a diverged run's over its samples before it
+diverged), and ``left_omega`` (a logged sample outside a factor, or a diverged run). Both
+are each run's own; they are NaN and None when the certificate could not be computed or
+the run does not log a factor's coordinates (the command filter's states exist in ehgo
+mode only). A diverged run is a row with ``status = "diverged"`` and NaN errors.
 Wall-clock times are not in the table, so the same study gives the same table on any
 executor.
 
@@ -60,9 +68,17 @@ TABLE_INTERVAL_S = 2.0
 CONNECT_TIMEOUT_S = 5
 
 
+#: How a ``verify = true`` row holds its run to Omega; part of that row's index key, so that
+#: an index written under an earlier rule (the Lyapunov ``V_e`` and ``V_beta`` against the
+#: certificate's ``c_e`` and ``c_beta``) has its verdict rows run again rather than mixed in.
+VERDICT_RULE = "held-set"
+
+
 def run_key(digest: str, verify: bool) -> str:
-    """The index key of a run: its scenario's hash, and whether the verdict was asked for."""
-    return hashlib.sha256(f"{digest}|verify={verify}".encode()).hexdigest()
+    """The index key of a run: its scenario's hash, and whether (and by which rule,
+    :data:`VERDICT_RULE`) the verdict was asked for."""
+    asked = f"verify=True|{VERDICT_RULE}" if verify else "verify=False"
+    return hashlib.sha256(f"{digest}|{asked}".encode()).hexdigest()
 
 
 def run_one(scenario_toml: str, verify: bool) -> dict:
@@ -103,7 +119,19 @@ def run_one(scenario_toml: str, verify: bool) -> dict:
 NOT_CERTIFIED = ("implementation", "measurement", "actuators", "true_plant")
 #: Certificates of this process by :func:`certificate_key` (at most this many are kept).
 CERTIFICATE_CACHE_SIZE = 256
-_certificates: dict[str, dict] = {}
+
+
+@dataclasses.dataclass(frozen=True)
+class _Certified:
+    """What a sweep keeps of one certificate: the verdict columns every row that shares it
+    carries, and the set its runs are held to (:attr:`Certificate.held`; None when verify
+    raised). The set stays out of the rows: only what it says of each run goes in."""
+
+    columns: dict
+    held: tuple | None
+
+
+_certificates: dict[str, _Certified] = {}
 
 
 def certified_part(scenario):
@@ -118,9 +146,9 @@ def certificate_key(scenario) -> str:
     return certified_part(scenario).digest()
 
 
-def _certificate(sc) -> dict:
-    """The verdict columns of ``sc``'s certificate, verified once per certificate key and
-    process (a worker that runs ten noise seeds of one grid point verifies it once)."""
+def _certificate(sc) -> _Certified:
+    """``sc``'s certificate, verified once per certificate key and process (a worker that
+    runs ten noise seeds of one grid point verifies it once)."""
     from .stability.certificate import verify
 
     key = certificate_key(sc)
@@ -129,32 +157,43 @@ def _certificate(sc) -> dict:
     try:
         cert = verify(certified_part(sc), empirical=False)
     except LrctlError as err:  # e.g. every SDP solver failed: a result of this run
-        found = {"verify_passed": None, "verify_message": str(err), "eps_star_khalil": math.nan,
-                 "eps_star_lmi": math.nan, "c_e": math.nan, "c_beta": math.nan}
+        columns = {"verify_passed": None, "verify_message": str(err), "eps_star_khalil": math.nan,
+                   "eps_star_lmi": math.nan}
+        held = None
     else:
         failed = [c.name for c in cert.failed]
-        found = {
+        columns = {
             "verify_passed": cert.passed,
             "verify_message": "every check passed" if not failed else "failed: " + "; ".join(failed),
             "eps_star_khalil": _num(cert.eps_star.khalil),
             "eps_star_lmi": _num(cert.eps_star.lmi),
-            "c_e": float(cert.omega.c_e), "c_beta": float(cert.omega.c_beta),
         }
-    found["certificate_sha256"] = key
+        held = cert.held
+    columns["certificate_sha256"] = key
     if len(_certificates) >= CERTIFICATE_CACHE_SIZE:
         _certificates.pop(next(iter(_certificates)))  # the oldest
-    _certificates[key] = found
+    _certificates[key] = found = _Certified(columns, held)
     return found
 
 
 def _verdict(sc, result) -> dict:
-    """The certificate's verdict for ``sc`` and whether the simulated run left its Omega."""
+    """The certificate's verdict for ``sc`` and how the simulated run sat in its Omega:
+    ``omega_used`` (the largest ``max_t v^T W v / level`` over the factors, NaN when a
+    factor has no finite sample) and ``left_omega`` (a sample outside, NaN counting as
+    outside, or a diverged run)."""
+    from .held_set import inside_samples, used
+
     found = _certificate(sc)
-    if found["verify_passed"] is None:
-        return {**found, "left_omega": None}
-    V_e, V_b = result.series["V_e"], result.series["V_beta"]
-    inside = result.ok and bool(((V_e <= found["c_e"]) & (V_b <= found["c_beta"])).all())
-    return {**found, "left_omega": not inside}
+    unknown = {**found.columns, "omega_used": math.nan, "left_omega": None}
+    if found.held is None:
+        return unknown
+    try:
+        inside = inside_samples(result, found.held)
+        shares = list(used(result, found.held).values())
+    except ValueError:  # the run does not log a factor's coordinates (a filter outside ehgo mode)
+        return unknown
+    omega_used = math.nan if None in shares else max(shares)
+    return {**found.columns, "omega_used": omega_used, "left_omega": not (result.ok and bool(inside.all()))}
 
 
 def _num(x) -> float:
@@ -209,7 +248,7 @@ def _encode(row: dict) -> dict:
 def _decode(row: dict) -> dict:
     """Inverse of :func:`_encode` for the float columns (NaN was written as null)."""
     floats = {"t_stop", *(f"{ch}_{s}" for ch in CHANNELS for s in ERROR_STATS), "V_e_max", "V_beta_max", "saturated_s", "rate_limited_s",
-              "eps_star_khalil", "eps_star_lmi", "c_e", "c_beta"}
+              "eps_star_khalil", "eps_star_lmi", "omega_used"}
     return {k: (math.nan if v is None and k in floats else v) for k, v in row.items()}
 
 

@@ -1,10 +1,13 @@
 """``lrctl sweep``: study loading, draws, the table, resuming after a kill, executors.
 
-Sweeps here are small (at most 12 runs of 2 s of simulated time).
+Sweeps here are small: at most 12 runs of 2 s of simulated time, and the verify = true
+sweeps a few runs of scenarios whose certificates the suite computes anyway (conftest's
+``verified``).
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -21,7 +24,7 @@ from conftest import LRCTL, run_lrctl
 
 from lrctl.exceptions import ConfigError
 from lrctl.output import tracking_errors
-from lrctl.scenario import dumps
+from lrctl.scenario import dumps, from_dict, to_dict
 from lrctl.simulation import simulate
 from lrctl.study import loads as load_study_text
 from lrctl.sweeping import sweep
@@ -322,18 +325,149 @@ def test_an_unreachable_scheduler_in_the_study_names_its_table(folder, tmp_path)
     assert info.value.field == "dask.scheduler" and "unreachable" in str(info.value)
 
 
-def test_the_certificate_verdict_where_asked(folder, tmp_path):
-    """verify = true: each row carries the verdict and whether the run left its Omega."""
-    text = ('name = "cert"\nbase = "base.toml"\nverify = true\n'
-            '[grid]\n"observer.eps" = [0.01]\n')
-    df = sweep(study(folder, text), out=tmp_path)
+#: The default scenario flown at 1 kHz with the platform rotors' thrust floored at -0.5 N:
+#: the verdict sweep's base. Its axis changes only the loop as built, so every run shares
+#: the default's certificate (conftest's ``verified``, which the suite computes anyway).
+AS_BUILT = {"implementation": {"rate_hz": 1000.0},
+            "actuators": {"carrier_arm": 0.2, "thrust_min": [0.0, 0.0, -0.5, -0.5],
+                          "thrust_max": [12.0, 12.0, 3.0, 3.0]}}
+#: Three ceilings: the loop stays inside Omega; at 1 N on the platform rotors it leaves
+#: Omega_e while the simulator's Lyapunov V_e stays below c_e (what the old test missed);
+#: at 9 N on the carrier rotors it diverges.
+VERDICT_SPEC = ('name = "cert"\nbase = "built.toml"\nverify = true\n[grid]\n"actuators.thrust_max" = '
+                '[[12.0, 12.0, 3.0, 3.0], [12.0, 12.0, 1.0, 1.0], [9.0, 9.0, 1.0, 1.0]]\n')
+
+
+def as_built(sc, **tables):
+    data = to_dict(sc)
+    data.update(tables)
+    return from_dict(data)
+
+
+@contextlib.contextmanager
+def shared_verify(verified):
+    """Within it a sweep's verify is conftest's ``verified`` and its certificate cache empty."""
+    import lrctl.stability.certificate as certificate
+    import lrctl.sweeping as sweep_module
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(certificate, "verify", lambda sc, **kwargs: verified(sc, **kwargs))
+        mp.setattr(sweep_module, "_certificates", {})
+        yield sweep_module._certificates
+
+
+@pytest.fixture(scope="module")
+def verdicts(folder, default_sc, verified):
+    """The VERDICT_SPEC sweep, resumed from an index that holds run 0 under the key of the
+    old verdict rule (its row says it left Omega): ``(runs, table, info, certificate)``."""
+    import hashlib
+
+    (folder / "built.toml").write_text(dumps(as_built(default_sc, **AS_BUILT)))
+    spec = study(folder, VERDICT_SPEC)
+    runs = spec.runs()
+    old_key = hashlib.sha256(f"{runs[0].scenario.digest()}|verify=True".encode()).hexdigest()
+    stale = {"status": "ok", "c_e": 1.0, "c_beta": 1.0, "left_omega": True}
+    (folder / "cert").mkdir()
+    (folder / "cert" / "cert.index.jsonl").write_text(json.dumps({"key": old_key, "row": stale}) + "\n")
+    info = {}
+    with shared_verify(verified):
+        df = sweep(spec, out=folder / "cert", info=info)
+    return runs, df, info, verified(default_sc)
+
+
+def held_here(sc, cert):
+    """A fresh simulation of ``sc`` and, per sample, ``e^T P e / c_e`` (P the certificate's
+    ``omega.rule.P``) and ``beta~^T P_beta beta~ / c_beta`` (P_beta its ``omega.beta_shape``),
+    with e and beta~ computed here from the logged states and the reference."""
+    from lrctl.reference import ReferenceTrajectory
+
+    run = simulate(sc)
+    s = run.series
+    qd = ReferenceTrajectory(sc.reference)(run.t)
+    e = np.column_stack([s["x"] - qd[:, 0, 0], s["y"] - qd[:, 0, 1], s["alpha"] - qd[:, 0, 2],
+                         s["x_dot"] - qd[:, 1, 0], s["y_dot"] - qd[:, 1, 1], s["alpha_dot"] - qd[:, 1, 2]])
+    bt = np.column_stack([s["beta"] - s["beta_c_true"], s["beta_dot"] - s["beta_c_true_dot"]])
+    om = cert.omega
+    return run, np.einsum("ni,ij,nj->n", e, om.rule.P, e) / om.c_e, np.einsum("ni,ij,nj->n", bt, om.beta_shape, bt) / om.c_beta
+
+
+def test_the_certificate_verdict_where_asked(verdicts):
+    """verify = true: each row carries the shared verdict, and its own run held to Omega in
+    the certificate's coordinates and weights, re-derived here from the run's states."""
+    runs, df, info, cert = verdicts
+    assert len(df) == 3 and df["certificate_sha256"].nunique() == 1
+    assert "c_e" not in df and "c_beta" not in df
     row = df.iloc[0]
-    assert bool(row["verify_passed"]) == (row["verify_message"] == "every check passed")
-    assert row["verify_passed"] or row["verify_message"].startswith("failed: ")
+    assert bool(row["verify_passed"]) == (row["verify_message"] == "every check passed") == cert.passed
     assert 0 <= row["eps_star_khalil"] <= row["eps_star_lmi"]  # the ordering verify reports
-    assert np.isfinite(row["c_e"]) and np.isfinite(row["c_beta"])
-    outside = row["V_e_max"] > row["c_e"] or row["V_beta_max"] > row["c_beta"]
-    assert bool(row["left_omega"]) == outside
+    left = []
+    for run, (_, row) in zip(runs, df.iterrows()):
+        sim, V_e, V_b = held_here(run.scenario, cert)
+        assert (row["status"] != "diverged") == sim.ok  # "not tracking" is a run that finished
+        left.append(not sim.ok or not bool(np.all((V_e <= 1.0) & (V_b <= 1.0))))
+        top = max(np.nanmax(V_e), np.nanmax(V_b))  # over the samples before a divergence
+        assert row["omega_used"] == pytest.approx(top, rel=1e-9)
+    assert left == [False, True, True] == list(df["left_omega"])
+    assert list(df["status"] == "diverged") == [False, False, True]
+    # Run 1 left Omega_e, yet the simulator's Lyapunov V_e and V_beta stay below c_e and
+    # c_beta: the comparison left_omega was once computed by.
+    assert df["V_e_max"][1] < cert.omega.c_e and df["V_beta_max"][1] < cert.omega.c_beta
+
+
+def test_a_verdict_row_of_the_old_rule_is_run_again(verdicts):
+    _, df, info, _ = verdicts
+    assert info["reused"] == 0 and info["ran"] == 3
+    assert not df["left_omega"][0] and "c_e" not in df
+
+
+def test_a_filter_designs_run_is_held_to_its_own_three_factors(folder, default_sc, verified):
+    """With observer.carrier = "filter" Omega_beta is taken in b = beta - beta_f and the filter's
+    room |beta_f - beta^c| is a third factor. At m_P = 0.5 kg on the real plant the run stays
+    inside; beta~ = beta - beta^c, the paper's coordinates, against the same factor would
+    put it far outside."""
+    from lrctl.reporting.carrier import RATIO, Design, design_scenario
+
+    flown = design_scenario(default_sc, Design(ratio=RATIO))  # what conftest's filter_certified verifies
+    (folder / "flown.toml").write_text(dumps(flown))
+    text = 'name = "flown"\nbase = "flown.toml"\nverify = true\n[grid]\n"true_plant.m_P" = [0.5]\n'
+    spec = study(folder, text)
+    with shared_verify(verified) as cached:
+        df = sweep(spec, out=folder / "flown")
+        (found,) = cached.values()
+    cert = verified(flown)
+    assert [(f.label, f.coordinates) for f in found.held] == [("Omega_e", "e"), ("Omega_beta", "b"), ("filter_room", "z1")]
+    domain = {f.label: f for f in cert.tight.plant.domain}
+    sim, V_e, _ = held_here(spec.runs()[0].scenario, cert)
+    s = sim.series
+    b = np.column_stack([s["beta"] - s["beta_f"], s["beta_dot"] - s["beta_f_dot"]])
+    bt = np.column_stack([s["beta"] - s["beta_c_true"], s["beta_dot"] - s["beta_c_true_dot"]])
+    W, level = domain["Omega_beta"].weight, domain["Omega_beta"].level
+    V_b = np.einsum("ni,ij,nj->n", b, W, b) / level
+    room = (s["beta_f"] - s["beta_c_true"]) ** 2 / cert.tight.carrier_lag.room ** 2
+    expected = max(V_e.max(), V_b.max(), room.max())
+    row = df.iloc[0]
+    assert row["status"] != "diverged" and row["omega_used"] == pytest.approx(expected, rel=1e-9)
+    assert expected <= 1.0 and not row["left_omega"]
+    assert np.einsum("ni,ij,nj->n", bt, W, bt).max() / level > 1.0
+
+
+def test_a_run_that_does_not_log_a_factors_coordinates_has_no_verdict(default_sc, verified):
+    """A filter design simulated in state-feedback mode logs no beta_f: omega_used is NaN and
+    left_omega None (not a guess). The cache is filled by hand with the filter design's held
+    set, so no second certificate is computed."""
+    import lrctl.sweeping as sweep_module
+    from lrctl.reporting.carrier import RATIO, Design, design_scenario
+
+    flown = design_scenario(default_sc, Design(ratio=RATIO))
+    state = flown.replace(**{"simulation.mode": "state"})
+    columns = {"verify_passed": True, "verify_message": "every check passed", "eps_star_khalil": 0.0,
+               "eps_star_lmi": 0.0, "certificate_sha256": sweep_module.certificate_key(state)}
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(sweep_module, "_certificates",
+                   {sweep_module.certificate_key(state): sweep_module._Certified(columns, verified(flown).held)})
+        row = sweep_module.run_one(dumps(state), True)
+    assert row["status"] != "diverged" and row["left_omega"] is None and math.isnan(row["omega_used"])
+    assert row["verify_message"] == "every check passed"
 
 
 def test_noise_seeds_and_list_axes(folder):

@@ -4,8 +4,9 @@ Checks: the certificate key ignores exactly the tables the certificate does not 
 loop as built and the real plant) and follows everything else; a sweep over noise seeds
 and sample rates verifies once and gives every row the same verdict, with ``left_omega``
 still per row; the certificate of a row with sampling, noise, rotor limits and a
-mismatched plant is verify's answer for the bare scenario; and verify itself certifies the
-model: a ``[true_plant]`` does not change what it computes.
+mismatched plant is verify's answer for the bare scenario (its verdict, and the Omega its
+runs are held to); and verify itself certifies the model: a ``[true_plant]`` does not change
+what it computes.
 """
 
 from __future__ import annotations
@@ -57,18 +58,18 @@ def test_the_key_ignores_the_loop_as_built_and_nothing_else(bare):
 
 
 @pytest.fixture(scope="module")
-def cached_sweep(tmp_path_factory, bare):
-    """A verify = true sweep over 2 noise seeds x 2 sample rates, counting verify calls."""
+def cached_sweep(tmp_path_factory, bare, verified):
+    """A verify = true sweep over 2 noise seeds x 2 sample rates, counting verify calls (each
+    answered by conftest's ``verified``: the bare default is the suite's most verified scenario)."""
     folder = tmp_path_factory.mktemp("verify_cache")
     (folder / "base.toml").write_text(dumps(as_built(bare, **AS_BUILT)))
     text = ('name = "cached"\nbase = "base.toml"\nverify = true\n'
             '[grid]\n"implementation.rate_hz" = [1000.0, 2000.0]\n"measurement.seed" = [1, 2]\n')
     calls = []
-    real = certificate.verify
 
     def counting(sc, **kwargs):
         calls.append(sc.digest())
-        return real(sc, **kwargs)
+        return verified(sc, **kwargs)
 
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(certificate, "verify", counting)
@@ -82,24 +83,30 @@ def test_rows_that_differ_in_seed_and_rate_share_one_certificate(cached_sweep):
     df, calls, cached = cached_sweep
     assert len(df) == 4 and len(calls) == 1 and len(cached) == 1
     assert df["certificate_sha256"].nunique() == 1
-    for column in ("verify_passed", "verify_message", "eps_star_khalil", "eps_star_lmi", "c_e", "c_beta"):
+    for column in ("verify_passed", "verify_message", "eps_star_khalil", "eps_star_lmi"):
         assert df[column].nunique(dropna=False) == 1, column
-    # left_omega is each run's own: its V against the shared levels.
-    outside = (df["V_e_max"] > df["c_e"]) | (df["V_beta_max"] > df["c_beta"]) | (df["status"] != "ok")
+    # omega_used and left_omega are each run's own: the run against the shared Omega.
+    assert df["omega_used"].nunique() == 4 and np.all(np.isfinite(df["omega_used"]))
+    outside = (df["omega_used"] > 1.0) | (df["status"] != "ok")
     assert list(df["left_omega"].astype(bool)) == list(outside)
 
 
 def test_the_shared_certificate_is_verify_of_the_bare_scenario(cached_sweep, bare):
     """The certificate of a row with all four tables is `verify --json` of the bare default
-    scenario (the stored regression document, to its tolerance)."""
+    scenario (the stored regression document, to its tolerance), and its runs are held to
+    that document's Omega: Omega_e at c_e and Omega_beta at c_beta."""
     _, _, cached = cached_sweep
     (found,) = cached.values()
+    columns, held = found.columns, {f.label: f for f in found.held}
     stored = json.loads(STORED.read_text())
-    assert stored["scenario"]["digest"] == bare.digest() == found["certificate_sha256"]
-    assert found["verify_passed"] == stored["passed"]
-    for name, value in (("c_e", stored["c_e"]), ("c_beta", stored["c_beta"]),
-                        ("eps_star_khalil", stored["eps_star"]["khalil"]), ("eps_star_lmi", stored["eps_star"]["lmi"])):
-        assert math.isclose(found[name], value, rel_tol=1e-6, abs_tol=0.0), (name, found[name], value)
+    assert stored["scenario"]["digest"] == bare.digest() == columns["certificate_sha256"]
+    assert columns["verify_passed"] == stored["passed"]
+    assert sorted(held) == ["Omega_beta", "Omega_e"]
+    for name, found_value, value in (("c_e", held["Omega_e"].level, stored["c_e"]),
+                                     ("c_beta", held["Omega_beta"].level, stored["c_beta"]),
+                                     ("eps_star_khalil", columns["eps_star_khalil"], stored["eps_star"]["khalil"]),
+                                     ("eps_star_lmi", columns["eps_star_lmi"], stored["eps_star"]["lmi"])):
+        assert math.isclose(found_value, value, rel_tol=1e-6, abs_tol=0.0), (name, found_value, value)
 
 
 def test_verify_certifies_the_model_not_the_true_plant(bare):
