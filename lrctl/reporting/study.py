@@ -7,10 +7,13 @@ its index, so a sweep already run costs nothing here). This module only arranges
   draws, with their range), one curve per value of the other grid axes (noise level,
   f_s, ...), the smallest error of each curve and the certified eps* marked;
 - the distribution of that error across the draws, per grid point;
-- the probability of leaving Omega per grid point: the share of runs whose V_e or V_beta
-  exceeded c_e or c_beta (each run's own levels with ``verify = true``; otherwise those of
-  the report's scenario, which the caption says), a run that did not finish counting as
-  having left.
+- the probability of leaving Omega per grid point: the share of runs with ``left_omega``
+  (each run held to its own certificate's Omega, :mod:`lrctl.sweeping`), a run that did not
+  finish counting as having left. Only a study run with ``verify = true`` has that column;
+  without it no run has a certificate to be held to, and the section says the probability
+  is not computed rather than compare the table's ``V_e_max`` and ``V_beta_max`` (Lyapunov
+  levels, in other weights and for a command filter other coordinates than Omega's) with
+  the report scenario's ``c_e`` and ``c_beta``.
 """
 
 from __future__ import annotations
@@ -65,25 +68,28 @@ def _groups(data: StudyData):
             for key, rows in df.groupby(others, sort=False)]
 
 
-def left_omega(data: StudyData, certificate: Certificate) -> tuple[np.ndarray, str]:
-    """Per run: whether it left Omega; and which levels were used."""
+def left_omega(data: StudyData) -> np.ndarray | None:
+    """Per run: 1.0 if it left Omega or did not finish, 0.0 if it stayed inside, NaN if it
+    finished without a verdict (its certificate could not be computed); None for a table
+    without ``left_omega`` (a study run without ``verify = true``)."""
     df = data.table
-    finished = df["status"].isin(FINISHED).to_numpy()
-    if "left_omega" in df:
-        return (df["left_omega"].fillna(True).astype(bool).to_numpy() | ~finished), "each run's own c_e and c_beta"
-    c_e, c_b = certificate.omega.c_e, certificate.omega.c_beta
-    inside = (df["V_e_max"].to_numpy() <= c_e) & (df["V_beta_max"].to_numpy() <= c_b)
-    return ~(inside & finished), f"the report scenario's c_e = {c_e:.4g} and c_beta = {c_b:.4g}"
+    if "left_omega" not in df:
+        return None
+    left = df["left_omega"].map({True: 1.0, False: 0.0}).to_numpy(dtype=float)
+    return np.where(df["status"].isin(FINISHED).to_numpy(), left, 1.0)
 
 
-def points(data: StudyData, certificate: Certificate) -> list[dict]:
-    """One summary row per grid point."""
+def points(data: StudyData) -> list[dict]:
+    """One summary row per grid point; ``left_omega`` is the share of its runs with a
+    verdict that left Omega (None when no run has one)."""
     df = data.table
-    left, _ = left_omega(data, certificate)
+    left = left_omega(data)
     out = []
     for point, rows in df.groupby("point", sort=True):
         ok = rows["status"].isin(FINISHED)
         err = rows.loc[ok, ERROR]
+        judged = np.array([]) if left is None else left[df.index.get_indexer(rows.index)]
+        judged = judged[np.isfinite(judged)]
         out.append({
             "point": int(point),
             "values": {a: rows.iloc[0][a] for a in data.study.grid},
@@ -91,7 +97,7 @@ def points(data: StudyData, certificate: Certificate) -> list[dict]:
             "statuses": rows["status"].value_counts().to_dict(),
             "median": float(err.median()) if len(err) else None,
             "max": float(err.max()) if len(err) else None,
-            "left_omega": float(left[rows.index].mean()),
+            "left_omega": float(judged.mean()) if judged.size else None,
         })
     return out
 
@@ -157,11 +163,15 @@ def distribution_figure(data: StudyData):
     return fig
 
 
-def omega_figure(data: StudyData, certificate: Certificate):
-    """Share of runs that left Omega (or did not finish), per grid point."""
-    rows = points(data, certificate)
+def omega_figure(data: StudyData):
+    """Share of runs that left Omega (or did not finish), per grid point; None without a
+    ``left_omega`` column. A point none of whose runs has a verdict gets no bar."""
+    if left_omega(data) is None:
+        return None
+    rows = points(data)
     fig, ax = plt.subplots(figsize=(6.4, 3.0))
-    ax.bar([str(r["point"]) for r in rows], [r["left_omega"] for r in rows], color="C3")
+    ax.bar([str(r["point"]) for r in rows], [np.nan if r["left_omega"] is None else r["left_omega"] for r in rows],
+           color="C3")
     ax.set_ylim(0, 1)
     ax.set_xlabel("grid point (see the table)")
     ax.set_ylabel("P(leave Omega)")
@@ -170,9 +180,9 @@ def omega_figure(data: StudyData, certificate: Certificate):
 
 
 def figures(data: StudyData, certificate: Certificate) -> dict:
-    """The section's figures by HTML id."""
+    """The section's figures by HTML id (the Omega figure only with ``verify = true``)."""
     drawn = (tradeoff_figure(data, certificate.eps_star) if _x_axis(data.study) else None,
-             distribution_figure(data), omega_figure(data, certificate))
+             distribution_figure(data), omega_figure(data))
     return {key: fig for key, fig in zip(FIGURE_IDS, drawn) if fig is not None}
 
 
@@ -180,13 +190,14 @@ def context(data: StudyData, certificate: Certificate) -> dict:
     """What the template ``study.html.j2`` reads."""
     study = data.study
     x = _x_axis(study)
-    _, levels = left_omega(data, certificate)
+    left = left_omega(data)
     best = [{"group": label, **b} for label, rows in _groups(data) if x and (b := optimum(rows, x))]
     return {
         "name": study.name, "base": study.base_source, "table": data.path, "runs": len(data.table),
         "axes": list(study.grid), "x": x, "draws": study.draws, "seed": study.seed,
         "parameters": [(p.path, p.kind, p.value) for p in study.parameters],
-        "points": points(data, certificate), "best": best, "levels": levels,
+        "points": points(data), "best": best, "verified": left is not None,
+        "unjudged": 0 if left is None else int(np.isnan(left).sum()),
         "statuses": data.table["status"].value_counts().to_dict(),
         "eps_star": certificate.eps_star,
     }
