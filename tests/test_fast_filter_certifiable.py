@@ -3,7 +3,8 @@
 certificate that ``lrctl report`` computes for it (``verify`` of that scenario gave the same
 eps*, 0.011672 both, before the tightened constants; 0.02646 when written, the configured
 0.002 inside), held against the simulator (:func:`fast_filter_checks.held`) and against the
-empirical eps* (the exit from Omega, as ``verify --empirical`` finds it; 0.153 when written).
+empirical eps* (the exit from the same Omega, as ``verify --empirical`` finds it: 0.133; 0.153 when
+it was held to the paper's Omega_beta of beta~).
 
 Cost: the filter's search on certifiable's construction (10-20 s of one core); the
 construction is test_stability_soundness.py's certificate of certifiable.toml (shared,
