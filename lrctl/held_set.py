@@ -4,9 +4,9 @@ The certificate claims that the loop stays in a set Omega, a product of factors 
 <= level``, each ``v`` a function of the state in the coordinates of its comparison system.
 Which coordinates depends on the carrier design (:func:`lrctl.stability.carrier_design.held_set`):
 
-- the paper's: ``e = (q1 - q^d, q1_dot - q_dot^d)`` in Omega_e and ``beta~ = (beta - beta^c,
-  beta_dot - beta^c')`` in Omega_beta;
-- the command filters: ``b = (beta - beta_f, beta_dot - beta_f')`` in Omega_beta (the carrier
+- the paper's: ``e = (q1 - q^d, q1' - q^d')`` in Omega_e and ``beta~ = (beta - beta^c,
+  beta' - beta^c')`` in Omega_beta;
+- the command filters: ``b = (beta - beta_f, beta' - beta_f')`` in Omega_beta (the carrier
   observer measures ``beta - beta_f``), and ``z1 = beta_f - beta^c`` held to the filter's room
   (and ``z2 = beta_f'`` for the fixed filter, whose ``z`` is slow).
 
@@ -30,9 +30,9 @@ __all__ = ["COORDINATES", "HeldFactor", "coordinates", "factor_values", "inside_
 
 #: The coordinates a factor may be taken in: name -> (dimension, formula).
 COORDINATES = {
-    "e": (6, "(q1 - q^d, q1_dot - q_dot^d)"),
-    "beta~": (2, "(beta - beta^c, beta_dot - beta^c')"),
-    "b": (2, "(beta - beta_f, beta_dot - beta_f')"),
+    "e": (6, "(q1 - q^d, q1' - q^d')"),
+    "beta~": (2, "(beta - beta^c, beta' - beta^c')"),
+    "b": (2, "(beta - beta_f, beta' - beta_f')"),
     "z1": (1, "beta_f - beta^c"),
     "z2": (1, "beta_f'"),
 }

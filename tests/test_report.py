@@ -307,7 +307,7 @@ def test_the_empirical_bracket_and_the_sweep_are_in_it(report, verify_doc):
     labels = [f["label"] for f in verify_doc["empirical"]["held"]]
     assert labels[:2] == ["Omega_e", "Omega_beta"]
     for label in labels:   # one column per factor of Omega the runs were held to
-        assert f"<th>max {label} / level</th>" in text
+        assert f"<th>max {presentation.typeset(label)} / level</th>" in text
     for run in verify_doc["empirical"]["runs"]:
         assert build.fmt(run["eps"], "s") in text
         assert all(build.fmt(run["used"][label]) in text for label in labels if run["used"][label] is not None)

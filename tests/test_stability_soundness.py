@@ -2,8 +2,10 @@
 
 A tighter eps* that is not sound is worse than the old one, so every draw is checked
 against the simulator, independently of the certificate's own arithmetic:
-khalil <= lmi, and the ehgo loop at the certified eps* and at eps*/2 stays inside the
-certified Omega (``e^T P e <= c_e``, ``V_beta <= c_beta``) for the whole run.
+khalil <= lmi, the ehgo loop at the certified eps* and at eps*/2 stays inside the
+certified Omega (``Certificate.held``: ``e^T P e <= c_e``, ``V_beta <= c_beta``) for the whole
+run, and on the perturbed draws certified < empirical (``verify --empirical``: the exit from
+the same Omega, bisected from a short grid).
 
 Each draw costs a full ``verify`` and two simulations, so the number of examples is small
 by default; set ``LRCTL_SOUNDNESS_EXAMPLES`` for more.
@@ -29,6 +31,10 @@ BASE = load(ROOT / "analysis" / "certifiable.toml")
 #: minute a verify; its soundness is checked on BASE itself (test_certifiable_is_sound) and in
 #: test_cross_term.py.
 BLOCK_DIAGONAL = BASE.replace(**{"certificate.cross_term_solves": None})
+#: The perturbed draws' empirical grid [s]: the exit is bisected from it (BASE leaves at 0.26;
+#: the block-diagonal eps* of the draws lies near 0.09, so a draw whose run at 0.04 left would
+#: fail on the simulations at eps* already).
+EMPIRICAL_GRID = [0.04, 0.16, 0.32]
 
 
 def _held(result, eps):
@@ -44,6 +50,8 @@ def _sound(result):
     if es.lmi > 0.0:
         for eps in (es.lmi, 0.5 * es.lmi):
             _held(result, eps)
+    if result.empirical is not None:   # the exit from the same Omega, bisected
+        assert result.empirical.eps_star is None or es.lmi < result.empirical.eps_star, (es, result.empirical)
 
 
 scale = st.floats(0.7, 1.3)
@@ -62,8 +70,8 @@ def test_perturbed_certifiable_is_sound(m_Q, m_P, L, I_Q, I_P, k12, k34, pole, a
         "plant.I_Q": p.I_Q * I_Q, "plant.I_P": p.I_P * I_P,
         "gains.k1": g.k1 * k12, "gains.k2": g.k2 * k12, "gains.k3": g.k3 * k34,
         "gains.k4": g.k4 * k34, "observer.poles": [-pole, -pole, -pole],
-        "disturbance.y": sigma})
-    _sound(verify(sc))
+        "disturbance.y": sigma, "certificate.eps_grid": EMPIRICAL_GRID})
+    _sound(verify(sc, empirical=True))
 
 
 @pytest.mark.slow

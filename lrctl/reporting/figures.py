@@ -161,6 +161,11 @@ def reference_figure(result):
 # --------------------------------------------------------------------------- runs
 
 
+#: The y label of each factor of Omega the certificate may have (:mod:`lrctl.held_set`).
+FACTOR_LABELS = {"Omega_e": r"$\Omega_e$", "Omega_beta": r"$\Omega_\beta$", "Omega_z1": r"$\Omega_{z_1}$",
+                 "Omega_z2": r"$\Omega_{z_2}$", "filter_room": r"$|\beta_f - \beta^c|$ room"}
+
+
 def omega_figure(results, held):
     """Each factor of Omega along the runs, ``v(t)^T W v(t) / level`` on a log axis; 1 is
     its boundary (:mod:`lrctl.held_set`).
@@ -188,7 +193,7 @@ def omega_figure(results, held):
         ax.axhline(1.0, color="k", lw=1.0, ls=":", label=r"boundary of $\Omega$")
         ax.set_yscale("log")
         ax.set_ylim(*_log_limits(np.concatenate(drawn) if drawn else np.ones(1)))
-        ax.set_ylabel(factor.label.replace("_", " "), fontsize=8)
+        ax.set_ylabel(FACTOR_LABELS.get(factor.label, factor.label), fontsize=8)
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, borderaxespad=0)
     axes[-1, 0].set_xlabel("t [s]")
     fig.subplots_adjust(left=0.11, right=0.78, top=0.97, bottom=0.1, hspace=0.1)
