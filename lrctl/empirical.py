@@ -3,7 +3,7 @@
 This is the simulation side of ``lrctl verify --empirical`` and of the report's eps sweep:
 one ehgo run per eps, each held to the certificate's Omega at every output sample, in the
 coordinates of its carrier design (:mod:`lrctl.held_set`: for a command filter Omega_beta is
-a set of ``b = (beta - beta_f, beta_dot - beta_f')``, not of the paper's ``beta~``). It sits
+a set of ``b = (beta - beta_f, beta' - beta_f')``, not of the paper's ``beta~``). It sits
 above the simulator and below the stability layer, which only passes Omega in, so the
 certificate never reaches into the simulator's internals.
 
@@ -47,8 +47,8 @@ class EmpiricalRun:
     output sample (``used``: per factor label, the max of ``v^T W v / level``, None when no
     sample is finite), and, when the scenario ends at rest, the loop at rest locally stable
     at this eps (``rest_max_real < 0``, the largest real part of its Jacobian's eigenvalues
-    [1/s]; None when the scenario does not end at rest). ``t_exit`` is the first time a sample failed (None when every sample is inside,
-    also for a run that fails only at rest). ``errors`` holds the post-settle max tracking
+    [1/s]; None when the scenario does not end at rest). ``t_exit`` is the first time a
+    sample failed (None when every sample is inside, also for a run that fails only at rest). ``errors`` holds the post-settle max tracking
     error per channel (``lrctl.output.tracking_errors``), None for a diverged run; the
     report's eps sweep is drawn from it.
     """
