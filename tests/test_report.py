@@ -304,9 +304,6 @@ def test_the_empirical_bracket_and_the_sweep_are_in_it(report, verify_doc):
     text = report["text"]
     assert "Empirical bracket" in text
     assert verify_doc["empirical"] is not None
-    # certified <= empirical on both scenarios: the exit from the same Omega
-    (order,) = [c for c in verify_doc["checks"] if c["name"] == "eps* order: LMI <= empirical"]
-    assert order["passed"] and verify_doc["eps_star"]["lmi"] <= (verify_doc["eps_star"]["empirical"] or float("inf"))
     labels = [f["label"] for f in verify_doc["empirical"]["held"]]
     assert labels[:2] == ["Omega_e", "Omega_beta"]
     for label in labels:   # one column per factor of Omega the runs were held to

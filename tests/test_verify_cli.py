@@ -11,6 +11,7 @@ import pytest
 
 import lrctl
 from lrctl.cli import main
+from lrctl.reporting import terminal
 from lrctl.scenario import dumps, load
 from lrctl.stability.plant_eps import LMI_TOL
 
@@ -165,5 +166,10 @@ def test_eps_star_order_on_both_scenarios(name, reduced_grid_scenarios, verified
     assert lmi <= emp
     (order,) = [c for c in result.checks if c.name == "eps* order: LMI <= empirical"]
     assert order.passed and order.value == lmi and order.threshold == emp
+    # The terminal says which Omega the runs were held to, within its width.
+    text = terminal.render_table(result, terminal.WIDTH)
+    assert "empirical runs held to Omega: Omega_e: v^T W v <=" in " ".join(text.split())
+    assert all(f"{f.label}:" in text for f in result.empirical.held)
+    assert max(map(len, text.splitlines())) <= terminal.WIDTH
     if name == "certifiable":
         assert lmi > 0 and result.passed

@@ -150,6 +150,8 @@ def render_table(result, width: int = WIDTH) -> str:
         "",
         *para(f"eps* bracket: Khalil {number(khalil.eps_star)} <= LMI {number(lmi.eps_star)}"
               f"{' (capped)' if lmi.capped else ''} <= empirical {empirical}{largest}{rest}"),
+        *(para("empirical runs held to Omega: " + "; ".join(f"{f.label}: {f.formula}" for f in emp.held))
+          if emp is not None else []),
         *(para(f"cross-term LMI: (0, {number(lmi.extension.a)}] block-diagonal, "
                 + ", ".join(f"[{number(p.a)}, {number(p.b)}]" for p in (lmi.extension, *lmi.chain))
                 + f" each with its own x-eta cross term "
